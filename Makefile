@@ -1,0 +1,23 @@
+# The two commands a user needs, each of which sets itself up on a fresh machine:
+#   make sim    run the simulation (sim.launch with the default scenario; SCENARIO=... to choose)
+#   make test   install what is missing, build, run every unit and integration test
+# and:
+#   make bench  benchmark the controller's solver back-ends
+#   make setup  only install and build
+SHELL := /bin/bash
+.PHONY: setup test sim bench clean
+
+setup:
+	@bash scripts/setup.sh
+
+test: setup
+	@bash scripts/run_tests.sh $(PYTEST_ARGS)
+
+sim: setup
+	@bash scripts/sim.sh
+
+bench: setup
+	@bash scripts/bench.sh
+
+clean:
+	rm -rf build devel install build_catkin.log

@@ -1,0 +1,1 @@
+"""Marvelmind ingestion: validation, filtering, pose estimate; simulated hedgehogs; serial driver."""

@@ -1,0 +1,22 @@
+cmake_minimum_required(VERSION 3.12)
+project(marvelmind_nav)
+
+find_package(catkin REQUIRED COMPONENTS message_generation)
+
+add_message_files(
+  FILES
+  hedge_pos.msg
+  hedge_pos_a.msg
+  hedge_pos_ang.msg
+  beacon_pos_a.msg
+  hedge_imu_raw.msg
+  hedge_imu_fusion.msg
+  beacon_distance.msg
+  hedge_telemetry.msg
+  hedge_quality.msg
+  marvelmind_waypoint.msg
+)
+
+generate_messages()
+
+catkin_package(CATKIN_DEPENDS message_runtime)

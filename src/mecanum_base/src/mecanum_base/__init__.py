@@ -1,0 +1,1 @@
+"""Mecanum base: body twist <-> four wheel speeds, base node, simulated base, motor-board driver."""

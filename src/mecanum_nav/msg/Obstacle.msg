@@ -1,0 +1,27 @@
+# One circular obstacle in the plane, modelled on costmap_converter/ObstacleMsg
+# (id, position, velocity, radius), plus the uncertainty of its position and a static flag.
+# Frame: the header.frame_id of the enclosing ObstacleArray (normally "map").
+
+# Track id. For obstacles tracked by Marvelmind it is the hedgehog address (1..254); static
+# obstacles from parameters get ids from 1000 upward in the order they are configured.
+uint32 id
+
+# Centre of the obstacle at ObstacleArray.header.stamp [m]; z is ignored (planar problem).
+geometry_msgs/Point position
+
+# Velocity of the centre [m/s] (x, y; z ignored). Zero for static obstacles. The controller
+# predicts the obstacle at constant velocity: o(k) = position + k * Ts * velocity.
+geometry_msgs/Vector3 velocity
+
+# Physical radius of the obstacle [m], before any inflation for uncertainty.
+float64 radius
+
+# Radius actually used by the controller [m]: radius plus the tracker's inflation for position
+# uncertainty (equal to radius when no inflation is configured). Always >= radius.
+float64 effective_radius
+
+# Covariance of the (x, y) position, row-major 2 x 2 [m^2]: [xx, xy, yx, yy].
+float64[4] position_covariance
+
+# True for obstacles that do not move (from parameters); false for tracked moving obstacles.
+bool is_static

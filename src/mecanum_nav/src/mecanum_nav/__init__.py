@@ -1,0 +1,1 @@
+"""MPC-DCBF navigation for a holonomic Mecanum robot (ROS-free core plus ROS node adapters)."""
