@@ -90,6 +90,9 @@ BLACKLIST=""
 if rospack find marvelmind_nav 2>/dev/null | grep -qv "^$WS/"; then
   log "upstream marvelmind_nav found at $(rospack find marvelmind_nav): not building src/marvelmind_nav"
   BLACKLIST="marvelmind_nav"
+  # A copy built earlier would still come first on the paths: remove its generated files.
+  rm -rf "$WS"/devel/lib/python3*/dist-packages/marvelmind_nav "$WS"/devel/share/marvelmind_nav \
+    "$WS"/devel/include/marvelmind_nav "$WS"/devel/share/*/ros/marvelmind_nav
 fi
 # pyenv or a venv may put another python3 first on PATH: catkin must use the node interpreter.
 export PATH="/usr/bin:$PATH"
