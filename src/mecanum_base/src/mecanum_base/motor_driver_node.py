@@ -34,6 +34,8 @@ class MotorDriverNode:
         self._command = np.zeros(4)
         self._command_time = None
         self._seq = 0
+        self._send_lock = threading.Lock()
+        self._stopping = False
         self._was_connected = False
         self._board_flags = 0
         self.frames_received = 0
@@ -83,8 +85,10 @@ class MotorDriverNode:
         return ok
 
     def on_send(self, event):
-        if self.link.connected:
-            self.send(self.current_command())
+        with self._send_lock:
+            # After shutdown() sent its zeros, a late timer tick must not restart the motors.
+            if self.link.connected and not self._stopping:
+                self.send(self.current_command())
 
     def read_loop(self):
         while not rospy.is_shutdown():
@@ -163,9 +167,13 @@ class MotorDriverNode:
 
     def shutdown(self):
         self._send_timer.shutdown()
-        if self.link.connected:
-            for _ in range(ZERO_FRAMES_ON_SHUTDOWN):
-                self.send(np.zeros(4))
+        with self._send_lock:
+            self._stopping = True
+            if self.link.connected:
+                for _ in range(ZERO_FRAMES_ON_SHUTDOWN):
+                    self.send(np.zeros(4))
+                rospy.loginfo('motor_driver: sent zero speeds to the motor board, closing %s.',
+                              self.link.port)
         self.link.close()
 
 
