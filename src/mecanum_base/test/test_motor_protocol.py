@@ -169,3 +169,20 @@ def test_link_drops_overlong_garbage_and_resynchronises(tmp_path):
     assert lines == [] and link.overlong_lines == 1
     lines = link._split(b'still garbage\n' + encode_encoder_frame(5, [0, 0, 0, 0]))
     assert [parse_board_line(l).board_time_ms for l in lines] == [5]
+
+
+def test_link_shutdown_prevents_reconnection(tmp_path):
+    master, slave = os.openpty()
+    port = tmp_path / 'motor_board'
+    os.symlink(os.ttyname(slave), port)
+    link = MotorBoardLink(str(port), reconnect_period_s=0.0)
+    try:
+        assert link.ensure_open()
+        link.shutdown()
+        assert not link.connected
+        assert not link.ensure_open()
+        assert not link.write(b'x')
+    finally:
+        link.close()
+        os.close(master)
+        os.close(slave)

@@ -91,8 +91,10 @@ class MotorDriverNode:
                 self.send(self.current_command())
 
     def read_loop(self):
-        while not rospy.is_shutdown():
+        while not rospy.is_shutdown() and not self._stopping:
             if not self.link.connected:
+                if self._stopping:
+                    break
                 if self._was_connected:
                     rospy.logwarn('motor_driver: lost the motor board (%s); reconnecting every '
                                   '%.1f s.', self.link.last_error, self.link.reconnect_period_s)
@@ -174,7 +176,7 @@ class MotorDriverNode:
                     self.send(np.zeros(4))
                 rospy.loginfo('motor_driver: sent zero speeds to the motor board, closing %s.',
                               self.link.port)
-        self.link.close()
+        self.link.shutdown()
 
 
 def main():

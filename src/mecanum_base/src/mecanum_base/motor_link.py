@@ -34,6 +34,7 @@ class MotorBoardLink:
         self._buffer = b''
         self._discarding = False
         self._next_attempt = 0.0
+        self._shut_down = False
         self._lock = threading.Lock()
 
     @property
@@ -44,6 +45,8 @@ class MotorBoardLink:
         """Open the port if closed and the reconnect period has passed; True when open."""
         if self._serial is not None:
             return True
+        if self._shut_down:
+            return False
         now = time.monotonic()
         if now < self._next_attempt:
             return False
@@ -55,11 +58,20 @@ class MotorBoardLink:
             self.last_error = 'cannot open %s: %s' % (self.port, exc)
             return False
         with self._lock:
+            if self._shut_down:
+                port.close()
+                return False
             self._serial = port
             self._buffer = b''
             self._discarding = False
         self.connect_count += 1
         return True
+
+    def shutdown(self):
+        """Close for good: no reconnection after this (node shutdown)."""
+        with self._lock:
+            self._shut_down = True
+        self.close()
 
     def close(self, reason: str = ''):
         with self._lock:
