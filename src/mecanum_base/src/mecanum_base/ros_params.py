@@ -27,9 +27,9 @@ def get_float(name, default, low=None, high=None, low_inclusive=True):
     too_low = low is not None and (value < low if low_inclusive else value <= low)
     too_high = high is not None and value > high
     if too_low or too_high:
-        raise ParameterError('parameter %s = %r: accepted range %s%s, %s]' % (
+        raise ParameterError('parameter %s = %r: accepted range %s%s, %s' % (
             _name(name), raw, '[' if low_inclusive else '(',
-            '-inf' if low is None else '%g' % low, 'inf' if high is None else '%g' % high))
+            '-inf' if low is None else '%g' % low, 'inf)' if high is None else '%g]' % high))
     return value
 
 
