@@ -186,3 +186,12 @@ def test_link_shutdown_prevents_reconnection(tmp_path):
         link.close()
         os.close(master)
         os.close(slave)
+
+
+def test_readme_examples_are_valid_frames():
+    import pathlib
+    readme = (pathlib.Path(__file__).resolve().parents[1] / 'README.md').read_text()
+    v_line = next(l for l in readme.splitlines() if l.startswith('$V,17'))
+    e_line = next(l for l in readme.splitlines() if l.startswith('$E,123456'))
+    assert parse_host_line(v_line) == (17, [1.0, -2.5, 0.0, 3.142])
+    assert parse_board_line(e_line).counts == (10, -20, 30, -40)

@@ -44,7 +44,8 @@ class SimBaseNode:
         self._lock = threading.Lock()
         self._command = None
         self._command_time_ns = None
-        self._sim_time_ns = 0
+        # Set before subscribing: commands arriving before the first step are stamped correctly.
+        self._sim_time_ns = time.time_ns() if publish_clock else rospy.Time.now().to_nsec()
         self._stopped_for_timeout = False
 
         self.clock_pub = rospy.Publisher('/clock', Clock, queue_size=10) if publish_clock else None
@@ -61,7 +62,8 @@ class SimBaseNode:
                 'wheels stopped (%d rejected).' % (', '.join(WHEEL_NAMES), self.rejected_commands))
         with self._lock:
             self._command = speeds
-            self._command_time_ns = self._sim_time_ns
+            self._command_time_ns = (self._sim_time_ns if self.publish_clock
+                                     else rospy.Time.now().to_nsec())
 
     def _apply_command(self, now_ns):
         with self._lock:
@@ -80,8 +82,7 @@ class SimBaseNode:
             self._run_on_ros_time()
 
     def _run_owning_clock(self):
-        start_ns = time.time_ns()
-        self._sim_time_ns = start_ns
+        start_ns = self._sim_time_ns
         self._publish_clock(start_ns)
         wall_per_step = self.step_ns * 1e-9 / self.speed
         schedule_origin = time.monotonic()
