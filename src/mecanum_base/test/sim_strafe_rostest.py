@@ -9,6 +9,7 @@ import rospy
 import rostest
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
+from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -32,6 +33,8 @@ class SimStrafeTest(unittest.TestCase):
         rospy.Subscriber('/sim/ground_truth', Odometry, lambda m: setattr(cls, 'truth', m))
         rospy.Subscriber('/wheel_states', JointState, lambda m: setattr(cls, 'wheel_states', m))
         rospy.Subscriber('/clock', Clock, cls.on_clock)
+        cls.diagnostics = {}
+        rospy.Subscriber('/diagnostics', DiagnosticArray, cls.on_diag)
         deadline = time.time() + 20.0
         while time.time() < deadline and (cls.odom is None or cls.truth is None
                                           or cls.pub.get_num_connections() == 0):
@@ -41,6 +44,12 @@ class SimStrafeTest(unittest.TestCase):
     def on_clock(cls, msg):
         with cls.lock:
             cls.clock_samples.append((time.monotonic(), msg.clock.to_sec()))
+
+    @classmethod
+    def on_diag(cls, msg):
+        for status in msg.status:
+            with cls.lock:
+                cls.diagnostics[status.name.split(':')[0]] = status
 
     def test_a_clock_runs_at_requested_speed(self):
         self.assertIsNotNone(self.truth, 'no /sim/ground_truth')
@@ -55,6 +64,14 @@ class SimStrafeTest(unittest.TestCase):
         self.assertLess(ratio, 1.2 * self.speed)
         # The other nodes stamp with that clock.
         self.assertAlmostEqual(self.odom.header.stamp.to_sec(), end[1], delta=0.5)
+        with self.lock:
+            sim_status = self.diagnostics.get('sim_base')
+            base_status = self.diagnostics.get('base_node')
+        self.assertIsNotNone(sim_status, 'no sim_base diagnostics')
+        self.assertIsNotNone(base_status, 'no base_node diagnostics')
+        values = {kv.key: kv.value for kv in sim_status.values}
+        self.assertAlmostEqual(float(values['achieved_speed']), self.speed, delta=0.3 * self.speed)
+        self.assertIn('watchdog_state', {kv.key for kv in base_status.values})
 
     def test_b_one_second_strafe_moves_two_decimetres_left(self):
         self.assertIsNotNone(self.odom, 'no /odom')

@@ -12,8 +12,8 @@ Like the motor board it stands for, it stops the wheels when /wheel_cmd goes sil
 import threading
 import time
 
-import numpy as np
 import rospy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -51,6 +51,11 @@ class SimBaseNode:
         self.clock_pub = rospy.Publisher('/clock', Clock, queue_size=10) if publish_clock else None
         self.wheel_states_pub = rospy.Publisher('/wheel_states', JointState, queue_size=10)
         self.truth_pub = rospy.Publisher('/sim/ground_truth', Odometry, queue_size=10)
+        self.diag_pub = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=5)
+        self.diag_every = max(1, int(round(physics_rate_hz)))   # once per simulated second
+        self._diag_wall = None
+        self._diag_sim_ns = None
+        self.lag_resets = 0
         rospy.Subscriber('/wheel_cmd', JointState, self.on_wheel_cmd, queue_size=10)
 
     def on_wheel_cmd(self, msg: JointState):
@@ -97,6 +102,7 @@ class SimBaseNode:
                     5.0, 'sim_base: cannot keep speed %.2f (%.2f s behind); the simulation runs '
                     'slower than requested.' % (self.speed, -delay))
                 schedule_origin = time.monotonic() - (step + 1) * wall_per_step
+                self.lag_resets += 1
             now_ns = start_ns + (step + 1) * self.step_ns
             self._step(now_ns, self.step_ns * 1e-9, step)
             step += 1
@@ -130,6 +136,32 @@ class SimBaseNode:
             self._publish_clock(now_ns)
         if step % self.publish_every == 0:
             self._publish_state(rospy.Time(*divmod(now_ns, 1000000000)))
+        if step % self.diag_every == 0:
+            self._publish_diagnostics(now_ns)
+
+    def _publish_diagnostics(self, now_ns):
+        wall = time.monotonic()
+        achieved = float('nan')
+        if self._diag_wall is not None and wall > self._diag_wall:
+            achieved = (now_ns - self._diag_sim_ns) * 1e-9 / (wall - self._diag_wall)
+        self._diag_wall, self._diag_sim_ns = wall, now_ns
+        status = DiagnosticStatus()
+        status.name = '%s: simulated base' % rospy.get_name().lstrip('/')
+        status.hardware_id = 'simulation'
+        status.level = DiagnosticStatus.OK
+        status.message = 'wheels stopped: no /wheel_cmd' if self._stopped_for_timeout else 'running'
+        values = [('clock_owner', str(self.publish_clock)),
+                  ('requested_speed', '%g' % self.speed if self.publish_clock else 'ROS time'),
+                  ('achieved_speed', '%.2f' % achieved),
+                  ('schedule_resets', str(self.lag_resets)),
+                  ('rejected_wheel_cmd', str(self.rejected_commands)),
+                  ('x_m', '%.3f' % self.sim.x), ('y_m', '%.3f' % self.sim.y),
+                  ('yaw_rad', '%.3f' % self.sim.theta)]
+        status.values = [KeyValue(key=k, value=v) for k, v in values]
+        array = DiagnosticArray()
+        array.header.stamp = rospy.Time(*divmod(now_ns, 1000000000))
+        array.status = [status]
+        self.diag_pub.publish(array)
 
     def _publish_clock(self, now_ns):
         msg = Clock()
