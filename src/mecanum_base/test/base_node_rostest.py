@@ -7,7 +7,9 @@ import unittest
 
 import rospy
 import rostest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import JointState
 
@@ -34,6 +36,11 @@ class BaseNodeTest(unittest.TestCase):
         cls.pub = rospy.Publisher('/cmd_vel', Twist, queue_size=10)
         rospy.Subscriber('/wheel_cmd', JointState, cls.on_wheel_cmd)
         rospy.Subscriber('/rosout', Log, cls.on_log)
+        cls.odoms = []
+        cls.diag = None
+        cls.states_pub = rospy.Publisher('/wheel_states', JointState, queue_size=10)
+        rospy.Subscriber('/odom', Odometry, lambda m: cls.odoms.append(m))
+        rospy.Subscriber('/diagnostics', DiagnosticArray, lambda m: setattr(cls, 'diag', m))
         deadline = time.time() + 15.0
         while time.time() < deadline and (not cls.wheel_cmds or cls.pub.get_num_connections() == 0):
             time.sleep(0.05)
@@ -126,6 +133,40 @@ class BaseNodeTest(unittest.TestCase):
         t0 = self.stream(twist(0.1, 0.0, 0.0), 0.2)
         self.assert_wheels(self.messages_since(t0 - 0.05)[-1][1], [2.0] * 4)
         self.settle_to_zero()
+
+
+    def test_e_wheel_states_integrate_to_odom_and_bad_feedback_is_rejected(self):
+        deadline = time.time() + 5.0
+        while self.states_pub.get_num_connections() == 0 and time.time() < deadline:
+            time.sleep(0.05)
+        # Forward 0.1 m/s: every wheel 2 rad/s (r = 0.05). Stamped 0.02 s apart, 51 messages = 1 s.
+        t0 = rospy.Time.now()
+        start = len(self.odoms)
+        for i in range(51):
+            msg = JointState(name=list(reversed(NAMES)), velocity=[2.0] * 4)
+            msg.header.stamp = t0 + rospy.Duration(0.02 * i)
+            self.states_pub.publish(msg)
+            time.sleep(0.005)
+        bad = [JointState(name=NAMES, velocity=[2.0, float('nan'), 2.0, 2.0]),
+               JointState(name=NAMES[:3], velocity=[2.0] * 3),
+               JointState(name=NAMES, velocity=[2.0] * 3)]
+        for msg in bad:
+            msg.header.stamp = t0 + rospy.Duration(1.1)
+            self.states_pub.publish(msg)
+        time.sleep(0.3)
+        odoms = self.odoms[start:]
+        self.assertEqual(len(odoms), 51, 'every valid /wheel_states gives one /odom, bad ones none')
+        first, last = odoms[0].pose.pose.position, odoms[-1].pose.pose.position
+        self.assertAlmostEqual(last.x - first.x, 0.1, delta=1e-9)
+        self.assertAlmostEqual(last.y - first.y, 0.0, delta=1e-9)
+        self.assertAlmostEqual(odoms[-1].twist.twist.linear.x, 0.1, delta=1e-9)
+        self.assertEqual(odoms[-1].header.frame_id, 'odom')
+        self.assertEqual(odoms[-1].child_frame_id, 'base_link')
+        self.assertGreater(odoms[-1].pose.covariance[0], odoms[0].pose.covariance[0])
+        time.sleep(1.1)
+        values = {kv.key: kv.value for kv in self.diag.status[0].values}
+        self.assertEqual(values['rejected_wheel_states'], '3')
+        self.assertGreaterEqual(int(values['rejected_cmd_vel']), 4)
 
 
 if __name__ == '__main__':
