@@ -97,12 +97,16 @@ class BaseNodeTest(unittest.TestCase):
         t_last = time.time()
         time.sleep(TIMEOUT_S + 0.3)
         msgs = self.messages_since(t_last - 0.1)
-        first_zero = next(t for t, m in msgs if all(v == 0.0 for v in m.velocity))
-        last_moving = max(t for t, m in msgs if any(v != 0.0 for v in m.velocity))
+        # Stamps are base_node's tick times (wall time here): the return trip does not count.
+        first_zero = next(m.header.stamp.to_sec() for t, m in msgs
+                          if all(v == 0.0 for v in m.velocity))
+        last_moving = max(m.header.stamp.to_sec() for t, m in msgs
+                          if any(v != 0.0 for v in m.velocity))
         # Not before the timeout, and no later than one period after it.
         self.assertGreater(last_moving, t_last + TIMEOUT_S - PERIOD_S - LATENCY_S)
         self.assertLess(first_zero, t_last + TIMEOUT_S + PERIOD_S + LATENCY_S)
-        self.assertTrue(all(all(v == 0.0 for v in m.velocity) for t, m in msgs if t > first_zero))
+        self.assertTrue(all(all(v == 0.0 for v in m.velocity) for t, m in msgs
+                            if m.header.stamp.to_sec() > first_zero))
         with self.lock:
             errors = [l.msg for l in self.logs if l.level == Log.ERROR]
         self.assertIn("Haven't received /cmd_vel for 0.25 s. Stopping robot until it continues.",
