@@ -42,38 +42,60 @@ class HedgeSerialSettings:
         self.ack_waypoints = ack_waypoints
 
 
+PARAMETER_DEFAULTS = {
+    'port': '/dev/ttyACM0',
+    'baud': 500000,
+    'publish_latency': False,
+    'reconnect_interval_s': 1.0,
+    'diagnostics_period_s': 1.0,
+    'stale_timeout_s': 2.0,
+    'ack_waypoints': True,
+}
+
+
 def _param_error(name, value, accepted):
     return ValueError('parameter ~%s = %r is invalid; accepted: %s' % (name, value, accepted))
 
 
-def _float_param(name, default, low, high):
-    value = rospy.get_param('~' + name, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
-        raise _param_error(name, value, 'a number in [%g, %g]' % (low, high))
-    return float(value)
+def validate_settings(params: dict) -> HedgeSerialSettings:
+    """Settings from the private parameters given (defaults for the rest); ValueError if bad."""
+    unknown = sorted(set(params) - set(PARAMETER_DEFAULTS))
+    if unknown:
+        raise _param_error(unknown[0], params[unknown[0]],
+                           'only the parameters %s' % ', '.join(sorted(PARAMETER_DEFAULTS)))
+    values = dict(PARAMETER_DEFAULTS, **params)
 
+    def number(name, low, high):
+        value = values[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not low <= value <= high:
+            raise _param_error(name, value, 'a number in [%g, %g]' % (low, high))
+        return float(value)
 
-def _bool_param(name, default):
-    value = rospy.get_param('~' + name, default)
-    if not isinstance(value, bool):
-        raise _param_error(name, value, 'true or false')
-    return value
+    def boolean(name):
+        if not isinstance(values[name], bool):
+            raise _param_error(name, values[name], 'true or false')
+        return values[name]
 
-
-def read_settings():
-    port = rospy.get_param('~port', '/dev/ttyACM0')
+    port = values['port']
     if not isinstance(port, str) or not port:
         raise _param_error('port', port, 'a non-empty device path, e.g. /dev/ttyACM0')
-    baud = rospy.get_param('~baud', 500000)
+    baud = values['baud']
     if isinstance(baud, bool) or baud not in ACCEPTED_BAUD_RATES:
         raise _param_error('baud', baud, 'one of %s' % (ACCEPTED_BAUD_RATES,))
     return HedgeSerialSettings(
         port=port, baud=int(baud),
-        publish_latency=_bool_param('publish_latency', False),
-        reconnect_interval_s=_float_param('reconnect_interval_s', 1.0, 0.05, 60.0),
-        diagnostics_period_s=_float_param('diagnostics_period_s', 1.0, 0.1, 60.0),
-        stale_timeout_s=_float_param('stale_timeout_s', 2.0, 0.1, 600.0),
-        ack_waypoints=_bool_param('ack_waypoints', True))
+        publish_latency=boolean('publish_latency'),
+        reconnect_interval_s=number('reconnect_interval_s', 0.05, 60.0),
+        diagnostics_period_s=number('diagnostics_period_s', 0.1, 60.0),
+        stale_timeout_s=number('stale_timeout_s', 0.1, 600.0),
+        ack_waypoints=boolean('ack_waypoints'))
+
+
+def read_settings() -> HedgeSerialSettings:
+    # All private parameters, so a misspelt name (e.g. ~baudrate) stops the node instead of
+    # silently leaving the default in place.
+    return validate_settings(dict(rospy.get_param('~', {})))
 
 
 class HedgeSerialDriver:
