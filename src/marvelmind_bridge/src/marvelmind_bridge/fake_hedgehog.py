@@ -4,10 +4,11 @@ ROS-free command-line tool. Creates a pty, links it at ``--link`` (default /tmp/
 writes 0x0081 position frames at ``--rate-hz``, optionally mixed with garbage bytes, bad-CRC
 frames and "coordinates unavailable" (flags 0x03) frames, so a driver (hedge_serial with
 ``_port:=/tmp/marvelmind``, or upstream hedge_rcv_bin with that path as argument) can be brought up
-without hardware. Stop with Ctrl-C (the link is removed).
+without hardware. Stop with Ctrl-C or SIGTERM (the link is removed).
 """
 import argparse
 import random
+import signal
 import sys
 import time
 
@@ -54,6 +55,8 @@ def parse_args(argv=None):
 
 def main(argv=None):
     args = parse_args(argv)
+    # SIGTERM (roslaunch, timeout) must also remove the link, like Ctrl-C does.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     rng = random.Random(args.seed)
     hedgehog = PtyHedgehog(args.link)
     print('fake_hedgehog: streaming on %s -> %s at %.1f Hz (Ctrl-C stops)'
