@@ -49,7 +49,7 @@ class EkfSettings:
     """Noise and gating parameters of :class:`RobotEkf` (SI units)."""
     accel_std_m_s2: float = 0.5          # white linear acceleration driving v_long, v_lat
     angular_accel_std_rad_s2: float = 1.5
-    pose_process_std: Tuple[float, float, float] = (0.01, 0.01, 0.01)  # per sqrt(s): slip etc.
+    pose_process_std: Tuple[float, float, float] = (0.005, 0.005, 0.005)  # per sqrt(s): slip etc.
     position_std_m: float = 0.02         # Marvelmind fix noise (per axis)
     heading_std_rad: float = 0.05
     gate_chi2: float = CHI2_2DOF_999     # Mahalanobis^2 gate for position fixes
