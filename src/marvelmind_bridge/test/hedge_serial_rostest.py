@@ -105,7 +105,7 @@ class HedgeSerialOnPty(unittest.TestCase):
                   bytes(bad_crc), b'\xff\x47\x11', FRAME_0081, b'\xff\xff\x4a\x01', FRAME_0001,
                   old_firmware[:1], old_firmware[1:], unavailable + FRAME_0012]
         for chunk in writes:
-            self.hedgehog.write(chunk)
+            self.hedgehog.write_all(chunk)
             time.sleep(0.03)
         self.assertTrue(self.wait_for(lambda: self.count('hedge_pos_ang') >= 5
                                       and self.count('beacons_pos_a') >= 2),
@@ -145,7 +145,7 @@ class HedgeSerialOnPty(unittest.TestCase):
 
     def test_2_other_packets_and_waypoint_ack(self):
         self.hedgehog.read_replies()
-        self.hedgehog.write(
+        self.hedgehog.write_all(
             p.encode_imu_raw((10, -20, 1000), (1, 2, -3), (100, 200, -300), 5, 1700000000500)
             + b'\x55' + p.encode_imu_fusion((1500, -250, 100), (7071, 0, 0, 7071), (120, -30, 0),
                                             (5, 6, -9810), 5, 4242, code=p.CODE_IMU_FUSION)
@@ -154,7 +154,8 @@ class HedgeSerialOnPty(unittest.TestCase):
             + p.encode_waypoint(6, 1, 3, 150, -40, 0))
         self.assertTrue(self.wait_for(lambda: self.count('marvelmind_waypoint') >= 1
                                       and self.count('beacon_raw_distance') >= 2
-                                      and self.count('hedge_quality') >= 1))
+                                      and self.count('hedge_quality') >= 1),
+                        {name: self.count(name) for name in TOPICS})
         ack = self.hedgehog.read_replies(timeout_s=2.0)
         self.assertEqual(ack, bytes.fromhex('05 4a 01 02 a1 6f'))
         with self.lock:
@@ -206,9 +207,9 @@ class HedgeSerialOnPty(unittest.TestCase):
         self.hedgehog.replug()
         before = self.count('hedge_pos_a')
         # the partial frame must not stick: start with half a frame as a cable pull would leave
-        self.hedgehog.write(FRAME_0011[:12])
+        self.hedgehog.write_all(FRAME_0011[:12])
         for tick in range(100):
-            self.hedgehog.write(p.encode_position(5, 2000 + tick, 1000, 0, 50000 + tick))
+            self.hedgehog.write_all(p.encode_position(5, 2000 + tick, 1000, 0, 50000 + tick))
             if self.wait_for(lambda: self.count('hedge_pos_a') > before + 2, timeout_s=0.1):
                 break
         self.assertGreater(self.count('hedge_pos_a'), before + 2, 'no data after replug')

@@ -1,5 +1,6 @@
 """The parser behind a real pty opened with pyserial: raw bytes pass, unplug is seen, replug works."""
 import os
+import threading
 import time
 
 import pytest
@@ -61,3 +62,22 @@ def test_write_without_reader_never_blocks(hedgehog):
         hedgehog.write(bytes(100))
     assert time.monotonic() - start < 2.0
     assert hedgehog.bytes_dropped > 0
+
+
+def test_write_all_waits_for_a_slow_reader(hedgehog):
+    frames = b''.join(circle_position_frame(0.01 * i) for i in range(3000))  # ~99 kB
+    assert len(frames) > 65536
+    with serial.Serial(hedgehog.link_path, 500000, timeout=0.05) as port:
+        received = bytearray()
+
+        def reader():
+            deadline = time.monotonic() + 10.0
+            while len(received) < len(frames) and time.monotonic() < deadline:
+                received.extend(port.read(4096))
+                time.sleep(0.001)
+
+        thread = threading.Thread(target=reader)
+        thread.start()
+        assert hedgehog.write_all(frames, timeout_s=10.0)
+        thread.join()
+    assert bytes(received) == frames and hedgehog.bytes_dropped == 0

@@ -11,6 +11,7 @@ import errno
 import math
 import os
 import select
+import time
 import tty
 
 from marvelmind_bridge import protocol
@@ -69,6 +70,24 @@ class PtyHedgehog:
             written = 0
         self.bytes_dropped += len(data) - written
         return written
+
+    def write_all(self, data: bytes, timeout_s: float = 2.0) -> bool:
+        """Write every byte, waiting for room (tests must not lose frames to a busy reader)."""
+        deadline = time.monotonic() + timeout_s
+        view = memoryview(data)
+        while view:
+            if not self.plugged:
+                return False
+            written = self.write(bytes(view))
+            self.bytes_dropped -= len(view) - written  # not dropped: retried below
+            view = view[written:]
+            if view:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    self.bytes_dropped += len(view)
+                    return False
+                select.select([], [self._master], [], min(remaining, 0.05))
+        return True
 
     def read_replies(self, timeout_s: float = 0.0) -> bytes:
         """Whatever the driver wrote to the port so far (waiting up to ``timeout_s`` for a byte)."""
