@@ -10,7 +10,8 @@ and hedge_pos_ang fixes of hedgehog 5 at 10 Hz with device-style timestamps. The
 2. the fixes stop: after ~stale_timeout_s no /robot/odometry is published and /diagnostics says
    ERROR; fixes resume: publishing resumes;
 3. the robot is "kidnapped" to (1.6, 1.0) without odometry seeing it: after a few consistent
-   rejected fixes the estimate re-initialises there.
+   rejected fixes the estimate re-initialises there;
+4. /odom stops and /cmd_vel drives the robot: the commanded twist predicts the motion.
 """
 import math
 import threading
@@ -19,6 +20,7 @@ import unittest
 import rospy
 import rostest
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 
 from marvelmind_nav.msg import hedge_pos_ang
@@ -35,9 +37,12 @@ class BridgeInputTest(unittest.TestCase):
         cls.robot_status = []
         cls.position = list(ROBOT)
         cls.fixes_on = True
+        cls.odom_on = True
+        cls.velocity = (0.0, 0.0)
         cls.device_ms = 777000
         cls.pub_fix = rospy.Publisher('hedge_pos_ang', hedge_pos_ang, queue_size=100)
         cls.pub_odom = rospy.Publisher('/odom', Odometry, queue_size=10)
+        cls.pub_cmd = rospy.Publisher('/cmd_vel', Twist, queue_size=10)
         rospy.Subscriber('/robot/odometry', Odometry, cls._on_estimate, queue_size=100)
         rospy.Subscriber('/diagnostics', DiagnosticArray, cls._on_diag, queue_size=20)
         rospy.sleep(1.0)
@@ -51,6 +56,8 @@ class BridgeInputTest(unittest.TestCase):
 
     @classmethod
     def _on_odom(cls, _event):
+        if not cls.odom_on:
+            return
         odom = Odometry()
         odom.header.stamp, odom.header.frame_id, odom.child_frame_id = \
             rospy.Time.now(), 'odom', 'base_link'
@@ -72,13 +79,15 @@ class BridgeInputTest(unittest.TestCase):
     @classmethod
     def _on_fix_tick(cls, _event):
         if cls.fixes_on:
+            cls.position = [cls.position[0] + 0.1 * cls.velocity[0],
+                            cls.position[1] + 0.1 * cls.velocity[1]]
             cls.send(*cls.position)
 
     @classmethod
     def _on_estimate(cls, msg):
         with cls.lock:
             cls.estimates.append((rospy.Time.now().to_sec(), msg.pose.pose.position.x,
-                                  msg.pose.pose.position.y))
+                                  msg.pose.pose.position.y, msg.twist.twist.linear.x))
 
     @classmethod
     def _on_diag(cls, msg):
@@ -139,7 +148,7 @@ class BridgeInputTest(unittest.TestCase):
         self.assertGreater(after[0], t_burst + 1.0, 'node still publishing after the burst')
         during = self.estimates_since(t_burst)
         self.assertGreater(len(during), 50)
-        worst = max(math.hypot(x - ROBOT[0], y - ROBOT[1]) for _, x, y in during)
+        worst = max(math.hypot(e[1] - ROBOT[0], e[2] - ROBOT[1]) for e in during)
         self.assertLess(worst, 0.01, 'the estimate did not move')
         status = self.latest_status(rospy.Time.now().to_sec())
         self.assertEqual(status.level, 0, status.message)
@@ -177,6 +186,25 @@ class BridgeInputTest(unittest.TestCase):
         status = self.latest_status(rospy.Time.now().to_sec())
         counts = {kv.key: kv.value for kv in status.values}
         self.assertEqual(counts['robot_reinitialised'], '1')
+
+    def test_4_commanded_twist_used_without_odometry(self):
+        type(self).odom_on = False
+        rospy.sleep(0.7)                     # odom_timeout_s = 0.5
+        type(self).velocity = (0.2, 0.0)     # the robot drives +x (yaw 0) at the commanded speed
+        t_start = rospy.Time.now().to_sec()
+        rate = rospy.Rate(20)
+        while rospy.Time.now().to_sec() < t_start + 3.0:
+            cmd = Twist()
+            cmd.linear.x = 0.2
+            self.pub_cmd.publish(cmd)
+            rate.sleep()
+        est = self.latest_estimate()
+        self.assertAlmostEqual(est[3], 0.2, delta=0.03, msg='v_long from /cmd_vel')
+        self.assertAlmostEqual(est[1], self.position[0], delta=0.04)
+        status = self.latest_status(rospy.Time.now().to_sec())
+        values = {kv.key: kv.value for kv in status.values}
+        self.assertEqual(values['twist_source'], 'cmd_vel')
+        self.assertEqual(status.level, 0, status.message)
 
 
 if __name__ == '__main__':

@@ -16,6 +16,7 @@ import rospy
 import rostest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+from tf2_msgs.msg import TFMessage
 
 from marvelmind_nav.msg import hedge_pos, hedge_pos_a
 
@@ -50,6 +51,8 @@ class SimBridgeTest(unittest.TestCase):
         cls.hedge_a = []         # (receipt, msg)
         cls.hedge_pos_count = 0
         cls.diagnostics = []
+        cls.map_to_odom = []     # (stamp, x, y, yaw)
+        cls.odom_history = []    # (stamp, x, y, yaw) of the /odom poses published
         cls.pub_truth = rospy.Publisher('/sim/ground_truth', Odometry, queue_size=10)
         cls.pub_odom = rospy.Publisher('/odom', Odometry, queue_size=10)
         cls.pub_obst = rospy.Publisher('/sim/obstacle_odometry', Odometry, queue_size=10)
@@ -58,6 +61,7 @@ class SimBridgeTest(unittest.TestCase):
         rospy.Subscriber('hedge_pos_a', hedge_pos_a, cls._on_hedge_a, queue_size=100)
         rospy.Subscriber('hedge_pos', hedge_pos, cls._on_hedge_pos, queue_size=100)
         rospy.Subscriber('/diagnostics', DiagnosticArray, cls._on_diag, queue_size=20)
+        rospy.Subscriber('/tf', TFMessage, cls._on_tf, queue_size=100)
         rospy.sleep(1.0)   # let connections form before the motion starts
         cls.t0 = rospy.Time.now().to_sec()
         cls.odom_pose = [0.0, 0.0, 0.0]
@@ -94,6 +98,9 @@ class SimBridgeTest(unittest.TestCase):
         odom.twist.twist.linear.x, odom.twist.twist.linear.y = vl * ODOM_SCALE, vt * ODOM_SCALE
         odom.twist.twist.angular.z = w * ODOM_SCALE
         cls.pub_odom.publish(odom)
+        with cls.lock:
+            cls.odom_history.append((stamp.to_sec(), cls.odom_pose[0], cls.odom_pose[1],
+                                     cls.odom_pose[2]))
         for address, (p0, v) in OBSTACLES.items():
             o = Odometry()
             o.header.stamp, o.header.frame_id = stamp, 'map'
@@ -130,6 +137,15 @@ class SimBridgeTest(unittest.TestCase):
             cls.hedge_pos_count += 1
 
     @classmethod
+    def _on_tf(cls, msg):
+        for t in msg.transforms:
+            if (t.header.frame_id, t.child_frame_id) == ('map', 'odom'):
+                r, q = t.transform.translation, t.transform.rotation
+                with cls.lock:
+                    cls.map_to_odom.append((t.header.stamp.to_sec(), r.x, r.y,
+                                            2.0 * math.atan2(q.z, q.w)))
+
+    @classmethod
     def _on_diag(cls, msg):
         with cls.lock:
             cls.diagnostics.append(msg)
@@ -153,6 +169,22 @@ class SimBridgeTest(unittest.TestCase):
         # initial_yaw was given 0.2 rad wrong: heading became observable from motion.
         self.assertLess(yaw_err.max(), 0.1)
         self.assertGreater(rows[-1][7], 0.0, 'position covariance filled')
+
+    def test_map_to_odom_composes_to_ground_truth(self):
+        with self.lock:
+            tfs = [t for t in self.map_to_odom if t[0] - self.t0 >= SETTLE_S]
+            history = list(self.odom_history)
+        self.assertGreater(len(tfs), 0.8 * 50 * MEASURE_S)
+        stamps = np.array([h[0] for h in history])
+        worst = 0.0
+        for stamp, mx, my, myaw in tfs:
+            _, ox, oy, oyaw = history[int(np.argmin(np.abs(stamps - stamp)))]
+            c, s = math.cos(myaw), math.sin(myaw)
+            # map->odom->base_link with the odometry pose of (about) the same instant
+            bx, by = mx + c * ox - s * oy, my + s * ox + c * oy
+            tx, ty, _ = robot_pose(stamp - self.t0)
+            worst = max(worst, math.hypot(bx - tx, by - ty))
+        self.assertLess(worst, 0.035)
 
     def test_obstacle_hedgehogs_have_right_velocity(self):
         with self.lock:
