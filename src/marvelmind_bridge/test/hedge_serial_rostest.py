@@ -180,7 +180,8 @@ class HedgeSerialOnPty(unittest.TestCase):
         self.assertEqual(telemetry.rssi_dbm, -60)
         self.assertEqual((quality.address, quality.quality_percents), (5, 93))
         self.assertEqual((waypoint.total_items, waypoint.item_index, waypoint.movement_type,
-                          waypoint.param1, waypoint.param2, waypoint.param3), (3, 1, 6, 150, -40, 0))
+                          waypoint.param1, waypoint.param2, waypoint.param3),
+                         (3, 1, 6, 150, -40, 0))
 
     def test_3_diagnostics_count_frames_and_errors(self):
         # good frames so far: 5 positions + beacons + 6 packets of test 2 = 12

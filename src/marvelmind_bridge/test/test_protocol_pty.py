@@ -1,4 +1,4 @@
-"""The parser behind a real pty opened with pyserial: raw bytes pass, unplug is seen, replug works."""
+"""The parser behind a real pty opened with pyserial: raw bytes pass, unplug is seen, replug OK."""
 import os
 import threading
 import time

@@ -2,9 +2,10 @@
 
 ROS-free. Frames are ``FF 47 <code u16 LE> <N> <N payload bytes> <CRC16 LE>`` (type 0x4A for the
 device-to-user-device requests such as waypoints); all fields little-endian. The decoded packets
-keep the device's integer units (mm, cm, raw counts) in their field names; the ``*_m``, ``angle_deg``
-and ``upstream_*`` helpers apply exactly the conversions of upstream ``hedge_rcv_bin`` 1.0.13, so
-the ROS adapter (``hedge_serial_node``) only copies values into messages.
+keep the device's integer units (mm, cm, raw counts) in their field names; the ``*_m``,
+``angle_deg`` and ``upstream_*`` helpers apply exactly the conversions of upstream
+``hedge_rcv_bin`` 1.0.13, so the ROS adapter (``hedge_serial_node``) only copies values into
+messages.
 
 ``StreamParser.feed(data)`` accepts any chunking of the byte stream (frames split across reads,
 garbage between frames, corrupted frames) and returns the packets it completed. After a bad CRC or
@@ -302,7 +303,8 @@ def waypoint_ack(hedgehog_address: int, code: int = CODE_WAYPOINT) -> bytes:
 
 
 def encode_position(address: int, x_mm: int, y_mm: int, z_mm: int, timestamp: int,
-                    flags: int = FLAG_TIMESTAMP_MS, orientation_word: int = ORIENTATION_NOT_APPLICABLE,
+                    flags: int = FLAG_TIMESTAMP_MS,
+                    orientation_word: int = ORIENTATION_NOT_APPLICABLE,
                     time_since_emission_ms: int = 0,
                     code: int = CODE_POSITION_MM_REALTIME) -> bytes:
     """Position frame; for 0x0001 the mm values must be whole cm (the wire carries cm)."""
@@ -501,7 +503,7 @@ class StreamParser:
         self._discard(len(self._buffer) if start < 0 else start)
 
     def _next_frame(self):
-        """A decoded packet, _SKIPPED after consuming or dropping bytes, None when more is needed."""
+        """A decoded packet, _SKIPPED after consuming/dropping bytes, None when more is needed."""
         buf = self._buffer
         if not buf:
             return None
