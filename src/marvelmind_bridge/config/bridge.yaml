@@ -9,6 +9,12 @@ pair_angle_offset_deg: 0.0       # hedge_pos_ang.angle (deg) reported when base_
 imu_yaw_offset_rad: 0.0          # added to the hedge_imu_fusion yaw
 initial_yaw: 0.0                 # rad, heading until motion makes it observable (single hedgehog)
 initial_yaw_std_rad: 0.5         # rad, how much to trust initial_yaw
+heading_from_motion: true        # reset a grossly wrong heading from the driven path (heading_source motion)
+heading_reset_rad: 0.6           # rad, disagreement between estimate and motion heading that resets
+heading_reset_confirmations: 2   # consecutive fixes that must show that disagreement
+heading_reset_std_rad: 0.15      # rad, heading uncertainty after a reset
+motion_window_s: 4.0             # s, window of fixes compared with dead-reckoned odometry
+motion_min_distance_m: 0.3       # m, driven chord needed for a motion heading
 position_std_m: 0.02             # fix noise per axis, m
 heading_std_rad: 0.05            # paired-angle / IMU heading noise, rad
 accel_std_m_s2: 0.5              # EKF white linear acceleration noise, m/s^2

@@ -139,12 +139,14 @@ def test_external_heading_corrects_yaw():
     assert ing.robot_estimate(1.0)[0][ITH] == pytest.approx(0.4, abs=0.01)
 
 
-def test_pipeline_from_simulated_hedgehogs_tracks_robot_and_obstacle():
-    """Sim core -> ingest over a circle drive with obstacle 11 at constant velocity."""
+def drive_circle(initial_yaw, seed=2, duration=12.0, heading_from_motion=True):
+    """Sim core -> ingest over a circle drive (start yaw 0.3 rad) with obstacle 11 at constant
+    velocity; returns the ingest and the position errors after 5 s."""
     offset = (0.08, 0.0)
-    sim = HedgehogSimulator(SimConfig(robot_hedgehogs=[RobotHedgehog(5, *offset)], seed=2))
+    sim = HedgehogSimulator(SimConfig(robot_hedgehogs=[RobotHedgehog(5, *offset)], seed=seed))
     ing = HedgeIngest(IngestSettings(robot_hedgehogs=[RobotHedgehog(5, *offset)],
-                                     initial_yaw_rad=0.1))
+                                     initial_yaw_rad=initial_yaw,
+                                     heading_from_motion=heading_from_motion))
     vl, vt, w = 0.15, 0.05, 0.25
     x0, y0, th0 = 1.0, 0.5, 0.3
 
@@ -154,7 +156,7 @@ def test_pipeline_from_simulated_hedgehogs_tracks_robot_and_obstacle():
         return x0 + (vl * ds + vt * dc) / w, y0 + (-vl * dc + vt * ds) / w, th
 
     errors = []
-    for k in range(int(12.0 / 0.02)):
+    for k in range(int(duration / 0.02)):
         t = k * 0.02
         x, y, th = pose(t)
         c, s = math.cos(th), math.sin(th)
@@ -166,16 +168,44 @@ def test_pipeline_from_simulated_hedgehogs_tracks_robot_and_obstacle():
                                        smp.flags, t, smp.angle_deg))
         if t > 5.0:
             est, _ = ing.robot_estimate(t)
-            errors.append(math.hypot(est[IX] - x, est[IY] - y))
-    assert max(errors) < 0.03
+            errors.append((math.hypot(est[IX] - x, est[IY] - y),
+                           abs(math.remainder(est[ITH] - th, 2 * math.pi))))
+    return ing, np.array(errors)
+
+
+def test_pipeline_from_simulated_hedgehogs_tracks_robot_and_obstacle():
+    ing, errors = drive_circle(initial_yaw=0.1)
+    assert errors[:, 0].max() < 0.03
+    assert ing.counts['heading_reset_from_motion'] == 0
     track = ing.tracks.get(11)
     xt, _ = track.predict_to(12.0)
     assert xt[2] == pytest.approx(0.1, abs=0.05)
     assert xt[3] == pytest.approx(0.0, abs=0.05)
 
 
+@pytest.mark.parametrize('wrong_by', [math.pi, -2.0, 1.2])
+def test_heading_wrong_by_far_recovered_from_motion(wrong_by):
+    # The EKF alone stays lost (checked below); the motion check resets the heading.
+    ing, errors = drive_circle(initial_yaw=0.3 + wrong_by, duration=14.0)
+    if abs(wrong_by) > 1.5:     # a smaller error the EKF corrects by itself
+        assert ing.counts['heading_reset_from_motion'] >= 1
+    assert errors[:, 0].max() < 0.03
+    assert errors[:, 1].max() < 0.1
+
+
+def test_without_motion_check_ekf_stays_lost_after_half_turn_error():
+    _, errors = drive_circle(initial_yaw=0.3 + math.pi, duration=14.0, heading_from_motion=False)
+    assert errors[:, 0].max() > 0.1
+
+
+def test_no_heading_reset_with_outliers_and_correct_heading():
+    for seed in range(4):
+        ing, errors = drive_circle(initial_yaw=0.3, seed=seed)
+        assert ing.counts['heading_reset_from_motion'] == 0, seed
+
+
 @pytest.mark.parametrize('field,value', [
-    ('heading_source', 'compass'), ('latency_s', -0.01), ('stale_timeout_s', 0.0),
+    ('heading_source', 'compass'), ('heading_reset_rad', 0.0), ('latency_s', -0.01), ('stale_timeout_s', 0.0),
     ('robot_hedgehogs', [])])
 def test_bad_settings_raise(field, value):
     with pytest.raises(ValueError, match=field):

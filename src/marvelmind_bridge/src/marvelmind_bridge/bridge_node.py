@@ -22,6 +22,7 @@ from . import bridge_params as P
 from .cv_filter import CvSettings
 from .ekf import EkfSettings, IX, IY, ITH, IVL, IVT, IW
 from .ingest import HEADING_IMU_FUSION, HEADING_SOURCES, HedgeIngest, IngestSettings
+from .motion_heading import MotionHeadingSettings
 from .validation import HedgeSample, REJECTION_REASONS, SampleValidator
 
 TOPIC_TYPES = {'hedge_pos_ang': hedge_pos_ang, 'hedge_pos_a': hedge_pos_a, 'hedge_pos': hedge_pos}
@@ -283,7 +284,14 @@ def read_parameters():
         reinit_consistency_m=P.get_float('reinit_consistency_m', 0.15, 0.0, 10.0, low_open=True),
         max_speed_m_s=P.get_float('max_speed_m_s', 1.0, 0.0, 20.0, low_open=True),
         stale_timeout_s=P.get_float('stale_timeout_s', 1.0, 0.01, 600.0),
-        track_other_hedgehogs=P.get_bool('track_other_hedgehogs', True))
+        track_other_hedgehogs=P.get_bool('track_other_hedgehogs', True),
+        heading_from_motion=P.get_bool('heading_from_motion', True),
+        heading_reset_rad=P.get_float('heading_reset_rad', 0.6, 0.05, math.pi),
+        heading_reset_confirmations=P.get_int('heading_reset_confirmations', 2, 1, 100),
+        heading_reset_std_rad=P.get_float('heading_reset_std_rad', 0.15, 1e-3, 10.0))
+    motion_settings = MotionHeadingSettings(
+        window_s=P.get_float('motion_window_s', 4.0, 0.0, 60.0, low_open=True),
+        min_distance_m=P.get_float('motion_min_distance_m', 0.3, 0.0, 10.0, low_open=True))
     ekf_settings = EkfSettings(
         accel_std_m_s2=P.get_float('accel_std_m_s2', 0.5, 0.0, 100.0, low_open=True),
         angular_accel_std_rad_s2=P.get_float('angular_accel_std_rad_s2', 1.5, 0.0, 100.0,
@@ -336,14 +344,15 @@ def read_parameters():
         'base_frame': P.get_str('base_frame', 'base_link'),
         'publish_tf': P.get_bool('publish_tf', True),
     }
-    return settings, validator, ekf_settings, track_settings, opts
+    return settings, validator, ekf_settings, track_settings, motion_settings, opts
 
 
 def main():
     rospy.init_node('hedge_bridge')
     try:
-        settings, validator, ekf_settings, track_settings, opts = read_parameters()
-        ingest = HedgeIngest(settings, validator, ekf_settings, track_settings)
+        settings, validator, ekf_settings, track_settings, motion_settings, opts = \
+            read_parameters()
+        ingest = HedgeIngest(settings, validator, ekf_settings, track_settings, motion_settings)
     except (P.ParameterError, ValueError) as exc:
         rospy.logfatal('hedge_bridge: %s' % exc)
         sys.exit(2)

@@ -131,11 +131,14 @@ class RobotEkf:
         y = hy - (s * offset[0] + c * offset[1])
         self.initialize(t, x, y, theta, theta_std)
 
-    def relocate(self, t: float, hx: float, hy: float, offset: Sequence[float]) -> None:
-        """Re-initialises the position at a fix, keeping heading and velocities (filter lost)."""
+    def relocate(self, t: float, hx: float, hy: float, offset: Sequence[float],
+                 theta: Optional[float] = None, theta_std: Optional[float] = None) -> None:
+        """Re-initialises the position at a fix (filter lost), keeping the body velocities and,
+        unless a new one is given, the heading."""
         x, P = self.state_at(t)
-        theta_std = math.sqrt(max(P[ITH, ITH], 1e-6))
-        self.initialize_from_fix(t, hx, hy, offset, x[ITH], theta_std)
+        if theta is None:
+            theta, theta_std = x[ITH], math.sqrt(max(P[ITH, ITH], 1e-6))
+        self.initialize_from_fix(t, hx, hy, offset, theta, theta_std)
         self._base_x[IVL:] = x[IVL:]
 
     # ---------------------------------------------------------------- measurements

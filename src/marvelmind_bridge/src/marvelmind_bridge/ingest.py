@@ -8,7 +8,9 @@ optional heading measurements and owns
   its mounting offset, with Mahalanobis gating and re-initialisation after consistent rejections,
 - a :class:`~marvelmind_bridge.cv_filter.TrackManager` for every other address,
 - a counter per outcome (each rejection reason, accepted fixes, re-initialisations),
-- stale detection: no valid robot fix for ``stale_timeout_s``.
+- stale detection: no valid robot fix for ``stale_timeout_s``,
+- a heading-from-motion check (:mod:`~marvelmind_bridge.motion_heading`) that resets a heading the
+  EKF cannot recover from by itself (single hedgehog, robot placed with an unknown heading).
 
 All times are seconds of one clock (ROS time in the node). A fix is taken to have been measured
 ``latency_s`` before its receipt; the EKF replays what came after it.
@@ -23,6 +25,7 @@ import numpy as np
 from .cv_filter import CvSettings, TrackManager
 from .ekf import EkfSettings, RobotEkf, ITH, wrap_angle
 from .hedge_sim import RobotHedgehog
+from .motion_heading import MotionHeading, MotionHeadingSettings
 from .validation import (HedgeSample, ReinitMonitor, SampleValidator, REASON_OUTLIER,
                          REJECTION_REASONS)
 
@@ -54,16 +57,25 @@ class IngestSettings:
     max_speed_m_s: float = 1.0
     stale_timeout_s: float = 1.0
     track_other_hedgehogs: bool = True
+    heading_from_motion: bool = True     # reset a grossly wrong heading (heading_source motion)
+    heading_reset_rad: float = 0.6       # disagreement that triggers the reset
+    heading_reset_confirmations: int = 2  # consecutive fixes that must agree before a reset
+    heading_reset_std_rad: float = 0.15  # heading uncertainty after a reset
 
     def validate(self) -> None:
         if self.heading_source not in HEADING_SOURCES:
             raise ValueError('heading_source = %r, accepted: %s'
                              % (self.heading_source, list(HEADING_SOURCES)))
         for name, low, high in (('latency_s', 0.0, 5.0), ('initial_yaw_std_rad', 1e-3, 10.0),
-                                ('stale_timeout_s', 1e-3, 600.0)):
+                                ('stale_timeout_s', 1e-3, 600.0),
+                                ('heading_reset_rad', 0.05, math.pi),
+                                ('heading_reset_std_rad', 1e-3, 10.0)):
             value = getattr(self, name)
             if not (math.isfinite(value) and low <= value <= high):
                 raise ValueError('%s = %r, accepted range %s .. %s' % (name, value, low, high))
+        if int(self.heading_reset_confirmations) < 1:
+            raise ValueError('heading_reset_confirmations = %r, accepted: >= 1'
+                             % self.heading_reset_confirmations)
         if not self.robot_hedgehogs:
             raise ValueError('robot_hedgehogs must not be empty')
 
@@ -74,12 +86,15 @@ class HedgeIngest:
     def __init__(self, settings: IngestSettings = IngestSettings(),
                  validator: Optional[SampleValidator] = None,
                  ekf_settings: EkfSettings = EkfSettings(),
-                 track_settings: CvSettings = CvSettings()):
+                 track_settings: CvSettings = CvSettings(),
+                 motion_settings: MotionHeadingSettings = MotionHeadingSettings()):
         settings.validate()
         self.settings = settings
         self.validator = validator or SampleValidator()
         self.ekf = RobotEkf(ekf_settings)
         self.tracks = TrackManager(track_settings)
+        self.motion = MotionHeading(motion_settings)
+        self._heading_votes = 0
         self.robot_offsets: Dict[int, Tuple[float, float]] = {
             h.address: (h.offset_x_m, h.offset_y_m) for h in settings.robot_hedgehogs}
         self._reinit = ReinitMonitor(settings.reinit_after_rejections,
@@ -89,7 +104,7 @@ class HedgeIngest:
         self.track_counts: Dict[str, int] = {r: 0 for r in REJECTION_REASONS}
         for key in (OUTCOME_ROBOT, OUTCOME_INITIALISED, OUTCOME_REINITIALISED,
                     OUTCOME_IGNORED_ADDRESS, 'relocated_after_stale', 'heading_fix',
-                    'twist', 'twist_too_old'):
+                    'twist', 'twist_too_old', 'heading_reset_from_motion'):
             self.counts[key] = 0
         self.track_counts[OUTCOME_TRACK] = 0
 
@@ -118,6 +133,7 @@ class HedgeIngest:
     def add_twist(self, t: float, v_long: float, v_lat: float, omega: float,
                   std: Sequence[float]) -> bool:
         """Body twist (odometry or command); ignored until the first fix initialised the EKF."""
+        self.motion.add_twist(t, v_long, v_lat, omega)
         if not self.ekf.initialized:
             return False
         if self.ekf.add_twist(t, v_long, v_lat, omega, std):
@@ -160,6 +176,7 @@ class HedgeIngest:
         offset = self.robot_offsets[sample.address]
         heading = self._pair_heading(sample)
         rx = sample.receipt_time_s
+        self.motion.add_fix(t_meas, sample.x_m, sample.y_m, offset)
         if not self.ekf.initialized:
             yaw = self.settings.initial_yaw_rad if heading is None else heading
             yaw_std = self.settings.initial_yaw_std_rad if heading is None else \
@@ -176,6 +193,18 @@ class HedgeIngest:
             self.last_valid_fix_s = rx
             self.counts['relocated_after_stale'] += 1
             self._reinit.accepted()
+            return OUTCOME_REINITIALISED
+        if self._heading_contradicted(t_meas):
+            theta = self.motion.heading_at(t_meas)
+            self.ekf.relocate(t_meas, sample.x_m, sample.y_m, offset, theta,
+                              self.settings.heading_reset_std_rad)
+            self.motion.clear()
+            self._reinit.accepted()
+            self.last_valid_fix_s = rx
+            self.counts['heading_reset_from_motion'] += 1
+            LOG.warning('hedge_bridge: the motion says the heading is %.2f rad, the estimate '
+                        'disagreed by more than %.2f rad: heading reset', theta,
+                        self.settings.heading_reset_rad)
             return OUTCOME_REINITIALISED
         result = self.ekf.add_position(t_meas, sample.x_m, sample.y_m, offset)
         if not result.accepted:
@@ -197,6 +226,25 @@ class HedgeIngest:
             h = self.ekf.add_heading(t_meas, heading)
             self.counts['heading_fix' if h.accepted else h.reason] += 1
         return OUTCOME_ROBOT
+
+    def _heading_contradicted(self, t: float) -> bool:
+        """True once the motion heading disagreed strongly on enough consecutive fixes."""
+        if not (self.settings.heading_from_motion
+                and self.settings.heading_source == HEADING_MOTION):
+            return False
+        theta = self.motion.heading_at(t)
+        if theta is None:
+            self._heading_votes = 0
+            return False
+        estimate = self.ekf.state_at(t)[0][ITH]
+        if abs(wrap_angle(estimate - theta)) <= self.settings.heading_reset_rad:
+            self._heading_votes = 0
+            return False
+        self._heading_votes += 1
+        if self._heading_votes >= self.settings.heading_reset_confirmations:
+            self._heading_votes = 0
+            return True
+        return False
 
     def track_addresses(self) -> List[int]:
         return sorted(self.tracks.tracks)
