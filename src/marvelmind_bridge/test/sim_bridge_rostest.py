@@ -6,9 +6,11 @@ driving a circle with a constant body twist (closed-form pose of ROS time, odome
 fast, like slipping wheels), and /sim/obstacle_odometry for two obstacles at constant velocity.
 sim_hedgehogs turns that into Marvelmind samples (noise, latency, dropouts, outliers, TDMA between
 three hedgehogs) and hedge_bridge must recover the robot pose and the obstacles' velocities.
+With ``~clock_speed`` > 0 the test also publishes /clock (use_sim_time) at that real-time factor.
 """
 import math
 import threading
+import time
 import unittest
 
 import numpy as np
@@ -16,6 +18,7 @@ import rospy
 import rostest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
 from tf2_msgs.msg import TFMessage
 
 from marvelmind_nav.msg import hedge_pos, hedge_pos_a
@@ -45,6 +48,11 @@ class SimBridgeTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         rospy.init_node('sim_bridge_test')
+        speed = rospy.get_param('~clock_speed', 0.0)
+        if speed > 0.0:
+            # Play sim_base's /clock role (use_sim_time is set in the launch file): every node
+            # must run on ROS time, here twice as fast as the wall clock.
+            threading.Thread(target=cls._publish_clock, args=(speed,), daemon=True).start()
         cls.lock = threading.Lock()
         cls.estimates = []       # (stamp, x, y, yaw, vl)
         cls.tracks = {}          # address -> list of (stamp, x, y, vx, vy)
@@ -69,6 +77,17 @@ class SimBridgeTest(unittest.TestCase):
         cls.timer = rospy.Timer(rospy.Duration(0.02), cls._on_tick)
         rospy.sleep(SETTLE_S + MEASURE_S)
         cls.timer.shutdown()
+
+    @staticmethod
+    def _publish_clock(speed):
+        pub = rospy.Publisher('/clock', Clock, queue_size=10)
+        wall0, sim0 = time.time(), 1000.0
+        while not rospy.is_shutdown():
+            try:
+                pub.publish(Clock(clock=rospy.Time.from_sec(sim0 + speed * (time.time() - wall0))))
+            except rospy.ROSException:
+                return      # shutting down
+            time.sleep(0.002)
 
     @classmethod
     def _on_tick(cls, _event):
