@@ -40,6 +40,7 @@ class BridgeInputTest(unittest.TestCase):
         cls.odom_on = True
         cls.velocity = (0.0, 0.0)
         cls.device_ms = 777000
+        cls.boot_s = rospy.Time.now().to_sec()
         cls.pub_fix = rospy.Publisher('hedge_pos_ang', hedge_pos_ang, queue_size=100)
         cls.pub_odom = rospy.Publisher('/odom', Odometry, queue_size=10)
         cls.pub_cmd = rospy.Publisher('/cmd_vel', Twist, queue_size=10)
@@ -66,8 +67,10 @@ class BridgeInputTest(unittest.TestCase):
 
     @classmethod
     def _next_stamp(cls):
+        """Device clock: ms since a made-up wake-up, following ROS time like a real hedgehog."""
         with cls.lock:
-            cls.device_ms += 37
+            now_ms = 777000 + int((rospy.Time.now().to_sec() - cls.boot_s) * 1000.0)
+            cls.device_ms = max(cls.device_ms + 1, now_ms)
             return cls.device_ms
 
     @classmethod

@@ -70,7 +70,12 @@ class SimBridgeTest(unittest.TestCase):
         rospy.Subscriber('hedge_pos', hedge_pos, cls._on_hedge_pos, queue_size=100)
         rospy.Subscriber('/diagnostics', DiagnosticArray, cls._on_diag, queue_size=20)
         rospy.Subscriber('/tf', TFMessage, cls._on_tf, queue_size=100)
-        rospy.sleep(1.0)   # let connections form before the motion starts
+        # Let every connection form before the motion starts (slow on a loaded machine).
+        deadline = time.time() + 15.0
+        while time.time() < deadline and not all(
+                p.get_num_connections() > 0 for p in (cls.pub_truth, cls.pub_odom, cls.pub_obst)):
+            time.sleep(0.05)
+        rospy.sleep(0.5)
         cls.t0 = rospy.Time.now().to_sec()
         cls.odom_pose = [0.0, 0.0, 0.0]
         cls.last_odom_t = None

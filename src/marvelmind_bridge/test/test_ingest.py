@@ -15,14 +15,16 @@ STD = (0.03, 0.03, 0.05)
 
 
 class Feeder:
-    """Sends samples of one address with increasing device stamps."""
+    """Sends samples with increasing device stamps (ms), one device clock per address."""
 
     def __init__(self, ingest):
         self.ingest = ingest
         self.stamp = {}
 
-    def send(self, address, t, x, y, flags=0x02, angle=None):
-        self.stamp[address] = self.stamp.get(address, 1000) + 62
+    def send(self, address, t, x, y, flags=0x02, angle=None, stamp_ms=None):
+        # device clock following the receipt time, like a hedgehog with prompt delivery
+        self.stamp[address] = stamp_ms if stamp_ms is not None else \
+            max(self.stamp.get(address, 0) + 1, 1000 + round(t * 1000.0))
         return self.ingest.add_sample(HedgeSample(address, self.stamp[address], x, y, 0.3, flags,
                                                   t, angle))
 
@@ -202,6 +204,27 @@ def test_no_heading_reset_with_outliers_and_correct_heading():
     for seed in range(4):
         ing, errors = drive_circle(initial_yaw=0.3, seed=seed)
         assert ing.counts['heading_reset_from_motion'] == 0, seed
+
+
+def test_device_timestamps_remove_delivery_jitter():
+    """Fixes measured every 0.1 s but delivered 0..80 ms late: measurement times come out exact."""
+    rng = np.random.default_rng(4)
+    for use_device in (True, False):
+        ing = HedgeIngest(IngestSettings(latency_s=0.0, use_device_timestamps=use_device))
+        f = Feeder(ing)
+        v = 0.3
+        for k in range(60):
+            t_true = k * 0.1
+            delay = 0.0 if k % 10 == 0 else rng.uniform(0.0, 0.08)
+            ing.add_twist(t_true, v, 0.0, 0.0, STD)
+            f.send(5, t_true + delay, 0.2 + v * t_true, 1.0,
+                   stamp_ms=1000 + round(t_true * 1000.0))      # device clock = true time
+        x, _ = ing.robot_estimate(5.9)
+        error = abs(x[IX] - (0.2 + v * 5.9))
+        if use_device:
+            assert error < 0.003
+        else:
+            assert error > 0.005       # receipt stamps make fixes look late, the estimate lags
 
 
 @pytest.mark.parametrize('field,value', [

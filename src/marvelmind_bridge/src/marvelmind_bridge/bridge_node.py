@@ -19,6 +19,7 @@ from nav_msgs.msg import Odometry
 from marvelmind_nav.msg import hedge_imu_fusion, hedge_pos, hedge_pos_a, hedge_pos_ang
 
 from . import bridge_params as P
+from .clock_sync import ClockSyncSettings
 from .cv_filter import CvSettings
 from .ekf import EkfSettings, IX, IY, ITH, IVL, IVT, IW
 from .ingest import HEADING_IMU_FUSION, HEADING_SOURCES, HedgeIngest, IngestSettings
@@ -87,9 +88,12 @@ class HedgeBridgeNode:
             receipt = rospy.Time.now().to_sec()
             address = getattr(msg, 'address', self.opts['hedge_pos_address'])
             angle = getattr(msg, 'angle', None)
+            # Upstream converts 1/64 s stamps (flags bit 1 clear, firmware < V5.20) to ms for
+            # hedge_pos and hedge_pos_a but not for hedge_pos_ang.
+            unit = 1.0 / 64.0 if (topic == 'hedge_pos_ang' and not msg.flags & 0x02) else 0.001
             sample = HedgeSample(int(address), int(msg.timestamp_ms), float(msg.x_m),
                                  float(msg.y_m), float(msg.z_m), int(msg.flags), receipt,
-                                 None if angle is None else float(angle))
+                                 None if angle is None else float(angle), unit)
             with self.lock:
                 outcome = self.ingest.add_sample(sample)
             if outcome in REJECTION_REASONS:
@@ -202,6 +206,7 @@ class HedgeBridgeNode:
             dropped = self.ingest.tracks.drop_silent(now)
             for address in dropped:
                 self.ingest.validator.forget(address)
+                self.ingest.clock.forget(address)
             states = [(a, tr.predict_to(now)) for a, tr in self.ingest.tracks.tracks.items()]
         for address in dropped:
             rospy.loginfo('hedge_bridge: hedgehog %d silent for more than %.1f s: track dropped'
@@ -257,6 +262,7 @@ class HedgeBridgeNode:
                        ('position_std_m', '%.4f' % math.sqrt(max(Pm[IX, IX] + Pm[IY, IY], 0.0))),
                        ('yaw_std_rad', '%.4f' % math.sqrt(max(Pm[ITH, ITH], 0.0)))]
         values += sorted(counts.items())
+        values.append(('device_clock_resets', ing.clock.resets))
         values += [('bad_%s' % k, v) for k, v in sorted(self.bad_input.items())]
         robot.values = [KeyValue(key=k, value=str(v)) for k, v in values]
         others = DiagnosticStatus(name='hedge_bridge: hedgehog tracks', hardware_id='marvelmind',
@@ -285,6 +291,7 @@ def read_parameters():
         max_speed_m_s=P.get_float('max_speed_m_s', 1.0, 0.0, 20.0, low_open=True),
         stale_timeout_s=P.get_float('stale_timeout_s', 1.0, 0.01, 600.0),
         track_other_hedgehogs=P.get_bool('track_other_hedgehogs', True),
+        use_device_timestamps=P.get_bool('use_device_timestamps', True),
         heading_from_motion=P.get_bool('heading_from_motion', True),
         heading_reset_rad=P.get_float('heading_reset_rad', 0.6, 0.05, math.pi),
         heading_reset_confirmations=P.get_int('heading_reset_confirmations', 2, 1, 100),
@@ -344,15 +351,19 @@ def read_parameters():
         'base_frame': P.get_str('base_frame', 'base_link'),
         'publish_tf': P.get_bool('publish_tf', True),
     }
-    return settings, validator, ekf_settings, track_settings, motion_settings, opts
+    clock_settings = ClockSyncSettings(
+        window_s=P.get_float('clock_sync_window_s', 5.0, 0.0, 3600.0, low_open=True),
+        jump_threshold_s=P.get_float('clock_sync_max_delay_s', 0.15, 0.0, 60.0, low_open=True))
+    return settings, validator, ekf_settings, track_settings, motion_settings, clock_settings, opts
 
 
 def main():
     rospy.init_node('hedge_bridge')
     try:
-        settings, validator, ekf_settings, track_settings, motion_settings, opts = \
-            read_parameters()
-        ingest = HedgeIngest(settings, validator, ekf_settings, track_settings, motion_settings)
+        settings, validator, ekf_settings, track_settings, motion_settings, clock_settings, \
+            opts = read_parameters()
+        ingest = HedgeIngest(settings, validator, ekf_settings, track_settings, motion_settings,
+                             clock_settings)
     except (P.ParameterError, ValueError) as exc:
         rospy.logfatal('hedge_bridge: %s' % exc)
         sys.exit(2)

@@ -13,7 +13,9 @@ optional heading measurements and owns
   EKF cannot recover from by itself (single hedgehog, robot placed with an unknown heading).
 
 All times are seconds of one clock (ROS time in the node). A fix is taken to have been measured
-``latency_s`` before its receipt; the EKF replays what came after it.
+``latency_s`` before its receipt; the EKF replays what came after it. The receipt time is
+de-jittered with the device timestamps (:mod:`~marvelmind_bridge.clock_sync`) unless
+``use_device_timestamps`` is off.
 """
 import logging
 import math
@@ -22,6 +24,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .clock_sync import ClockSync, ClockSyncSettings
 from .cv_filter import CvSettings, TrackManager
 from .ekf import EkfSettings, RobotEkf, ITH, wrap_angle
 from .hedge_sim import RobotHedgehog
@@ -57,6 +60,7 @@ class IngestSettings:
     max_speed_m_s: float = 1.0
     stale_timeout_s: float = 1.0
     track_other_hedgehogs: bool = True
+    use_device_timestamps: bool = True   # de-jitter receipt stamps with the device clock
     heading_from_motion: bool = True     # reset a grossly wrong heading (heading_source motion)
     heading_reset_rad: float = 0.6       # disagreement that triggers the reset
     heading_reset_confirmations: int = 2  # consecutive fixes that must agree before a reset
@@ -87,13 +91,15 @@ class HedgeIngest:
                  validator: Optional[SampleValidator] = None,
                  ekf_settings: EkfSettings = EkfSettings(),
                  track_settings: CvSettings = CvSettings(),
-                 motion_settings: MotionHeadingSettings = MotionHeadingSettings()):
+                 motion_settings: MotionHeadingSettings = MotionHeadingSettings(),
+                 clock_settings: ClockSyncSettings = ClockSyncSettings()):
         settings.validate()
         self.settings = settings
         self.validator = validator or SampleValidator()
         self.ekf = RobotEkf(ekf_settings)
         self.tracks = TrackManager(track_settings)
         self.motion = MotionHeading(motion_settings)
+        self.clock = ClockSync(clock_settings)
         self._heading_votes = 0
         self.robot_offsets: Dict[int, Tuple[float, float]] = {
             h.address: (h.offset_x_m, h.offset_y_m) for h in settings.robot_hedgehogs}
@@ -120,7 +126,7 @@ class HedgeIngest:
         if reason is not None:
             counts[reason] += 1
             return reason
-        t_meas = sample.receipt_time_s - self.settings.latency_s
+        t_meas = self._receipt_time(sample) - self.settings.latency_s
         if not is_robot:
             result = self.tracks.add_fix(sample.address, t_meas, sample.x_m, sample.y_m)
             if not result.accepted:
@@ -167,6 +173,12 @@ class HedgeIngest:
         return self.ekf.state_at(t)
 
     # ---------------------------------------------------------------- internals
+    def _receipt_time(self, sample: HedgeSample) -> float:
+        if not self.settings.use_device_timestamps:
+            return sample.receipt_time_s
+        device_time_s = sample.timestamp_ms * sample.timestamp_unit_s
+        return self.clock.receipt_time(sample.address, device_time_s, sample.receipt_time_s)
+
     def _pair_heading(self, sample: HedgeSample) -> Optional[float]:
         if self.settings.heading_source != HEADING_PAIR_ANGLE or sample.angle_deg is None:
             return None

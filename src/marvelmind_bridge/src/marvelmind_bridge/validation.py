@@ -46,6 +46,7 @@ class HedgeSample:
     flags: int
     receipt_time_s: float    # ROS time at which the message was received
     angle_deg: Optional[float] = None   # hedge_pos_ang.angle (degrees), None for other topics
+    timestamp_unit_s: float = 0.001     # 1/64 s for hedge_pos_ang from firmware < V5.20
 
 
 class SampleValidator:
