@@ -182,7 +182,8 @@ def test_out_of_order_replay_equals_in_order_processing():
             else:
                 ekf.add_position(item[1], item[2], item[3])
         return ekf.state_at(0.5)
-    in_order = [('t', 0.1), ('p', 0.15, 1.03, 1.01), ('t', 0.2), ('t', 0.3), ('p', 0.35, 1.06, 1.02),
+    in_order = [('t', 0.1), ('p', 0.15, 1.03, 1.01), ('t', 0.2), ('t', 0.3),
+                ('p', 0.35, 1.06, 1.02),
                 ('t', 0.4)]
     delayed = [('t', 0.1), ('t', 0.2), ('p', 0.15, 1.03, 1.01), ('t', 0.3), ('t', 0.4),
                ('p', 0.35, 1.06, 1.02)]

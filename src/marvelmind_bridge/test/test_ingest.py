@@ -228,7 +228,8 @@ def test_device_timestamps_remove_delivery_jitter():
 
 
 @pytest.mark.parametrize('field,value', [
-    ('heading_source', 'compass'), ('heading_reset_rad', 0.0), ('latency_s', -0.01), ('stale_timeout_s', 0.0),
+    ('heading_source', 'compass'), ('heading_reset_rad', 0.0), ('latency_s', -0.01),
+    ('stale_timeout_s', 0.0),
     ('robot_hedgehogs', [])])
 def test_bad_settings_raise(field, value):
     with pytest.raises(ValueError, match=field):

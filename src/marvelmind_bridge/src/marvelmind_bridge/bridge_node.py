@@ -145,7 +145,8 @@ class HedgeBridgeNode:
         w, x, y, z = q / np.linalg.norm(q)
         yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
         with self.lock:
-            self.ingest.add_heading(rospy.Time.now().to_sec(), yaw + self.opts['imu_yaw_offset_rad'])
+            self.ingest.add_heading(rospy.Time.now().to_sec(),
+                                    yaw + self.opts['imu_yaw_offset_rad'])
 
     def _odometry_alive(self, now):
         return self.last_odom_rx is not None and now - self.last_odom_rx <= \
@@ -247,7 +248,8 @@ class HedgeBridgeNode:
             robot.message = 'no valid fix from robot hedgehog(s) %s yet' % sorted(ing.robot_offsets)
         elif age > ing.settings.stale_timeout_s:
             robot.level = DiagnosticStatus.ERROR
-            robot.message = 'stale: no valid Marvelmind fix for %.1f s, estimate not published' % age
+            robot.message = ('stale: no valid Marvelmind fix for %.1f s, estimate not published'
+                             % age)
         else:
             robot.level = DiagnosticStatus.OK
             robot.message = 'tracking'

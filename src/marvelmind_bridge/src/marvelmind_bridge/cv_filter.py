@@ -103,7 +103,7 @@ class CvTrack:
 
 
 class TrackManager:
-    """One :class:`CvTrack` per hedgehog address, dropped after ``settings.timeout_s`` of silence."""
+    """One :class:`CvTrack` per address, dropped after ``settings.timeout_s`` of silence."""
 
     def __init__(self, settings: CvSettings = CvSettings()):
         settings.validate()

@@ -1,4 +1,6 @@
-"""Simulated Marvelmind hedgehogs: what the upstream driver would publish, from ground truth (ROS-free).
+"""Simulated Marvelmind hedgehogs: what the upstream driver would publish, from ground truth.
+
+ROS-free core of the sim_hedgehogs node.
 
 The ultrasonic system time-shares between mobile beacons (TDMA): slots follow each other at the
 total update rate and go round-robin to the hedgehogs present, so each of N hedgehogs is measured

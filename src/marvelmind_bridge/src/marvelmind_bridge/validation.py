@@ -11,7 +11,7 @@ Every rule returns a named rejection reason so that the node can count each one 
   backwards samples that increase among themselves the device clock is taken to have restarted
   (hedgehogs reset their millisecond clock on wake-up) and the stream is accepted again.
 - ``outlier``: a jump the motion cannot explain (Mahalanobis distance against the filter, decided
-  by the filter, see :class:`ReinitMonitor` for the recovery when the filter is the one that is lost).
+  by the filter; :class:`ReinitMonitor` handles the recovery when the filter is the one lost).
 - ``too_old``: a fix older than the filter's replay buffer.
 """
 import math
