@@ -69,9 +69,11 @@ class HedgeBridgeNode:
         if ingest.settings.heading_source == HEADING_IMU_FUSION:
             rospy.Subscriber('hedge_imu_fusion', hedge_imu_fusion, self._on_imu, queue_size=50)
         self._timers = [
-            rospy.Timer(rospy.Duration(1.0 / opts['rate_hz']), self._on_publish),
-            rospy.Timer(rospy.Duration(1.0 / opts['hedgehogs_rate_hz']), self._on_tracks),
-            rospy.Timer(rospy.Duration(1.0 / opts['diagnostics_rate_hz']), self._on_diagnostics)]
+            rospy.Timer(rospy.Duration(1.0 / opts['rate_hz']), self._guarded(self._on_publish)),
+            rospy.Timer(rospy.Duration(1.0 / opts['hedgehogs_rate_hz']),
+                        self._guarded(self._on_tracks)),
+            rospy.Timer(rospy.Duration(1.0 / opts['diagnostics_rate_hz']),
+                        self._guarded(self._on_diagnostics))]
 
     # ---------------------------------------------------------------- helpers
     def _warn(self, key, text):
@@ -81,6 +83,15 @@ class HedgeBridgeNode:
         if last is None or now - last >= self.opts['warn_throttle_s'] or now < last:
             self._last_warn[key] = now
             rospy.logwarn('hedge_bridge: %s' % text)
+
+    def _guarded(self, callback):
+        """An exception in a rospy.Timer callback ends that timer's thread for good: log instead."""
+        def run(event):
+            try:
+                callback(event)
+            except Exception as exc:
+                self._warn('timer_' + callback.__name__, '%s failed: %r' % (callback.__name__, exc))
+        return run
 
     # ---------------------------------------------------------------- callbacks
     def _on_hedge(self, msg, topic):
@@ -108,6 +119,12 @@ class HedgeBridgeNode:
             self._warn('exception', 'could not process %s message: %r' % (topic, exc))
 
     def _on_odom(self, msg: Odometry):
+        try:
+            self._handle_odom(msg)
+        except Exception as exc:   # never die on input
+            self._warn('odom_exception', 'could not process /odom: %r' % (exc,))
+
+    def _handle_odom(self, msg: Odometry):
         tw, p, q = msg.twist.twist, msg.pose.pose.position, msg.pose.pose.orientation
         values = (tw.linear.x, tw.linear.y, tw.angular.z, p.x, p.y, q.x, q.y, q.z, q.w)
         if not all(math.isfinite(v) for v in values):

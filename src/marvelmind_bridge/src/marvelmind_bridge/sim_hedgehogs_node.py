@@ -75,6 +75,12 @@ class SimHedgehogsNode:
         self.sim.update_obstacle(address, stamp, p.x, p.y, v.x, v.y)
 
     def _on_tick(self, _event) -> None:
+        try:
+            self._emit_due()
+        except Exception as exc:   # a rospy.Timer thread ends on an exception: keep ticking
+            rospy.logwarn_throttle(5.0, 'sim_hedgehogs: tick failed: %r' % (exc,))
+
+    def _emit_due(self) -> None:
         for s in self.sim.step(rospy.Time.now().to_sec()):
             self.pub_ang.publish(hedge_pos_ang(address=s.address, timestamp_ms=s.timestamp_ms,
                                                x_m=s.x_m, y_m=s.y_m, z_m=s.z_m, flags=s.flags,
