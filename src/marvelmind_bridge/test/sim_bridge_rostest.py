@@ -6,7 +6,8 @@ driving a circle with a constant body twist (closed-form pose of ROS time, odome
 fast, like slipping wheels), and /sim/obstacle_odometry for two obstacles at constant velocity.
 sim_hedgehogs turns that into Marvelmind samples (noise, latency, dropouts, outliers, TDMA between
 three hedgehogs) and hedge_bridge must recover the robot pose and the obstacles' velocities.
-With ``~clock_speed`` > 0 the test also publishes /clock (use_sim_time) at that real-time factor.
+With ``~clock_speed`` > 0 the test also publishes /clock (use_sim_time) at that real-time factor;
+``~robot_addresses`` and ``~pair_angle_offset_deg`` describe a paired-hedgehog configuration.
 """
 import math
 import threading
@@ -21,7 +22,7 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from tf2_msgs.msg import TFMessage
 
-from marvelmind_nav.msg import hedge_pos, hedge_pos_a
+from marvelmind_nav.msg import hedge_pos, hedge_pos_ang
 
 BODY_TWIST = (0.15, 0.05, 0.25)           # v_long m/s, v_lat m/s, omega rad/s
 START = (1.0, 0.5, 0.3)                   # x m, y m, yaw rad
@@ -49,6 +50,9 @@ class SimBridgeTest(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node('sim_bridge_test')
         speed = rospy.get_param('~clock_speed', 0.0)
+        cls.robot_addresses = set(rospy.get_param('~robot_addresses', [5]))
+        cls.pair_angle_offset_deg = rospy.get_param('~pair_angle_offset_deg', None)
+        cls.latency_s = rospy.get_param('~latency_s', 0.05)
         if speed > 0.0:
             # Play sim_base's /clock role (use_sim_time is set in the launch file): every node
             # must run on ROS time, here twice as fast as the wall clock.
@@ -66,7 +70,7 @@ class SimBridgeTest(unittest.TestCase):
         cls.pub_obst = rospy.Publisher('/sim/obstacle_odometry', Odometry, queue_size=10)
         rospy.Subscriber('/robot/odometry', Odometry, cls._on_estimate, queue_size=100)
         rospy.Subscriber('/hedgehogs/odometry', Odometry, cls._on_track, queue_size=100)
-        rospy.Subscriber('hedge_pos_a', hedge_pos_a, cls._on_hedge_a, queue_size=100)
+        rospy.Subscriber('hedge_pos_ang', hedge_pos_ang, cls._on_hedge_a, queue_size=100)
         rospy.Subscriber('hedge_pos', hedge_pos, cls._on_hedge_pos, queue_size=100)
         rospy.Subscriber('/diagnostics', DiagnosticArray, cls._on_diag, queue_size=20)
         rospy.Subscriber('/tf', TFMessage, cls._on_tf, queue_size=100)
@@ -235,14 +239,26 @@ class SimBridgeTest(unittest.TestCase):
         with self.lock:
             samples = list(self.hedge_a)
             n_pos = self.hedge_pos_count
-        self.assertEqual({m.address for _, m in samples}, {5, 11, 12})
+        addresses = self.robot_addresses | set(OBSTACLES)
+        self.assertEqual({m.address for _, m in samples}, addresses)
         self.assertTrue(all(m.flags & 0x02 for _, m in samples), 'bit 1: ms timestamps')
-        self.assertTrue(all(m.flags & 0x40 for _, m in samples if m.address != 5))
+        self.assertTrue(all(m.flags & 0x40 for _, m in samples
+                            if m.address not in self.robot_addresses))
         self.assertAlmostEqual(n_pos, len(samples), delta=3, msg='hedge_pos carries every sample')
-        robot = [(rx, m) for rx, m in samples if m.address == 5]
+        first = min(self.robot_addresses)
+        robot = [(rx, m) for rx, m in samples if m.address == first]
         span = robot[-1][0] - robot[0][0]
         rate = (len(robot) - 1) / span
-        self.assertAlmostEqual(rate, 16.0 / 3.0, delta=0.5, msg='TDMA: 16 Hz shared by three')
+        self.assertAlmostEqual(rate, 16.0 / len(addresses), delta=0.5,
+                               msg='TDMA: 16 Hz shared by all hedgehogs')
+        for rx, m in samples:
+            if m.address not in self.robot_addresses or self.pair_angle_offset_deg is None:
+                self.assertEqual(m.angle, 0.0)
+            elif not m.flags & 0x01:
+                # the pair's angle is in degrees: heading at the measurement plus the offset
+                expected = math.degrees(robot_pose(rx - self.latency_s - self.t0)[2]) + \
+                    self.pair_angle_offset_deg
+                self.assertLess(abs((m.angle - expected + 180.0) % 360.0 - 180.0), 3.0)
         stamps = [m.timestamp_ms for _, m in robot]
         self.assertTrue(all(b > a for a, b in zip(stamps, stamps[1:])))
         self.assertAlmostEqual((stamps[-1] - stamps[0]) / 1000.0, span, delta=0.1)
