@@ -231,8 +231,9 @@ class SimBridgeTest(unittest.TestCase):
                       for stamp, x, y, _vx, _vy, _var in rows]
             rospy.loginfo('hedgehog %d: velocity (%.3f, %.3f) m/s, position error median %.4f '
                           'max %.4f m' % (address, vx, vy, np.median(errors), max(errors)))
-            self.assertLess(np.median(errors), 0.03)
-            self.assertLess(max(errors), 0.08)
+            # 4..5 fixes/s per obstacle with 2 cm noise, predicted to the publication time
+            self.assertLess(np.median(errors), 0.04)
+            self.assertLess(max(errors), 0.12)
             self.assertTrue(all(r[5] > 0.0 for r in rows), 'velocity covariance filled')
 
     def test_sim_wire_format_like_upstream(self):

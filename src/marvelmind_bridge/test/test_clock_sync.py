@@ -33,10 +33,11 @@ def test_device_clock_restart_detected_after_confirmations():
     sync = ClockSync(ClockSyncSettings(jump_threshold_s=0.15, jump_confirmations=3))
     for k in range(10):
         sync.receipt_time(5, 500.0 + 0.1 * k, 100.0 + 0.1 * k)
-    # wake-up: device clock restarts at 0 while ROS time goes on
-    assert sync.receipt_time(5, 0.0, 101.0) == 101.0
-    assert sync.receipt_time(5, 0.1, 101.1) == 101.1
-    assert sync.receipt_time(5, 0.2, 101.2) == 101.2       # third misfit: start over
+    # wake-up: device clock restarts at 0 while ROS time goes on; the first misfits keep the old
+    # offset (-400 s: far in the past, the filters drop them as too old) ...
+    assert sync.receipt_time(5, 0.0, 101.0) == pytest.approx(-400.0)
+    assert sync.receipt_time(5, 0.1, 101.1) == pytest.approx(-399.9)
+    assert sync.receipt_time(5, 0.2, 101.2) == 101.2       # ... the third one starts over
     assert sync.resets == 1
     assert sync.receipt_time(5, 0.3, 101.35) == pytest.approx(101.3)
 
@@ -48,7 +49,16 @@ def test_rate_mismatch_error_stays_bounded():
         receipt = 100.0 + 0.1 * k
         device = 0.05 * k          # a bag played at twice the recorded speed
         worst = max(worst, receipt - sync.receipt_time(5, device, receipt))
-    assert worst <= 0.15 + 1e-9
+    assert worst <= 0.15 + 3 * 0.05 + 1e-9    # threshold + drift over the confirmations
+
+
+def test_single_delayed_sample_gets_the_undelayed_time():
+    sync = ClockSync(ClockSyncSettings(jump_threshold_s=0.15))
+    for k in range(10):
+        sync.receipt_time(5, 0.1 * k, 100.0 + 0.1 * k)
+    assert sync.receipt_time(5, 1.0, 101.6) == pytest.approx(101.0)   # 0.6 s late
+    assert sync.receipt_time(5, 1.1, 101.1) == pytest.approx(101.1)
+    assert sync.resets == 0
 
 
 def test_forget_and_bad_settings():

@@ -131,6 +131,48 @@ def test_pair_angle_heading_in_degrees_with_offset():
     assert ing.counts['heading_fix'] == 19
 
 
+def test_consistent_rejected_headings_reset_the_heading():
+    ing = HedgeIngest(IngestSettings(heading_source='imu_fusion', reinit_after_rejections=3))
+    f = Feeder(ing)
+    stationary(ing, f, 1.0)
+    assert not ing.add_heading(1.0, 2.0)           # 2 rad away from the estimate (0)
+    assert not ing.add_heading(1.1, 2.01)
+    assert not ing.add_heading(1.2, 1.99)          # third consistent one resets
+    assert ing.counts['heading_reset_from_sensor'] == 1
+    assert ing.robot_estimate(1.2)[0][ITH] == pytest.approx(1.99)
+    assert ing.add_heading(1.3, 2.0)
+
+
+def test_scattered_rejected_headings_do_not_reset():
+    ing = HedgeIngest(IngestSettings(heading_source='imu_fusion', reinit_after_rejections=3))
+    f = Feeder(ing)
+    stationary(ing, f, 1.0)
+    for k, theta in enumerate((2.0, -2.0, 3.0, -2.5, 2.5)):
+        assert not ing.add_heading(1.0 + 0.1 * k, theta)
+    assert ing.counts['heading_reset_from_sensor'] == 0
+
+
+def test_rejected_pair_fixes_compared_at_base_link():
+    """The two hedgehogs of a pair 0.3 m apart: their rejected fixes agree once the offsets are
+    removed, so a kidnapped pair re-initialises after reinit_after_rejections fixes."""
+    pair = [RobotHedgehog(5, 0.15, 0.0), RobotHedgehog(6, -0.15, 0.0)]
+    ing = HedgeIngest(IngestSettings(robot_hedgehogs=pair, reinit_after_rejections=4,
+                                     reinit_consistency_m=0.05))
+    f = Feeder(ing)
+    t = 0.0
+    for k in range(20):
+        ing.add_twist(t, 0.0, 0.0, 0.0, STD)
+        f.send(5 if k % 2 else 6, t, 1.0 + (0.15 if k % 2 else -0.15), 1.0)
+        t = round(t + 0.0625, 6)
+    outcomes = []
+    for k in range(4):      # kidnapped 0.5 m along y
+        ing.add_twist(t, 0.0, 0.0, 0.0, STD)
+        outcomes.append(f.send(5 if k % 2 else 6, t, 1.0 + (0.15 if k % 2 else -0.15), 1.5))
+        t = round(t + 0.0625, 6)
+    assert outcomes == ['outlier'] * 3 + [OUTCOME_REINITIALISED]
+    assert ing.robot_estimate(t)[0][IY] == pytest.approx(1.5, abs=1e-6)
+
+
 def test_external_heading_corrects_yaw():
     ing = HedgeIngest(IngestSettings(heading_source='imu_fusion', initial_yaw_rad=0.0))
     f = Feeder(ing)

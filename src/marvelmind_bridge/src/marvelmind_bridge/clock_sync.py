@@ -6,9 +6,11 @@ the Dashboard's wall clock for real-time packets), never ROS time. The differenc
 window is the offset plus the smallest delay, so ``device_time + min(receipt - device_time)`` is
 the time the fix would have been received without queueing, scheduling or transport hiccups.
 A device clock restart (wake-up) or jump shows up as a lasting change of the difference: after a
-few consecutive samples that no longer fit, the estimate starts over; a sample that does not fit
-keeps its receipt stamp. So does a device clock that runs at another rate than ROS time (a bag
-played faster, say): the error stays bounded by ``jump_threshold_s``.
+few consecutive samples that no longer fit, the estimate starts over (the misfits before that get
+the old offset, which puts a restarted clock's first samples far in the past, where the filters
+reject them as too old). A device clock that runs at another rate than ROS time (a bag played
+faster, say) keeps restarting the estimate, so the error stays bounded by about
+``jump_threshold_s`` plus the drift over ``jump_confirmations`` samples.
 """
 from collections import deque
 from dataclasses import dataclass
@@ -50,7 +52,8 @@ class ClockSync:
             if diff > current + self.settings.jump_threshold_s:
                 self._misfits[address] = self._misfits.get(address, 0) + 1
                 if self._misfits[address] < self.settings.jump_confirmations:
-                    return receipt_s      # unexplained for now: fall back to the receipt stamp
+                    # Most likely one delayed sample, exactly what the minimum corrects.
+                    return device_time_s + current
                 history.clear()
                 self.resets += 1
             self._misfits[address] = 0

@@ -141,6 +141,16 @@ class RobotEkf:
         self.initialize_from_fix(t, hx, hy, offset, theta, theta_std)
         self._base_x[IVL:] = x[IVL:]
 
+    def reset_heading(self, t: float, theta: float, theta_std: float) -> None:
+        """Replaces the heading at time t (heading measurements say the filter is lost)."""
+        x, P = self.state_at(t)
+        x[ITH] = wrap_angle(theta)
+        P[ITH, :] = 0.0
+        P[:, ITH] = 0.0
+        P[ITH, ITH] = theta_std ** 2
+        self._base_t, self._base_x, self._base_P = float(t), x, P
+        self._events = []
+
     # ---------------------------------------------------------------- measurements
     def add_twist(self, t: float, v_long: float, v_lat: float, omega: float,
                   std: Sequence[float]) -> bool:

@@ -105,12 +105,16 @@ class HedgeIngest:
             h.address: (h.offset_x_m, h.offset_y_m) for h in settings.robot_hedgehogs}
         self._reinit = ReinitMonitor(settings.reinit_after_rejections,
                                      settings.reinit_consistency_m, settings.max_speed_m_s)
+        # Rejected heading measurements that agree with each other: the heading is what's lost.
+        # Angles go in as (cos, sin) points: 0.2 rad apart is about 0.2 "m" apart.
+        self._heading_reinit = ReinitMonitor(settings.reinit_after_rejections, 0.2, 2.0)
         self.last_valid_fix_s: Optional[float] = None
         self.counts: Dict[str, int] = {r: 0 for r in REJECTION_REASONS}
         self.track_counts: Dict[str, int] = {r: 0 for r in REJECTION_REASONS}
         for key in (OUTCOME_ROBOT, OUTCOME_INITIALISED, OUTCOME_REINITIALISED,
                     OUTCOME_IGNORED_ADDRESS, 'relocated_after_stale', 'heading_fix',
-                    'twist', 'twist_too_old', 'heading_reset_from_motion'):
+                    'twist', 'twist_too_old', 'heading_reset_from_motion',
+                    'heading_reset_from_sensor'):
             self.counts[key] = 0
         self.track_counts[OUTCOME_TRACK] = 0
 
@@ -152,12 +156,23 @@ class HedgeIngest:
         """External heading (IMU fusion yaw, radians); gated like a fix."""
         if not self.ekf.initialized:
             return False
+        return self._heading_measurement(t, theta, std)
+
+    def _heading_measurement(self, t: float, theta: float, std: Optional[float] = None) -> bool:
         result = self.ekf.add_heading(t, theta, std)
         if result.accepted:
+            self._heading_reinit.accepted()
             self.counts['heading_fix'] += 1
-        else:
-            self.counts[result.reason] += 1
-        return result.accepted
+            return True
+        self.counts[result.reason] += 1
+        if result.reason == REASON_OUTLIER and self._heading_reinit.rejected(
+                t, math.cos(theta), math.sin(theta)):
+            self.ekf.reset_heading(t, theta, self.ekf.settings.heading_std_rad)
+            self.counts['heading_reset_from_sensor'] += 1
+            LOG.warning('hedge_bridge: %d consistent heading measurements disagreed with the '
+                        'estimate: heading reset to %.3f rad', self._heading_reinit.required,
+                        theta)
+        return False
 
     # ---------------------------------------------------------------- outputs
     def is_stale(self, now: float) -> bool:
@@ -218,11 +233,18 @@ class HedgeIngest:
                         'disagreed by more than %.2f rad: heading reset', theta,
                         self.settings.heading_reset_rad)
             return OUTCOME_REINITIALISED
+        if heading is not None:
+            # First, so that a heading reset can rescue the position fixes it would spoil.
+            self._heading_measurement(t_meas, heading)
         result = self.ekf.add_position(t_meas, sample.x_m, sample.y_m, offset)
         if not result.accepted:
             self.counts[result.reason] += 1
-            if result.reason == REASON_OUTLIER and self._reinit.rejected(t_meas, sample.x_m,
-                                                                          sample.y_m):
+            # Compare base_link positions, so the fixes of a pair's two hedgehogs agree.
+            yaw = self.ekf.state_at(t_meas)[0][ITH]
+            c, s = math.cos(yaw), math.sin(yaw)
+            bx = sample.x_m - (c * offset[0] - s * offset[1])
+            by = sample.y_m - (s * offset[0] + c * offset[1])
+            if result.reason == REASON_OUTLIER and self._reinit.rejected(t_meas, bx, by):
                 self.ekf.relocate(t_meas, sample.x_m, sample.y_m, offset)
                 self.last_valid_fix_s = rx
                 self.counts[OUTCOME_REINITIALISED] += 1
@@ -234,9 +256,6 @@ class HedgeIngest:
         self._reinit.accepted()
         self.last_valid_fix_s = rx
         self.counts[OUTCOME_ROBOT] += 1
-        if heading is not None:
-            h = self.ekf.add_heading(t_meas, heading)
-            self.counts['heading_fix' if h.accepted else h.reason] += 1
         return OUTCOME_ROBOT
 
     def _heading_contradicted(self, t: float) -> bool:
