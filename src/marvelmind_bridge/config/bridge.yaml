@@ -5,8 +5,9 @@ topics: [hedge_pos_ang]          # driver topics to read (relative names): hedge
 hedge_pos_address: 5             # address assumed for hedge_pos (it carries none)
 latency_s: 0.05                  # emission -> receipt of a fix, s (Marvelmind: 12 ms .. 150 ms without averaging)
 use_device_timestamps: true      # de-jitter receipt stamps with the device clock (never used as ROS time)
-clock_sync_window_s: 5.0         # s, running-minimum window of receipt - device time
-clock_sync_max_delay_s: 0.15     # s, a sample this much later than the best one keeps its receipt stamp
+clock_sync_window_s: 5.0         # s, window of receipt - device time
+clock_sync_max_delay_s: 0.15     # s, 3 samples in a row this much later than usual: device clock restarted
+clock_sync_quantile: 0.2         # low quantile of receipt - device time taken as offset (0 = minimum)
 heading_source: motion           # motion | pair_angle | imu_fusion
 pair_angle_offset_deg: 0.0       # hedge_pos_ang.angle (deg) reported when base_link yaw is 0
 imu_yaw_offset_rad: 0.0          # added to the hedge_imu_fusion yaw

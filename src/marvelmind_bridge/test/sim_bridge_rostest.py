@@ -84,6 +84,11 @@ class SimBridgeTest(unittest.TestCase):
         cls.odom_pose = [0.0, 0.0, 0.0]
         cls.last_odom_t = None
         cls.timer = rospy.Timer(rospy.Duration(0.02), cls._on_tick)
+        # The settling time counts from the bridge's first estimate, not from the launch.
+        deadline = time.time() + 15.0
+        while time.time() < deadline and not cls.estimates:
+            time.sleep(0.05)
+        cls.t_first_estimate = rospy.Time.now().to_sec()
         rospy.sleep(SETTLE_S + MEASURE_S)
         cls.timer.shutdown()
 
@@ -180,7 +185,7 @@ class SimBridgeTest(unittest.TestCase):
 
     def test_robot_estimate_within_3cm_while_moving(self):
         with self.lock:
-            rows = [e for e in self.estimates if e[0] - self.t0 >= SETTLE_S]
+            rows = [e for e in self.estimates if e[0] - self.t_first_estimate >= SETTLE_S]
         self.assertGreater(len(rows), 0.8 * 50 * MEASURE_S, 'about 50 Hz of /robot/odometry')
         self.assertEqual((rows[0][5], rows[0][6]), ('map', 'base_link'))
         pos_err, yaw_err = [], []
@@ -200,7 +205,7 @@ class SimBridgeTest(unittest.TestCase):
 
     def test_map_to_odom_composes_to_ground_truth(self):
         with self.lock:
-            tfs = [t for t in self.map_to_odom if t[0] - self.t0 >= SETTLE_S]
+            tfs = [t for t in self.map_to_odom if t[0] - self.t_first_estimate >= SETTLE_S]
             history = list(self.odom_history)
         self.assertGreater(len(tfs), 0.8 * 50 * MEASURE_S)
         stamps = np.array([h[0] for h in history])
@@ -220,7 +225,8 @@ class SimBridgeTest(unittest.TestCase):
         self.assertEqual(sorted(tracks), ['hedgehog_11', 'hedgehog_12'],
                          'one track per obstacle address, none for the robot hedgehog 5')
         for address, (p0, v) in OBSTACLES.items():
-            rows = [r for r in tracks['hedgehog_%d' % address] if r[0] - self.t0 >= SETTLE_S]
+            rows = [r for r in tracks['hedgehog_%d' % address]
+                    if r[0] - self.t_first_estimate >= SETTLE_S]
             self.assertGreater(len(rows), 5.0 * MEASURE_S)
             vx = np.mean([r[3] for r in rows])
             vy = np.mean([r[4] for r in rows])
@@ -252,13 +258,17 @@ class SimBridgeTest(unittest.TestCase):
         rate = (len(robot) - 1) / span
         self.assertAlmostEqual(rate, 16.0 / len(addresses), delta=0.5,
                                msg='TDMA: 16 Hz shared by all hedgehogs')
+        # Measurement times from the device clock (its offset = the least-delayed sample).
+        offset = min(rx - m.timestamp_ms / 1000.0 for rx, m in samples) - self.latency_s
         for rx, m in samples:
             if m.address not in self.robot_addresses or self.pair_angle_offset_deg is None:
                 self.assertEqual(m.angle, 0.0)
             elif not m.flags & 0x01:
                 # the pair's angle is in degrees: heading at the measurement plus the offset
-                expected = math.degrees(robot_pose(rx - self.latency_s - self.t0)[2]) + \
+                t_meas = m.timestamp_ms / 1000.0 + offset
+                expected = math.degrees(robot_pose(t_meas - self.t0)[2]) + \
                     self.pair_angle_offset_deg
+                # within 3 deg (radians would be off by tens of degrees)
                 self.assertLess(abs((m.angle - expected + 180.0) % 360.0 - 180.0), 3.0)
         stamps = [m.timestamp_ms for _, m in robot]
         self.assertTrue(all(b > a for a, b in zip(stamps, stamps[1:])))

@@ -5,15 +5,25 @@ import pytest
 from marvelmind_bridge.clock_sync import ClockSync, ClockSyncSettings
 
 
+def test_one_sample_stamped_too_early_does_not_shift_the_others():
+    sync = ClockSync()
+    for k in range(40):
+        device = 0.125 * k
+        early = 0.3 if k == 20 else 0.0      # a receiver whose clock lagged once
+        out = sync.receipt_time(5, device, 100.0 + device + 0.01 - early)
+        if k > 20:
+            assert out == pytest.approx(100.0 + device + 0.01, abs=1e-9)
+
+
 def test_running_minimum_removes_jitter():
     sync = ClockSync()
     rng = np.random.default_rng(0)
     offset = 1234.5            # ROS time - device time
     for k in range(50):
         device = 10.0 + 0.125 * k
-        delay = 0.002 if k % 7 == 0 else rng.uniform(0.002, 0.06)
+        delay = 0.002 if k % 3 == 0 else rng.uniform(0.002, 0.06)
         out = sync.receipt_time(5, device, device + offset + delay)
-        if k >= 7:
+        if k >= 10:
             assert out == pytest.approx(device + offset + 0.002, abs=1e-9)
 
 
@@ -66,6 +76,7 @@ def test_forget_and_bad_settings():
     sync.receipt_time(5, 0.0, 100.0)
     sync.forget(5)
     assert sync.receipt_time(5, 0.1, 200.0) == 200.0
-    for field in ('window_s', 'jump_threshold_s', 'jump_confirmations'):
+    for field, value in (('window_s', 0), ('jump_threshold_s', 0), ('jump_confirmations', 0),
+                         ('quantile', 1.0)):
         with pytest.raises(ValueError, match=field):
-            ClockSync(ClockSyncSettings(**{field: 0}))
+            ClockSync(ClockSyncSettings(**{field: value}))

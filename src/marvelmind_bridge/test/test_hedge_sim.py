@@ -82,6 +82,17 @@ def test_ground_truth_extrapolated_to_slot_time():
     assert s[0].y_m == pytest.approx(1.0 - 0.2 * 0.0625)
 
 
+def test_late_tick_measures_slot_before_newest_ground_truth():
+    sim = HedgehogSimulator(SimConfig(latency_s=0.0, **CLEAN))
+    sim.update_robot(0.0, 1.0, 1.0, 0.0, 0.5, 0.0, 0.0)
+    sim.step(0.0)
+    # the tick for the 0.0625 s slot comes late, after ground truth of 0.1 s arrived
+    sim.update_robot(0.1, 1.05, 1.0, 0.0, 0.5, 0.0, 0.0)
+    s = sim.step(0.1)
+    assert len(s) == 1
+    assert s[0].x_m == pytest.approx(1.0 + 0.5 * 0.0625)
+
+
 def test_noise_std_and_seed_reproducibility():
     cfg = SimConfig(noise_std_m=0.02, dropouts_enabled=False, outliers_enabled=False, seed=11)
     a = run(HedgehogSimulator(cfg), 30.0)

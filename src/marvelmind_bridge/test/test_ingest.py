@@ -249,7 +249,7 @@ def test_no_heading_reset_with_outliers_and_correct_heading():
 
 
 def test_device_timestamps_remove_delivery_jitter():
-    """Fixes measured every 0.1 s but delivered 0..80 ms late: measurement times come out exact."""
+    """Fixes measured every 0.1 s, two in three delivered up to 80 ms late: times come out exact."""
     rng = np.random.default_rng(4)
     for use_device in (True, False):
         ing = HedgeIngest(IngestSettings(latency_s=0.0, use_device_timestamps=use_device))
@@ -257,7 +257,7 @@ def test_device_timestamps_remove_delivery_jitter():
         v = 0.3
         for k in range(60):
             t_true = k * 0.1
-            delay = 0.0 if k % 10 == 0 else rng.uniform(0.0, 0.08)
+            delay = 0.0 if k % 3 == 0 else rng.uniform(0.0, 0.08)
             ing.add_twist(t_true, v, 0.0, 0.0, STD)
             f.send(5, t_true + delay, 0.2 + v * t_true, 1.0,
                    stamp_ms=1000 + round(t_true * 1000.0))      # device clock = true time

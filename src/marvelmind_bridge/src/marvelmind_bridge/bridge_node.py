@@ -372,7 +372,8 @@ def read_parameters():
     }
     clock_settings = ClockSyncSettings(
         window_s=P.get_float('clock_sync_window_s', 5.0, 0.0, 3600.0, low_open=True),
-        jump_threshold_s=P.get_float('clock_sync_max_delay_s', 0.15, 0.0, 60.0, low_open=True))
+        jump_threshold_s=P.get_float('clock_sync_max_delay_s', 0.15, 0.0, 60.0, low_open=True),
+        quantile=P.get_float('clock_sync_quantile', 0.2, 0.0, 0.9))
     return settings, validator, ekf_settings, track_settings, motion_settings, clock_settings, opts
 
 

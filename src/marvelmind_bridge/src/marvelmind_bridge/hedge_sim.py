@@ -151,12 +151,18 @@ class HedgehogSimulator:
         self._pending = [s for s in self._pending if s.emit_time_s > now]
         return due
 
+    def _clamped_dt(self, t: float, truth: _Truth) -> float:
+        # Negative when a late tick measures a slot older than the newest ground truth: going
+        # back along the twist is as right as going forward.
+        limit = self.config.ground_truth_timeout_s
+        return min(max(t - truth.t, -limit), limit)
+
     def _truth_point(self, address: int, t: float) -> Optional[Tuple[float, float, float]]:
         """(x, y, yaw) of the hedgehog at t, extrapolated from the latest ground truth."""
         for h in self.config.robot_hedgehogs:
             if h.address == address:
                 tr = self._robot
-                dt = min(max(t - tr.t, 0.0), self.config.ground_truth_timeout_s)
+                dt = self._clamped_dt(t, tr)
                 yaw = tr.yaw + tr.omega * dt
                 c, s = math.cos(yaw), math.sin(yaw)
                 return (tr.x + tr.vx * dt + c * h.offset_x_m - s * h.offset_y_m,
@@ -164,7 +170,7 @@ class HedgehogSimulator:
         tr = self._obstacles.get(address)
         if tr is None:
             return None
-        dt = min(max(t - tr.t, 0.0), self.config.ground_truth_timeout_s)
+        dt = self._clamped_dt(t, tr)
         return tr.x + tr.vx * dt, tr.y + tr.vy * dt, 0.0
 
     def _measure_slot(self, t: float) -> None:
