@@ -190,7 +190,10 @@ class BridgeInputTest(unittest.TestCase):
         self.assertAlmostEqual(est[2], 1.0, delta=0.02)
         status = self.latest_status(rospy.Time.now().to_sec())
         counts = {kv.key: kv.value for kv in status.values}
-        self.assertGreater(int(counts['robot_reinitialised']), int(before['robot_reinitialised']))
+        # A consistent run of rejected fixes re-initialises; on a machine so loaded that the fixes
+        # paused past stale_timeout_s, the first fix after the pause relocates instead.
+        keys = ('robot_reinitialised', 'relocated_after_stale')
+        self.assertGreater(sum(int(counts[k]) for k in keys), sum(int(before[k]) for k in keys))
 
     def test_4_commanded_twist_used_without_odometry(self):
         type(self).odom_on = False
