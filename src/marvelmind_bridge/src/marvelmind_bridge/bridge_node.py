@@ -5,6 +5,13 @@ ROS adapter around :class:`marvelmind_bridge.ingest.HedgeIngest`: subscribes the
 arrives) and optionally hedge_imu_fusion; publishes /robot/odometry, /robot/pose, tf map -> odom,
 /hedgehogs/odometry and /diagnostics. See README.md for every parameter.
 """
+import os
+
+# OpenBLAS worker threads busy-wait between the filter's tiny matrix products and burn a
+# core each in a multi-threaded rospy node; set before numpy is first imported.
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+os.environ.setdefault('OMP_NUM_THREADS', '1')
+
 import math
 import sys
 import threading

@@ -5,6 +5,13 @@ Reads the robot's ground truth (/sim/ground_truth) and the moving obstacles' gro
 hedge_pos_ang, hedge_pos_a and hedge_pos, what the hedgehogs would report (see
 :mod:`marvelmind_bridge.hedge_sim` for the TDMA, noise, latency, dropout and outlier model).
 """
+import os
+
+# OpenBLAS worker threads busy-wait between the filter's tiny matrix products and burn a
+# core each in a multi-threaded rospy node; set before numpy is first imported.
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+os.environ.setdefault('OMP_NUM_THREADS', '1')
+
 import math
 import sys
 
