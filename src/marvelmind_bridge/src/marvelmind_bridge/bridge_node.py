@@ -5,6 +5,13 @@ ROS adapter around :class:`marvelmind_bridge.ingest.HedgeIngest`: subscribes the
 arrives) and optionally hedge_imu_fusion; publishes /robot/odometry, /robot/pose, tf map -> odom,
 /hedgehogs/odometry and /diagnostics. See README.md for every parameter.
 """
+import os
+
+# OpenBLAS worker threads busy-wait between the filter's tiny matrix products and burn a
+# core each in a multi-threaded rospy node; set before numpy is first imported.
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+os.environ.setdefault('OMP_NUM_THREADS', '1')
+
 import math
 import sys
 import threading
@@ -372,7 +379,8 @@ def read_parameters():
     }
     clock_settings = ClockSyncSettings(
         window_s=P.get_float('clock_sync_window_s', 5.0, 0.0, 3600.0, low_open=True),
-        jump_threshold_s=P.get_float('clock_sync_max_delay_s', 0.15, 0.0, 60.0, low_open=True))
+        jump_threshold_s=P.get_float('clock_sync_max_delay_s', 0.15, 0.0, 60.0, low_open=True),
+        quantile=P.get_float('clock_sync_quantile', 0.2, 0.0, 0.9))
     return settings, validator, ekf_settings, track_settings, motion_settings, clock_settings, opts
 
 
