@@ -1,0 +1,260 @@
+"""ROS-free obstacle tracking: static obstacles from configuration plus moving obstacles tracked
+from hedgehog position estimates, with staleness, uncertainty inflation and the reach rule.
+
+Rules (documented in the package README, section "Nodes / obstacle_tracker"):
+
+* Staleness: a moving track whose last update is older than ``track_timeout_s`` is dropped
+  (removed from the output and forgotten) and counted in ``stale_drops``.
+* Prediction to the output time: a track's position is extrapolated at its constant velocity from
+  its last update to the publication time (at most ``track_timeout_s`` ahead), so the controller
+  sees where the obstacle is now, not where it was when the last fix arrived.
+* Inflation: ``effective_radius = radius + min(inflation_sigmas * sigma_max, max_inflation_m)``
+  where ``sigma_max`` is the square root of the largest eigenvalue of the 2 x 2 position
+  covariance. Static obstacles carry their configured covariance (normally zero).
+* Reach: with a known robot position and ``reach_m > 0``, an obstacle is left out when its
+  clearance from the robot, ``||p_obs - p_robot|| - effective_radius - robot_radius``, exceeds
+  ``reach_m + speed_obs * reach_horizon_s`` (the obstacle may move towards the robot during the
+  horizon). Remaining obstacles are ordered by clearance and, with ``max_obstacles > 0``, only the
+  nearest ``max_obstacles`` are kept (the controller has a fixed number of obstacle slots).
+"""
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+LOG = logging.getLogger('rosout')
+
+STATIC_ID_BASE = 1000
+
+
+@dataclass
+class TrackedObstacle:
+    """One obstacle as published on /obstacles (all SI, map frame)."""
+    id: int
+    x: float                     # m
+    y: float                     # m
+    vx: float = 0.0              # m/s
+    vy: float = 0.0              # m/s
+    radius: float = 0.05         # physical radius [m]
+    effective_radius: float = 0.05   # radius + inflation [m]
+    covariance: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # xx, xy, yx, yy [m^2]
+    is_static: bool = True
+    stamp: float = 0.0           # time of the last measurement [s]
+
+    @property
+    def speed(self):
+        return math.hypot(self.vx, self.vy)
+
+
+@dataclass
+class TrackerConfig:
+    """Settings of the tracker; see the module docstring for the rules they drive."""
+    static_obstacles: List[TrackedObstacle] = field(default_factory=list)
+    radius_by_address: Dict[int, float] = field(default_factory=dict)  # m, per hedgehog address
+    track_timeout_s: float = 1.0
+    inflation_sigmas: float = 2.0    # multiples of the position standard deviation [-]
+    max_inflation_m: float = 0.10
+    robot_radius_m: float = 0.235
+    reach_m: float = 0.0             # 0 disables the reach rule
+    reach_horizon_s: float = 2.0
+    max_obstacles: int = 0           # 0 keeps every obstacle
+
+    def validate(self):
+        """Raise ValueError naming the setting, its value and the accepted range."""
+        def need(cond, name, value, accepted):
+            if not cond:
+                raise ValueError('%s = %r is invalid: accepted %s' % (name, value, accepted))
+        need(_finite(self.track_timeout_s) and self.track_timeout_s > 0, 'track_timeout_s',
+             self.track_timeout_s, '> 0 s')
+        need(_finite(self.inflation_sigmas) and self.inflation_sigmas >= 0, 'inflation_sigmas',
+             self.inflation_sigmas, '>= 0')
+        need(_finite(self.max_inflation_m) and self.max_inflation_m >= 0, 'max_inflation_m',
+             self.max_inflation_m, '>= 0 m')
+        need(_finite(self.robot_radius_m) and self.robot_radius_m >= 0, 'robot_radius_m',
+             self.robot_radius_m, '>= 0 m')
+        need(_finite(self.reach_m) and self.reach_m >= 0, 'reach_m', self.reach_m,
+             '>= 0 m (0 disables)')
+        need(_finite(self.reach_horizon_s) and self.reach_horizon_s >= 0, 'reach_horizon_s',
+             self.reach_horizon_s, '>= 0 s')
+        need(isinstance(self.max_obstacles, int) and self.max_obstacles >= 0, 'max_obstacles',
+             self.max_obstacles, 'integer >= 0 (0 = no limit)')
+        for address, radius in self.radius_by_address.items():
+            need(isinstance(address, int) and 0 < address < 255, 'obstacle address', address,
+                 '1..254')
+            need(_finite(radius) and radius > 0, 'radius of obstacle %d' % address, radius,
+                 '> 0 m')
+        for obstacle in self.static_obstacles:
+            need(_finite(obstacle.x) and _finite(obstacle.y), 'static obstacle %d position'
+                 % obstacle.id, (obstacle.x, obstacle.y), 'finite metres')
+            need(_finite(obstacle.radius) and obstacle.radius > 0, 'static obstacle %d radius'
+                 % obstacle.id, obstacle.radius, '> 0 m')
+        return self
+
+
+def _finite(value):
+    try:
+        return math.isfinite(float(value))
+    except (TypeError, ValueError):
+        return False
+
+
+def parse_static_obstacles(entries) -> List[TrackedObstacle]:
+    """Static obstacles from a parameter list of ``{x, y, radius}`` dicts (metres).
+
+    Ids are 1000, 1001, ... in list order unless an entry gives ``id``. Raises ValueError naming
+    the entry index and field.
+    """
+    if entries is None:
+        return []
+    if not isinstance(entries, (list, tuple)):
+        raise ValueError('static_obstacles = %r is invalid: accepted a list of {x, y, radius}'
+                         % (entries,))
+    result = []
+    for index, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise ValueError('static_obstacles[%d] = %r is invalid: accepted {x, y, radius}'
+                             % (index, entry))
+        values = {}
+        for key in ('x', 'y', 'radius'):
+            if key not in entry:
+                raise ValueError('static_obstacles[%d].%s is missing' % (index, key))
+            if not _finite(entry[key]) or isinstance(entry[key], bool):
+                raise ValueError('static_obstacles[%d].%s = %r is invalid: accepted a finite '
+                                 'number (m)' % (index, key, entry[key]))
+            values[key] = float(entry[key])
+        if values['radius'] <= 0:
+            raise ValueError('static_obstacles[%d].radius = %r is invalid: accepted > 0 m'
+                             % (index, values['radius']))
+        obstacle_id = int(entry.get('id', STATIC_ID_BASE + index))
+        result.append(TrackedObstacle(id=obstacle_id, x=values['x'], y=values['y'],
+                                      radius=values['radius'], effective_radius=values['radius'],
+                                      is_static=True))
+    return result
+
+
+def parse_radius_by_address(addresses, radii, default_radius=None) -> Dict[int, float]:
+    """Map hedgehog address -> obstacle radius [m] from two parallel parameter lists.
+
+    ``radii`` may be shorter than ``addresses`` (even empty) when ``default_radius`` is given.
+    """
+    addresses = list(addresses or [])
+    radii = list(radii or [])
+    if len(radii) > len(addresses):
+        raise ValueError('obstacle_radii_m has %d entries but obstacle_addresses only %d'
+                         % (len(radii), len(addresses)))
+    result = {}
+    for index, address in enumerate(addresses):
+        if isinstance(address, bool) or not isinstance(address, int) or not 0 < address < 255:
+            raise ValueError('obstacle_addresses[%d] = %r is invalid: accepted an integer 1..254'
+                             % (index, address))
+        if index < len(radii):
+            radius = radii[index]
+            name = 'obstacle_radii_m[%d]' % index
+        elif default_radius is not None:
+            radius = default_radius
+            name = 'obstacle_radius_default_m'
+        else:
+            raise ValueError('obstacle_radii_m has no entry for address %d and no default '
+                             'radius is set' % address)
+        if not _finite(radius) or float(radius) <= 0:
+            raise ValueError('%s = %r is invalid: accepted > 0 m' % (name, radius))
+        if address in result:
+            raise ValueError('obstacle_addresses[%d] = %d appears twice' % (index, address))
+        result[address] = float(radius)
+    return result
+
+
+def inflation(covariance, sigmas, cap) -> float:
+    """Radius inflation [m] for a 2 x 2 position covariance given row-major (xx, xy, yx, yy)."""
+    cov = np.asarray(covariance, dtype=float).reshape(2, 2)
+    if not np.all(np.isfinite(cov)):
+        return float(cap)
+    cov = 0.5 * (cov + cov.T)
+    largest = float(np.max(np.linalg.eigvalsh(cov)))
+    sigma = math.sqrt(max(largest, 0.0))
+    return float(min(sigmas * sigma, cap))
+
+
+class ObstacleTracker:
+    """Holds the tracks; fed with hedgehog estimates, asked for the obstacle list at a time."""
+
+    def __init__(self, config: TrackerConfig):
+        self.config = config.validate()
+        self._tracks: Dict[int, TrackedObstacle] = {}
+        self.rejected = 0        # measurements refused (unknown address, non-finite, ...)
+        self.stale_drops = 0     # tracks dropped after the timeout
+        self.left_out = 0        # obstacles left out by the reach rule / slot limit (last call)
+
+    @property
+    def addresses(self):
+        return sorted(self.config.radius_by_address)
+
+    def track_ages(self, now) -> Dict[int, float]:
+        return {a: now - t.stamp for a, t in self._tracks.items()}
+
+    def update(self, address, stamp, x, y, vx=0.0, vy=0.0, covariance=(0.0, 0.0, 0.0, 0.0)):
+        """Take one position estimate of hedgehog ``address``; returns False when refused."""
+        if address not in self.config.radius_by_address:
+            self.rejected += 1
+            return False
+        values = (stamp, x, y, vx, vy) + tuple(covariance)
+        if len(covariance) != 4 or not all(_finite(v) for v in values):
+            self.rejected += 1
+            LOG.warning('obstacle_tracker: refused non-finite estimate for hedgehog %d', address)
+            return False
+        previous = self._tracks.get(address)
+        if previous is not None and stamp < previous.stamp:
+            self.rejected += 1   # out of order: keep the newer one
+            return False
+        radius = self.config.radius_by_address[address]
+        self._tracks[address] = TrackedObstacle(
+            id=int(address), x=float(x), y=float(y), vx=float(vx), vy=float(vy), radius=radius,
+            effective_radius=radius + inflation(covariance, self.config.inflation_sigmas,
+                                                self.config.max_inflation_m),
+            covariance=tuple(float(c) for c in covariance), is_static=False, stamp=float(stamp))
+        return True
+
+    def drop_stale(self, now):
+        """Forget tracks older than the timeout; returns the addresses dropped."""
+        dropped = [a for a, t in self._tracks.items()
+                   if now - t.stamp > self.config.track_timeout_s]
+        for address in dropped:
+            del self._tracks[address]
+            LOG.warning('obstacle_tracker: no estimate of hedgehog %d for more than %.2f s, '
+                        'dropping its track', address, self.config.track_timeout_s)
+        self.stale_drops += len(dropped)
+        return dropped
+
+    def obstacles(self, now, robot_xy: Optional[Sequence[float]] = None) -> List[TrackedObstacle]:
+        """Every obstacle the controller must respect at time ``now`` (s), nearest first."""
+        self.drop_stale(now)
+        result = []
+        for obstacle in self.config.static_obstacles:
+            inflated = obstacle.radius + inflation(obstacle.covariance,
+                                                   self.config.inflation_sigmas,
+                                                   self.config.max_inflation_m)
+            result.append(TrackedObstacle(**{**obstacle.__dict__, 'effective_radius': inflated,
+                                             'stamp': now}))
+        for address in sorted(self._tracks):
+            track = self._tracks[address]
+            dt = min(max(now - track.stamp, 0.0), self.config.track_timeout_s)
+            result.append(TrackedObstacle(**{**track.__dict__, 'x': track.x + track.vx * dt,
+                                             'y': track.y + track.vy * dt}))
+        total = len(result)
+        if robot_xy is not None and all(_finite(v) for v in robot_xy):
+            rx, ry = float(robot_xy[0]), float(robot_xy[1])
+
+            def clearance(o):
+                return math.hypot(o.x - rx, o.y - ry) - o.effective_radius - \
+                    self.config.robot_radius_m
+
+            if self.config.reach_m > 0:
+                result = [o for o in result if clearance(o) <=
+                          self.config.reach_m + o.speed * self.config.reach_horizon_s]
+            result.sort(key=clearance)
+        if self.config.max_obstacles > 0:
+            result = result[:self.config.max_obstacles]
+        self.left_out = total - len(result)
+        return result

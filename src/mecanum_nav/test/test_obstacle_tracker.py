@@ -1,0 +1,127 @@
+"""Unit tests of the ROS-free obstacle tracker: parsing, staleness, inflation, reach rule."""
+import math
+
+import pytest
+
+from mecanum_nav.obstacle_tracker import (ObstacleTracker, TrackerConfig, inflation,
+                                          parse_radius_by_address, parse_static_obstacles)
+
+
+def make_tracker(**kw):
+    config = dict(static_obstacles=parse_static_obstacles([{'x': 1.0, 'y': 0.25, 'radius': 0.1}]),
+                  radius_by_address={11: 0.1, 12: 0.15}, track_timeout_s=1.0,
+                  inflation_sigmas=2.0, max_inflation_m=0.1)
+    config.update(kw)
+    return ObstacleTracker(TrackerConfig(**config))
+
+
+def test_parse_static_obstacles_assigns_ids_and_validates():
+    obstacles = parse_static_obstacles([{'x': 1, 'y': 2, 'radius': 0.1},
+                                        {'x': 0.5, 'y': 0.5, 'radius': 0.2, 'id': 7}])
+    assert [o.id for o in obstacles] == [1000, 7]
+    assert obstacles[0].x == 1.0 and obstacles[0].effective_radius == 0.1
+    assert all(o.is_static for o in obstacles)
+    with pytest.raises(ValueError, match=r'static_obstacles\[0\]\.radius'):
+        parse_static_obstacles([{'x': 1, 'y': 2, 'radius': -0.1}])
+    with pytest.raises(ValueError, match=r'static_obstacles\[1\]\.y is missing'):
+        parse_static_obstacles([{'x': 1, 'y': 2, 'radius': 0.1}, {'x': 1, 'radius': 0.1}])
+    with pytest.raises(ValueError, match=r'static_obstacles\[0\]\.x'):
+        parse_static_obstacles([{'x': float('nan'), 'y': 2, 'radius': 0.1}])
+    assert parse_static_obstacles(None) == []
+
+
+def test_parse_radius_by_address():
+    assert parse_radius_by_address([11, 12], [0.1, 0.2]) == {11: 0.1, 12: 0.2}
+    assert parse_radius_by_address([11, 12], [0.1], default_radius=0.05) == {11: 0.1, 12: 0.05}
+    with pytest.raises(ValueError, match='obstacle_addresses\\[1\\] = 300'):
+        parse_radius_by_address([11, 300], [0.1, 0.1])
+    with pytest.raises(ValueError, match='no default'):
+        parse_radius_by_address([11, 12], [0.1])
+    with pytest.raises(ValueError, match='appears twice'):
+        parse_radius_by_address([11, 11], [0.1, 0.1])
+    with pytest.raises(ValueError, match=r'obstacle_radii_m\[0\] = 0'):
+        parse_radius_by_address([11], [0])
+
+
+def test_inflation_uses_largest_standard_deviation_and_is_capped():
+    # sigma_x = 0.02 m, sigma_y = 0.03 m -> 2 * 0.03 = 0.06 m
+    assert inflation((0.0004, 0, 0, 0.0009), 2.0, 0.1) == pytest.approx(0.06)
+    # correlated: eigenvalues of [[2, 1], [1, 2]] * 1e-4 are 1e-4 and 3e-4 -> 2 * sqrt(3e-4)
+    assert inflation((2e-4, 1e-4, 1e-4, 2e-4), 2.0, 0.1) == pytest.approx(2 * math.sqrt(3e-4))
+    assert inflation((1.0, 0, 0, 1.0), 2.0, 0.1) == pytest.approx(0.1)
+    assert inflation((float('nan'), 0, 0, 0), 2.0, 0.07) == pytest.approx(0.07)
+    assert inflation((0.0, 0, 0, 0.0), 2.0, 0.1) == 0.0
+
+
+def test_track_is_published_with_inflated_radius_and_extrapolated_position():
+    tracker = make_tracker()
+    assert tracker.update(11, 10.0, 1.0, 1.0, 0.2, -0.1, (0.0001, 0, 0, 0.0001))
+    obstacles = tracker.obstacles(10.5)
+    assert [o.id for o in obstacles] == [1000, 11]
+    moving = obstacles[1]
+    assert not moving.is_static
+    assert moving.x == pytest.approx(1.1) and moving.y == pytest.approx(0.95)
+    assert moving.radius == 0.1
+    assert moving.effective_radius == pytest.approx(0.1 + 2 * 0.01)
+    assert moving.speed == pytest.approx(math.hypot(0.2, 0.1))
+
+
+def test_unknown_address_and_non_finite_input_are_refused_and_counted():
+    tracker = make_tracker()
+    assert not tracker.update(5, 1.0, 0.0, 0.0)          # the robot's own hedgehog
+    assert not tracker.update(11, 1.0, float('nan'), 0.0)
+    assert not tracker.update(11, 1.0, 0.0, 0.0, covariance=(float('inf'), 0, 0, 0))
+    assert tracker.rejected == 3
+    assert [o.id for o in tracker.obstacles(1.0)] == [1000]
+
+
+def test_out_of_order_estimate_is_refused():
+    tracker = make_tracker()
+    assert tracker.update(11, 2.0, 1.0, 1.0)
+    assert not tracker.update(11, 1.5, 0.0, 0.0)
+    assert tracker.obstacles(2.0)[1].x == pytest.approx(1.0)
+
+
+def test_stale_track_is_dropped_after_timeout_and_counted():
+    tracker = make_tracker(track_timeout_s=0.5)
+    tracker.update(11, 1.0, 1.0, 1.0)
+    tracker.update(12, 1.3, 2.0, 2.0)
+    assert sorted(o.id for o in tracker.obstacles(1.5)) == [11, 12, 1000]   # age 0.5: kept
+    assert sorted(o.id for o in tracker.obstacles(1.6)) == [12, 1000]
+    assert tracker.stale_drops == 1
+    assert sorted(o.id for o in tracker.obstacles(1.81)) == [1000]
+    assert tracker.stale_drops == 2
+    # a fresh estimate brings the track back
+    tracker.update(11, 2.0, 0.0, 0.0)
+    assert sorted(o.id for o in tracker.obstacles(2.0)) == [11, 1000]
+
+
+def test_reach_rule_leaves_out_far_obstacles_unless_moving_fast_towards_reach():
+    tracker = make_tracker(reach_m=1.0, reach_horizon_s=2.0, robot_radius_m=0.2,
+                           inflation_sigmas=0.0)
+    tracker.update(11, 0.0, 3.0, 0.0)            # clearance 3 - 0.1 - 0.2 = 2.7 > 1.0: out
+    tracker.update(12, 0.0, 3.0, 3.0, vx=1.0)    # clearance 4.24-0.35 = 3.89 <= 1 + 2*1: ... out
+    obstacles = tracker.obstacles(0.0, robot_xy=(0.0, 0.0))
+    # static at (1, .25): clearance 1.031 - 0.1 - 0.2 = 0.731: kept
+    assert [o.id for o in obstacles] == [1000]
+    assert tracker.left_out == 2
+    tracker.update(12, 0.1, 2.0, 0.0, vx=0.5)    # clearance 2 - .15 - .2 = 1.65 <= 1 + 0.5*2
+    assert sorted(o.id for o in tracker.obstacles(0.1, robot_xy=(0.0, 0.0))) == [12, 1000]
+
+
+def test_nearest_obstacles_kept_when_more_than_slots():
+    tracker = make_tracker(max_obstacles=2, inflation_sigmas=0.0)
+    tracker.update(11, 0.0, 0.3, 0.0)
+    tracker.update(12, 0.0, 2.5, 2.5)
+    obstacles = tracker.obstacles(0.0, robot_xy=(0.0, 0.0))
+    assert [o.id for o in obstacles] == [11, 1000]
+    assert tracker.left_out == 1
+
+
+def test_config_validation_names_setting():
+    with pytest.raises(ValueError, match='track_timeout_s = 0'):
+        TrackerConfig(track_timeout_s=0).validate()
+    with pytest.raises(ValueError, match='max_obstacles'):
+        TrackerConfig(max_obstacles=-1).validate()
+    with pytest.raises(ValueError, match='radius of obstacle 11'):
+        TrackerConfig(radius_by_address={11: 0.0}).validate()
