@@ -1,0 +1,74 @@
+"""Small rospy helpers shared by the mecanum_nav nodes: validated parameters, diagnostics."""
+import math
+import sys
+
+import rospy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+
+class ParameterError(ValueError):
+    """A parameter failed validation; the message names parameter, value and accepted range."""
+
+
+def _is_number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and \
+        math.isfinite(float(value))
+
+
+def param(name, default, kind=float, check=None, accepted=''):
+    """Read private parameter ``~name`` and validate it once.
+
+    ``kind`` float/int/bool/str/list/dict; ``check(value) -> bool`` with its human description in
+    ``accepted`` (e.g. "> 0 s"). Raises ParameterError.
+    """
+    value = rospy.get_param('~' + name, default)
+    full = rospy.resolve_name('~' + name)
+    if kind is float:
+        if not _is_number(value):
+            raise ParameterError('parameter %s = %r is invalid: accepted a finite number %s'
+                                 % (full, value, accepted))
+        value = float(value)
+    elif kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParameterError('parameter %s = %r is invalid: accepted an integer %s'
+                                 % (full, value, accepted))
+    elif kind is bool:
+        if not isinstance(value, bool):
+            raise ParameterError('parameter %s = %r is invalid: accepted true or false'
+                                 % (full, value))
+    elif kind is str:
+        if not isinstance(value, str):
+            raise ParameterError('parameter %s = %r is invalid: accepted a string %s'
+                                 % (full, value, accepted))
+    elif kind is list:
+        if not isinstance(value, (list, tuple)):
+            raise ParameterError('parameter %s = %r is invalid: accepted a list %s'
+                                 % (full, value, accepted))
+        value = list(value)
+    if check is not None and not check(value):
+        raise ParameterError('parameter %s = %r is invalid: accepted %s' % (full, value, accepted))
+    return value
+
+
+def exit_on_parameter_error(node_name, error):
+    rospy.logfatal('%s: %s', node_name, error)
+    sys.stderr.write('%s: %s\n' % (node_name, error))
+    sys.exit(2)
+
+
+def diagnostic(name, level, message, hardware_id='', **values):
+    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id)
+    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+    return status
+
+
+def publish_diagnostics(publisher, statuses, stamp=None):
+    array = DiagnosticArray()
+    array.header.stamp = stamp if stamp is not None else rospy.Time.now()
+    array.status = list(statuses)
+    publisher.publish(array)
+
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
