@@ -9,6 +9,8 @@ import rostest
 from nav_msgs.msg import Odometry
 from visualization_msgs.msg import MarkerArray
 
+from marvelmind_nav.msg import hedge_pos_ang
+
 from mecanum_nav import markers
 from mecanum_nav.msg import ObstacleArray
 
@@ -112,6 +114,10 @@ class ObstacleTrackerTest(unittest.TestCase):
         self.assertEqual([o.id for o in array.obstacles], [1000])
 
     def test_5_markers_carry_expected_namespaces(self):
+        fixes = rospy.Publisher('hedge_pos_ang', hedge_pos_ang, queue_size=10)
+        rospy.sleep(0.5)
+        for flags, x in ((0x02, 0.5), (0x03, 9.0), (0x02, float('nan')), (0x02, 0.6)):
+            fixes.publish(hedge_pos_ang(address=5, x_m=x, y_m=0.5, flags=flags))
         self.feed(lambda: hedgehog(11, 2.0, 1.0), 0.4)
         with self.lock:
             self.marker_arrays.clear()
@@ -127,6 +133,9 @@ class ObstacleTrackerTest(unittest.TestCase):
         self.assertAlmostEqual(by_id[11].scale.x, 0.2)     # diameter of the real radius
         self.assertAlmostEqual(by_id[1000].scale.x, 0.2)
         self.assertGreater(discs[0].lifetime.to_sec(), 0.0)
+        fix_points = [m for m in arrays[-1].markers if m.ns == markers.NS_HEDGE_FIXES][0].points
+        # the flagged (0x01) and the NaN fix are not drawn
+        self.assertEqual([round(p.x, 3) for p in fix_points], [0.5, 0.6])
 
 
 if __name__ == '__main__':

@@ -89,3 +89,20 @@ def obstacle_markers(obstacles, frame_id, stamp, lifetime_s):
         result.append(text(markers.NS_OBSTACLE_LABELS, obstacle.id, obstacle.x, obstacle.y, 0.3,
                            label, frame_id, stamp, lifetime_s, height=0.07))
     return result
+
+
+def fix_markers(fixes_by_address, robot_address, frame_id, stamp, lifetime_s):
+    """Raw hedgehog fixes: one POINTS marker per address (robot red, others light blue)."""
+    result = []
+    for address in sorted(fixes_by_address):
+        fixes = fixes_by_address[address]
+        if not fixes:
+            continue
+        marker = base_marker(markers.NS_HEDGE_FIXES, address, Marker.POINTS, frame_id, stamp,
+                             lifetime_s)
+        marker.scale.x = marker.scale.y = 0.025
+        marker.color = colour(markers.COLOURS['fix_robot' if address == robot_address
+                                              else 'fix_other'])
+        marker.points = [Point(x=x, y=y, z=0.2) for x, y in fixes]
+        result.append(marker)
+    return result

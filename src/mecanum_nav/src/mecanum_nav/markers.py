@@ -28,7 +28,9 @@ CONTROLLER_NAMESPACES = (NS_ARENA, NS_FOOTPRINT, NS_SAFETY, NS_PREDICTED_OBSTACL
 NS_OBSTACLE_DISCS = 'obstacle_discs'
 NS_OBSTACLE_INFLATION = 'obstacle_inflation'
 NS_OBSTACLE_LABELS = 'obstacle_labels'
-TRACKER_NAMESPACES = (NS_OBSTACLE_DISCS, NS_OBSTACLE_INFLATION, NS_OBSTACLE_LABELS)
+NS_HEDGE_FIXES = 'hedgehog_fixes'
+TRACKER_NAMESPACES = (NS_OBSTACLE_DISCS, NS_OBSTACLE_INFLATION, NS_OBSTACLE_LABELS,
+                      NS_HEDGE_FIXES)
 
 ROBOT_LENGTH_M = 0.340   # along base_link x
 ROBOT_WIDTH_M = 0.320    # along base_link y
@@ -50,7 +52,14 @@ COLOURS = {
     'goal': (0.75, 0.10, 0.85, 0.9),
     'text': (1.0, 1.0, 1.0, 1.0),
     'prediction': (0.20, 0.35, 0.90, 1.0),
+    'fix_robot': (1.0, 0.3, 0.3, 0.9),
+    'fix_other': (0.3, 0.8, 1.0, 0.9),
 }
+
+
+def usable_fix(x, y, flags):
+    """A raw Marvelmind fix is drawn only when its coordinates are available and finite."""
+    return not (int(flags) & 0x01) and math.isfinite(x) and math.isfinite(y)
 
 
 def barrier_state(min_h, active, slack_used=False, violation_tolerance=1e-4):

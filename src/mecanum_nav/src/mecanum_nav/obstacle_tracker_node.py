@@ -1,6 +1,7 @@
 """obstacle_tracker node: static obstacles (parameters or scenario) + moving obstacles tracked from
 /hedgehogs/odometry -> /obstacles (mecanum_nav/ObstacleArray) at a fixed rate, its markers and
 /diagnostics. The tracking rules live in the ROS-free ``obstacle_tracker`` module."""
+import collections
 import math
 import re
 
@@ -10,7 +11,9 @@ from geometry_msgs.msg import Point, Vector3
 from nav_msgs.msg import Odometry
 from visualization_msgs.msg import MarkerArray
 
-from mecanum_nav import marker_msgs, node_util
+from marvelmind_nav.msg import hedge_pos_ang
+
+from mecanum_nav import marker_msgs, markers, node_util
 from mecanum_nav.msg import Obstacle, ObstacleArray
 from mecanum_nav.obstacle_tracker import (ObstacleTracker, TrackedObstacle, TrackerConfig,
                                           parse_radius_by_address, parse_static_obstacles)
@@ -63,7 +66,10 @@ def read_config():
         rate_hz=p('publish_rate_hz', 10.0, float, lambda v: 0 < v <= 200, 'in (0, 200] Hz'),
         frame_id=p('frame_id', 'map', str, lambda v: bool(v), 'non-empty'),
         use_robot_position=p('use_robot_position', True, bool),
-        robot_timeout_s=p('robot_timeout_s', 0.5, float, lambda v: v > 0, '> 0 s'))
+        robot_timeout_s=p('robot_timeout_s', 0.5, float, lambda v: v > 0, '> 0 s'),
+        show_raw_fixes=p('show_raw_fixes', True, bool),
+        raw_fix_window_s=p('raw_fix_window_s', 2.0, float, lambda v: v > 0, '> 0 s'),
+        robot_address=p('robot_address', 5, int, lambda v: 0 < v < 255, '1..254'))
     return config, options
 
 
@@ -83,6 +89,12 @@ class ObstacleTrackerNode:
         rospy.Subscriber('/hedgehogs/odometry', Odometry, self.on_hedgehog, queue_size=20)
         rospy.Subscriber('/robot/odometry', Odometry, self.on_robot, queue_size=2)
         self.last_diagnostics = rospy.Time(0)
+        self.robot_address = options['robot_address']
+        self.raw_fix_window_s = options['raw_fix_window_s']
+        self.raw_fixes = collections.defaultdict(collections.deque)   # address -> (t, x, y)
+        if options['show_raw_fixes']:
+            # Raw fixes are only drawn (never tracked): they show what the beacons report.
+            rospy.Subscriber('hedge_pos_ang', hedge_pos_ang, self.on_raw_fix, queue_size=20)
         rospy.loginfo('%s: %d static obstacles, tracking hedgehogs %s, publishing /obstacles at '
                       '%.1f Hz', NODE, len(config.static_obstacles), self.tracker.addresses,
                       options['rate_hz'])
@@ -118,6 +130,18 @@ class ObstacleTrackerNode:
                                    'of order), %d refused so far'
                                    % (NODE, address, self.tracker.rejected))
 
+    def on_raw_fix(self, msg):
+        if markers.usable_fix(msg.x_m, msg.y_m, msg.flags):
+            self.raw_fixes[int(msg.address)].append((rospy.Time.now().to_sec(), msg.x_m, msg.y_m))
+
+    def recent_fixes(self, now_s):
+        result = {}
+        for address, fixes in self.raw_fixes.items():
+            while fixes and (now_s - fixes[0][0] > self.raw_fix_window_s or fixes[0][0] > now_s):
+                fixes.popleft()
+            result[address] = [(x, y) for _, x, y in fixes]
+        return result
+
     def on_timer(self, _event):
         now = rospy.Time.now()
         robot_xy = None
@@ -136,8 +160,13 @@ class ObstacleTrackerNode:
                 is_static=o.is_static))
         self.pub_obstacles.publish(array)
         if self.pub_markers.get_num_connections() > 0:
-            self.pub_markers.publish(MarkerArray(markers=marker_msgs.obstacle_markers(
-                obstacles, self.frame_id, now, 3.0 * self.period_s)))
+            lifetime_s = 3.0 * self.period_s
+            array_markers = marker_msgs.obstacle_markers(obstacles, self.frame_id, now,
+                                                         lifetime_s)
+            array_markers += marker_msgs.fix_markers(self.recent_fixes(now.to_sec()),
+                                                     self.robot_address, self.frame_id, now,
+                                                     lifetime_s)
+            self.pub_markers.publish(MarkerArray(markers=array_markers))
         if (now - self.last_diagnostics).to_sec() >= 1.0 or now < self.last_diagnostics:
             self.last_diagnostics = now
             self.publish_diagnostics(now, obstacles)
