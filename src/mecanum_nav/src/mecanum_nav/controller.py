@@ -1,0 +1,466 @@
+"""MPC with discrete-time control barrier functions (MPC-DCBF) for the holonomic Mecanum base.
+
+Paper eq. 5-9 plus the D-CBF constraint of eq. 15 for every obstacle slot and every step of the CBF
+horizon, with moving obstacles predicted at constant velocity. One MpcController owns one solver
+back-end built once (see solvers_qp.py and solvers_nlp.py); each step() fills the parameter vector,
+warm-starts from the shifted previous plan, solves, checks the returned plan against the nonlinear
+barrier and returns a StepResult. On solver failure it falls back to the shifted previous plan
+while that still satisfies the barrier, else to a stop that respects it.
+
+Variants (ControllerSettings.controller): 'mpc-dcbf' (the paper), 'mpc-dc' (distance constraint
+h(x_k) >= 0 on the horizon, i.e. gamma = 1) and 'mpc' (no safety constraint, Table III baseline).
+"""
+import dataclasses
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+from .barrier import barrier, barrier_along
+from .model import rollout, unwrap_relative, wrap_angle
+from .solvers import (OBSTACLE_FIELDS, available_solvers, make_backend, numeric_cost,
+                      pack_parameters, slot_residuals)
+
+LOG = logging.getLogger('rosout')
+
+CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
+RELAXATIONS = ('slack', 'decay')
+DEFAULT_SOLVER = 'daqp'
+# Fields whose change needs a new CasADi problem; every other field is a parameter of the built one.
+STRUCTURAL_FIELDS = ('Ts', 'N', 'cbf_horizon', 'max_obstacles', 'solver', 'relaxation',
+                     'solver_max_iter', 'solver_time_limit')
+
+
+@dataclass
+class ObstacleState:
+    """A circular obstacle in the map frame: centre x, y [m], velocity vx, vy [m/s] (constant over
+    the horizon), radius [m], id (e.g. the hedgehog address), is_static."""
+    x: float
+    y: float
+    vx: float = 0.0
+    vy: float = 0.0
+    radius: float = 0.05
+    id: int = 0
+    is_static: bool = True
+
+
+def _as_vector(value, n, name, positive=False, nonnegative=False):
+    arr = np.asarray(value, dtype=float).reshape(-1) if np.ndim(value) else None
+    if arr is None or arr.shape != (n,):
+        raise ValueError('%s must be %d numbers, got %r' % (name, n, value))
+    if not np.all(np.isfinite(arr)):
+        raise ValueError('%s must be finite, got %r' % (name, value))
+    if positive and np.any(arr <= 0):
+        raise ValueError('%s must be > 0, got %r' % (name, value))
+    if nonnegative and np.any(arr < 0):
+        raise ValueError('%s must be >= 0, got %r' % (name, value))
+    return tuple(float(v) for v in arr)
+
+
+def _check_number(name, value, low=None, high=None, low_open=False, integer=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError('%s must be a number, got %r' % (name, value))
+    if integer and int(value) != value:
+        raise ValueError('%s must be an integer, got %r' % (name, value))
+    if not math.isfinite(value):
+        raise ValueError('%s must be finite, got %r' % (name, value))
+    if low is not None and (value <= low if low_open else value < low):
+        raise ValueError('%s = %r out of range: must be %s %r%s' % (
+            name, value, '>' if low_open else '>=', low,
+            '' if high is None else ' and <= %r' % high))
+    if high is not None and value > high:
+        raise ValueError('%s = %r out of range: must be <= %r' % (name, value, high))
+
+
+@dataclass
+class ControllerSettings:
+    """Every tunable of the MPC-DCBF controller (SI units)."""
+    Ts: float = 0.1
+    """Sampling time of the prediction model and the control loop [s]."""
+    N: int = 20
+    """Prediction horizon [steps]."""
+    cbf_horizon: Optional[int] = None
+    """Number of horizon steps k = 0..cbf_horizon-1 with a D-CBF constraint; None = N."""
+    gamma: float = 0.1
+    """D-CBF decay rate gamma in [0, 1] of h(x_{k+1}) >= (1 - gamma) h(x_k) [-]."""
+    d_safe: float = 0.03
+    """Safety distance added to the robot and obstacle radii [m]."""
+    robot_radius: float = 0.235
+    """Radius of the circle enclosing the robot (half diagonal of 340 x 320 mm) [m]."""
+    v_max: float = 0.26
+    """Bound on |v_long| and |v_lat| [m/s]."""
+    omega_max: float = 1.8
+    """Bound on |omega| [rad/s]."""
+    Q: Tuple[float, float, float] = (1000.0, 900.0, 10.0)
+    """Stage weights on the pose error (x [1/m^2], y [1/m^2], theta [1/rad^2]) (paper Q_tr)."""
+    R: Tuple[float, float, float] = (0.20, 0.20, 0.15)
+    """Stage weights on (v_long, v_lat [s^2/m^2], omega [s^2/rad^2]); from the paper's R_tr, see
+    README (linear velocity weight on both linear components, angular weight on omega)."""
+    Q_terminal: Tuple[float, float, float] = (1000.0, 900.0, 10.0)
+    """Weights on the pose error at the end of the horizon (same units as Q)."""
+    slack_weight: float = 1.0e6
+    """Quadratic weight on each D-CBF slack [1/m^4]."""
+    slack_linear_weight: float = 1.0e6
+    """Linear weight on each D-CBF slack [1/m^2]; large enough to be an exact penalty."""
+    arena_slack_weight: float = 1.0e6
+    """Quadratic and linear weight on the arena-bound slack [1/m^2, 1/m]."""
+    relaxation: str = 'slack'
+    """'slack' (slack only) or 'decay' (slack plus the decay-rate relaxation w_k, CDC 2021)."""
+    P_w: float = 1.0e3
+    """Weight of (w_k - 1)^2 in the decay-rate relaxation [-]."""
+    arena: Tuple[float, float, float, float] = (-0.5, 2.5, -0.5, 2.5)
+    """Bounds on the robot centre (x_min, x_max, y_min, y_max) [m]."""
+    max_obstacles: int = 8
+    """Number of obstacle slots in the built problem (the nearest ones are used) [-]."""
+    controller: str = 'mpc-dcbf'
+    """'mpc-dcbf', 'mpc-dc' (h >= 0, gamma = 1) or 'mpc' (no safety constraint)."""
+    solver: str = DEFAULT_SOLVER
+    """Back-end: a QP solver of the SCP path ('daqp', 'qpoases', 'osqp', 'proxqp') or 'ipopt'."""
+    max_iterations: int = 3
+    """Most SCP iterations (QP solves) per step of the QP back-ends [-]."""
+    scp_step_tolerance: float = 0.02
+    """SCP stops when no input moved more than this from the linearisation point [m/s, rad/s]."""
+    cbf_tolerance: float = 1.0e-6
+    """Nonlinear D-CBF violation tolerated on the returned plan; smaller slack reads 0 [m^2]."""
+    active_tolerance: float = 1.0e-4
+    """A D-CBF constraint within this of equality counts as active [m^2]."""
+    solver_max_iter: Optional[int] = None
+    """Iteration limit passed to the solver (None = solver default; IPOPT 500) [-]."""
+    solver_time_limit: Optional[float] = None
+    """Wall-time limit of one IPOPT solve (None = none) [s]."""
+
+    def __post_init__(self):
+        for name in ('Q', 'R', 'Q_terminal', 'arena'):
+            value = getattr(self, name)
+            if isinstance(value, (list, np.ndarray)):
+                setattr(self, name, tuple(float(v) for v in np.asarray(value).reshape(-1)))
+
+    def validate(self):
+        """Raise ValueError naming the first inconsistent field; return self."""
+        _check_number('Ts', self.Ts, 0.0, 10.0, low_open=True)
+        _check_number('N', self.N, 1, 500, integer=True)
+        if self.cbf_horizon is not None:
+            _check_number('cbf_horizon', self.cbf_horizon, 1, self.N, integer=True)
+        _check_number('gamma', self.gamma, 0.0, 1.0)
+        _check_number('d_safe', self.d_safe, 0.0)
+        _check_number('robot_radius', self.robot_radius, 0.0)
+        _check_number('v_max', self.v_max, 0.0, low_open=True)
+        _check_number('omega_max', self.omega_max, 0.0, low_open=True)
+        self.Q = _as_vector(self.Q, 3, 'Q', nonnegative=True)
+        self.R = _as_vector(self.R, 3, 'R', positive=True)
+        self.Q_terminal = _as_vector(self.Q_terminal, 3, 'Q_terminal', nonnegative=True)
+        for name in ('slack_weight', 'slack_linear_weight', 'arena_slack_weight', 'P_w'):
+            _check_number(name, getattr(self, name), 0.0, low_open=True)
+        if self.relaxation not in RELAXATIONS:
+            raise ValueError('relaxation must be one of %s, got %r' % (RELAXATIONS, self.relaxation))
+        self.arena = _as_vector(self.arena, 4, 'arena')
+        if not (self.arena[0] < self.arena[1] and self.arena[2] < self.arena[3]):
+            raise ValueError('arena must be (x_min, x_max, y_min, y_max) with x_min < x_max and '
+                             'y_min < y_max, got %r' % (self.arena,))
+        _check_number('max_obstacles', self.max_obstacles, 0, 64, integer=True)
+        if self.controller not in CONTROLLERS:
+            raise ValueError('controller must be one of %s, got %r' % (CONTROLLERS, self.controller))
+        if self.solver not in available_solvers():
+            raise ValueError('solver must be one of %s, got %r' % (available_solvers(), self.solver))
+        _check_number('max_iterations', self.max_iterations, 1, 50, integer=True)
+        _check_number('scp_step_tolerance', self.scp_step_tolerance, 0.0, low_open=True)
+        _check_number('cbf_tolerance', self.cbf_tolerance, 0.0, low_open=True)
+        _check_number('active_tolerance', self.active_tolerance, 0.0)
+        if self.solver_max_iter is not None:
+            _check_number('solver_max_iter', self.solver_max_iter, 1, integer=True)
+        if self.solver_time_limit is not None:
+            _check_number('solver_time_limit', self.solver_time_limit, 0.0, low_open=True)
+        self.N = int(self.N)
+        self.max_obstacles = int(self.max_obstacles)
+        return self
+
+    @property
+    def horizon_cbf(self):
+        """The CBF horizon with None resolved to N [steps]."""
+        return self.N if self.cbf_horizon is None else int(self.cbf_horizon)
+
+    @classmethod
+    def from_dict(cls, d):
+        """Settings from a mapping (e.g. YAML); unknown keys raise ValueError naming them."""
+        if d is None:
+            d = {}
+        if not isinstance(d, dict):
+            raise ValueError('controller settings must be a mapping, got %r' % (d,))
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError('unknown controller setting(s) %s; known: %s' % (unknown, sorted(known)))
+        return cls(**d).validate()
+
+    def to_dict(self):
+        """Plain-Python dictionary (lists for vectors), the inverse of from_dict."""
+        out = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = list(value) if isinstance(value, tuple) else value
+        return out
+
+    def replace(self, **changes):
+        """A validated copy with some fields changed."""
+        known = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ValueError('unknown controller setting(s) %s' % unknown)
+        return dataclasses.replace(self, **changes).validate()
+
+
+@dataclass
+class StepResult:
+    """Outcome of one control step. M = number of obstacles passed to step()."""
+    u: np.ndarray
+    """Input to apply now (v_long [m/s], v_lat [m/s], omega [rad/s])."""
+    X: np.ndarray
+    """Predicted states (N+1, 3), exact rollout of U from the state; heading wrapped."""
+    U: np.ndarray
+    """Planned inputs (N, 3)."""
+    cost: float
+    """Objective of the returned plan (tracking + relaxation penalties) [-]."""
+    slack: np.ndarray
+    """Per obstacle (M,): relaxation the plan needs on its D-CBF constraints [m^2] (0 if none)."""
+    max_slack: float
+    h: np.ndarray
+    """Barrier values along the plan (N+1, M) [m^2]."""
+    min_barrier: float
+    """Smallest entry of h; +inf with no obstacles [m^2]."""
+    active: np.ndarray
+    """Per obstacle (M,): its D-CBF constraint is active or relaxed somewhere in the horizon."""
+    num_active: int
+    success: bool
+    """True when the solver converged and its plan is used; False when a fallback is used."""
+    status: str
+    """The back-end's status text, or the failure reason and the fallback."""
+    solve_time: float
+    """Wall time of the whole step() [s]."""
+    fallback: Optional[str] = None
+    """None, 'shifted-plan' or 'stop'."""
+    solver: str = ''
+    iterations: int = 0
+    """Solver iterations (QP solves for the SCP back-ends, IPOPT iterations for ipopt)."""
+    solver_time: float = 0.0
+    """Time spent inside the CasADi calls [s]."""
+    decay: Optional[np.ndarray] = None
+    """Decay rates w (cbf_horizon, M) of the 'decay' relaxation, else None."""
+    dcbf_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    """h(x_{k+1}) - w (1 - gamma) h(x_k) per CBF step and obstacle (K, M) [m^2]; +inf for
+    obstacles not constrained (controller 'mpc' or beyond max_obstacles)."""
+
+
+class MpcController(object):
+    """MPC-DCBF (or a baseline) with one solver back-end, built once."""
+
+    def __init__(self, settings=None):
+        settings = ControllerSettings() if settings is None else settings
+        if not isinstance(settings, ControllerSettings):
+            raise ValueError('settings must be a ControllerSettings, got %r' % (type(settings),))
+        self._settings = dataclasses.replace(settings).validate()
+        self._backend = make_backend(self._settings, self._settings.max_obstacles)
+        self._obstacles_warned = False
+        self.reset()
+
+    @property
+    def settings(self):
+        """A copy of the current settings (change them with update_settings)."""
+        return dataclasses.replace(self._settings)
+
+    def reset(self):
+        """Forget the warm start and the previous plan."""
+        self._prev_U = None
+        self._prev_decay = None
+        self._fallback_shifts = 0
+        self._backend.reset()
+
+    def update_settings(self, **changes):
+        """Change settings live; only structural fields (STRUCTURAL_FIELDS) rebuild the problem."""
+        new = self._settings.replace(**changes)
+        rebuild = any(getattr(new, f) != getattr(self._settings, f) for f in STRUCTURAL_FIELDS)
+        if rebuild:
+            backend = make_backend(new, new.max_obstacles)
+            self._settings, self._backend = new, backend
+            self.reset()
+        else:
+            self._settings = new
+        return rebuild
+
+    # -- input checking -------------------------------------------------------------------------
+
+    def _check_inputs(self, state, x_ref, obstacles):
+        N = self._settings.N
+        state = np.asarray(state, dtype=float) if np.ndim(state) else None
+        if state is None or state.shape != (3,):
+            raise ValueError('state must have shape (3,) (x, y, theta), got %r' % (
+                None if state is None else state.shape,))
+        if not np.all(np.isfinite(state)):
+            raise ValueError('state must be finite, got %s' % state)
+        x_ref = np.asarray(x_ref, dtype=float)
+        if x_ref.ndim == 1 and x_ref.shape == (3,):
+            x_ref = np.tile(x_ref, (N + 1, 1))
+        if x_ref.shape != (N + 1, 3):
+            raise ValueError('x_ref must have shape (N+1, 3) = (%d, 3), got %s' % (N + 1, x_ref.shape))
+        if not np.all(np.isfinite(x_ref)):
+            raise ValueError('x_ref must be finite')
+        if obstacles is None:
+            obstacles = []
+        rows = np.zeros((len(obstacles), OBSTACLE_FIELDS))
+        for i, ob in enumerate(obstacles):
+            for name in ('x', 'y', 'vx', 'vy', 'radius'):
+                value = getattr(ob, name, None)
+                if value is None or isinstance(value, bool) or not np.isscalar(value) \
+                        or not np.isfinite(value):
+                    raise ValueError('obstacles[%d].%s must be a finite number, got %r' % (
+                        i, name, value))
+            if ob.radius < 0:
+                raise ValueError('obstacles[%d].radius must be >= 0, got %r' % (i, ob.radius))
+            rows[i] = (ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0)
+        return state, x_ref, rows
+
+    def _slots(self, state, rows):
+        """Obstacle slot rows (max_obstacles, 6) and, per given obstacle, its slot or -1. With more
+        obstacles than slots, the ones with the smallest barrier value now take the slots."""
+        s = self._settings
+        M = s.max_obstacles
+        slot_rows = np.zeros((M, OBSTACLE_FIELDS))
+        slot_rows[:, 0:2] = 1.0e3  # switched off, and far away so linearisations stay benign
+        slot_of = np.full(rows.shape[0], -1, dtype=int)
+        if s.controller == 'mpc' or rows.shape[0] == 0 or M == 0:
+            return slot_rows, slot_of
+        order = np.arange(rows.shape[0])
+        if rows.shape[0] > M:
+            h_now = barrier(state[None, :2], rows[:, :2], s.robot_radius + s.d_safe + rows[:, 4])
+            order = np.argsort(h_now)[:M]
+            if not self._obstacles_warned:
+                LOG.warning('MPC-DCBF: %d obstacles but only %d slots (max_obstacles); the %d '
+                            'nearest are constrained', rows.shape[0], M, M)
+                self._obstacles_warned = True
+        for slot, i in enumerate(order):
+            slot_rows[slot] = rows[i]
+            slot_of[i] = slot
+        return slot_rows, slot_of
+
+    # -- the step -------------------------------------------------------------------------------
+
+    def step(self, state, x_ref, obstacles=()):
+        """One MPC step from state (3,) tracking x_ref (N+1, 3) among obstacles."""
+        t_start = time.perf_counter()
+        s = self._settings
+        N, K, M = s.N, s.horizon_cbf, s.max_obstacles
+        state, x_ref, rows = self._check_inputs(state, x_ref, obstacles)
+        x_ref = x_ref.copy()
+        x_ref[:, 2] = unwrap_relative(x_ref[:, 2], state[2])
+        slot_rows, slot_of = self._slots(state, rows)
+        gamma_eff = 1.0 if s.controller == 'mpc-dc' else s.gamma
+        inflation = s.robot_radius + s.d_safe
+        p = pack_parameters(self._backend.layout, state, x_ref, slot_rows, gamma_eff, s)
+        if self._prev_U is not None:
+            U_guess = np.vstack([self._prev_U[1:], self._prev_U[-1:]])
+        else:
+            U_guess = np.zeros((N, 3))
+        if self._prev_decay is not None:
+            w_guess = self._prev_decay
+        else:
+            w_guess = np.ones((K, M))
+        sol = self._backend.solve(p, state, slot_rows, gamma_eff, s, U_guess, w_guess)
+
+        fallback = None
+        if sol.success:
+            U, decay, arena_slack = sol.U, sol.decay, sol.arena_slack
+            X = rollout(state, U, s.Ts)
+            r_slots = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K, decay)
+            status = sol.status
+            self._prev_U, self._prev_decay = U.copy(), (None if decay is None else decay.copy())
+            self._fallback_shifts = 0
+        else:
+            U, X, r_slots, fallback = self._fallback(state, slot_rows, gamma_eff)
+            decay, arena_slack = None, 0.0
+            status = '%s; fallback %s' % (sol.status, fallback)
+            LOG.warning('MPC-DCBF solver failed (%s): using fallback %s', sol.status, fallback)
+
+        # Per given obstacle: barrier along the plan, residuals, slack needed, activity.
+        n_obs = rows.shape[0]
+        h = (barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], s.Ts)
+             if n_obs else np.zeros((N + 1, 0)))
+        residual = np.full((K, n_obs), np.inf)
+        for i in range(n_obs):
+            if slot_of[i] >= 0:
+                residual[:, i] = r_slots[:, slot_of[i]]
+        finite = np.isfinite(residual)
+        needed = np.where(finite, -residual, 0.0)
+        slack = np.max(needed, axis=0, initial=0.0) if n_obs else np.zeros(0)
+        slack = np.where(slack > s.cbf_tolerance, slack, 0.0)
+        active = (np.any(finite & (residual <= s.active_tolerance), axis=0) if n_obs
+                  else np.zeros(0, dtype=bool))
+        active = active | (slack > 0)
+        cost = numeric_cost(X, U, x_ref, s, slack, arena_slack, decay)
+        X_out = X.copy()
+        X_out[:, 2] = wrap_angle(X_out[:, 2])
+        decay_out = None
+        if decay is not None:
+            decay_out = np.ones((K, n_obs))
+            for i in range(n_obs):
+                if slot_of[i] >= 0:
+                    decay_out[:, i] = decay[:, slot_of[i]]
+        return StepResult(
+            u=U[0].copy(), X=X_out, U=U.copy(), cost=cost, slack=slack,
+            max_slack=float(np.max(slack, initial=0.0)), h=h,
+            min_barrier=float(np.min(h)) if h.size else math.inf, active=active,
+            num_active=int(np.sum(active)), success=bool(sol.success), status=status,
+            solve_time=time.perf_counter() - t_start, fallback=fallback, solver=s.solver,
+            iterations=int(sol.iterations), solver_time=float(sol.solver_time), decay=decay_out,
+            dcbf_residual=residual)
+
+    def _fallback(self, state, slot_rows, gamma_eff):
+        """Shifted previous plan while it satisfies the nonlinear D-CBF and the arena from the
+        current state; else a stop, or, where standing still would violate the barrier (an obstacle
+        closing in, or already inside the safety circle), the one-step input that best restores it."""
+        s = self._settings
+        N, K = s.N, s.horizon_cbf
+        inflation = s.robot_radius + s.d_safe
+        tol = s.cbf_tolerance
+        if self._prev_U is not None and self._fallback_shifts < N - 1:
+            U = np.vstack([self._prev_U[1:], np.zeros((1, 3))])
+            X = rollout(state, U, s.Ts)
+            r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K)
+            xmin, xmax, ymin, ymax = s.arena
+            in_arena = np.all((X[1:, 0] >= xmin - 1e-9) & (X[1:, 0] <= xmax + 1e-9) &
+                              (X[1:, 1] >= ymin - 1e-9) & (X[1:, 1] <= ymax + 1e-9))
+            if np.all(r >= -tol) and in_arena:
+                self._prev_U = U
+                self._fallback_shifts += 1
+                return U, X, r, 'shifted-plan'
+        self._prev_U, self._prev_decay, self._fallback_shifts = None, None, 0
+        self._backend.reset()
+        candidates = [np.zeros(3)]
+        enabled = slot_rows[:, 5] > 0.5
+        for row in slot_rows[enabled]:
+            away = state[:2] - row[:2]
+            norm = np.linalg.norm(away)
+            if norm > 1e-9:
+                world = away / norm * s.v_max
+                c, sn = math.cos(state[2]), math.sin(state[2])
+                candidates.append(np.array([c * world[0] + sn * world[1],
+                                            -sn * world[0] + c * world[1], 0.0]))
+        best_U, best_X, best_r, best_score = None, None, None, -math.inf
+        for u in candidates:
+            U = np.zeros((N, 3))
+            U[0] = np.clip(u, -s.v_max, s.v_max)
+            X = rollout(state, U, s.Ts)
+            r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K)
+            score = float(np.min(r[0])) if r.size else math.inf
+            if score >= -tol:
+                return U, X, r, 'stop'  # the zero input comes first: stop whenever it is safe
+            if score > best_score:
+                best_U, best_X, best_r, best_score = U, X, r, score
+        return best_U, best_X, best_r, 'stop'
+
+
+
+
+__all__ = ['ObstacleState', 'ControllerSettings', 'StepResult', 'MpcController',
+           'available_solvers', 'CONTROLLERS', 'RELAXATIONS', 'DEFAULT_SOLVER']

@@ -1,0 +1,73 @@
+"""Kinematic model of the holonomic Mecanum base (paper eq. 3) and angle helpers, in numpy.
+
+State x = (x, y, theta) in the map frame [m, m, rad]; input u = (v_long, v_lat, omega) in the body
+frame [m/s, m/s, rad/s]. One step: x_{k+1} = x_k + Ts * R(theta_k) * u_k.
+"""
+import math
+
+import numpy as np
+
+
+def wrap_angle(a):
+    """Wrap an angle (scalar or array) [rad] into (-pi, pi]."""
+    wrapped = np.mod(np.asarray(a, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
+    # mod maps +pi to -pi; the contract interval is (-pi, pi], so move -pi back to +pi.
+    wrapped = np.where(wrapped <= -math.pi, wrapped + 2.0 * math.pi, wrapped)
+    if np.ndim(wrapped) == 0:
+        return float(wrapped)
+    return wrapped
+
+
+def angle_difference(a, b):
+    """Shortest signed angle a - b [rad], in (-pi, pi]."""
+    return wrap_angle(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))
+
+
+def unwrap_relative(reference_angles, current_angle):
+    """Unwrap a sequence of angles so that it starts within pi of current_angle and never jumps by
+    more than pi between consecutive entries. Used for the reference heading before it enters the
+    cost: a goal at pi reached from -pi + 0.01 then differs by 0.01 rad, not by 2 pi - 0.01."""
+    ref = np.asarray(reference_angles, dtype=float).reshape(-1)
+    if ref.size == 0:
+        return ref.copy()
+    steps = angle_difference(ref[1:], ref[:-1]) if ref.size > 1 else np.zeros(0)
+    first = float(current_angle) + angle_difference(ref[0], current_angle)
+    return first + np.concatenate(([0.0], np.cumsum(steps)))
+
+
+def rotation(theta):
+    """R(theta) of paper eq. 3: body-frame input (v_long, v_lat, omega) -> map-frame rates."""
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def body_to_world(theta, u):
+    """Map-frame velocity (xdot, ydot, thetadot) of body-frame input u at heading theta."""
+    return rotation(theta) @ np.asarray(u, dtype=float)
+
+
+def world_to_body(theta, world_rates):
+    """Inverse of body_to_world: body-frame input producing the map-frame rates."""
+    return rotation(theta).T @ np.asarray(world_rates, dtype=float)
+
+
+def step_kinematics(x, u, Ts):
+    """One exact step of paper eq. 3 (numpy); the heading is not wrapped."""
+    x = np.asarray(x, dtype=float)
+    return x + Ts * (rotation(x[2]) @ np.asarray(u, dtype=float))
+
+
+def rollout(x0, U, Ts):
+    """Predicted states (N+1, 3) of applying the inputs U (N, 3) from x0 with eq. 3 (vectorised;
+    the heading is not wrapped)."""
+    x0 = np.asarray(x0, dtype=float)
+    U = np.asarray(U, dtype=float).reshape(-1, 3)
+    theta = x0[2] + Ts * np.concatenate(([0.0], np.cumsum(U[:, 2])))
+    c, s = np.cos(theta[:-1]), np.sin(theta[:-1])
+    dx = Ts * (c * U[:, 0] - s * U[:, 1])
+    dy = Ts * (s * U[:, 0] + c * U[:, 1])
+    X = np.empty((U.shape[0] + 1, 3))
+    X[:, 0] = x0[0] + np.concatenate(([0.0], np.cumsum(dx)))
+    X[:, 1] = x0[1] + np.concatenate(([0.0], np.cumsum(dy)))
+    X[:, 2] = theta
+    return X

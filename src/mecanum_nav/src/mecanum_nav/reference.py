@@ -1,0 +1,169 @@
+"""Time-parameterised references for the MPC: a fixed goal pose (set-point) or a piecewise-linear
+path driven at constant speed (the paper's square, straight lines, circles, any waypoint list).
+
+Every sample is a pose (x [m], y [m], theta [rad]) with theta wrapped into (-pi, pi]; the
+controller unwraps it relative to the robot's heading before it enters the cost.
+"""
+import math
+
+import numpy as np
+
+from .model import wrap_angle
+
+
+class Reference(object):
+    """Base class: poses as a function of time t [s]."""
+
+    def pose_at(self, t):
+        """Reference pose (3,) at time t [s]."""
+        raise NotImplementedError
+
+    def sample(self, t0, Ts, n):
+        """Poses (n, 3) at t0, t0 + Ts, ..., t0 + (n-1) Ts [s]."""
+        return np.array([self.pose_at(t0 + i * Ts) for i in range(int(n))]).reshape(int(n), 3)
+
+    def final_pose(self):
+        """The pose the reference ends at (3,)."""
+        raise NotImplementedError
+
+    def duration(self):
+        """Time [s] at which the reference reaches its final pose; inf for a set-point."""
+        raise NotImplementedError
+
+    def is_finished(self, t):
+        """True once the reference has reached its final pose (never for a set-point)."""
+        return t >= self.duration()
+
+
+class SetpointReference(Reference):
+    """A constant goal pose (x, y, theta)."""
+
+    def __init__(self, goal_pose):
+        goal = np.asarray(goal_pose, dtype=float).reshape(-1)
+        if goal.shape != (3,) or not np.all(np.isfinite(goal)):
+            raise ValueError('goal_pose must be 3 finite numbers (x, y, theta), got %r' % (goal_pose,))
+        self.goal = np.array([goal[0], goal[1], wrap_angle(goal[2])])
+
+    def pose_at(self, t):
+        return self.goal.copy()
+
+    def sample(self, t0, Ts, n):
+        return np.tile(self.goal, (int(n), 1))
+
+    def final_pose(self):
+        return self.goal.copy()
+
+    def duration(self):
+        return math.inf
+
+    def is_finished(self, t):
+        return False
+
+
+class PathReference(Reference):
+    """Piecewise-linear path through waypoints, travelled at constant speed [m/s] from t_start [s].
+
+    heading: 'tangent' (face along the segment being travelled), 'fixed' (keep 0 rad, the map x
+    axis: a holonomic base need not turn), or a number [rad] to hold. Before t_start the reference
+    stays at the first waypoint, after the end at the last one.
+    """
+
+    def __init__(self, points, speed, heading='tangent', t_start=0.0, closed=False):
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 2:
+            raise ValueError('points must have shape (K, 2) with K >= 2, got %s' % (pts.shape,))
+        if not np.all(np.isfinite(pts)):
+            raise ValueError('points must be finite')
+        if not (np.isfinite(speed) and speed > 0):
+            raise ValueError('speed must be a finite number > 0 m/s, got %r' % (speed,))
+        if not np.isfinite(t_start):
+            raise ValueError('t_start must be finite, got %r' % (t_start,))
+        if closed and np.linalg.norm(pts[0] - pts[-1]) > 1e-12:
+            pts = np.vstack([pts, pts[:1]])
+        seg = np.diff(pts, axis=0)
+        lengths = np.linalg.norm(seg, axis=1)
+        keep = lengths > 1e-12
+        if not np.any(keep):
+            raise ValueError('points must not all coincide')
+        # Repeated waypoints would give zero-length segments with undefined tangents.
+        pts = np.vstack([pts[:1], pts[1:][keep]])
+        seg, lengths = seg[keep], lengths[keep]
+        if isinstance(heading, str):
+            if heading not in ('tangent', 'fixed'):
+                raise ValueError("heading must be 'tangent', 'fixed' or a number [rad], got %r" % heading)
+            self.heading_mode = heading
+            self.fixed_heading = 0.0
+        else:
+            if not np.isfinite(heading):
+                raise ValueError('heading must be finite, got %r' % (heading,))
+            self.heading_mode = 'fixed'
+            self.fixed_heading = wrap_angle(float(heading))
+        self.points = pts
+        self.speed = float(speed)
+        self.t_start = float(t_start)
+        self.closed = bool(closed)
+        self.segment_lengths = lengths
+        self.segment_headings = np.arctan2(seg[:, 1], seg[:, 0])
+        self.cumulative = np.concatenate(([0.0], np.cumsum(lengths)))
+        self.length = float(self.cumulative[-1])
+
+    @classmethod
+    def waypoints(cls, points, speed, heading='tangent', t_start=0.0, closed=False):
+        return cls(points, speed, heading=heading, t_start=t_start, closed=closed)
+
+    @classmethod
+    def line(cls, p0, p1, speed, heading='tangent', t_start=0.0):
+        return cls([p0, p1], speed, heading=heading, t_start=t_start)
+
+    @classmethod
+    def square(cls, origin, side, speed, heading='tangent', start_corner=0, ccw=True, t_start=0.0):
+        """Closed square with lower-left corner origin and side [m], starting at corner
+        start_corner (0 = origin, then counter-clockwise 1, 2, 3), travelled ccw or cw."""
+        if not (np.isfinite(side) and side > 0):
+            raise ValueError('side must be a finite number > 0 m, got %r' % (side,))
+        if int(start_corner) not in (0, 1, 2, 3):
+            raise ValueError('start_corner must be 0, 1, 2 or 3, got %r' % (start_corner,))
+        o = np.asarray(origin, dtype=float).reshape(2)
+        corners = o + side * np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+        order = [(int(start_corner) + i) % 4 for i in range(4)]
+        if not ccw:
+            order = [(int(start_corner) - i) % 4 for i in range(4)]
+        return cls(corners[order], speed, heading=heading, t_start=t_start, closed=True)
+
+    @classmethod
+    def circle(cls, center, radius, speed, heading='tangent', n_points=72, t_start=0.0, ccw=True):
+        """Closed circle (a polygon of n_points corners) starting at center + (radius, 0)."""
+        if not (np.isfinite(radius) and radius > 0):
+            raise ValueError('radius must be a finite number > 0 m, got %r' % (radius,))
+        if int(n_points) < 3:
+            raise ValueError('n_points must be >= 3, got %r' % (n_points,))
+        c = np.asarray(center, dtype=float).reshape(2)
+        sign = 1.0 if ccw else -1.0
+        phi = sign * 2.0 * math.pi * np.arange(int(n_points)) / int(n_points)
+        pts = c + radius * np.column_stack([np.cos(phi), np.sin(phi)])
+        return cls(pts, speed, heading=heading, t_start=t_start, closed=True)
+
+    def _heading(self, segment):
+        if self.heading_mode == 'tangent':
+            return float(self.segment_headings[segment])
+        return self.fixed_heading
+
+    def pose_at(self, t):
+        s = (float(t) - self.t_start) * self.speed
+        if s <= 0.0:
+            p, seg = self.points[0], 0
+        elif s >= self.length:
+            p, seg = self.points[-1], len(self.segment_lengths) - 1
+        else:
+            seg = int(np.searchsorted(self.cumulative, s, side='right') - 1)
+            seg = min(max(seg, 0), len(self.segment_lengths) - 1)
+            frac = (s - self.cumulative[seg]) / self.segment_lengths[seg]
+            p = self.points[seg] + frac * (self.points[seg + 1] - self.points[seg])
+        return np.array([p[0], p[1], wrap_angle(self._heading(seg))])
+
+    def final_pose(self):
+        p = self.points[-1]
+        return np.array([p[0], p[1], wrap_angle(self._heading(len(self.segment_lengths) - 1))])
+
+    def duration(self):
+        return self.t_start + self.length / self.speed

@@ -1,0 +1,155 @@
+"""Shared pieces of the MPC-DCBF optimisation problem for every solver back-end: the layout of the
+CasADi parameter vector (everything that may change between steps without a rebuild), symbolic
+kinematics and barrier, and the registry of back-ends.
+
+Parameter vector p (one CasADi symbol, filled by pack_parameters):
+    x0 (3) | x_ref (N+1, 3) row-major, heading already unwrapped | per obstacle slot j:
+    (o_x, o_y, v_x, v_y, r_obs, enabled) (6 M) | gamma_eff | robot_radius + d_safe |
+    Q (3) | R (3) | Q_terminal (3) | slack_weight | slack_linear_weight | arena_slack_weight |
+    arena (x_min, x_max, y_min, y_max) | P_w
+"""
+import casadi as ca
+import numpy as np
+
+OBSTACLE_FIELDS = 6  # o_x, o_y, v_x, v_y, r_obs, enabled
+
+
+class ParameterLayout(object):
+    """Offsets of each block of the parameter vector for a horizon N and M obstacle slots."""
+
+    def __init__(self, N, M):
+        self.N, self.M = int(N), int(M)
+        sizes = [('x0', 3), ('x_ref', 3 * (self.N + 1)), ('obstacles', OBSTACLE_FIELDS * self.M),
+                 ('gamma', 1), ('inflation', 1), ('Q', 3), ('R', 3), ('Q_terminal', 3),
+                 ('slack_weight', 1), ('slack_linear_weight', 1), ('arena_slack_weight', 1),
+                 ('arena', 4), ('P_w', 1)]
+        self.slices = {}
+        offset = 0
+        for name, size in sizes:
+            self.slices[name] = slice(offset, offset + size)
+            offset += size
+        self.size = offset
+
+    def split(self, p):
+        """Dictionary of the symbolic blocks of p (x_ref as (N+1) x 3, obstacles as M x 6)."""
+        parts = {name: p[s] for name, s in self.slices.items()}
+        parts['x_ref'] = ca.reshape(parts['x_ref'], 3, self.N + 1).T
+        parts['obstacles'] = ca.reshape(parts['obstacles'], OBSTACLE_FIELDS, self.M).T
+        return parts
+
+
+def pack_parameters(layout, x0, x_ref, obstacle_rows, gamma_eff, settings):
+    """Numeric parameter vector for the layout (numpy, one allocation)."""
+    p = np.empty(layout.size)
+    sl = layout.slices
+    p[sl['x0']] = x0
+    p[sl['x_ref']] = np.asarray(x_ref, dtype=float).reshape(-1)
+    p[sl['obstacles']] = np.asarray(obstacle_rows, dtype=float).reshape(-1)
+    p[sl['gamma']] = gamma_eff
+    p[sl['inflation']] = settings.robot_radius + settings.d_safe
+    p[sl['Q']] = settings.Q
+    p[sl['R']] = settings.R
+    p[sl['Q_terminal']] = settings.Q_terminal
+    p[sl['slack_weight']] = settings.slack_weight
+    p[sl['slack_linear_weight']] = settings.slack_linear_weight
+    p[sl['arena_slack_weight']] = settings.arena_slack_weight
+    p[sl['arena']] = settings.arena
+    p[sl['P_w']] = settings.P_w
+    return p
+
+
+def symbolic_step(x, u, Ts):
+    """Paper eq. 3 on CasADi symbols."""
+    c, s = ca.cos(x[2]), ca.sin(x[2])
+    return ca.vertcat(x[0] + Ts * (c * u[0] - s * u[1]),
+                      x[1] + Ts * (s * u[0] + c * u[1]),
+                      x[2] + Ts * u[2])
+
+
+def symbolic_barrier(px, py, obstacle, k, Ts, inflation):
+    """h of the obstacle row (o_x, o_y, v_x, v_y, r_obs, enabled) at prediction step k."""
+    ox = obstacle[0] + k * Ts * obstacle[2]
+    oy = obstacle[1] + k * Ts * obstacle[3]
+    radius = inflation + obstacle[4]
+    return (px - ox) ** 2 + (py - oy) ** 2 - radius ** 2
+
+
+def tracking_cost(X, U, parts, N):
+    """0.5 sum_{k<N} (e_k' Q e_k + u_k' R u_k) + 0.5 e_N' Q_terminal e_N (paper eq. 5 plus a
+    terminal weight). X is a list of N+1 state 3-vectors, U a list of N input 3-vectors."""
+    Q, R, Qf = parts['Q'], parts['R'], parts['Q_terminal']
+    J = 0
+    for k in range(N):
+        e = X[k] - parts['x_ref'][k, :].T
+        J += 0.5 * ca.sum1(Q * e ** 2) + 0.5 * ca.sum1(R * U[k] ** 2)
+    e = X[N] - parts['x_ref'][N, :].T
+    return J + 0.5 * ca.sum1(Qf * e ** 2)
+
+
+def relaxation_cost(slack, arena_slack, decay, parts):
+    """Penalties of the relaxations: quadratic + linear on the D-CBF slack (exact penalty), the
+    same on the arena slack, and P_w (w - 1)^2 on the decay rates."""
+    J = parts['slack_weight'] * ca.sumsqr(slack) + parts['slack_linear_weight'] * ca.sum1(slack)
+    J += parts['arena_slack_weight'] * (arena_slack ** 2 + arena_slack)
+    if decay is not None:
+        J += parts['P_w'] * ca.sumsqr(decay - 1)
+    return J
+
+
+def numeric_cost(X, U, x_ref, settings, slack, arena_slack=0.0, decay=None):
+    """The objective above evaluated in numpy on a plan (used to report one comparable cost)."""
+    X, U, x_ref = np.asarray(X), np.asarray(U), np.asarray(x_ref)
+    Q, R, Qf = (np.asarray(v, dtype=float) for v in (settings.Q, settings.R, settings.Q_terminal))
+    e = X - x_ref
+    J = 0.5 * np.sum(e[:-1] ** 2 * Q) + 0.5 * np.sum(U ** 2 * R) + 0.5 * np.sum(e[-1] ** 2 * Qf)
+    slack = np.asarray(slack, dtype=float)
+    J += settings.slack_weight * np.sum(slack ** 2) + settings.slack_linear_weight * np.sum(slack)
+    J += settings.arena_slack_weight * (arena_slack ** 2 + arena_slack)
+    if decay is not None:
+        J += settings.P_w * np.sum((np.asarray(decay) - 1.0) ** 2)
+    return float(J)
+
+
+class BackendSolution(object):
+    """What a back-end returns: inputs U (N, 3), D-CBF slack per slot (M,), decay rates
+    (K, M) or None, arena slack, whether it converged, its status text, iterations."""
+
+    __slots__ = ('U', 'slack', 'decay', 'arena_slack', 'success', 'status', 'iterations',
+                 'solver_time')
+
+    def __init__(self, U, slack, decay, arena_slack, success, status, iterations, solver_time):
+        self.U, self.slack, self.decay, self.arena_slack = U, slack, decay, arena_slack
+        self.success, self.status, self.iterations = success, status, iterations
+        self.solver_time = solver_time
+
+
+QP_SOLVERS = ('daqp', 'qpoases', 'osqp', 'proxqp')
+NLP_SOLVERS = ('ipopt',)
+
+
+def available_solvers():
+    """Back-end names usable in this CasADi build, production QP path first."""
+    names = [s for s in QP_SOLVERS if ca.has_conic(s)]
+    names += [s for s in NLP_SOLVERS if ca.has_nlpsol(s)]
+    return names
+
+
+def make_backend(settings, num_slots):
+    """Build the back-end named settings.solver once for the settings' structural fields."""
+    if settings.solver in QP_SOLVERS:
+        from .solvers_qp import QpBackend
+        return QpBackend(settings, num_slots)
+    from .solvers_nlp import NlpBackend
+    return NlpBackend(settings, num_slots)
+
+
+def slot_residuals(X, obstacle_rows, inflation, gamma_eff, Ts, horizon, decay=None):
+    """Nonlinear D-CBF residuals r[k, j] = h_j(x_{k+1}) - w (1 - gamma) h_j(x_k), k < horizon,
+    of the plan X (N+1, 3) for every obstacle slot row; +inf for switched-off slots."""
+    from .barrier import barrier_along, dcbf_residual
+    rows = np.asarray(obstacle_rows, dtype=float).reshape(-1, OBSTACLE_FIELDS)
+    if rows.shape[0] == 0:
+        return np.zeros((horizon, 0))
+    h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], Ts)
+    r = dcbf_residual(h, gamma_eff, decay=decay, horizon=horizon)
+    return np.where(rows[None, :, 5] > 0.5, r, np.inf)
