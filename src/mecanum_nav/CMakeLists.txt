@@ -1,7 +1,8 @@
 cmake_minimum_required(VERSION 3.12)
 project(mecanum_nav)
 
-find_package(catkin REQUIRED COMPONENTS message_generation std_msgs geometry_msgs)
+find_package(catkin REQUIRED COMPONENTS message_generation std_msgs geometry_msgs
+  dynamic_reconfigure)
 
 catkin_python_setup()
 
@@ -14,7 +15,10 @@ add_message_files(
 
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
 
-catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs)
+# Live tuning of mpc_dcbf_node (gamma, d_safe, weights, speed limits).
+generate_dynamic_reconfigure_options(cfg/MpcDcbf.cfg)
+
+catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs dynamic_reconfigure)
 
 # Every executable in nodes/ and scripts/ gets a devel/install wrapper.
 file(GLOB _node_programs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/nodes/*)

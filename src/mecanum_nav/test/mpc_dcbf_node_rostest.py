@@ -1,0 +1,228 @@
+#!/usr/bin/env python3
+"""rostest: mpc_dcbf_node drives a kinematic plant (integrated here from /cmd_vel) to goals
+around a static obstacle, rejects goals outside the arena or inside an obstacle, stops on stale
+odometry, reports status / markers / diagnostics and takes live tuning."""
+import math
+import threading
+import unittest
+
+import numpy as np
+import rospy
+import rostest
+from diagnostic_msgs.msg import DiagnosticArray
+from dynamic_reconfigure.client import Client
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry, Path
+from visualization_msgs.msg import MarkerArray
+
+from mecanum_nav import markers
+from mecanum_nav.msg import ControllerStatus, Obstacle, ObstacleArray
+
+OBSTACLE = (1.0, 0.5, 0.1)   # x, y, radius [m]
+ROBOT_RADIUS = 0.235
+D_SAFE = 0.03
+
+
+class Plant:
+    """x_{k+1} = x_k + dt R(theta) u, integrated at 50 Hz from the latest /cmd_vel."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.state = np.zeros(3)
+        self.u = np.zeros(3)
+        self.running = True
+        self.min_clearance = math.inf
+        self.nonzero_cmds = 0
+
+    def on_cmd(self, msg):
+        with self.lock:
+            self.u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
+            if np.any(np.abs(self.u) > 1e-9):
+                self.nonzero_cmds += 1
+
+    def step(self, dt):
+        with self.lock:
+            c, s = math.cos(self.state[2]), math.sin(self.state[2])
+            v_long, v_lat, omega = self.u
+            self.state = self.state + dt * np.array([c * v_long - s * v_lat,
+                                                     s * v_long + c * v_lat, omega])
+            ox, oy, r = OBSTACLE
+            clearance = math.hypot(self.state[0] - ox, self.state[1] - oy) - r - ROBOT_RADIUS
+            self.min_clearance = min(self.min_clearance, clearance)
+
+
+def goal_msg(x, y, yaw=0.0, frame='map'):
+    msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.header.stamp = rospy.Time.now()
+    msg.pose.position.x, msg.pose.position.y = x, y
+    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    return msg
+
+
+class MpcDcbfNodeTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        rospy.init_node('mpc_dcbf_node_rostest')
+        cls.plant = Plant()
+        cls.statuses = []
+        cls.paths = []
+        cls.marker_arrays = []
+        cls.diagnostics = []
+        cls.publish_odometry = True
+        cls.pub_odom = rospy.Publisher('/robot/odometry', Odometry, queue_size=5)
+        cls.pub_obstacles = rospy.Publisher('/obstacles', ObstacleArray, queue_size=5)
+        cls.pub_goal = rospy.Publisher('/move_base_simple/goal', PoseStamped, queue_size=5)
+        rospy.Subscriber('/cmd_vel', Twist, cls.plant.on_cmd)
+        rospy.Subscriber('/mpc_dcbf/status', ControllerStatus, cls.statuses.append)
+        rospy.Subscriber('/mpc_dcbf/predicted_path', Path, cls.paths.append)
+        rospy.Subscriber('/mpc_dcbf/markers', MarkerArray, cls.marker_arrays.append)
+        rospy.Subscriber('/diagnostics', DiagnosticArray, cls.diagnostics.append)
+        cls.thread = threading.Thread(target=cls.run_plant, daemon=True)
+        cls.thread.start()
+        deadline = rospy.Time.now() + rospy.Duration(30)
+        while not cls.statuses and rospy.Time.now() < deadline:
+            rospy.sleep(0.1)
+        while cls.pub_goal.get_num_connections() == 0 and rospy.Time.now() < deadline:
+            rospy.sleep(0.05)
+
+    @classmethod
+    def run_plant(cls):
+        rate = rospy.Rate(50)
+        k = 0
+        while not rospy.is_shutdown():
+            cls.plant.step(0.02)
+            k += 1
+            if cls.publish_odometry and k % 2 == 0:
+                odom = Odometry()
+                odom.header.stamp = rospy.Time.now()
+                odom.header.frame_id = 'map'
+                odom.child_frame_id = 'base_link'
+                with cls.plant.lock:
+                    x, y, theta = cls.plant.state
+                odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
+                odom.pose.pose.orientation.z = math.sin(theta / 2)
+                odom.pose.pose.orientation.w = math.cos(theta / 2)
+                try:
+                    cls.pub_odom.publish(odom)
+                except rospy.ROSException:   # shutting down
+                    return
+            if k % 5 == 0:
+                array = ObstacleArray()
+                array.header.stamp = rospy.Time.now()
+                array.header.frame_id = 'map'
+                ox, oy, r = OBSTACLE
+                obstacle = Obstacle(id=1000, radius=r, effective_radius=r, is_static=True)
+                obstacle.position.x, obstacle.position.y = ox, oy
+                array.obstacles = [obstacle]
+                try:
+                    cls.pub_obstacles.publish(array)
+                except rospy.ROSException:
+                    return
+            try:
+                rate.sleep()
+            except rospy.ROSInterruptException:
+                return
+
+    def wait_for(self, predicate, timeout, what):
+        deadline = rospy.Time.now() + rospy.Duration(timeout)
+        while rospy.Time.now() < deadline:
+            if predicate():
+                return
+            rospy.sleep(0.05)
+        self.fail('timed out after %.0f s waiting for %s (last status %s)' % (
+            timeout, what, self.statuses[-1] if self.statuses else None))
+
+    def test_1_idle_without_goal(self):
+        self.assertEqual(self.statuses[-1].mode, ControllerStatus.MODE_IDLE)
+        self.assertEqual(self.plant.nonzero_cmds, 0)
+
+    def test_2_goal_past_obstacle_reached_with_clearance(self):
+        self.pub_goal.publish(goal_msg(2.0, 1.0))
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_SETPOINT, 5,
+                      'setpoint mode')
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_GOAL_REACHED, 40,
+                      'goal reached')
+        with self.plant.lock:
+            x, y, _ = self.plant.state
+        self.assertLess(math.hypot(x - 2.0, y - 1.0), 0.06)
+        self.assertGreaterEqual(self.plant.min_clearance, D_SAFE - 0.02)
+        solving = [s for s in self.statuses if s.mode == ControllerStatus.MODE_SETPOINT]
+        self.assertTrue(all(s.controller == 'mpc-dcbf' and s.num_obstacles == 1
+                            for s in solving))
+        self.assertTrue(any(math.isfinite(s.min_barrier) for s in solving))
+        self.assertGreater(max(s.solve_time for s in solving), 0.0)
+        self.assertTrue(self.paths and len(self.paths[-1].poses) == 21)
+        # stopped: the last commands are zero
+        rospy.sleep(0.5)
+        with self.plant.lock:
+            self.assertTrue(np.all(self.plant.u == 0.0))
+
+    def test_3_goal_outside_arena_rejected_robot_holds(self):
+        self.pub_goal.publish(goal_msg(5.0, 1.0))
+        self.wait_for(lambda: 'goal rejected' in self.statuses[-1].solver_status, 5,
+                      'rejection')
+        self.assertEqual(self.statuses[-1].mode, ControllerStatus.MODE_STOPPED)
+        self.assertIn('outside the arena', self.statuses[-1].solver_status)
+        with self.plant.lock:
+            before = self.plant.state.copy()
+        rospy.sleep(1.0)
+        with self.plant.lock:
+            self.assertLess(np.linalg.norm(self.plant.state - before), 1e-6)
+
+    def test_4_goal_inside_obstacle_rejected(self):
+        self.pub_goal.publish(goal_msg(1.05, 0.55))
+        self.wait_for(lambda: 'safety circle of obstacle 1000' in self.statuses[-1].solver_status,
+                      5, 'rejection')
+        self.pub_goal.publish(goal_msg(1.0, 1.0, frame='odom'))
+        self.wait_for(lambda: "frame 'odom'" in self.statuses[-1].solver_status, 5, 'rejection')
+
+    def test_5_markers_and_diagnostics(self):
+        self.pub_goal.publish(goal_msg(1.5, 1.5))
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_SETPOINT, 5,
+                      'setpoint')
+        del self.marker_arrays[:]
+        self.wait_for(lambda: len(self.marker_arrays) > 3, 5, 'markers')
+        namespaces = {m.ns for m in self.marker_arrays[-1].markers if m.ns}
+        expected = set(markers.CONTROLLER_NAMESPACES) - {markers.NS_PREDICTED_OBSTACLES}
+        self.assertTrue(expected <= namespaces, namespaces)
+        self.assertEqual(self.marker_arrays[-1].markers[0].action, 3)  # DELETEALL first
+        names = {s.name for d in self.diagnostics for s in d.status}
+        self.assertIn('mpc_dcbf: controller', names)
+
+    def test_6_live_tuning(self):
+        client = Client('/mpc_dcbf', timeout=10)
+        config = client.update_configuration({'gamma': 0.3, 'v_max': 0.2, 'q_theta': 20.0})
+        self.assertAlmostEqual(config['gamma'], 0.3)
+        self.wait_for(lambda: any(kv.key == 'gamma' and kv.value == '0.3' for d in
+                                  self.diagnostics[-20:] for s in d.status for kv in s.values),
+                      5, 'gamma 0.3 in diagnostics')
+        # speeds follow the new limit
+        self.pub_goal.publish(goal_msg(0.5, 1.8))
+        rospy.sleep(2.0)
+        self.assertLessEqual(max(abs(self.plant.u[0]), abs(self.plant.u[1])), 0.2 + 1e-6)
+
+    def test_7_stale_odometry_stops_within_half_a_second(self):
+        self.pub_goal.publish(goal_msg(2.0, 2.0))
+        self.wait_for(lambda: self.plant.nonzero_cmds > 0 and
+                      np.any(self.plant.u != 0), 5, 'motion')
+        type(self).publish_odometry = False
+        stopped_at = rospy.Time.now()
+        rospy.sleep(0.5)
+        with self.plant.lock:
+            u = self.plant.u.copy()
+            count = self.plant.nonzero_cmds
+        self.assertTrue(np.all(u == 0.0), u)
+        rospy.sleep(1.0)
+        self.assertEqual(self.plant.nonzero_cmds, count)
+        stale = [s for s in self.statuses if s.header.stamp > stopped_at and
+                 "Haven't received /robot/odometry" in s.solver_status]
+        self.assertTrue(stale)
+        self.assertTrue(any(s.level == 2 for d in self.diagnostics for s in d.status
+                            if s.name == 'mpc_dcbf: controller'))
+        type(self).publish_odometry = True
+        self.wait_for(lambda: np.any(self.plant.u != 0), 5, 'resume')
+
+
+if __name__ == '__main__':
+    rostest.rosrun('mecanum_nav', 'mpc_dcbf_closed_loop', MpcDcbfNodeTest)
