@@ -344,7 +344,7 @@ def _reference_curve(scenario, log):
 def plot_path(log: RunLog, scenario, path):
     plt = _pyplot()
     from matplotlib.patches import Circle, Rectangle
-    figure, axes = plt.subplots(figsize=(7, 7))
+    figure, axes = plt.subplots(figsize=(10, 7))
     x_min, x_max, y_min, y_max = scenario.arena
     axes.add_patch(Rectangle((x_min, y_min), x_max - x_min, y_max - y_min, fill=False,
                              linestyle=':', color='grey', label='arena (robot centre bounds)'))
@@ -387,10 +387,10 @@ def plot_path(log: RunLog, scenario, path):
     axes.set_ylim(y_min - 0.4, y_max + 0.4)
     axes.set_xlabel('x [m]')
     axes.set_ylabel('y [m]')
-    axes.set_title('%s, %s: path (moving obstacles at closest approach)'
-                   % (scenario.name, log.controller))
+    axes.set_title('%s, %s: path\n(moving obstacles and robot outline at closest approach)'
+                   % (scenario.name, log.controller), fontsize=10)
     axes.grid(True, alpha=0.3)
-    axes.legend(loc='upper left', fontsize=8)
+    axes.legend(loc='upper left', bbox_to_anchor=(1.02, 1.0), fontsize=8)
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)

@@ -47,8 +47,9 @@ def _parse_args(argv):
 class Progress(object):
     """One status line on stderr, rewritten in place on a terminal, every 10 % otherwise."""
 
-    def __init__(self, label, stream=sys.stderr, quiet=False):
-        self.label, self.stream, self.quiet = label, stream, quiet
+    def __init__(self, label, stream=None, quiet=False):
+        self.label, self.quiet = label, quiet
+        self.stream = sys.stderr if stream is None else stream
         self.tty = hasattr(stream, 'isatty') and stream.isatty()
         self.next_fraction = 0.0
         self.min_clearance = math.inf
