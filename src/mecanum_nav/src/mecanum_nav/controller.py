@@ -118,7 +118,7 @@ class ControllerSettings:
     controller: str = 'mpc-dcbf'
     """'mpc-dcbf', 'mpc-dc' (h >= 0, gamma = 1) or 'mpc' (no safety constraint)."""
     solver: str = DEFAULT_SOLVER
-    """Back-end: a QP solver of the SCP path ('daqp', 'qpoases', 'osqp', 'proxqp') or 'ipopt'."""
+    """Back-end: a QP solver of the SCP path ('daqp', 'qpoases') or 'ipopt'."""
     max_iterations: int = 3
     """Most SCP iterations (QP solves) per step of the QP back-ends [-]."""
     scp_step_tolerance: float = 0.02

@@ -123,7 +123,7 @@ class BackendSolution(object):
         self.solver_time = solver_time
 
 
-QP_SOLVERS = ('daqp', 'qpoases', 'osqp', 'proxqp')
+QP_SOLVERS = ('daqp', 'qpoases')
 NLP_SOLVERS = ('ipopt',)
 
 
