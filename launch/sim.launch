@@ -1,0 +1,69 @@
+<!-- The whole stack in simulation: sim_obstacles (scenario player), sim_base (wheels, ground
+     truth, /clock), sim_hedgehogs (simulated Marvelmind), the navigation nodes, mission_monitor
+     (ends the launch when the mission is done), optionally RViz and rosbag.
+       roslaunch launch/sim.launch scenario:=setpoint_static speed:=2 rviz:=false
+     Arguments: src/mecanum_nav/README.md, section "Launch files". -->
+<launch>
+  <arg name="scenario" default="square_static_moving" doc="shipped scenario name (src/mecanum_nav/scenarios/) or path to a scenario YAML"/>
+  <arg name="rviz" default="$(eval optenv('DISPLAY', '') != '')" doc="start RViz (default: when a display exists)"/>
+  <arg name="record" default="false" doc="rosbag of all topics"/>
+  <arg name="speed" default="1.0" doc="real-time factor of the simulated clock (sim_base /clock)"/>
+  <arg name="seed" default="0" doc="seed of the Marvelmind noise, dropouts and outliers"/>
+  <arg name="noise" default="true" doc="Marvelmind-like noise, dropouts and outliers on the simulated fixes"/>
+  <arg name="out" default="" doc="report folder (default: ~/.ros/mecanum_nav/reports/SCENARIO-TIME)"/>
+  <arg name="bag_prefix" default="$(eval (arg('out') + '/run') if arg('out') else 'mecanum_sim')" doc="rosbag -o prefix (default: out/run, else ~/.ros/mecanum_sim)"/>
+  <arg name="time_limit" default="0" doc="s of simulated time until mission_monitor gives up (0 = the scenario's duration)"/>
+  <arg name="shutdown_when_done" default="true" doc="mission_monitor ends the launch when done"/>
+  <arg name="write_plots" default="true" doc="mission_monitor writes the PNG figures"/>
+  <arg name="controller_overrides" default="{}" doc="YAML mapping of ControllerSettings fields, e.g. &quot;{controller: mpc}&quot;"/>
+  <arg name="output" default="log" doc="screen | log for the nodes' console output (mission_monitor always prints)"/>
+  <arg name="latency_s" default="0.05" doc="s, simulated Marvelmind latency (also compensated by hedge_bridge)"/>
+
+  <param name="/use_sim_time" value="true"/>
+
+  <node pkg="mecanum_nav" type="sim_obstacles" name="sim_obstacles" output="$(arg output)"
+        required="true">
+    <param name="scenario" value="$(arg scenario)"/>
+  </node>
+
+  <include file="$(find mecanum_base)/launch/sim_base.launch">
+    <arg name="speed" value="$(arg speed)"/>
+  </include>
+  <!-- The start pose comes from the scenario (validated by its loader). -->
+  <param name="/sim_base/initial_x" type="double" command="/usr/bin/python3 -m mecanum_nav.launch_helpers $(arg scenario) start_x"/>
+  <param name="/sim_base/initial_y" type="double" command="/usr/bin/python3 -m mecanum_nav.launch_helpers $(arg scenario) start_y"/>
+  <param name="/sim_base/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.launch_helpers $(arg scenario) start_yaw"/>
+  <param name="/sim_base/seed" value="$(arg seed)" type="int"/>
+
+  <include file="$(find marvelmind_bridge)/launch/sim_hedgehogs.launch">
+    <arg name="seed" value="$(arg seed)"/>
+    <arg name="latency_s" value="$(arg latency_s)"/>
+    <arg name="output" value="$(arg output)"/>
+  </include>
+  <param name="/sim_hedgehogs/noise_enabled" value="$(arg noise)"/>
+  <param name="/sim_hedgehogs/dropouts_enabled" value="$(arg noise)"/>
+  <param name="/sim_hedgehogs/outliers_enabled" value="$(arg noise)"/>
+
+  <include file="$(dirname)/navigation.launch">
+    <arg name="scenario" value="$(arg scenario)"/>
+    <arg name="controller_overrides" value="$(arg controller_overrides)"/>
+    <arg name="wait_for_mission_start" value="true"/>
+    <arg name="latency_s" value="$(arg latency_s)"/>
+    <arg name="output" value="$(arg output)"/>
+  </include>
+  <param name="/hedge_bridge/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.launch_helpers $(arg scenario) start_yaw"/>
+
+  <node pkg="mecanum_nav" type="mission_monitor" name="mission_monitor" output="screen"
+        required="true">
+    <param name="scenario" value="$(arg scenario)"/>
+    <param name="out" value="$(arg out)"/>
+    <param name="time_limit_s" value="$(arg time_limit)" type="double"/>
+    <param name="shutdown_when_done" value="$(arg shutdown_when_done)"/>
+    <param name="write_plots" value="$(arg write_plots)"/>
+  </node>
+
+  <node pkg="rosbag" type="record" name="record" args="-a -o $(arg bag_prefix)"
+        if="$(arg record)"/>
+
+  <include file="$(dirname)/monitor.launch" if="$(arg rviz)"/>
+</launch>

@@ -1,0 +1,90 @@
+"""ROS-free mission judging for mission_monitor: when a live run is done, progress lines, and the
+final verdict (success criteria of ``make sim`` and the integration tests).
+
+Done: the ground-truth pose stays within the goal tolerance of the reference's final pose (after
+the reference's duration, for trajectories) for ``settle_s``, or the time limit passes.
+Success: reached, no collision (physical clearance from ground truth > 0 throughout), and the
+minimum clearance >= d_safe - ``clearance_tolerance_m``.
+"""
+import math
+
+import numpy as np
+
+
+def wrap(angle):
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+class MissionJudge:
+    def __init__(self, reference, goal_tolerance_m, goal_tolerance_rad, time_limit_s,
+                 settle_s=0.5, d_safe=0.03, clearance_tolerance_m=0.02):
+        self.reference = reference
+        self.final = np.asarray(reference.final_pose(), dtype=float)
+        self.is_setpoint = math.isinf(reference.duration())
+        self.goal_tolerance_m = goal_tolerance_m
+        self.goal_tolerance_rad = goal_tolerance_rad
+        self.time_limit_s = time_limit_s
+        self.settle_s = settle_s
+        self.d_safe = d_safe
+        self.clearance_tolerance_m = clearance_tolerance_m
+        self.at_goal_since = None
+        self.reached_at = None
+        self.min_clearance = math.inf
+        self.collision = False
+        self.outcome = None   # 'reached' | 'timeout'
+
+    def distance_to_goal(self, x):
+        return math.hypot(x[0] - self.final[0], x[1] - self.final[1])
+
+    def at_goal(self, t, x):
+        finished = self.is_setpoint or self.reference.is_finished(t)
+        return finished and self.distance_to_goal(x) <= self.goal_tolerance_m and \
+            abs(wrap(x[2] - self.final[2])) <= self.goal_tolerance_rad
+
+    def update(self, t, x, clearances=()):
+        """One ground-truth sample; returns the outcome once done, else None."""
+        for clearance in clearances:
+            if math.isfinite(clearance):
+                self.min_clearance = min(self.min_clearance, clearance)
+                if clearance <= 0.0:
+                    self.collision = True
+        if self.outcome is not None:
+            return self.outcome
+        if self.at_goal(t, x):
+            if self.at_goal_since is None:
+                self.at_goal_since = t
+            if t - self.at_goal_since >= self.settle_s:
+                self.reached_at = self.at_goal_since
+                self.outcome = 'reached'
+        else:
+            self.at_goal_since = None
+        if self.outcome is None and t >= self.time_limit_s:
+            self.outcome = 'timeout'
+        return self.outcome
+
+    def progress_line(self, t, x):
+        clearance = 'none' if math.isinf(self.min_clearance) else '%.3f m' % self.min_clearance
+        if self.is_setpoint:
+            where = 'distance to goal %.2f m' % self.distance_to_goal(x)
+        else:
+            duration = self.reference.duration()
+            where = 'path progress %3.0f %%, distance to end %.2f m' % (
+                100.0 * min(t / duration, 1.0), self.distance_to_goal(x))
+        return 't = %5.1f s  %s  min clearance %s' % (t, where, clearance)
+
+    def verdict(self):
+        """dict(success, reasons, ...) for the summary."""
+        reasons = []
+        if self.outcome != 'reached':
+            reasons.append('goal not reached within %.1f s' % self.time_limit_s)
+        if self.collision:
+            reasons.append('collision (physical clearance <= 0)')
+        limit = self.d_safe - self.clearance_tolerance_m
+        if math.isfinite(self.min_clearance) and self.min_clearance < limit:
+            reasons.append('minimum clearance %.3f m below d_safe - %.2f m = %.3f m' % (
+                self.min_clearance, self.clearance_tolerance_m, limit))
+        return dict(success=not reasons, reasons=reasons, outcome=self.outcome or 'running',
+                    time_to_goal_s=self.reached_at,
+                    min_clearance_m=None if math.isinf(self.min_clearance) else
+                    self.min_clearance, collision=self.collision,
+                    clearance_limit_m=limit)
