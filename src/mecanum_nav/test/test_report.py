@@ -149,6 +149,18 @@ def test_recorder_handles_obstacles_that_appear_later():
     assert metrics['solve_time_mean_ms'] is None  # no controller data recorded
 
 
+def test_write_report_copes_with_missing_obstacles_and_controller_data(tmp_path):
+    recorder = RunLogRecorder(scenario_name='live')
+    recorder.append(0.0, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.5, 0.0, 0.0])
+    recorder.append(0.1, [0.02, 0.0, 0.0], [0.2, 0.0, 0.0], [0.5, 0.0, 0.0],
+                    [ObstacleState(x=1.0, y=1.0, radius=0.1, id=11, is_static=False)])
+    scenario = scenario_from_dict({'start': [0.0, 0.0, 0.0], 'goal': [0.5, 0.0, 0.0],
+                                   'duration': 1.0})
+    metrics = write_report(recorder.to_log(), scenario, str(tmp_path))
+    assert metrics['reached'] is False and metrics['obstacles'][0]['id'] == 11
+    assert all((tmp_path / name).is_file() for name in FIGURES)
+
+
 def test_write_report_writes_figures_and_metrics(tmp_path):
     log, scenario = synthetic_log(), setpoint_scenario()
     metrics = write_report(log, scenario, str(tmp_path / 'out'))

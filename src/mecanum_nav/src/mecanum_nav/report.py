@@ -418,11 +418,13 @@ def write_figures(log: RunLog, scenario, out_dir):
     """The paper's figures: path, states, inputs, cost, barrier values per obstacle."""
     title = '%s, %s (%s)' % (scenario.name, log.controller, log.solver)
     plot_path(log, scenario, os.path.join(out_dir, 'path.png'))
-    theta_ref = log.x[:, 2] + angle_difference(log.x_ref[:, 2], log.x[:, 2])
+    # Unwrapped, so a turn through +-pi reads as the continuous motion it is.
+    theta = np.unwrap(log.x[:, 2])
+    theta_ref = theta + angle_difference(log.x_ref[:, 2], log.x[:, 2])
     _time_series(os.path.join(out_dir, 'states.png'), log.t, [
         ('x [m]', [(log.x[:, 0], '-', 'x'), (log.x_ref[:, 0], '--', 'reference')]),
         ('y [m]', [(log.x[:, 1], '-', 'y'), (log.x_ref[:, 1], '--', 'reference')]),
-        ('theta [rad]', [(log.x[:, 2], '-', 'theta'), (theta_ref, '--', 'reference')]),
+        ('theta [rad]', [(theta, '-', 'theta (unwrapped)'), (theta_ref, '--', 'reference')]),
     ], title + ': states')
     control = log.control_step
     t_control = log.t[control]
@@ -444,10 +446,12 @@ def write_figures(log: RunLog, scenario, out_dir):
     axis.set_xlabel('t [s]')
     axis.set_ylabel('h [m^2]')
     axis.set_title(title + ': barrier h = |p - o|^2 - (r + r_obs + d_safe)^2')
-    if log.num_obstacles:
-        top = np.nanmax(log.h) if np.any(np.isfinite(log.h)) else 1.0
-        axis.set_ylim(min(-0.05, np.nanmin(log.h) - 0.05), min(top, 2.0) + 0.05)
-    else:
+    finite_h = log.h[np.isfinite(log.h)]
+    if finite_h.size:
+        # Near h = 0 is what matters; far-away values would squash it.
+        axis.set_ylim(min(-0.05, float(np.min(finite_h)) - 0.05),
+                      min(float(np.max(finite_h)), 2.0) + 0.05)
+    if not log.num_obstacles:
         axis.text(0.5, 0.5, 'no obstacles', transform=axis.transAxes, ha='center')
     axis.grid(True, alpha=0.3)
     axis.legend(fontsize=8)
