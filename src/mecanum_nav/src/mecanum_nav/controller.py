@@ -283,8 +283,13 @@ class MpcController(object):
         rebuild = any(getattr(new, f) != getattr(self._settings, f) for f in STRUCTURAL_FIELDS)
         if rebuild:
             backend = make_backend(new, new.max_obstacles)
+            same_shape = (new.N, new.horizon_cbf, new.max_obstacles) == (
+                self._settings.N, self._settings.horizon_cbf, self._settings.max_obstacles)
             self._settings, self._backend = new, backend
-            self.reset()
+            if same_shape:
+                self._prev_decay = None  # the previous plan still warm-starts the new back-end
+            else:
+                self.reset()
         else:
             self._settings = new
         return rebuild

@@ -1,0 +1,30 @@
+# MPC-DCBF controller settings (mecanum_nav.controller.ControllerSettings), the paper's values.
+# Load with ControllerSettings.from_dict(yaml.safe_load(open(...))); mpc_dcbf_node reads the same
+# keys as private parameters. Units in brackets.
+Ts: 0.1                    # [s] sampling time of the model and the control loop (10 Hz)
+N: 20                      # [steps] prediction horizon (2 s)
+cbf_horizon: null          # [steps] D-CBF constraints on k = 0..cbf_horizon-1; null = N
+gamma: 0.1                 # [-] D-CBF decay, h(x_{k+1}) >= (1 - gamma) h(x_k), in [0, 1] (paper)
+d_safe: 0.03               # [m] safety distance (paper)
+robot_radius: 0.235        # [m] half diagonal of the 340 x 320 mm frame
+v_max: 0.26                # [m/s] bound on |v_long| and |v_lat| (paper)
+omega_max: 1.8             # [rad/s] bound on |omega| (paper)
+Q: [1000.0, 900.0, 10.0]   # [1/m^2, 1/m^2, 1/rad^2] pose error weights x, y, theta (paper Q_tr)
+R: [0.20, 0.20, 0.15]      # [s^2/m^2, s^2/m^2, s^2/rad^2] input weights v_long, v_lat, omega
+                           #   (paper R_tr: 0.20 linear velocity, 0.15 angular; see README)
+Q_terminal: [1000.0, 900.0, 10.0]  # [as Q] pose error weights at the end of the horizon
+slack_weight: 1.0e+6       # [1/m^4] quadratic weight of each D-CBF slack
+slack_linear_weight: 1.0e+6  # [1/m^2] linear weight of each D-CBF slack (exact penalty)
+arena_slack_weight: 1.0e+6 # [1/m^2 and 1/m] quadratic and linear weight of the arena slack
+relaxation: slack          # slack | decay (adds the decay rates w_k of Zeng, Li, Sreenath 2021)
+P_w: 1000.0                # [-] weight of (w_k - 1)^2 (relaxation: decay)
+arena: [-0.5, 2.5, -0.5, 2.5]  # [m] robot-centre bounds x_min, x_max, y_min, y_max (3 x 3 m)
+max_obstacles: 8           # [-] obstacle slots of the built problem (nearest obstacles used)
+controller: mpc-dcbf       # mpc-dcbf | mpc-dc (h >= 0) | mpc (no safety constraint)
+solver: daqp               # daqp | qpoases (SCP-QP, production) | ipopt (reference NLP)
+max_iterations: 3          # [-] most QP solves per step (SCP back-ends)
+scp_step_tolerance: 0.02   # [m/s, rad/s] SCP re-linearises while an input moves more than this
+cbf_tolerance: 1.0e-6      # [m^2] nonlinear D-CBF violation tolerated; smaller slack reads 0
+active_tolerance: 1.0e-4   # [m^2] a D-CBF constraint within this of equality counts as active
+solver_max_iter: null      # [-] solver iteration limit (null = solver default, IPOPT 500)
+solver_time_limit: null    # [s] wall-time limit of one IPOPT solve (null = none)

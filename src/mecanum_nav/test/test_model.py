@@ -1,0 +1,76 @@
+"""Kinematics of paper eq. 3 and the angle helpers, against hand-computed values."""
+import math
+
+import numpy as np
+import pytest
+
+from mecanum_nav.model import (angle_difference, body_to_world, rollout, rotation,
+                               step_kinematics, unwrap_relative, world_to_body, wrap_angle)
+
+
+@pytest.mark.parametrize('a, expected', [
+    (0.0, 0.0), (math.pi, math.pi), (-math.pi, math.pi), (3 * math.pi, math.pi),
+    (2 * math.pi, 0.0), (-0.5, -0.5), (4.0, 4.0 - 2 * math.pi), (-4.0, -4.0 + 2 * math.pi),
+    (7 * math.pi / 2, -math.pi / 2)])
+def test_wrap_angle_into_minus_pi_pi(a, expected):
+    assert wrap_angle(a) == pytest.approx(expected, abs=1e-12)
+
+
+def test_wrap_angle_array():
+    out = wrap_angle(np.array([-math.pi, 0.0, 2 * math.pi + 0.1]))
+    np.testing.assert_allclose(out, [math.pi, 0.0, 0.1], atol=1e-12)
+
+
+def test_angle_difference_takes_short_way():
+    assert angle_difference(math.pi, -math.pi + 0.01) == pytest.approx(-0.01, abs=1e-12)
+    assert angle_difference(-math.pi + 0.01, math.pi) == pytest.approx(0.01, abs=1e-12)
+
+
+def test_unwrap_relative_goal_at_pi_from_minus_pi():
+    ref = unwrap_relative([math.pi, math.pi, math.pi], -math.pi + 0.01)
+    np.testing.assert_allclose(ref, [-math.pi] * 3, atol=1e-12)
+
+
+def test_unwrap_relative_follows_jumps_continuously():
+    seq = [3.0, -3.0, -2.9]  # crosses pi between the first two
+    ref = unwrap_relative(seq, 3.0 + 4 * math.pi)
+    np.testing.assert_allclose(np.diff(ref), [2 * math.pi - 6.0, 0.1], atol=1e-12)
+    assert ref[0] == pytest.approx(3.0 + 4 * math.pi)
+
+
+def test_rotation_matrix_by_hand():
+    R = rotation(math.pi / 2)
+    np.testing.assert_allclose(R, [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-15)
+
+
+def test_step_kinematics_hand_values():
+    # Heading 90 deg: forward motion is +y in the map, lateral (left) motion is -x.
+    x1 = step_kinematics([1.0, 2.0, math.pi / 2], [0.2, 0.1, 0.5], 0.1)
+    np.testing.assert_allclose(x1, [1.0 - 0.01, 2.0 + 0.02, math.pi / 2 + 0.05], atol=1e-12)
+
+
+def test_body_world_round_trip():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        theta, u = rng.uniform(-4, 4), rng.normal(size=3)
+        np.testing.assert_allclose(world_to_body(theta, body_to_world(theta, u)), u, atol=1e-12)
+
+
+def test_forward_then_backward_returns_to_start():
+    x = np.array([0.3, -0.2, 2.0])
+    u = np.array([0.2, -0.1, 0.0])
+    x1 = step_kinematics(x, u, 0.1)
+    x2 = step_kinematics(x1, -u, 0.1)
+    np.testing.assert_allclose(x2, x, atol=1e-12)
+
+
+def test_rollout_matches_repeated_steps():
+    rng = np.random.default_rng(1)
+    x0, U = rng.normal(size=3), rng.normal(size=(15, 3))
+    X = rollout(x0, U, 0.1)
+    x = x0.copy()
+    assert X.shape == (16, 3)
+    for k in range(15):
+        np.testing.assert_allclose(X[k], x, atol=1e-12)
+        x = step_kinematics(x, U[k], 0.1)
+    np.testing.assert_allclose(X[-1], x, atol=1e-12)
