@@ -191,3 +191,12 @@ def test_actuator_lag_run_still_reaches_the_goal():
     # With the lag the applied twist trails the command: the first step moved less than Ts * u.
     first_step = np.hypot(*(log.x[1, :2] - log.x[0, :2]))
     assert first_step < 0.1 * np.hypot(*log.u[0, :2]) * 0.8
+
+
+def test_reference_nlp_back_end_closes_the_loop_too():
+    scenario = load_scenario('setpoint_static')
+    log = ClosedLoopSimulator(scenario, solver='ipopt').run()
+    metrics = compute_metrics(log, scenario)
+    assert metrics['solver'] == 'ipopt'
+    assert metrics['reached'] and metrics['collisions'] == 0
+    assert metrics['min_clearance_m'] >= scenario.controller.d_safe - 0.005
