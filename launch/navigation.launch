@@ -13,14 +13,20 @@
   <arg name="latency_s" default="0.05" doc="s, Marvelmind fix latency hedge_bridge compensates"/>
   <arg name="bridge_config" default="$(find marvelmind_bridge)/config/bridge.yaml" doc="hedge_bridge parameters"/>
   <arg name="base_config" default="$(find mecanum_base)/config/base.yaml" doc="geometry and base_node parameters"/>
+  <arg name="driver_ns" default="" doc="namespace of the Marvelmind driver topics (hedge_pos_ang, ...), '' = global"/>
+  <arg name="localisation_timeout_s" default="" doc="s, hedge_bridge stale_timeout_s override ('' = bridge_config's)"/>
+  <arg name="odometry_timeout_s" default="0.5" doc="s, mpc_dcbf stops when /robot/odometry is older"/>
   <arg name="output" default="log" doc="screen | log for the nodes' console output"/>
 
   <include file="$(find marvelmind_bridge)/launch/hedge_bridge.launch">
     <arg name="config" value="$(arg bridge_config)"/>
     <arg name="initial_yaw" value="$(arg initial_yaw)"/>
     <arg name="latency_s" value="$(arg latency_s)"/>
+    <arg name="driver_ns" value="$(arg driver_ns)"/>
     <arg name="output" value="$(arg output)"/>
   </include>
+  <param name="/hedge_bridge/stale_timeout_s" value="$(arg localisation_timeout_s)" type="double"
+         if="$(eval localisation_timeout_s != '')"/>
 
   <include file="$(find mecanum_base)/launch/base.launch">
     <arg name="base_config" value="$(arg base_config)"/>
@@ -30,6 +36,7 @@
         required="true">
     <rosparam command="load" file="$(arg tracker_config)"/>
     <param name="scenario" value="$(arg scenario)"/>
+    <remap from="hedge_pos_ang" to="$(arg driver_ns)/hedge_pos_ang" if="$(eval driver_ns != '')"/>
   </node>
 
   <node pkg="mecanum_nav" type="mpc_dcbf_node" name="mpc_dcbf" output="$(arg output)"
@@ -40,5 +47,6 @@
     <rosparam param="controller_overrides" subst_value="true">$(arg controller_overrides)</rosparam>
     <param name="scenario" value="$(arg scenario)"/>
     <param name="wait_for_mission_start" value="$(arg wait_for_mission_start)"/>
+    <param name="odometry_timeout_s" value="$(arg odometry_timeout_s)" type="double"/>
   </node>
 </launch>

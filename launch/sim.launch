@@ -17,6 +17,9 @@
   <arg name="write_plots" default="true" doc="mission_monitor writes the PNG figures"/>
   <arg name="controller_overrides" default="{}" doc="YAML mapping of ControllerSettings fields, e.g. &quot;{controller: mpc}&quot;"/>
   <arg name="output" default="log" doc="screen | log for the nodes' console output (mission_monitor always prints)"/>
+  <arg name="driver_ns" default="" doc="namespace the navigation nodes read the Marvelmind topics from ('' = where sim_hedgehogs publishes them); the fault-injection tests relay through one"/>
+  <arg name="localisation_timeout_s" default="" doc="s, hedge_bridge stale timeout override ('' = its config)"/>
+  <arg name="odometry_timeout_s" default="0.5" doc="s, mpc_dcbf stops when /robot/odometry is older"/>
   <arg name="latency_s" default="0.05" doc="s, simulated Marvelmind latency (also compensated by hedge_bridge)"/>
 
   <param name="/use_sim_time" value="true"/>
@@ -48,6 +51,9 @@
     <arg name="scenario" value="$(arg scenario)"/>
     <arg name="controller_overrides" value="$(arg controller_overrides)"/>
     <arg name="wait_for_mission_start" value="true"/>
+    <arg name="driver_ns" value="$(arg driver_ns)"/>
+    <arg name="localisation_timeout_s" value="$(arg localisation_timeout_s)"/>
+    <arg name="odometry_timeout_s" value="$(arg odometry_timeout_s)"/>
     <arg name="latency_s" value="$(arg latency_s)"/>
     <arg name="output" value="$(arg output)"/>
   </include>

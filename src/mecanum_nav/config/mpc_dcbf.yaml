@@ -13,3 +13,5 @@ path_speed_m_s: 0.2            # speed along a nav_msgs/Path received on ~path [
 publish_markers: true          # ~markers for RViz (only built while someone subscribes)
 prediction_marker_every: 4     # draw every k-th predicted obstacle position [-]
 dynamic_reconfigure: true      # live tuning server on ~ (gamma, d_safe, weights, limits)
+robot_uncertainty_sigmas: 2.0  # obstacle radius += min(k * sigma_max(robot pose covariance), cap) [-]
+max_robot_inflation_m: 0.05    # cap of that inflation [m]

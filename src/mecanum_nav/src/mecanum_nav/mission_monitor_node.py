@@ -22,6 +22,11 @@ from mecanum_nav.msg import ControllerStatus
 
 NODE = 'mission_monitor'
 OBSTACLE_FRAME = re.compile(r'^obstacle_(\d+)$')
+# The live controller stops within its own tolerance (5 cm, 0.1 rad) of the Marvelmind estimate,
+# whose noise is about 2 cm and whose heading (single hedgehog: from motion) is worse; judged
+# from ground truth, the goal counts as reached within these larger defaults.
+GROUND_TRUTH_TOLERANCE_M = 0.10
+GROUND_TRUTH_TOLERANCE_RAD = 0.25
 
 
 def yaw_of(q):
@@ -200,11 +205,12 @@ def main():
             time_limit_s=p('time_limit_s', 0.0, float, lambda v: v >= 0,
                            '>= 0 s (0 = the scenario duration)') or scenario.duration,
             goal_tolerance_m=p('goal_tolerance_m', 0.0, float, lambda v: v >= 0,
-                               '>= 0 m (0 = max(scenario, 0.05 m))')
-            or max(scenario.goal_tolerance_m, 0.05),
+                               '>= 0 m (0 = max(scenario, %.2f m))' % GROUND_TRUTH_TOLERANCE_M)
+            or max(scenario.goal_tolerance_m, GROUND_TRUTH_TOLERANCE_M),
             goal_tolerance_rad=p('goal_tolerance_rad', 0.0, float, lambda v: v >= 0,
-                                 '>= 0 rad (0 = max(scenario, 0.1 rad))')
-            or max(scenario.goal_tolerance_rad, 0.1),
+                                 '>= 0 rad (0 = max(scenario, %.2f rad))'
+                                 % GROUND_TRUTH_TOLERANCE_RAD)
+            or max(scenario.goal_tolerance_rad, GROUND_TRUTH_TOLERANCE_RAD),
             settle_s=p('settle_s', 0.5, float, lambda v: v >= 0, '>= 0 s'),
             clearance_tolerance_m=p('clearance_tolerance_m', 0.02, float, lambda v: v >= 0,
                                     '>= 0 m'),

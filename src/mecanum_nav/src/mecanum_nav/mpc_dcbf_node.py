@@ -17,6 +17,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from mecanum_nav import marker_msgs, markers, node_util
 from mecanum_nav.controller import ControllerSettings, MpcController, ObstacleState
 from mecanum_nav.msg import ControllerStatus, ObstacleArray
+from mecanum_nav.obstacle_tracker import inflation
 from mecanum_nav.reference import PathReference, SetpointReference
 
 NODE = 'mpc_dcbf'
@@ -71,6 +72,10 @@ def read_options():
         frame_id=p('frame_id', 'map', str, lambda v: bool(v), 'non-empty'),
         wait_for_mission_start=p('wait_for_mission_start', False, bool),
         path_speed_m_s=p('path_speed_m_s', 0.2, float, lambda v: v > 0, '> 0 m/s'),
+        robot_uncertainty_sigmas=p('robot_uncertainty_sigmas', 2.0, float, lambda v: v >= 0,
+                                   '>= 0'),
+        max_robot_inflation_m=p('max_robot_inflation_m', 0.05, float, lambda v: v >= 0,
+                                '>= 0 m'),
         publish_markers=p('publish_markers', True, bool),
         prediction_marker_every=p('prediction_marker_every', 4, int, lambda v: v >= 1, '>= 1'),
         controller_overrides=p('controller_overrides', {}, dict))
@@ -120,6 +125,7 @@ class MpcDcbfNode:
         self.frame_id = options['frame_id']
         self.lock = threading.RLock()
         self.odometry = None          # (stamp, state (3,))
+        self.robot_inflation_m = 0.0  # added to every obstacle radius for the robot's uncertainty
         self.obstacles_msg = None
         self.obstacles_received = None
         self.mission_start = None     # ROS time the reference's t = 0 refers to
@@ -178,8 +184,12 @@ class MpcDcbfNode:
             rospy.logwarn_throttle(5.0, '%s: ignoring /robot/odometry in frame %r (expected %r)'
                                    % (NODE, msg.header.frame_id, self.frame_id))
             return
+        c = msg.pose.covariance
+        grow = inflation((c[0], c[1], c[6], c[7]), self.options['robot_uncertainty_sigmas'],
+                         self.options['max_robot_inflation_m'])
         with self.lock:
             self.odometry = (rospy.Time.now(), state)
+            self.robot_inflation_m = grow
 
     def on_obstacles(self, msg):
         with self.lock:
@@ -268,7 +278,8 @@ class MpcDcbfNode:
         self.pub_reference.publish(path_msg(self.frame_id, rospy.Time.now(), poses))
 
     def current_obstacles(self, now):
-        """ObstacleStates extrapolated to ``now`` at constant velocity (inflated radius)."""
+        """ObstacleStates extrapolated to ``now`` at constant velocity; radius = the tracker's
+        effective radius plus the robot's own position uncertainty (robot_uncertainty_sigmas)."""
         msg = self.obstacles_msg
         if msg is None:
             return []
@@ -282,7 +293,8 @@ class MpcDcbfNode:
                 continue
             result.append(ObstacleState(
                 x=o.position.x + o.velocity.x * dt, y=o.position.y + o.velocity.y * dt,
-                vx=o.velocity.x, vy=o.velocity.y, radius=max(o.effective_radius, o.radius),
+                vx=o.velocity.x, vy=o.velocity.y,
+                radius=max(o.effective_radius, o.radius) + self.robot_inflation_m,
                 id=int(o.id), is_static=bool(o.is_static)))
         return result
 
