@@ -200,3 +200,16 @@ def test_reference_nlp_back_end_closes_the_loop_too():
     assert metrics['solver'] == 'ipopt'
     assert metrics['reached'] and metrics['collisions'] == 0
     assert metrics['min_clearance_m'] >= scenario.controller.d_safe - 0.005
+
+
+def test_obstacle_position_noise_perturbs_only_moving_obstacles():
+    from mecanum_nav.controller import ObstacleState
+    from mecanum_nav.simulator import _with_position_noise
+    rng = np.random.default_rng(3)
+    static = ObstacleState(x=1.0, y=1.0, radius=0.1, id=1000, is_static=True)
+    assert _with_position_noise(static, rng, 0.05) is static
+    moving = ObstacleState(x=1.0, y=1.0, vx=0.1, radius=0.1, id=11, is_static=False)
+    seen = np.array([[o.x, o.y] for o in (_with_position_noise(moving, rng, 0.05)
+                                          for _ in range(2000))])
+    assert np.std(seen, axis=0) == pytest.approx([0.05, 0.05], rel=0.08)
+    assert (moving.x, moving.y) == (1.0, 1.0)
