@@ -92,7 +92,8 @@ def test_status_text_content():
 def test_rviz_config_enables_every_marker_namespace():
     with open(RVIZ_CONFIG) as stream:
         config = stream.read()
-    for namespace in markers.CONTROLLER_NAMESPACES + markers.TRACKER_NAMESPACES:
+    for namespace in markers.CONTROLLER_NAMESPACES + markers.TRACKER_NAMESPACES + \
+            (markers.NS_GROUND_TRUTH,):
         assert re.search(r'^\s+%s: true$' % namespace, config, re.M), namespace
 
 

@@ -29,6 +29,7 @@ NS_OBSTACLE_DISCS = 'obstacle_discs'
 NS_OBSTACLE_INFLATION = 'obstacle_inflation'
 NS_OBSTACLE_LABELS = 'obstacle_labels'
 NS_HEDGE_FIXES = 'hedgehog_fixes'
+NS_GROUND_TRUTH = 'ground_truth_obstacles'   # sim_obstacles (simulation only)
 TRACKER_NAMESPACES = (NS_OBSTACLE_DISCS, NS_OBSTACLE_INFLATION, NS_OBSTACLE_LABELS,
                       NS_HEDGE_FIXES)
 

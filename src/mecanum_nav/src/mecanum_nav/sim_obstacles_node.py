@@ -77,7 +77,7 @@ class SimObstaclesNode:
         if self.pub_markers.get_num_connections() > 0:
             out = [marker_msgs.delete_all(self.frame_id, now)]
             for state in truth:
-                out.append(marker_msgs.disc('ground_truth_obstacles', state.id, state.x, state.y,
+                out.append(marker_msgs.disc(markers.NS_GROUND_TRUTH, state.id, state.x, state.y,
                                             state.radius, markers.COLOURS['text'], self.frame_id,
                                             now, 3.0 * self.period_s, height=0.005, alpha=0.35))
             self.pub_markers.publish(MarkerArray(markers=out))
