@@ -50,6 +50,7 @@ class LocalisationFaults(unittest.TestCase):
         cls.estimate_errors = []  # (sim time, |estimate - truth|)
         cls.result = None
         cls.robot_address = rospy.get_param('~robot_address', 5)
+        cls.last_device_ms = 0    # device timestamp of the robot's last real fix
         cls.pub = rospy.Publisher('/gated/hedge_pos_ang', hedge_pos_ang, queue_size=50)
         rospy.Subscriber('/hedge_pos_ang', hedge_pos_ang, cls.on_fix, queue_size=50)
         rospy.Subscriber('/mission/start', Time, cls.on_start)
@@ -64,6 +65,8 @@ class LocalisationFaults(unittest.TestCase):
             if not cls.relay:
                 return
             cls.last_relayed = rospy.Time.now().to_sec()
+            if msg.address == cls.robot_address:
+                cls.last_device_ms = msg.timestamp_ms
         cls.pub.publish(msg)
 
     @classmethod
@@ -168,7 +171,9 @@ class LocalisationFaults(unittest.TestCase):
                 jump = rng.uniform(0.5, 1.5)
                 msg.x_m += jump * math.cos(angle)
                 msg.y_m += jump * math.sin(angle)
-            msg.timestamp_ms = int(rospy.Time.now().to_sec() * 1000)
+            # plausible device time (just after the last real fix): the content is what is bad
+            with self.lock:
+                msg.timestamp_ms = self.last_device_ms + 1
             self.pub.publish(msg)
             injected += 1
             rate.sleep()
