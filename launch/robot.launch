@@ -1,0 +1,63 @@
+<!-- The navigation stack on the robot (the paper's Jetson): Marvelmind driver, motor-board
+     driver, hedge_bridge, base_node, obstacle_tracker, mpc_dcbf. No simulation nodes.
+       roslaunch launch/robot.launch hedge_port:=/dev/marvelmind motor_port:=/dev/mecanum_motor_board
+     Goals come from RViz ("2D Nav Goal", launch/monitor.launch on the base station) or
+     /move_base_simple/goal; a scenario file gives a trajectory and static obstacles instead.
+     Arguments: src/mecanum_nav/README.md, section "Launch files". -->
+<launch>
+  <!-- Marvelmind driver: upstream hedge_rcv_bin when the installed marvelmind_nav is the upstream
+       package (not this workspace's message-only copy), else marvelmind_bridge/hedge_serial. -->
+  <arg name="upstream_marvelmind" default="$(eval find('marvelmind_nav') != find('mecanum_nav').replace('mecanum_nav', 'marvelmind_nav'))" doc="true: upstream hedge_rcv_bin; false: hedge_serial (default: upstream when installed system-wide)"/>
+  <arg name="hedge_port" default="/dev/ttyACM0" doc="serial device of the Marvelmind modem / hedgehog (a udev symlink such as /dev/marvelmind is better)"/>
+  <arg name="hedge_baud" default="500000" doc="bit/s; ignored over USB, must match the Dashboard for the UART"/>
+  <arg name="robot_address" default="5" doc="Marvelmind address of the robot's hedgehog"/>
+  <arg name="hedge_offset_x" default="0.0" doc="m, hedgehog mounting point in base_link, x forward"/>
+  <arg name="hedge_offset_y" default="0.0" doc="m, hedgehog mounting point in base_link, y left"/>
+  <arg name="obstacle_addresses" default="[11]" doc="hedgehog addresses carried by moving obstacles (YAML list)"/>
+  <arg name="obstacle_radii" default="[0.1]" doc="their radii in m (YAML list, same order)"/>
+  <arg name="motor_port" default="/dev/mecanum_motor_board" doc="serial device of the motor board"/>
+  <arg name="motor_baud" default="115200" doc="bit/s of the motor board"/>
+  <arg name="scenario" default="" doc="optional scenario (trajectory, static obstacles, controller settings); '' = goals from RViz"/>
+  <arg name="controller_config" default="" doc="YAML of ControllerSettings fields (e.g. src/mecanum_nav/config/controller.yaml); '' = core defaults"/>
+  <arg name="controller_overrides" default="{}" doc="YAML mapping of ControllerSettings fields applied last"/>
+  <arg name="tracker_config" default="$(find mecanum_nav)/config/obstacle_tracker.yaml" doc="obstacle_tracker parameters, incl. static_obstacles"/>
+  <arg name="initial_yaw" default="0.0" doc="rad, heading the robot is placed with (single hedgehog: heading is observable only once it moves)"/>
+  <arg name="latency_s" default="0.05" doc="s, Marvelmind fix latency compensated by hedge_bridge"/>
+  <arg name="record" default="false" doc="rosbag of all topics (~/.ros/mecanum_robot_*.bag)"/>
+  <arg name="output" default="screen" doc="screen | log"/>
+
+  <param name="/use_sim_time" value="false"/>
+
+  <node if="$(arg upstream_marvelmind)" pkg="marvelmind_nav" type="hedge_rcv_bin"
+        name="hedge_rcv_bin" args="$(arg hedge_port) $(arg hedge_baud)" output="$(arg output)"
+        respawn="true" respawn_delay="2"/>
+  <node unless="$(arg upstream_marvelmind)" pkg="marvelmind_bridge" type="hedge_serial"
+        name="hedge_serial" output="$(arg output)" respawn="true" respawn_delay="2">
+    <rosparam command="load" file="$(find marvelmind_bridge)/config/hedge_serial.yaml"/>
+    <param name="port" value="$(arg hedge_port)"/>
+    <param name="baud" value="$(arg hedge_baud)" type="int"/>
+  </node>
+
+  <include file="$(find mecanum_base)/launch/motor_driver.launch">
+    <arg name="port" value="$(arg motor_port)"/>
+    <arg name="baud" value="$(arg motor_baud)"/>
+  </include>
+
+  <include file="$(dirname)/navigation.launch">
+    <arg name="scenario" value="$(arg scenario)"/>
+    <arg name="controller_config" value="$(arg controller_config)"/>
+    <arg name="controller_overrides" value="$(arg controller_overrides)"/>
+    <arg name="tracker_config" value="$(arg tracker_config)"/>
+    <arg name="initial_yaw" value="$(arg initial_yaw)"/>
+    <arg name="latency_s" value="$(arg latency_s)"/>
+    <arg name="output" value="$(arg output)"/>
+  </include>
+  <!-- Hedgehog address and mounting offset (overrides bridge.yaml's robot_hedgehogs). -->
+  <rosparam param="/hedge_bridge/robot_hedgehogs" subst_value="true">[{address: $(arg robot_address), offset_x_m: $(arg hedge_offset_x), offset_y_m: $(arg hedge_offset_y)}]</rosparam>
+  <param name="/hedge_bridge/hedge_pos_address" value="$(arg robot_address)" type="int"/>
+  <param name="/obstacle_tracker/robot_address" value="$(arg robot_address)" type="int"/>
+  <rosparam param="/obstacle_tracker/obstacle_addresses" subst_value="true">$(arg obstacle_addresses)</rosparam>
+  <rosparam param="/obstacle_tracker/obstacle_radii_m" subst_value="true">$(arg obstacle_radii)</rosparam>
+
+  <node pkg="rosbag" type="record" name="record" args="-a -o mecanum_robot" if="$(arg record)"/>
+</launch>
