@@ -22,9 +22,15 @@ arena: [-0.5, 2.5, -0.5, 2.5]  # [m] robot-centre bounds x_min, x_max, y_min, y_
 max_obstacles: 8           # [-] obstacle slots of the built problem (nearest obstacles used)
 controller: mpc-dcbf       # mpc-dcbf | mpc-dc (h >= 0) | mpc (no safety constraint)
 solver: daqp               # daqp | qpoases (SCP-QP, production) | ipopt (reference NLP)
-max_iterations: 3          # [-] most QP solves per step (SCP back-ends)
+max_iterations: 3          # [-] QP solves per step while inputs still move (SCP back-ends);
+                           #   up to twice as many while the plan violates the D-CBF
+scp_proximal_weight: 1.0   # [-] Levenberg-Marquardt damping: proximal weight = this * H_ii + floor
+scp_proximal_floor: 1.0    # [s^2/m^2, s^2/rad^2] absolute part of the proximal weight
+scp_trust_region_v: 0.26   # [m/s] trust region of one SCP iteration on v_long, v_lat
+scp_trust_region_omega: 0.2  # [rad/s] trust region of one SCP iteration on omega
 scp_step_tolerance: 0.02   # [m/s, rad/s] SCP re-linearises while an input moves more than this
-cbf_tolerance: 1.0e-6      # [m^2] nonlinear D-CBF violation tolerated; smaller slack reads 0
+cbf_tolerance: 1.0e-4      # [m^2] nonlinear D-CBF violation tolerated (0.15 mm at the safety
+                           #   circle); smaller slack reads 0
 active_tolerance: 1.0e-4   # [m^2] a D-CBF constraint within this of equality counts as active
 solver_max_iter: null      # [-] solver iteration limit (null = solver default, IPOPT 500)
 solver_time_limit: null    # [s] wall-time limit of one IPOPT solve (null = none)

@@ -120,11 +120,23 @@ class ControllerSettings:
     solver: str = DEFAULT_SOLVER
     """Back-end: a QP solver of the SCP path ('daqp', 'qpoases') or 'ipopt'."""
     max_iterations: int = 3
-    """Most SCP iterations (QP solves) per step of the QP back-ends [-]."""
+    """SCP iterations (QP solves) per step of the QP back-ends while the inputs still move; a plan
+    violating the nonlinear D-CBF gets up to as many again; 10 on a cold start [-]."""
     scp_step_tolerance: float = 0.02
     """SCP stops when no input moved more than this from the linearisation point [m/s, rad/s]."""
-    cbf_tolerance: float = 1.0e-6
-    """Nonlinear D-CBF violation tolerated on the returned plan; smaller slack reads 0 [m^2]."""
+    scp_proximal_weight: float = 1.0
+    """Levenberg-Marquardt damping of the SCP QPs: each input gets the proximal weight
+    rho_i = scp_proximal_weight * H_ii + scp_proximal_floor on (U_i - U_bar_i)^2 (a trust region
+    around the linearisation point; no effect on the converged solution) [-]."""
+    scp_proximal_floor: float = 1.0
+    """Absolute part of the proximal weight [s^2/m^2, s^2/rad^2]."""
+    scp_trust_region_v: float = 0.26
+    """Trust region of one SCP iteration on v_long and v_lat around the linearisation point [m/s]."""
+    scp_trust_region_omega: float = 0.2
+    """Trust region of one SCP iteration on omega around the linearisation point [rad/s]."""
+    cbf_tolerance: float = 1.0e-4
+    """Nonlinear D-CBF violation tolerated on the returned plan beyond k = 0 (SCP linearisation
+    error; 1e-4 m^2 is 0.15 mm at the safety circle); smaller slack reads 0 [m^2]."""
     active_tolerance: float = 1.0e-4
     """A D-CBF constraint within this of equality counts as active [m^2]."""
     solver_max_iter: Optional[int] = None
@@ -167,6 +179,10 @@ class ControllerSettings:
             raise ValueError('solver must be one of %s, got %r' % (available_solvers(), self.solver))
         _check_number('max_iterations', self.max_iterations, 1, 50, integer=True)
         _check_number('scp_step_tolerance', self.scp_step_tolerance, 0.0, low_open=True)
+        _check_number('scp_proximal_weight', self.scp_proximal_weight, 0.0)
+        _check_number('scp_proximal_floor', self.scp_proximal_floor, 0.0)
+        _check_number('scp_trust_region_v', self.scp_trust_region_v, 0.0, low_open=True)
+        _check_number('scp_trust_region_omega', self.scp_trust_region_omega, 0.0, low_open=True)
         _check_number('cbf_tolerance', self.cbf_tolerance, 0.0, low_open=True)
         _check_number('active_tolerance', self.active_tolerance, 0.0)
         if self.solver_max_iter is not None:

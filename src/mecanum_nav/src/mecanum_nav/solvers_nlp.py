@@ -33,14 +33,14 @@ class NlpBackend(object):
         parts = self.layout.split(p)
         self.n_x = 3 * (N + 1)
         self.n_u = 3 * N
-        self.n_z = self.n_x + self.n_u + M + 1 + (K * M if self.decay else 0)
+        self.n_z = self.n_x + self.n_u + 2 * M + 1 + (K * M if self.decay else 0)
         z = ca.SX.sym('z', self.n_z)
         X = [z[3 * k:3 * k + 3] for k in range(N + 1)]
         U = [z[self.n_x + 3 * k:self.n_x + 3 * k + 3] for k in range(N)]
         o = self.n_x + self.n_u
-        slack = z[o:o + M]
-        arena_slack = z[o + M]
-        decay = z[o + M + 1:] if self.decay else None
+        slack = z[o:o + 2 * M]  # per slot: slack of k = 0, then of k >= 1
+        arena_slack = z[o + 2 * M]
+        decay = z[o + 2 * M + 1:] if self.decay else None
 
         equalities = [X[0] - parts['x0']]
         for k in range(N):
@@ -53,7 +53,8 @@ class NlpBackend(object):
                  for k in range(K + 1)]
             for k in range(K):
                 w = decay[k * M + j] if self.decay else 1
-                inequalities.append(obstacle[5] * (h[k + 1] - w * (1 - gamma) * h[k]) + slack[j])
+                inequalities.append(obstacle[5] * (h[k + 1] - w * (1 - gamma) * h[k])
+                                    + slack[j if k == 0 else M + j])
         xmin, xmax, ymin, ymax = (parts['arena'][i] for i in range(4))
         for k in range(1, N + 1):
             inequalities += [X[k][0] - xmin + arena_slack, xmax - X[k][0] + arena_slack,
@@ -91,7 +92,7 @@ class NlpBackend(object):
         z0[:self.n_x] = rollout(x0, U_guess, self.Ts).reshape(-1)
         z0[self.n_x:self.n_x + self.n_u] = U_guess.reshape(-1)
         if self.decay:
-            z0[self.n_x + self.n_u + M + 1:] = np.maximum(np.asarray(w_guess).reshape(-1), 0.0)
+            z0[self.n_x + self.n_u + 2 * M + 1:] = np.maximum(np.asarray(w_guess).reshape(-1), 0.0)
         t0 = time.perf_counter()
         sol = self._solver(x0=z0, p=p, lbx=lbz, ubx=ubz, lbg=self._lbg, ubg=self._ubg,
                            lam_x0=self._lam_x, lam_g0=self._lam_g)
@@ -107,8 +108,9 @@ class NlpBackend(object):
         self._lam_x = np.asarray(sol['lam_x']).reshape(-1)
         self._lam_g = np.asarray(sol['lam_g']).reshape(-1)
         o = self.n_x + self.n_u
-        U = z[self.n_x:o].reshape(N, 3)
-        slack = np.maximum(z[o:o + M], 0.0)
-        decay = z[o + M + 1:].reshape(K, M) if self.decay else None
-        return BackendSolution(U, slack, decay, max(float(z[o + M]), 0.0), True, status,
+        # IPOPT relaxes bounds by ~1e-8; the applied input must respect them exactly.
+        U = np.clip(z[self.n_x:o], -umax, umax).reshape(N, 3)
+        slack = np.maximum(np.maximum(z[o:o + M], z[o + M:o + 2 * M]), 0.0)
+        decay = z[o + 2 * M + 1:].reshape(K, M) if self.decay else None
+        return BackendSolution(U, slack, decay, max(float(z[o + 2 * M]), 0.0), True, status,
                                iterations, solver_time)

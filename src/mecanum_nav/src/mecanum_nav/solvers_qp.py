@@ -10,7 +10,8 @@ scp_step_tolerance from the linearisation point) the QP is re-linearised at the 
 max_iterations solves. The first D-CBF step (k = 0) is never optimistic: x_1 is linear in u_0 and
 h is convex, so the linearised constraint implies the nonlinear one there.
 
-Variables z = [U (3N, row-major per step) | slack (M) | arena slack (1) | w (K M, 'decay' only)].
+Variables z = [U (3N, row-major per step) | slack of k = 0 (M) | slack of k >= 1 (M) |
+arena slack (1) | w (K M, 'decay' only)].
 Rows: D-CBF for k < K and slot j (index k M + j), then the arena, 4 per step k = 1..N.
 """
 import time
@@ -19,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from .model import rollout
-from .solvers import BackendSolution, ParameterLayout, slot_residuals
+from .solvers import BackendSolution, ParameterLayout, numeric_cost, slot_residuals
 
 
 def _conic_options(name, settings):
@@ -80,7 +81,7 @@ class QpBackend(object):
         N, M, K = self.N, self.M, self.K
         self.n_u = 3 * N
         self.n_w = K * M if self.decay else 0
-        self.n_z = self.n_u + M + 1 + self.n_w
+        self.n_z = self.n_u + 2 * M + 1 + self.n_w
         self.n_rows = K * M + 4 * N
         self._solver = ca.conic('mpc_dcbf_qp', self.name,
                                 {'h': ca.Sparsity.dense(self.n_z, self.n_z),
@@ -95,13 +96,17 @@ class QpBackend(object):
         self.reset()
 
     def _bounds(self, settings):
-        key = (settings.v_max, settings.omega_max)
+        key = (settings.v_max, settings.omega_max, settings.scp_trust_region_v,
+               settings.scp_trust_region_omega)
         if key != self._bounds_key:
+            self._trust_radius = np.tile([settings.scp_trust_region_v, settings.scp_trust_region_v,
+                                          settings.scp_trust_region_omega], self.N)
             lbz = np.zeros(self.n_z)
             ubz = np.full(self.n_z, np.inf)
             umax = np.tile([settings.v_max, settings.v_max, settings.omega_max], self.N)
             lbz[:self.n_u], ubz[:self.n_u] = -umax, umax
             self._umax = umax
+            self._lbz_np, self._ubz_np = lbz, ubz
             self._lbz, self._ubz, self._bounds_key = ca.DM(lbz), ca.DM(ubz), key
         return self._lbz, self._ubz
 
@@ -123,15 +128,21 @@ class QpBackend(object):
         c = (X_bar - x_ref).reshape(-1) - S @ u_bar
         WS = S * weights[:, None]
         H[:n_u, :n_u] = S.T @ WS
-        H[np.arange(n_u), np.arange(n_u)] += np.tile(settings.R, N)
-        g[:n_u] = WS.T @ c
-        idx = np.arange(n_u, n_u + M)
+        # Levenberg-Marquardt style proximal term sum_i rho_i (U_i - U_bar_i)^2 with rho_i a
+        # fraction of the Hessian diagonal: keeps each iterate where the linearisation is good
+        # (a trust region, scale-free) and vanishes at the SCP fixed point.
+        diag = np.arange(n_u)
+        H[diag, diag] += np.tile(settings.R, N)
+        rho = settings.scp_proximal_weight * H[diag, diag] + settings.scp_proximal_floor
+        H[diag, diag] += 2.0 * rho
+        g[:n_u] = WS.T @ c - 2.0 * rho * u_bar
+        idx = np.arange(n_u, n_u + 2 * M)
         H[idx, idx] = 2.0 * settings.slack_weight
         g[idx] = settings.slack_linear_weight
-        H[n_u + M, n_u + M] = 2.0 * settings.arena_slack_weight
-        g[n_u + M] = settings.arena_slack_weight
+        H[n_u + 2 * M, n_u + 2 * M] = 2.0 * settings.arena_slack_weight
+        g[n_u + 2 * M] = settings.arena_slack_weight
         if self.decay:
-            idx = np.arange(n_u + M + 1, self.n_z)
+            idx = np.arange(n_u + 2 * M + 1, self.n_z)
             H[idx, idx] = 2.0 * settings.P_w
             g[idx] = -2.0 * settings.P_w
 
@@ -155,13 +166,16 @@ class QpBackend(object):
                 wb = w_bar.reshape(K, M)
                 coef = a[1:] - (one_minus_gamma * wb)[:, :, None] * a[:-1]
                 const = b[1:] - one_minus_gamma * wb * b[:-1] + one_minus_gamma * wb * h_bar[:-1]
-                wcol = n_u + M + 1 + np.arange(K * M)
+                wcol = n_u + 2 * M + 1 + np.arange(K * M)
                 A[np.arange(K * M), wcol] = -(one_minus_gamma * h_bar[:-1] * enabled).reshape(-1)
             else:
                 coef = a[1:] - one_minus_gamma * a[:-1]
                 const = b[1:] - one_minus_gamma * b[:-1]
             A[:K * M, :n_u] = (coef * enabled[:, :, None]).reshape(K * M, n_u)
-            A[np.arange(K * M), n_u + np.tile(np.arange(M), K)] = 1.0
+            # k = 0 has its own slack: a slack needed later in the horizon must not relax the
+            # step that is applied.
+            slack_col = n_u + np.tile(np.arange(M), K) + np.repeat(np.where(np.arange(K) == 0, 0, M), M)
+            A[np.arange(K * M), slack_col] = 1.0
             lba[:K * M] = -(const * enabled).reshape(-1)
         # Arena: sign * x_lin + arena_slack >= sign * bound.
         arena = settings.arena
@@ -171,7 +185,7 @@ class QpBackend(object):
         S_rows = S[lin_rows]
         x_lin0 = X_bar.reshape(-1)[lin_rows] - S_rows @ u_bar
         A[rows_a, :n_u] = self._arena_sign[:, None] * S_rows
-        A[rows_a, n_u + M] = 1.0
+        A[rows_a, n_u + 2 * M] = 1.0
         lba[rows_a] = np.tile(bound, N) - self._arena_sign * x_lin0
         return H, g, A, lba
 
@@ -185,13 +199,25 @@ class QpBackend(object):
         inflation = settings.robot_radius + settings.d_safe
         z_guess = np.zeros(self.n_z)
         status, solver_time, best = 'not solved', 0.0, None
-        for iterations in range(1, settings.max_iterations + 1):
+        x_ref = self._x_ref
+        # Without a warm start the linearisation point is far off: allow more iterations once.
+        cold = not np.any(u_bar)
+        max_iterations = max(settings.max_iterations, 10) if cold else settings.max_iterations
+        # A plan that violates the nonlinear D-CBF gets up to as many extra iterations again.
+        for iterations in range(1, 2 * max_iterations + 1):
             z_guess[:self.n_u] = u_bar
             if self.decay:
-                z_guess[self.n_u + M + 1:] = w_bar
+                z_guess[self.n_u + 2 * M + 1:] = w_bar
             t0 = time.perf_counter()
             H, g, A, lba = self.qp_matrices(x0, obstacle_rows, gamma_eff, settings, u_bar, w_bar)
-            sol = self._solver(h=H, g=g, a=A, lba=lba, uba=self._uba, lbx=lbz, ubx=ubz,
+            # Trust region around the linearisation point (the kinematics are far from linear in
+            # the heading, so a Gauss-Newton step in omega alone would swing bang-bang).
+            radius = self._trust_radius
+            lb_u = np.maximum(-self._umax, u_bar - radius)
+            ub_u = np.minimum(self._umax, u_bar + radius)
+            lbz_np, ubz_np = self._lbz_np.copy(), self._ubz_np.copy()
+            lbz_np[:self.n_u], ubz_np[:self.n_u] = lb_u, ub_u
+            sol = self._solver(h=H, g=g, a=A, lba=lba, uba=self._uba, lbx=lbz_np, ubx=ubz_np,
                                x0=z_guess, lam_x0=self._lam_x, lam_a0=self._lam_a)
             solver_time += time.perf_counter() - t0
             stats = self._solver.stats()
@@ -204,18 +230,26 @@ class QpBackend(object):
             self._lam_x = np.asarray(sol['lam_x']).reshape(-1)
             self._lam_a = np.asarray(sol['lam_a']).reshape(-1)
             U = np.clip(z[:self.n_u], -self._umax, self._umax).reshape(N, 3)
-            slack = np.maximum(z[self.n_u:self.n_u + M], 0.0)
-            arena_slack = max(float(z[self.n_u + M]), 0.0)
-            decay = np.maximum(z[self.n_u + M + 1:], 0.0).reshape(K, M) if self.decay else None
-            best = (U, slack, decay, arena_slack)
+            slack = np.maximum(np.maximum(z[self.n_u:self.n_u + M], z[self.n_u + M:self.n_u + 2 * M]),
+                               0.0)
+            arena_slack = max(float(z[self.n_u + 2 * M]), 0.0)
+            decay = np.maximum(z[self.n_u + 2 * M + 1:], 0.0).reshape(K, M) if self.decay else None
             X = rollout(x0, U, self.Ts)
             r = slot_residuals(X, obstacle_rows, inflation, gamma_eff, self.Ts, K, decay)
             violation = float(np.max(-r - slack[None, :], initial=0.0)) if M else 0.0
             step = float(np.max(np.abs(U.reshape(-1) - u_bar)))
-            if violation <= settings.cbf_tolerance and step <= settings.scp_step_tolerance:
+            # Keep the iterate that satisfies the nonlinear D-CBF (up to its slack) at the lowest
+            # true cost; if none does, the one with the smallest violation.
+            feasible = violation <= settings.cbf_tolerance
+            true_slack = np.maximum(slack, np.max(-r, axis=0, initial=0.0)) if M else slack
+            merit = numeric_cost(X, U, x_ref, settings, true_slack, arena_slack, decay)
+            key = (0.0 if feasible else violation, merit)
+            if best is None or key < best[0]:
+                best = (key, (U, slack, decay, arena_slack))
+            if feasible and (step <= settings.scp_step_tolerance or iterations >= max_iterations):
                 break
             u_bar = U.reshape(-1)
             if self.decay:
                 w_bar = decay.reshape(-1)
-        U, slack, decay, arena_slack = best
+        U, slack, decay, arena_slack = best[1]
         return BackendSolution(U, slack, decay, arena_slack, True, status, iterations, solver_time)
