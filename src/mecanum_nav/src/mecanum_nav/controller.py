@@ -333,7 +333,8 @@ class MpcController(object):
         for i, ob in enumerate(obstacles):
             for name in ('x', 'y', 'vx', 'vy', 'radius'):
                 value = getattr(ob, name, None)
-                if value is None or isinstance(value, bool) or not np.isscalar(value) \
+                if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
+                                                                      np.floating)) \
                         or not np.isfinite(value):
                     raise ValueError('obstacles[%d].%s must be a finite number, got %r' % (
                         i, name, value))

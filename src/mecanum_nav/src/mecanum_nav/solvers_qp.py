@@ -23,6 +23,11 @@ from .model import rollout
 from .solvers import BackendSolution, ParameterLayout, numeric_cost, slot_residuals
 
 
+DAQP_EXIT_FLAGS = {1: 'optimal', 2: 'soft optimal', -1: 'infeasible', -2: 'cycling',
+                   -3: 'unbounded', -4: 'iteration limit', -5: 'nonconvex',
+                   -6: 'overdetermined initial active set'}
+
+
 def _conic_options(name, settings):
     opts = {'error_on_fail': False}
     limit = settings.solver_max_iter
@@ -221,7 +226,10 @@ class QpBackend(object):
                                x0=z_guess, lam_x0=self._lam_x, lam_a0=self._lam_a)
             solver_time += time.perf_counter() - t0
             stats = self._solver.stats()
-            status = str(stats.get('return_status', 'unknown'))
+            status = stats.get('return_status', 'unknown')
+            if self.name == 'daqp':
+                status = DAQP_EXIT_FLAGS.get(status, status)
+            status = str(status)
             z = np.asarray(sol['x']).reshape(-1)
             if not stats.get('success', False) or not np.all(np.isfinite(z)):
                 self.reset()
