@@ -134,7 +134,8 @@ class MpcDcbfNodeTest(unittest.TestCase):
             timeout, what, self.statuses[-1] if self.statuses else None))
 
     def test_1_idle_without_goal(self):
-        self.assertEqual(self.statuses[-1].mode, ControllerStatus.MODE_IDLE)
+        # first statuses may still say 'no /obstacles received yet' (stopped)
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_IDLE, 5, 'idle')
         self.assertEqual(self.plant.nonzero_cmds, 0)
 
     def test_2_goal_past_obstacle_reached_with_clearance(self):

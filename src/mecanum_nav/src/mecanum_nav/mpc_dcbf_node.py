@@ -125,6 +125,7 @@ class MpcDcbfNode:
         self.frame_id = options['frame_id']
         self.lock = threading.RLock()
         self.odometry = None          # (stamp, state (3,))
+        self.robot_covariance = (0.0, 0.0, 0.0, 0.0)   # x, y block of the odometry covariance
         self.robot_inflation_m = 0.0  # added to every obstacle radius for the robot's uncertainty
         self.obstacles_msg = None
         self.obstacles_received = None
@@ -185,11 +186,9 @@ class MpcDcbfNode:
                                    % (NODE, msg.header.frame_id, self.frame_id))
             return
         c = msg.pose.covariance
-        grow = inflation((c[0], c[1], c[6], c[7]), self.options['robot_uncertainty_sigmas'],
-                         self.options['max_robot_inflation_m'])
         with self.lock:
             self.odometry = (rospy.Time.now(), state)
-            self.robot_inflation_m = grow
+            self.robot_covariance = (c[0], c[1], c[6], c[7])
 
     def on_obstacles(self, msg):
         with self.lock:
@@ -356,6 +355,9 @@ class MpcDcbfNode:
             self.last_stale = ''
             self.controller.reset()
         state = self.odometry[1]
+        self.robot_inflation_m = inflation(self.robot_covariance,
+                                           self.options['robot_uncertainty_sigmas'],
+                                           self.options['max_robot_inflation_m'])
         obstacles = self.current_obstacles(now)
         if self.reference is None or self.mode in (ControllerStatus.MODE_GOAL_REACHED,
                                                    ControllerStatus.MODE_STOPPED):
