@@ -11,7 +11,7 @@ goal_tolerance_m: 0.02
 goal_tolerance_deg: 2.0
 static_obstacles:
   # On the straight line start -> goal; the unconstrained MPC drives through it (its robot
-  # body overlaps the obstacle by about 0.11 m), so the barrier has to act.
+  # disc overlaps the obstacle), so the barrier has to act.
   - position: [1.0, 0.5]        # [m]
     radius: 0.05                # [m] (0.1 m diameter)
 controller:
