@@ -198,6 +198,12 @@ class MpcDcbfNodeTest(unittest.TestCase):
         self.wait_for(lambda: any(kv.key == 'gamma' and kv.value == '0.3' for d in
                                   self.diagnostics[-20:] for s in d.status for kv in s.values),
                       5, 'gamma 0.3 in diagnostics')
+        # R must be > 0 (the core's validation): rejected, the running value comes back
+        before = config['r_omega']
+        self.assertGreater(before, 0.0)
+        config = client.update_configuration({'r_omega': 0.0})
+        self.assertAlmostEqual(config['r_omega'], before)
+        self.assertAlmostEqual(config['gamma'], 0.3)
         # speeds follow the new limit
         self.pub_goal.publish(goal_msg(0.5, 1.8))
         rospy.sleep(2.0)
@@ -223,6 +229,24 @@ class MpcDcbfNodeTest(unittest.TestCase):
                             if s.name == 'mpc_dcbf: controller'))
         type(self).publish_odometry = True
         self.wait_for(lambda: np.any(self.plant.u != 0), 5, 'resume')
+
+    def test_8_path_is_tracked_to_its_end(self):
+        pub = rospy.Publisher('/mpc_dcbf/path', Path, queue_size=1, latch=True)
+        with self.plant.lock:
+            x, y, _ = self.plant.state
+        path = Path()
+        path.header.frame_id = 'map'
+        for px, py in ((x, y), (1.6, 2.0), (1.6, 1.6)):
+            path.poses.append(goal_msg(px, py))
+        rospy.sleep(0.5)
+        pub.publish(path)
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_TRAJECTORY, 5,
+                      'trajectory mode')
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_GOAL_REACHED, 40,
+                      'end of the path')
+        with self.plant.lock:
+            x, y, _ = self.plant.state
+        self.assertLess(math.hypot(x - 1.6, y - 1.6), 0.06)
 
 
 if __name__ == '__main__':
