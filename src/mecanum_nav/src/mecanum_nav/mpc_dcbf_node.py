@@ -344,9 +344,12 @@ class MpcDcbfNode:
             if stale != self.last_stale and stale.startswith('Haven'):
                 self.counts['stale_stops'] += 1
             self.last_stale = stale
-            if self.odometry is not None or self.obstacles_received is not None:
+            if stale.startswith('Haven'):
                 rospy.logerr_throttle(2.0, '%s: %s. Stopping robot until it continues.'
                                       % (NODE, stale))
+            else:   # start-up: not an error yet
+                rospy.logwarn_throttle(10.0, '%s: waiting for inputs (%s); commanding zero'
+                                       % (NODE, stale))
             self.publish_status(now, None, stale_reason=stale)
             self.publish_diagnostics(now, node_util.ERROR, stale)
             return
