@@ -69,7 +69,8 @@ timeout --signal=INT --kill-after=20 "$WALL_LIMIT" \
 LAUNCH_PID=$!
 # Progress: mission_monitor's lines, errors and dying processes from the launch log.
 tail -n +1 -F "$OUT/launch.log" 2>/dev/null --pid="$LAUNCH_PID" | \
-  grep --line-buffered -E 'mission_monitor: t =|mission_monitor: mission|goal reached|\[ERROR\]|has died|REQUIRED|ERROR:|cannot' | \
+  grep --line-buffered -E 'mission_monitor: t =|mission_monitor: mission|goal reached|\[ERROR\]|has died|ERROR:|cannot' | \
+  grep --line-buffered -v -E 'mission_monitor-[0-9]+\] has died' | \
   sed -u -e 's/^\[[A-Z]*\] \[[0-9., ]*\]: //' -e 's/^/[sim] /' &
 TAIL_PID=$!
 wait "$LAUNCH_PID"
