@@ -4,7 +4,7 @@
      src/mecanum_nav/README.md, section "Launch files". -->
 <launch>
   <arg name="scenario" default="" doc="scenario name or path: its static obstacles, moving obstacles' addresses and radii, controller settings and reference ('' = none: goals from RViz)"/>
-  <arg name="controller_config" default="" doc="YAML of ControllerSettings fields for mpc_dcbf when no scenario is given ('' = the core's defaults)"/>
+  <arg name="controller_config" default="" doc="YAML file of ControllerSettings fields for mpc_dcbf when no scenario is given, read by the node ('' = the core's defaults)"/>
   <arg name="controller_overrides" default="{}" doc="YAML mapping of ControllerSettings fields applied last, e.g. &quot;{gamma: 0.2}&quot;"/>
   <arg name="tracker_config" default="$(find mecanum_nav)/config/obstacle_tracker.yaml" doc="obstacle_tracker parameters (static obstacles, hedgehog addresses and radii)"/>
   <arg name="mpc_config" default="$(find mecanum_nav)/config/mpc_dcbf.yaml" doc="mpc_dcbf node parameters"/>
@@ -42,8 +42,7 @@
   <node pkg="mecanum_nav" type="mpc_dcbf_node" name="mpc_dcbf" output="$(arg output)"
         required="true">
     <rosparam command="load" file="$(arg mpc_config)"/>
-    <rosparam command="load" file="$(arg controller_config)" ns="controller"
-              if="$(eval controller_config != '')"/>
+    <param name="controller_config" value="$(arg controller_config)"/>
     <rosparam param="controller_overrides" subst_value="true">$(arg controller_overrides)</rosparam>
     <param name="scenario" value="$(arg scenario)"/>
     <param name="wait_for_mission_start" value="$(arg wait_for_mission_start)"/>

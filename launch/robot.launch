@@ -18,7 +18,7 @@
   <arg name="motor_port" default="/dev/mecanum_motor_board" doc="serial device of the motor board"/>
   <arg name="motor_baud" default="115200" doc="bit/s of the motor board"/>
   <arg name="scenario" default="" doc="optional scenario (trajectory, static obstacles, controller settings); '' = goals from RViz"/>
-  <arg name="controller_config" default="" doc="YAML of ControllerSettings fields (e.g. src/mecanum_nav/config/controller.yaml); '' = core defaults"/>
+  <arg name="controller_config" default="$(find mecanum_nav)/config/controller.yaml" doc="YAML file of ControllerSettings fields ('' = the core's defaults); ignored when a scenario is given"/>
   <arg name="controller_overrides" default="{}" doc="YAML mapping of ControllerSettings fields applied last"/>
   <arg name="tracker_config" default="$(find mecanum_nav)/config/obstacle_tracker.yaml" doc="obstacle_tracker parameters, incl. static_obstacles"/>
   <arg name="initial_yaw" default="0.0" doc="rad, heading the robot is placed with (single hedgehog: heading is observable only once it moves)"/>

@@ -15,6 +15,7 @@ CASES = [
     ('mpc_dcbf_node', ['_odometry_timeout_s:=0.0'], 'odometry_timeout_s = 0.0'),
     ('mpc_dcbf_node', ['_controller_overrides:={gamma: 5.0}'], 'gamma'),
     ('mpc_dcbf_node', ['_scenario:=no_such_scenario'], 'no_such_scenario'),
+    ('mpc_dcbf_node', ['_controller_config:=/nonexistent/controller.yaml'], 'cannot read'),
     ('sim_obstacles', ['_scenario:=no_such_scenario'], 'no_such_scenario'),
     ('mission_monitor', ['_scenario:=setpoint_free', '_settle_s:=-1.0'], 'settle_s = -1.0'),
 ]

@@ -4,6 +4,7 @@ scenario's, or a nav_msgs/Path on ~path); outputs /cmd_vel, ~predicted_path, ~re
 ~status, ~markers and /diagnostics. Stale inputs stop the robot; live tuning through
 dynamic_reconfigure (validated by the core's settings)."""
 import math
+import os
 import threading
 
 import numpy as np
@@ -62,6 +63,7 @@ def read_options():
     p = node_util.param
     return dict(
         scenario=p('scenario', '', str),
+        controller_config=p('controller_config', '', str),
         control_rate_hz=p('control_rate_hz', 0.0, float, lambda v: 0 <= v <= 200,
                           'in [0, 200] Hz (0 = 1 / Ts)'),
         odometry_timeout_s=p('odometry_timeout_s', 0.5, float, lambda v: v > 0, '> 0 s'),
@@ -82,8 +84,9 @@ def read_options():
 
 
 def controller_settings(options):
-    """ControllerSettings: the scenario's (file block over the defaults), else ~controller (e.g.
-    config/controller.yaml), then ~controller_overrides; validated by the core."""
+    """ControllerSettings: the scenario's (file block over the defaults), else the file
+    ~controller_config (e.g. config/controller.yaml) with the mapping ~controller over it, then
+    ~controller_overrides; validated by the core."""
     scenario = None
     if options['scenario']:
         from mecanum_nav.scenario import load_scenario
@@ -94,7 +97,23 @@ def controller_settings(options):
                 rospy.resolve_name('~scenario'), options['scenario'], error))
         settings = scenario.controller
     else:
-        block = rospy.get_param('~controller', {})
+        block = {}
+        path = options['controller_config']
+        if path:
+            # read here, not through the parameter server: YAML nulls (e.g. cbf_horizon: null)
+            # cannot travel over XML-RPC
+            import yaml
+            try:
+                with open(os.path.expanduser(path)) as stream:
+                    block = yaml.safe_load(stream) or {}
+            except (OSError, yaml.YAMLError) as error:
+                raise node_util.ParameterError('parameter %s = %r: cannot read: %s' % (
+                    rospy.resolve_name('~controller_config'), path, error))
+        extra = rospy.get_param('~controller', {})
+        if isinstance(block, dict) and isinstance(extra, dict):
+            block = dict(block, **extra)
+        else:
+            block = extra if not isinstance(extra, dict) else block
         if not isinstance(block, dict):
             raise node_util.ParameterError('parameter %s = %r is invalid: accepted a mapping of '
                                            'ControllerSettings fields'
