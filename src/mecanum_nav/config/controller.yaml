@@ -21,7 +21,7 @@ P_w: 1000.0                # [-] weight of (w_k - 1)^2 (relaxation: decay)
 arena: [-0.5, 2.5, -0.5, 2.5]  # [m] robot-centre bounds x_min, x_max, y_min, y_max (3 x 3 m)
 max_obstacles: 8           # [-] obstacle slots of the built problem (nearest obstacles used)
 controller: mpc-dcbf       # mpc-dcbf | mpc-dc (h >= 0) | mpc (no safety constraint)
-solver: daqp               # daqp | qpoases (SCP-QP, production) | ipopt (reference NLP)
+solver: qpoases            # qpoases | daqp (SCP-QP, production) | ipopt (reference NLP)
 max_iterations: 3          # [-] QP solves per step while inputs still move (SCP back-ends);
                            #   up to twice as many while the plan violates the D-CBF
 scp_proximal_weight: 1.0   # [-] Levenberg-Marquardt damping: proximal weight = this * H_ii + floor

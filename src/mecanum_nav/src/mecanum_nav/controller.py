@@ -28,7 +28,7 @@ LOG = logging.getLogger('rosout')
 
 CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
 RELAXATIONS = ('slack', 'decay')
-DEFAULT_SOLVER = 'daqp'
+DEFAULT_SOLVER = 'qpoases'
 # Fields whose change needs a new CasADi problem; every other field is a parameter of the built one.
 STRUCTURAL_FIELDS = ('Ts', 'N', 'cbf_horizon', 'max_obstacles', 'solver', 'relaxation',
                      'solver_max_iter', 'solver_time_limit')
@@ -118,7 +118,7 @@ class ControllerSettings:
     controller: str = 'mpc-dcbf'
     """'mpc-dcbf', 'mpc-dc' (h >= 0, gamma = 1) or 'mpc' (no safety constraint)."""
     solver: str = DEFAULT_SOLVER
-    """Back-end: a QP solver of the SCP path ('daqp', 'qpoases') or 'ipopt'."""
+    """Back-end: a QP solver of the SCP path ('qpoases', 'daqp') or 'ipopt'."""
     max_iterations: int = 3
     """SCP iterations (QP solves) per step of the QP back-ends while the inputs still move; a plan
     violating the nonlinear D-CBF gets up to as many again; 10 on a cold start [-]."""
@@ -393,8 +393,11 @@ class MpcController(object):
         fallback = None
         if sol.success:
             U, decay, arena_slack = sol.U, sol.decay, sol.arena_slack
-            X = rollout(state, U, s.Ts)
-            r_slots = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K, decay)
+            if sol.X is not None:
+                X, r_slots = sol.X, sol.residual
+            else:
+                X = rollout(state, U, s.Ts)
+                r_slots = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K, decay)
             status = sol.status
             self._prev_U, self._prev_decay = U.copy(), (None if decay is None else decay.copy())
             self._fallback_shifts = 0

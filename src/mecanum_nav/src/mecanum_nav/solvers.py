@@ -6,7 +6,7 @@ Parameter vector p (one CasADi symbol, filled by pack_parameters):
     x0 (3) | x_ref (N+1, 3) row-major, heading already unwrapped | per obstacle slot j:
     (o_x, o_y, v_x, v_y, r_obs, enabled) (6 M) | gamma_eff | robot_radius + d_safe |
     Q (3) | R (3) | Q_terminal (3) | slack_weight | slack_linear_weight | arena_slack_weight |
-    arena (x_min, x_max, y_min, y_max) | P_w
+    arena (x_min, x_max, y_min, y_max) | P_w | SCP proximal weight and floor
 """
 import casadi as ca
 import numpy as np
@@ -22,7 +22,7 @@ class ParameterLayout(object):
         sizes = [('x0', 3), ('x_ref', 3 * (self.N + 1)), ('obstacles', OBSTACLE_FIELDS * self.M),
                  ('gamma', 1), ('inflation', 1), ('Q', 3), ('R', 3), ('Q_terminal', 3),
                  ('slack_weight', 1), ('slack_linear_weight', 1), ('arena_slack_weight', 1),
-                 ('arena', 4), ('P_w', 1)]
+                 ('arena', 4), ('P_w', 1), ('proximal', 2)]
         self.slices = {}
         offset = 0
         for name, size in sizes:
@@ -55,6 +55,7 @@ def pack_parameters(layout, x0, x_ref, obstacle_rows, gamma_eff, settings):
     p[sl['arena_slack_weight']] = settings.arena_slack_weight
     p[sl['arena']] = settings.arena
     p[sl['P_w']] = settings.P_w
+    p[sl['proximal']] = (settings.scp_proximal_weight, settings.scp_proximal_floor)
     return p
 
 
@@ -115,15 +116,16 @@ class BackendSolution(object):
     (K, M) or None, arena slack, whether it converged, its status text, iterations."""
 
     __slots__ = ('U', 'slack', 'decay', 'arena_slack', 'success', 'status', 'iterations',
-                 'solver_time')
+                 'solver_time', 'X', 'residual')
 
     def __init__(self, U, slack, decay, arena_slack, success, status, iterations, solver_time):
         self.U, self.slack, self.decay, self.arena_slack = U, slack, decay, arena_slack
         self.success, self.status, self.iterations = success, status, iterations
         self.solver_time = solver_time
+        self.X = self.residual = None  # exact rollout and D-CBF residuals, if already computed
 
 
-QP_SOLVERS = ('daqp', 'qpoases')
+QP_SOLVERS = ('qpoases', 'daqp')
 NLP_SOLVERS = ('ipopt',)
 
 

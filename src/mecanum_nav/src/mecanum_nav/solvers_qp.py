@@ -1,9 +1,11 @@
 """Production back-end: sequential convex programming, one (or a few) dense QPs per step.
 
 Around a nominal input sequence U_bar (the shifted previous solution) the states are condensed,
-X(U) ~ X_bar + S (U - U_bar), with X_bar the exact rollout of eq. 3 and S its Jacobian (closed form,
-vectorised numpy), and every barrier is linearised at X_bar. The QP (fixed dense sparsity) is one
-CasADi conic built once (daqp, qpOASES, OSQP, proxqp); per step only its numeric matrices change.
+X(U) ~ X_bar + S (U - U_bar), with X_bar the exact rollout of eq. 3 and S its Jacobian (closed form),
+and every barrier is linearised at X_bar. The QP matrices come from one CasADi SX Function of the
+parameter vector (built once, closed-form O(N^2) condensing); they are passed as CasADi matrices
+to one conic solver built once (daqp or qpOASES). A numpy version of the same matrices
+(qp_matrices) is kept as the readable reference for the tests.
 After each solve the nonlinear D-CBF inequality is checked on the exact rollout of the returned
 inputs; while it is violated beyond cbf_tolerance (or the inputs moved more than
 scp_step_tolerance from the linearisation point) the QP is re-linearised at the new solution, up to
@@ -73,6 +75,167 @@ def condensed_jacobian(x0, U_bar, Ts):
     return X_bar, S
 
 
+def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
+    """CasADi SX Function (p, u_bar, w_bar) -> (H, g, A, lba) of the condensed SCP-QP in the
+    variables z = [U - U_bar | slacks | w], written with the closed-form O(N^2) condensing (suffix
+    sums) instead of generic AD, so that one call evaluates in ~0.1 ms and the matrices stay CasADi
+    DMs on their way to the conic solver."""
+    p = ca.SX.sym('p', layout.size)
+    u_bar = ca.SX.sym('u_bar', 3 * N)
+    w_bar = ca.SX.sym('w_bar', K * M if decay_mode else 0)
+    parts = layout.split(p)
+    n_u = 3 * N
+    n_z = n_u + 2 * M + 1 + (K * M if decay_mode else 0)
+    n_rows = K * M + 4 * N
+    x0, x_ref = parts['x0'], parts['x_ref']
+    Q, R, Qf = parts['Q'], parts['R'], parts['Q_terminal']
+    v1 = [u_bar[3 * m] for m in range(N)]
+    v2 = [u_bar[3 * m + 1] for m in range(N)]
+    om = [u_bar[3 * m + 2] for m in range(N)]
+    # Nominal rollout.
+    theta = [x0[2]]
+    px, py = [x0[0]], [x0[1]]
+    cs, sn = [], []
+    for m in range(N):
+        c, s = ca.cos(theta[m]), ca.sin(theta[m])
+        cs.append(c)
+        sn.append(s)
+        px.append(px[m] + Ts * (c * v1[m] - s * v2[m]))
+        py.append(py[m] + Ts * (s * v1[m] + c * v2[m]))
+        theta.append(theta[m] + Ts * om[m])
+    # B_m = Ts R2(theta_m): dp/dv_m; C_i: dp_i/domega_l = C_i - C_{l+1} for l <= i - 2.
+    B = [[[Ts * cs[m], -Ts * sn[m]], [Ts * sn[m], Ts * cs[m]]] for m in range(N)]
+    C = [[0, 0]]
+    for m in range(N):
+        C.append([C[m][0] + Ts * Ts * (-sn[m] * v1[m] - cs[m] * v2[m]),
+                  C[m][1] + Ts * Ts * (cs[m] * v1[m] - sn[m] * v2[m])])
+    Qp = [[Q[0], Q[1]] if i < N else [Qf[0], Qf[1]] for i in range(N + 1)]
+    Qt = [Q[2] if i < N else Qf[2] for i in range(N + 1)]
+    e = [[px[i] - x_ref[i, 0], py[i] - x_ref[i, 1]] for i in range(N + 1)]
+    et = [theta[i] - x_ref[i, 2] for i in range(N + 1)]
+    # Suffix sums over i >= j (index N + 1 = empty sum).
+    zero2 = [0, 0]
+    Qs, QCs, Qes = [zero2] * (N + 2), [zero2] * (N + 2), [zero2] * (N + 2)
+    CQCs, CQes, Qts, Qtes = [0] * (N + 2), [0] * (N + 2), [0] * (N + 2), [0] * (N + 2)
+    for i in range(N, -1, -1):
+        Qs[i] = [Qs[i + 1][d] + Qp[i][d] for d in range(2)]
+        QCs[i] = [QCs[i + 1][d] + Qp[i][d] * C[i][d] for d in range(2)]
+        Qes[i] = [Qes[i + 1][d] + Qp[i][d] * e[i][d] for d in range(2)]
+        CQCs[i] = CQCs[i + 1] + sum(C[i][d] * Qp[i][d] * C[i][d] for d in range(2))
+        CQes[i] = CQes[i + 1] + sum(C[i][d] * Qp[i][d] * e[i][d] for d in range(2))
+        Qts[i] = Qts[i + 1] + Qt[i]
+        Qtes[i] = Qtes[i + 1] + Qt[i] * et[i]
+
+    H = ca.SX(n_z, n_z)
+    g_delta = [0] * n_u
+    for m in range(N):
+        for l in range(N):
+            j = max(m, l) + 1
+            if l <= m:  # symmetric block pair: compute once
+                for a in range(2):
+                    for b in range(2):
+                        entry = sum(B[m][d][a] * Qs[j][d] * B[l][d][b] for d in range(2))
+                        H[3 * m + a, 3 * l + b] = entry
+                        H[3 * l + b, 3 * m + a] = entry
+            j = max(m, l + 1) + 1
+            if j <= N:
+                vec = [QCs[j][d] - Qs[j][d] * C[l + 1][d] for d in range(2)]
+                for a in range(2):
+                    entry = sum(B[m][d][a] * vec[d] for d in range(2))
+                    H[3 * m + a, 3 * l + 2] = entry
+                    H[3 * l + 2, 3 * m + a] = entry
+            if l > m:
+                continue
+            jw = max(m, l) + 2
+            entry = Ts * Ts * Qts[max(m, l) + 1]
+            if jw <= N:
+                cl, cm = C[l + 1], C[m + 1]
+                entry += (CQCs[jw] - sum(cm[d] * QCs[jw][d] for d in range(2))
+                          - sum(QCs[jw][d] * cl[d] for d in range(2))
+                          + sum(cm[d] * Qs[jw][d] * cl[d] for d in range(2)))
+            H[3 * m + 2, 3 * l + 2] = entry
+            H[3 * l + 2, 3 * m + 2] = entry
+        for a in range(2):
+            g_delta[3 * m + a] = sum(B[m][d][a] * Qes[m + 1][d] for d in range(2))
+        gw = Ts * Qtes[m + 1]
+        if m + 2 <= N:
+            gw += CQes[m + 2] - sum(C[m + 1][d] * Qes[m + 2][d] for d in range(2))
+        g_delta[3 * m + 2] = gw
+    # Input weights, then the Levenberg-Marquardt proximal term (relative to the diagonal).
+    rho_rel, rho_abs = parts['proximal'][0], parts['proximal'][1]
+    for i in range(n_u):
+        r_i = R[i % 3]
+        H[i, i] = H[i, i] + r_i
+        g_delta[i] = g_delta[i] + r_i * u_bar[i]
+        H[i, i] = H[i, i] + 2 * (rho_rel * H[i, i] + rho_abs)
+    g = ca.SX(n_z, 1)
+    for i in range(n_u):
+        g[i] = g_delta[i]
+    for j in range(2 * M):
+        H[n_u + j, n_u + j] = 2 * parts['slack_weight']
+        g[n_u + j] = parts['slack_linear_weight']
+    H[n_u + 2 * M, n_u + 2 * M] = 2 * parts['arena_slack_weight']
+    g[n_u + 2 * M] = parts['arena_slack_weight']
+    if decay_mode:
+        for i in range(K * M):
+            H[n_u + 2 * M + 1 + i, n_u + 2 * M + 1 + i] = 2 * parts['P_w']
+            g[n_u + 2 * M + 1 + i] = -2 * parts['P_w']
+
+    def position_row(k, weights):
+        """Coefficients (dict column -> expr) of weights . delta p_k over delta U."""
+        coeff = {}
+        for m in range(k):
+            for a in range(2):
+                coeff[3 * m + a] = sum(weights[d] * B[m][d][a] for d in range(2))
+        for l in range(k - 1):
+            coeff[3 * l + 2] = sum(weights[d] * (C[k][d] - C[l + 1][d]) for d in range(2))
+        return coeff
+
+    A = ca.SX(n_rows, n_z)
+    lba = ca.SX(n_rows, 1)
+    one_minus_gamma = 1 - parts['gamma']
+    inflation = parts['inflation']
+    for j in range(M):
+        ob = parts['obstacles'][j, :]
+        enabled = ob[5]
+        radius = inflation + ob[4]
+        h_bar, a_rows = [], []
+        for k in range(K + 1):
+            ox, oy = ob[0] + k * Ts * ob[2], ob[1] + k * Ts * ob[3]
+            dx, dy = px[k] - ox, py[k] - oy
+            h_bar.append(dx * dx + dy * dy - radius * radius)
+            a_rows.append(position_row(k, [2 * dx, 2 * dy]) if k > 0 else {})
+        for k in range(K):
+            row = k * M + j
+            if decay_mode:
+                wb = w_bar[k * M + j]
+                factor = one_minus_gamma * wb
+                A[row, n_u + 2 * M + 1 + k * M + j] = -enabled * one_minus_gamma * h_bar[k]
+                const = h_bar[k + 1]
+            else:
+                factor = one_minus_gamma
+                const = h_bar[k + 1] - one_minus_gamma * h_bar[k]
+            coeff = dict((col, enabled * val) for col, val in a_rows[k + 1].items())
+            for col, val in a_rows[k].items():
+                coeff[col] = coeff.get(col, 0) - enabled * factor * val
+            for col, val in coeff.items():
+                A[row, col] = val
+            A[row, n_u + (j if k == 0 else M + j)] = 1
+            lba[row] = -enabled * const
+    arena = parts['arena']
+    for k in range(1, N + 1):
+        for q, (sign, coord, bound) in enumerate(((1, 0, arena[0]), (-1, 0, arena[1]),
+                                                  (1, 1, arena[2]), (-1, 1, arena[3]))):
+            row = K * M + 4 * (k - 1) + q
+            weights = [sign if coord == 0 else 0, sign if coord == 1 else 0]
+            for col, val in position_row(k, weights).items():
+                A[row, col] = val
+            A[row, n_u + 2 * M] = 1
+            lba[row] = sign * bound - sign * (px[k] if coord == 0 else py[k])
+    return ca.Function('mpc_dcbf_qp_data', [p, u_bar, w_bar], [H, g, A, lba],
+                       ['p', 'u_bar', 'w_bar'], ['h', 'g', 'a', 'lba'])
+
+
 class QpBackend(object):
     """Condensed SCP-QP of the MPC-DCBF problem for fixed N, Ts, slots and relaxation."""
 
@@ -88,9 +251,10 @@ class QpBackend(object):
         self.n_w = K * M if self.decay else 0
         self.n_z = self.n_u + 2 * M + 1 + self.n_w
         self.n_rows = K * M + 4 * N
+        self._data = build_qp_data_function(N, K, M, self.Ts, self.decay, self.layout)
         self._solver = ca.conic('mpc_dcbf_qp', self.name,
-                                {'h': ca.Sparsity.dense(self.n_z, self.n_z),
-                                 'a': ca.Sparsity.dense(self.n_rows, self.n_z)},
+                                {'h': self._data.sparsity_out('h'),
+                                 'a': self._data.sparsity_out('a')},
                                 _conic_options(self.name, settings))
         self._uba = ca.DM.inf(self.n_rows)
         self._bounds_key = None
@@ -120,7 +284,9 @@ class QpBackend(object):
         self._lam_a = np.zeros(self.n_rows)
 
     def qp_matrices(self, x0, obstacle_rows, gamma_eff, settings, U_bar, w_bar):
-        """Dense H, g, A, lba of the QP linearised around U_bar (and w_bar for 'decay')."""
+        """Dense H, g, A, lba of the QP linearised around U_bar (and w_bar for 'decay'), in
+        plain numpy: the readable reference the CasADi data Function is tested against (numpy to
+        CasADi conversion of these dense matrices would cost more than the solve itself)."""
         N, M, K, Ts, n_u = self.N, self.M, self.K, self.Ts, self.n_u
         X_bar, S4 = condensed_jacobian(x0, U_bar.reshape(N, 3), Ts)
         S = S4.reshape(3 * (N + 1), n_u)
@@ -203,27 +369,26 @@ class QpBackend(object):
                  else np.zeros(0))
         inflation = settings.robot_radius + settings.d_safe
         z_guess = np.zeros(self.n_z)
-        status, solver_time, best = 'not solved', 0.0, None
+        status, solver_time, candidates = 'not solved', 0.0, []
         x_ref = self._x_ref
         # Without a warm start the linearisation point is far off: allow more iterations once.
         cold = not np.any(u_bar)
         max_iterations = max(settings.max_iterations, 10) if cold else settings.max_iterations
         # A plan that violates the nonlinear D-CBF gets up to as many extra iterations again.
         for iterations in range(1, 2 * max_iterations + 1):
-            z_guess[:self.n_u] = u_bar
             if self.decay:
                 z_guess[self.n_u + 2 * M + 1:] = w_bar
             t0 = time.perf_counter()
-            H, g, A, lba = self.qp_matrices(x0, obstacle_rows, gamma_eff, settings, u_bar, w_bar)
+            H, g, A, lba = self._data(p, u_bar, w_bar)
             # Trust region around the linearisation point (the kinematics are far from linear in
             # the heading, so a Gauss-Newton step in omega alone would swing bang-bang).
             radius = self._trust_radius
-            lb_u = np.maximum(-self._umax, u_bar - radius)
-            ub_u = np.minimum(self._umax, u_bar + radius)
+            lb_u = np.maximum(-self._umax, u_bar - radius) - u_bar
+            ub_u = np.minimum(self._umax, u_bar + radius) - u_bar
             lbz_np, ubz_np = self._lbz_np.copy(), self._ubz_np.copy()
             lbz_np[:self.n_u], ubz_np[:self.n_u] = lb_u, ub_u
             sol = self._solver(h=H, g=g, a=A, lba=lba, uba=self._uba, lbx=lbz_np, ubx=ubz_np,
-                               x0=z_guess, lam_x0=self._lam_x, lam_a0=self._lam_a)
+                               x0=z_guess)
             solver_time += time.perf_counter() - t0
             stats = self._solver.stats()
             status = stats.get('return_status', 'unknown')
@@ -235,9 +400,7 @@ class QpBackend(object):
                 self.reset()
                 return BackendSolution(None, None, None, 0.0, False, 'QP %s: %s' % (self.name, status),
                                        iterations, solver_time)
-            self._lam_x = np.asarray(sol['lam_x']).reshape(-1)
-            self._lam_a = np.asarray(sol['lam_a']).reshape(-1)
-            U = np.clip(z[:self.n_u], -self._umax, self._umax).reshape(N, 3)
+            U = np.clip(u_bar + z[:self.n_u], -self._umax, self._umax).reshape(N, 3)
             slack = np.maximum(np.maximum(z[self.n_u:self.n_u + M], z[self.n_u + M:self.n_u + 2 * M]),
                                0.0)
             arena_slack = max(float(z[self.n_u + 2 * M]), 0.0)
@@ -246,18 +409,25 @@ class QpBackend(object):
             r = slot_residuals(X, obstacle_rows, inflation, gamma_eff, self.Ts, K, decay)
             violation = float(np.max(-r - slack[None, :], initial=0.0)) if M else 0.0
             step = float(np.max(np.abs(U.reshape(-1) - u_bar)))
-            # Keep the iterate that satisfies the nonlinear D-CBF (up to its slack) at the lowest
-            # true cost; if none does, the one with the smallest violation.
             feasible = violation <= settings.cbf_tolerance
-            true_slack = np.maximum(slack, np.max(-r, axis=0, initial=0.0)) if M else slack
-            merit = numeric_cost(X, U, x_ref, settings, true_slack, arena_slack, decay)
-            key = (0.0 if feasible else violation, merit)
-            if best is None or key < best[0]:
-                best = (key, (U, slack, decay, arena_slack))
+            candidates.append((feasible, violation, U, slack, decay, arena_slack, X, r))
             if feasible and (step <= settings.scp_step_tolerance or iterations >= max_iterations):
                 break
             u_bar = U.reshape(-1)
             if self.decay:
                 w_bar = decay.reshape(-1)
-        U, slack, decay, arena_slack = best[1]
-        return BackendSolution(U, slack, decay, arena_slack, True, status, iterations, solver_time)
+        best = candidates[-1]
+        if len(candidates) > 1:
+            # Keep the iterate that satisfies the nonlinear D-CBF (up to its slack) at the lowest
+            # true cost; if none does, the one with the smallest violation.
+            def key(cand):
+                feasible, violation, U, slack, decay, arena_slack, X, r = cand
+                true_slack = np.maximum(slack, np.max(-r, axis=0, initial=0.0)) if M else slack
+                merit = numeric_cost(X, U, x_ref, settings, true_slack, arena_slack, decay)
+                return (0.0 if feasible else violation, merit)
+            best = min(candidates, key=key)
+        _, _, U, slack, decay, arena_slack, X, r = best
+        solution = BackendSolution(U, slack, decay, arena_slack, True, status, iterations,
+                                   solver_time)
+        solution.X, solution.residual = X, r
+        return solution

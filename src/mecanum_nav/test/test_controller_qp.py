@@ -1,0 +1,58 @@
+"""The SCP-QP back-end's building blocks against independent references: the closed-form
+condensing Jacobian against CasADi AD, and the CasADi QP-data Function against the numpy version."""
+import casadi as ca
+import numpy as np
+import pytest
+
+from mecanum_nav.controller import ControllerSettings, MpcController
+from mecanum_nav.solvers import pack_parameters, symbolic_step
+from mecanum_nav.solvers_qp import build_qp_data_function, condensed_jacobian
+
+
+def test_condensed_jacobian_matches_casadi_ad():
+    N, Ts = 7, 0.1
+    rng = np.random.default_rng(0)
+    x0, U = rng.normal(size=3), rng.normal(size=(N, 3))
+    u = ca.SX.sym('u', 3 * N)
+    X = [ca.DM(x0)]
+    for k in range(N):
+        X.append(symbolic_step(X[-1], u[3 * k:3 * k + 3], Ts))
+    J = ca.Function('J', [u], [ca.jacobian(ca.vertcat(*X), u)])(U.reshape(-1)).full()
+    X_bar, S = condensed_jacobian(x0, U, Ts)
+    np.testing.assert_allclose(S.reshape(3 * (N + 1), 3 * N), J, atol=1e-14)
+    np.testing.assert_allclose(X_bar.reshape(-1), np.array(ca.vertcat(
+        *[ca.Function('x', [u], [x])(U.reshape(-1)) for x in X])).reshape(-1), atol=1e-14)
+
+
+@pytest.mark.parametrize('relaxation', ['slack', 'decay'])
+def test_qp_data_function_matches_numpy_reference(relaxation):
+    N, K, M = 9, 6, 3
+    s = ControllerSettings(N=N, cbf_horizon=K, max_obstacles=M, relaxation=relaxation).validate()
+    backend = MpcController(s)._backend
+    rng = np.random.default_rng(2)
+    rows = np.column_stack([rng.uniform(0, 2, (M, 2)), rng.normal(0, 0.1, (M, 2)),
+                            rng.uniform(0.05, 0.1, M), [1.0, 0.0, 1.0]])
+    x0, x_ref = np.array([0.3, 0.2, 0.5]), rng.normal(size=(N + 1, 3))
+    u_bar = rng.normal(0, 0.2, 3 * N)
+    w_bar = rng.uniform(0.5, 1.5, K * M) if relaxation == 'decay' else np.zeros(0)
+    p = pack_parameters(backend.layout, x0, x_ref, rows, 0.1, s)
+    backend._x_ref = x_ref
+    H, g, A, lba = backend.qp_matrices(x0, rows, 0.1, s, u_bar, w_bar)
+    f = build_qp_data_function(N, K, M, s.Ts, relaxation == 'decay', backend.layout)
+    Hs, gs, As, lbas = (np.array(ca.densify(v)) for v in f(p, u_bar, w_bar))
+    # The Function works in delta = U - U_bar; the numpy reference in U.
+    n_u = 3 * N
+    np.testing.assert_allclose(Hs, H, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(As, A, atol=1e-12)
+    np.testing.assert_allclose(gs.reshape(-1)[:n_u] - H[:n_u, :n_u] @ u_bar, g[:n_u], atol=1e-8)
+    np.testing.assert_allclose(gs.reshape(-1)[n_u:], g[n_u:], atol=1e-8)
+    np.testing.assert_allclose(lbas.reshape(-1) + A[:, :n_u] @ u_bar, lba, atol=1e-10)
+
+
+def test_first_dcbf_step_never_optimistic():
+    # x_1 is linear in u_0 and h convex: whatever the linearisation point, the k = 0 row of the QP
+    # implies the nonlinear inequality. Check it on the returned plans of a cold first step.
+    from mecanum_nav.controller import ObstacleState
+    c = MpcController(ControllerSettings(max_iterations=1))
+    res = c.step([0.0, 0.0, 0.0], np.tile([2.0, 1.0, 0.0], (21, 1)), [ObstacleState(0.5, 0.1)])
+    assert res.success and res.dcbf_residual[0, 0] >= -1e-7
