@@ -103,7 +103,14 @@ class MissionMonitorNode:
     def obstacles(self):
         return list(self.scenario.static_obstacles) + [self.moving[a] for a in sorted(self.moving)]
 
-    def on_timer(self, _event):
+    def on_timer(self, event):
+        # an exception would silently end the rospy.Timer thread: log it and keep ticking
+        try:
+            self.timer_step(event)
+        except Exception as error:
+            rospy.logerr_throttle(5.0, '%s: timer step failed: %r' % (NODE, error))
+
+    def timer_step(self, _event):
         if self.done or self.mission_start is None or self.truth is None:
             return
         now = rospy.Time.now()

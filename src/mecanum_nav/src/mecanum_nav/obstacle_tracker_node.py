@@ -142,7 +142,14 @@ class ObstacleTrackerNode:
             result[address] = [(x, y) for _, x, y in fixes]
         return result
 
-    def on_timer(self, _event):
+    def on_timer(self, event):
+        # an exception would silently end the rospy.Timer thread: log it and keep ticking
+        try:
+            self.timer_step(event)
+        except Exception as error:
+            rospy.logerr_throttle(5.0, '%s: timer step failed: %r' % (NODE, error))
+
+    def timer_step(self, _event):
         now = rospy.Time.now()
         robot_xy = None
         if self.use_robot_position and self.robot_stamp is not None and \

@@ -56,7 +56,14 @@ class SimObstaclesNode:
             rospy.loginfo('%s: robot localisation is up; mission starts in %.1f s', NODE,
                           self.start_delay_s)
 
-    def on_timer(self, _event):
+    def on_timer(self, event):
+        # an exception would silently end the rospy.Timer thread: log it and keep ticking
+        try:
+            self.timer_step(event)
+        except Exception as error:
+            rospy.logerr_throttle(5.0, '%s: timer step failed: %r' % (NODE, error))
+
+    def timer_step(self, _event):
         now = rospy.Time.now()
         if now.is_zero():
             return   # simulated clock not running yet
