@@ -75,6 +75,26 @@ def condensed_jacobian(x0, U_bar, Ts):
     return X_bar, S
 
 
+def _sx_matrix(n_rows, n_cols, entries):
+    """Sparse SX matrix from a dict (row, col) -> expression (column-major nonzero order)."""
+    keys = sorted(entries, key=lambda rc: (rc[1], rc[0]))
+    sparsity = ca.Sparsity.triplet(n_rows, n_cols, [r for r, _ in keys], [c for _, c in keys])
+    return ca.SX(sparsity, ca.vertcat(*[ca.SX(entries[k]) for k in keys]))
+
+
+_DATA_FUNCTIONS = {}
+
+
+def qp_data_function(N, K, M, Ts, decay_mode, layout):
+    """build_qp_data_function, memoised per problem shape: building the expression graph takes
+    ~1 s in Python, and a process (a test session, a parameter change back and forth) often needs
+    the same shape again. The Function itself is immutable, so sharing it is safe."""
+    key = (int(N), int(K), int(M), float(Ts), bool(decay_mode))
+    if key not in _DATA_FUNCTIONS:
+        _DATA_FUNCTIONS[key] = build_qp_data_function(N, K, M, Ts, decay_mode, layout)
+    return _DATA_FUNCTIONS[key]
+
+
 def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
     """CasADi SX Function (p, u_bar, w_bar) -> (H, g, A, lba) of the condensed SCP-QP in the
     variables z = [U - U_bar | slacks | w], written with the closed-form O(N^2) condensing (suffix
@@ -126,7 +146,7 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
         Qts[i] = Qts[i + 1] + Qt[i]
         Qtes[i] = Qtes[i + 1] + Qt[i] * et[i]
 
-    H = ca.SX(n_z, n_z)
+    H = {}  # (row, col) -> expression; assembled once at the end (SX element insertion is slow)
     g_delta = [0] * n_u
     for m in range(N):
         for l in range(N):
@@ -135,15 +155,15 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
                 for a in range(2):
                     for b in range(2):
                         entry = sum(B[m][d][a] * Qs[j][d] * B[l][d][b] for d in range(2))
-                        H[3 * m + a, 3 * l + b] = entry
-                        H[3 * l + b, 3 * m + a] = entry
+                        H[(3 * m + a, 3 * l + b)] = entry
+                        H[(3 * l + b, 3 * m + a)] = entry
             j = max(m, l + 1) + 1
             if j <= N:
                 vec = [QCs[j][d] - Qs[j][d] * C[l + 1][d] for d in range(2)]
                 for a in range(2):
                     entry = sum(B[m][d][a] * vec[d] for d in range(2))
-                    H[3 * m + a, 3 * l + 2] = entry
-                    H[3 * l + 2, 3 * m + a] = entry
+                    H[(3 * m + a, 3 * l + 2)] = entry
+                    H[(3 * l + 2, 3 * m + a)] = entry
             if l > m:
                 continue
             jw = max(m, l) + 2
@@ -153,8 +173,8 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
                 entry += (CQCs[jw] - sum(cm[d] * QCs[jw][d] for d in range(2))
                           - sum(QCs[jw][d] * cl[d] for d in range(2))
                           + sum(cm[d] * Qs[jw][d] * cl[d] for d in range(2)))
-            H[3 * m + 2, 3 * l + 2] = entry
-            H[3 * l + 2, 3 * m + 2] = entry
+            H[(3 * m + 2, 3 * l + 2)] = entry
+            H[(3 * l + 2, 3 * m + 2)] = entry
         for a in range(2):
             g_delta[3 * m + a] = sum(B[m][d][a] * Qes[m + 1][d] for d in range(2))
         gw = Ts * Qtes[m + 1]
@@ -165,20 +185,20 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
     rho_rel, rho_abs = parts['proximal'][0], parts['proximal'][1]
     for i in range(n_u):
         r_i = R[i % 3]
-        H[i, i] = H[i, i] + r_i
+        H[(i, i)] = H[i, i] + r_i
         g_delta[i] = g_delta[i] + r_i * u_bar[i]
-        H[i, i] = H[i, i] + 2 * (rho_rel * H[i, i] + rho_abs)
-    g = ca.SX(n_z, 1)
+        H[(i, i)] = H[i, i] + 2 * (rho_rel * H[i, i] + rho_abs)
+    g = [0] * n_z
     for i in range(n_u):
         g[i] = g_delta[i]
     for j in range(2 * M):
-        H[n_u + j, n_u + j] = 2 * parts['slack_weight']
+        H[(n_u + j, n_u + j)] = 2 * parts['slack_weight']
         g[n_u + j] = parts['slack_linear_weight']
-    H[n_u + 2 * M, n_u + 2 * M] = 2 * parts['arena_slack_weight']
+    H[(n_u + 2 * M, n_u + 2 * M)] = 2 * parts['arena_slack_weight']
     g[n_u + 2 * M] = parts['arena_slack_weight']
     if decay_mode:
         for i in range(K * M):
-            H[n_u + 2 * M + 1 + i, n_u + 2 * M + 1 + i] = 2 * parts['P_w']
+            H[(n_u + 2 * M + 1 + i, n_u + 2 * M + 1 + i)] = 2 * parts['P_w']
             g[n_u + 2 * M + 1 + i] = -2 * parts['P_w']
 
     def position_row(k, weights):
@@ -191,8 +211,8 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
             coeff[3 * l + 2] = sum(weights[d] * (C[k][d] - C[l + 1][d]) for d in range(2))
         return coeff
 
-    A = ca.SX(n_rows, n_z)
-    lba = ca.SX(n_rows, 1)
+    A = {}
+    lba = [0] * n_rows
     one_minus_gamma = 1 - parts['gamma']
     inflation = parts['inflation']
     for j in range(M):
@@ -210,7 +230,7 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
             if decay_mode:
                 wb = w_bar[k * M + j]
                 factor = one_minus_gamma * wb
-                A[row, n_u + 2 * M + 1 + k * M + j] = -enabled * one_minus_gamma * h_bar[k]
+                A[(row, n_u + 2 * M + 1 + k * M + j)] = -enabled * one_minus_gamma * h_bar[k]
                 const = h_bar[k + 1]
             else:
                 factor = one_minus_gamma
@@ -219,8 +239,8 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
             for col, val in a_rows[k].items():
                 coeff[col] = coeff.get(col, 0) - enabled * factor * val
             for col, val in coeff.items():
-                A[row, col] = val
-            A[row, n_u + (j if k == 0 else M + j)] = 1
+                A[(row, col)] = val
+            A[(row, n_u + (j if k == 0 else M + j))] = 1
             lba[row] = -enabled * const
     arena = parts['arena']
     for k in range(1, N + 1):
@@ -229,10 +249,12 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
             row = K * M + 4 * (k - 1) + q
             weights = [sign if coord == 0 else 0, sign if coord == 1 else 0]
             for col, val in position_row(k, weights).items():
-                A[row, col] = val
-            A[row, n_u + 2 * M] = 1
+                A[(row, col)] = val
+            A[(row, n_u + 2 * M)] = 1
             lba[row] = sign * bound - sign * (px[k] if coord == 0 else py[k])
-    return ca.Function('mpc_dcbf_qp_data', [p, u_bar, w_bar], [H, g, A, lba],
+    return ca.Function('mpc_dcbf_qp_data', [p, u_bar, w_bar],
+                       [_sx_matrix(n_z, n_z, H), ca.vertcat(*g), _sx_matrix(n_rows, n_z, A),
+                        ca.vertcat(*lba)],
                        ['p', 'u_bar', 'w_bar'], ['h', 'g', 'a', 'lba'])
 
 
@@ -251,7 +273,7 @@ class QpBackend(object):
         self.n_w = K * M if self.decay else 0
         self.n_z = self.n_u + 2 * M + 1 + self.n_w
         self.n_rows = K * M + 4 * N
-        self._data = build_qp_data_function(N, K, M, self.Ts, self.decay, self.layout)
+        self._data = qp_data_function(N, K, M, self.Ts, self.decay, self.layout)
         self._solver = ca.conic('mpc_dcbf_qp', self.name,
                                 {'h': self._data.sparsity_out('h'),
                                  'a': self._data.sparsity_out('a')},

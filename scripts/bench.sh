@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Benchmarks the MPC-DCBF solver back-ends side by side (make bench): N in {10, 20, 40}, M in {1, 4,
+# 8}, every back-end; prints the table and writes bench/results.json. Expects the workspace to be
+# built (scripts/setup.sh). Extra arguments go to the benchmark (see: rosrun mecanum_nav bench -h).
+set -uo pipefail
+WS="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$WS"
+set +u  # ROS setup files read unset variables
+[ -f /opt/ros/noetic/setup.bash ] && . /opt/ros/noetic/setup.bash
+# shellcheck disable=SC1091
+. "$WS/devel/setup.bash"
+set -u
+export PATH="/usr/bin:$PATH"
+export PYTHONDONTWRITEBYTECODE=1
+mkdir -p bench
+exec /usr/bin/python3 -m mecanum_nav.bench --out bench/results.json "$@"
