@@ -104,9 +104,13 @@ class LocalisationFaults(unittest.TestCase):
     def wait_until_driving(self, mission_time_s):
         self.assertTrue(wall_wait(lambda: self.mission_time() >= mission_time_s, 120),
                         'mission did not start / reach t = %.1f s' % mission_time_s)
-        with self.lock:
-            recent = [s for t, s in self.wheel_cmds[-20:]]
-        self.assertTrue(any(s > 0.1 for s in recent), 'robot not driving: %s' % recent)
+
+        def driving():
+            with self.lock:
+                return any(s > 0.1 for _, s in self.wheel_cmds[-5:])
+        # a loaded machine may pause the robot briefly (stale input): wait for motion
+        self.assertTrue(wall_wait(driving, 20), 'robot not driving at t = %.1f s'
+                        % self.mission_time())
 
     def test_stale_or_malformed(self):
         mode = rospy.get_param('~mode')

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import rospy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String, Time
@@ -63,6 +64,9 @@ class MissionMonitorNode:
         self.last_progress = -math.inf
         self.wall_start = time.monotonic()
         self.pub_result = rospy.Publisher('~result', String, queue_size=1, latch=True)
+        self.pub_diagnostics = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=2)
+        self.last_diagnostics = None
+        self.summary = None
         rospy.Subscriber('/sim/ground_truth', Odometry, self.on_truth, queue_size=5)
         rospy.Subscriber('/sim/obstacle_odometry', Odometry, self.on_obstacle, queue_size=20)
         rospy.Subscriber('/robot/odometry', Odometry, self.on_estimate, queue_size=5)
@@ -110,10 +114,31 @@ class MissionMonitorNode:
         except Exception as error:
             rospy.logerr_throttle(5.0, '%s: timer step failed: %r' % (NODE, error))
 
+    def publish_diagnostics(self, now):
+        if self.last_diagnostics is not None and now >= self.last_diagnostics and \
+                (now - self.last_diagnostics).to_sec() < 1.0:
+            return
+        self.last_diagnostics = now
+        if self.summary is not None:
+            level = node_util.OK if self.summary['success'] else node_util.WARN
+            message = 'mission %s' % ('succeeded' if self.summary['success'] else
+                                      'failed: ' + '; '.join(self.summary['reasons']))
+        else:
+            level, message = node_util.OK, ('running' if self.mission_start is not None
+                                            else 'waiting for /mission/start')
+        clearance = self.judge.min_clearance
+        node_util.publish_diagnostics(self.pub_diagnostics, [node_util.diagnostic(
+            '%s: mission' % NODE, level, message, hardware_id='simulation',
+            scenario=self.scenario.name, rows=len(self.recorder),
+            min_clearance_m='none' if math.isinf(clearance) else '%.3f' % clearance,
+            collision=self.judge.collision)], now)
+
     def timer_step(self, _event):
+        now = rospy.Time.now()
+        if not now.is_zero():
+            self.publish_diagnostics(now)
         if self.done or self.mission_start is None or self.truth is None:
             return
-        now = rospy.Time.now()
         t = (now - self.mission_start).to_sec()
         if t < 0:
             return
@@ -170,6 +195,7 @@ class MissionMonitorNode:
                 stream.write('\n')
         except OSError as error:
             rospy.logerr('%s: cannot write %s: %s', NODE, out, error)
+        self.summary = summary
         self.pub_result.publish(String(data=json.dumps(summary)))
         lines = ['', '=== mission %s: %s ===' % (self.scenario.name,
                                                   'SUCCESS' if summary['success'] else 'FAILED'),

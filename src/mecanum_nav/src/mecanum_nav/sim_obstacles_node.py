@@ -8,6 +8,7 @@ the moving obstacles stand still at their t = 0 positions. mpc_dcbf_node (wait_f
 and mission_monitor use the same instant, so obstacle motion and reference stay in step.
 """
 import rospy
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Time
 from visualization_msgs.msg import MarkerArray
@@ -38,6 +39,8 @@ class SimObstaclesNode:
         self.pub_obstacles = rospy.Publisher('/sim/obstacle_odometry', Odometry, queue_size=20)
         self.pub_start = rospy.Publisher('/mission/start', Time, queue_size=1, latch=True)
         self.pub_markers = rospy.Publisher('~markers', MarkerArray, queue_size=2)
+        self.pub_diagnostics = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=2)
+        self.last_diagnostics = None
         self.period_s = 1.0 / rate_hz
         if wait_for_robot:
             self.robot_sub = rospy.Subscriber('/robot/odometry', Odometry, self.on_robot,
@@ -81,6 +84,15 @@ class SimObstaclesNode:
             self.pub_obstacles.publish(obstacle_odometry(self.frame_id, now, obstacle.address,
                                                          state.x, state.y, vx, vy))
             truth.append(state)
+        if self.last_diagnostics is None or (now - self.last_diagnostics).to_sec() >= 1.0 or \
+                now < self.last_diagnostics:
+            self.last_diagnostics = now
+            node_util.publish_diagnostics(self.pub_diagnostics, [node_util.diagnostic(
+                '%s: scenario player' % NODE, node_util.OK,
+                'mission running' if self.mission_start is not None else
+                'waiting for /robot/odometry', hardware_id='simulation',
+                scenario=self.scenario.name, mission_time_s='%.2f' % t,
+                moving_obstacles=len(truth))], now)
         if self.pub_markers.get_num_connections() > 0:
             out = [marker_msgs.delete_all(self.frame_id, now)]
             for state in truth:
