@@ -159,7 +159,7 @@ def test_goal_inside_obstacle_stops_at_boundary():
     obstacle = ObstacleState(2.0, 1.0, radius=0.1)
     c = MpcController(ControllerSettings())
     states, results = closed_loop(c, [0.5, 1.0, 0], SetpointReference([2.0, 1.0, 0.0]),
-                                  lambda t: [obstacle], 120)
+                                  lambda t: [obstacle], 150)
     dist = np.linalg.norm(states[-1, :2] - [2.0, 1.0]) - INFLATION - 0.1
     assert -1e-6 <= dist <= 0.01  # parked on the safety circle
     assert np.linalg.norm(results[-1].u) < 1e-3 and results[-1].success

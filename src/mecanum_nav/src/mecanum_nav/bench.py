@@ -7,7 +7,8 @@ MpcController.step() call (mean, p50, p95, max in ms), steps over the 50 ms dead
 minimum physical clearance (centre distance minus both radii) and whether the goal was reached
 (position error <= 2 cm, heading error <= 2 deg). Prints a table and writes a JSON list with
 fields solver, N, M, mean_ms, p50_ms, p95_ms, max_ms, deadline_misses, min_clearance_m, reached
-(plus steps, fallbacks, mean_iterations, time_to_goal_s).
+(plus the same percentiles in process CPU time, cpu_p50_ms, cpu_p95_ms, cpu_max_ms, which other
+load on the machine inflates less; steps, fallbacks, mean_iterations, time_to_goal_s).
 """
 import argparse
 import gc
@@ -77,7 +78,7 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
     controller = MpcController(settings)
     all_obstacles = bench_obstacles(seed)[:M]
     x = START.copy()
-    times, iterations, fallbacks = [], [], 0
+    times, cpu_times, iterations, fallbacks = [], [], [], 0
     min_clearance = math.inf
     time_to_goal = None
     gc.collect()
@@ -90,6 +91,7 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
         x_ref = np.tile(GOAL, (N + 1, 1))
         res = controller.step(x, x_ref, obs)
         times.append(res.solve_time)
+        cpu_times.append(res.cpu_time)
         iterations.append(res.iterations)
         fallbacks += res.fallback is not None
         x = step_kinematics(x, res.u, settings.Ts)
@@ -110,6 +112,9 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
             'p95_ms': round(float(np.percentile(ms, 95)), 4), 'max_ms': round(float(np.max(ms)), 4),
             'deadline_misses': int(np.sum(ms > 1e3 * DEADLINE_S)),
             'min_clearance_m': round(float(min_clearance), 5), 'reached': reached,
+            'cpu_p50_ms': round(float(np.percentile(1e3 * np.asarray(cpu_times), 50)), 4),
+            'cpu_p95_ms': round(float(np.percentile(1e3 * np.asarray(cpu_times), 95)), 4),
+            'cpu_max_ms': round(float(np.max(1e3 * np.asarray(cpu_times))), 4),
             'steps': len(times), 'fallbacks': int(fallbacks),
             'mean_iterations': round(float(np.mean(iterations)), 3),
             'time_to_goal_s': time_to_goal}
@@ -117,13 +122,14 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
 
 def format_table(rows):
     head = ('solver', 'N', 'M', 'mean_ms', 'p50_ms', 'p95_ms', 'max_ms', 'misses', 'clear_m',
-            'reached', 'steps', 'fallb', 'iters')
-    lines = ['%-8s %3s %2s %9s %9s %9s %9s %6s %8s %7s %5s %5s %6s' % head]
+            'reached', 'cpu_p50', 'cpu_p95', 'cpu_max', 'steps', 'fallb', 'iters')
+    lines = ['%-8s %3s %2s %8s %8s %8s %8s %6s %8s %7s %8s %8s %8s %5s %5s %6s' % head]
     for r in rows:
-        lines.append('%-8s %3d %2d %9.3f %9.3f %9.3f %9.3f %6d %8.4f %7s %5d %5d %6.2f' % (
-            r['solver'], r['N'], r['M'], r['mean_ms'], r['p50_ms'], r['p95_ms'], r['max_ms'],
-            r['deadline_misses'], r['min_clearance_m'], 'yes' if r['reached'] else 'no',
-            r['steps'], r['fallbacks'], r['mean_iterations']))
+        lines.append('%-8s %3d %2d %8.3f %8.3f %8.3f %8.3f %6d %8.4f %7s %8.3f %8.3f %8.3f %5d %5d %6.2f'
+                     % (r['solver'], r['N'], r['M'], r['mean_ms'], r['p50_ms'], r['p95_ms'],
+                        r['max_ms'], r['deadline_misses'], r['min_clearance_m'],
+                        'yes' if r['reached'] else 'no', r['cpu_p50_ms'], r['cpu_p95_ms'],
+                        r['cpu_max_ms'], r['steps'], r['fallbacks'], r['mean_iterations']))
     return '\n'.join(lines)
 
 
@@ -142,7 +148,8 @@ def target_check(rows, production, N=20, M=4):
               ('no deadline miss', prod['deadline_misses'] == 0)]
     if ref is not None:
         speedup = ref['p50_ms'] / max(prod['p50_ms'], 1e-9)
-        checks.append(('>= 10x faster than IPOPT (p50: %.1fx)' % speedup, speedup >= 10.0))
+        checks.append(('>= 10x faster than IPOPT (p50: %.1fx; CPU time p50: %.1fx)' % (
+            speedup, ref['cpu_p50_ms'] / max(prod['cpu_p50_ms'], 1e-9)), speedup >= 10.0))
         checks.append(('clearance >= IPOPT (%.4f vs %.4f m)' % (
             prod['min_clearance_m'], ref['min_clearance_m']),
             prod['min_clearance_m'] >= ref['min_clearance_m'] - 1e-6))

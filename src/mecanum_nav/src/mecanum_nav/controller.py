@@ -119,9 +119,10 @@ class ControllerSettings:
     """'mpc-dcbf', 'mpc-dc' (h >= 0, gamma = 1) or 'mpc' (no safety constraint)."""
     solver: str = DEFAULT_SOLVER
     """Back-end: a QP solver of the SCP path ('qpoases', 'daqp') or 'ipopt'."""
-    max_iterations: int = 3
-    """SCP iterations (QP solves) per step of the QP back-ends while the inputs still move; a plan
-    violating the nonlinear D-CBF gets up to as many again; 10 on a cold start [-]."""
+    max_iterations: int = 1
+    """SCP iterations (QP solves) per step of the QP back-ends while the inputs still move (1 =
+    real-time iteration: the warm start converges over the steps); a plan violating the nonlinear
+    D-CBF gets up to as many again; at least 10 on a cold start [-]."""
     scp_step_tolerance: float = 0.02
     """SCP stops when no input moved more than this from the linearisation point [m/s, rad/s]."""
     scp_proximal_weight: float = 1.0
@@ -255,6 +256,8 @@ class StepResult:
     """The back-end's status text, or the failure reason and the fallback."""
     solve_time: float
     """Wall time of the whole step() [s]."""
+    cpu_time: float = 0.0
+    """CPU time of this process during step() [s] (robust to other load on the machine)."""
     fallback: Optional[str] = None
     """None, 'shifted-plan' or 'stop'."""
     solver: str = ''
@@ -371,6 +374,7 @@ class MpcController(object):
     def step(self, state, x_ref, obstacles=()):
         """One MPC step from state (3,) tracking x_ref (N+1, 3) among obstacles."""
         t_start = time.perf_counter()
+        cpu_start = time.process_time()
         s = self._settings
         N, K, M = s.N, s.horizon_cbf, s.max_obstacles
         state, x_ref, rows = self._check_inputs(state, x_ref, obstacles)
@@ -436,7 +440,8 @@ class MpcController(object):
             max_slack=float(np.max(slack, initial=0.0)), h=h,
             min_barrier=float(np.min(h)) if h.size else math.inf, active=active,
             num_active=int(np.sum(active)), success=bool(sol.success), status=status,
-            solve_time=time.perf_counter() - t_start, fallback=fallback, solver=s.solver,
+            solve_time=time.perf_counter() - t_start, cpu_time=time.process_time() - cpu_start,
+            fallback=fallback, solver=s.solver,
             iterations=int(sol.iterations), solver_time=float(sol.solver_time), decay=decay_out,
             dcbf_residual=residual)
 
