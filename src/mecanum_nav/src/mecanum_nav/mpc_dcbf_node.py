@@ -160,6 +160,7 @@ class MpcDcbfNode:
         self.last_error_level = node_util.OK
         self.last_result = None
         self.last_stale = ''
+        self.stale_since = None        # ROS time the current stop for stale inputs began
         self.last_diagnostics = rospy.Time(0)
 
         self.pub_cmd = rospy.Publisher('/cmd_vel', Twist, queue_size=2)
@@ -360,6 +361,8 @@ class MpcDcbfNode:
         stale = self.stale_input(now)
         if stale:
             self.pub_cmd.publish(Twist())
+            if self.stale_since is None:
+                self.stale_since = now
             if stale != self.last_stale and stale.startswith('Haven'):
                 self.counts['stale_stops'] += 1
             self.last_stale = stale
@@ -372,6 +375,12 @@ class MpcDcbfNode:
             self.publish_status(now, None, stale_reason=stale)
             self.publish_diagnostics(now, node_util.ERROR, stale)
             return
+        if self.stale_since is not None:
+            # A trajectory's clock pauses while the robot is held: it resumes where it stopped
+            # instead of chasing a reference that ran on (and cutting corners to catch up).
+            if self.mission_start is not None and self.mode == ControllerStatus.MODE_TRAJECTORY:
+                self.mission_start += now - self.stale_since
+            self.stale_since = None
         if self.last_stale:
             rospy.loginfo('%s: inputs are back, resuming', NODE)
             self.last_stale = ''
