@@ -213,3 +213,26 @@ def test_obstacle_position_noise_perturbs_only_moving_obstacles():
                                           for _ in range(2000))])
     assert np.std(seen, axis=0) == pytest.approx([0.05, 0.05], rel=0.08)
     assert (moving.x, moving.y) == (1.0, 1.0)
+
+
+def test_dcbf_inequality_holds_in_closed_loop_on_the_controllers_own_model():
+    """With the plant equal to the prediction model (one Euler step per period) every closed-loop
+    step satisfies h(x_{k+1}) >= (1 - gamma) h(x_k) for every obstacle, so the clearance never
+    drops below d_safe: the mm-level dips of the exact plant are model mismatch, not the loop."""
+    scenario = load_scenario('square_static_moving')
+    plant = dataclasses.replace(scenario.plant, integration='euler', substeps=1)
+    log = ClosedLoopSimulator(scenario, plant_settings=plant).run()
+    gamma = scenario.controller.gamma
+    residual = log.h[1:] - (1.0 - gamma) * log.h[:-1]
+    assert residual[log.control_step[:-1]].min() >= -1e-6
+    metrics = compute_metrics(log, scenario)
+    assert metrics['min_clearance_m'] >= scenario.controller.d_safe - 1e-6
+    assert metrics['reached']
+
+
+def test_euler_plant_with_one_substep_is_eq_3():
+    x, u = np.array([0.5, 0.5, 0.3]), np.array([0.26, -0.1, 1.8])
+    plant = MecanumPlant(x, PlantSettings(integration='euler', substeps=1))
+    assert plant.step(u, 0.1) == pytest.approx(step_kinematics(x, u, 0.1))
+    with pytest.raises(ValueError, match=r'^plant\.integration: expected one of exact, euler'):
+        PlantSettings(integration='rk4').validate()

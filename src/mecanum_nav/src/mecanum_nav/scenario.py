@@ -24,6 +24,7 @@ from mecanum_nav.reference import PathReference, Reference, SetpointReference
 
 SCENARIO_DIR_ENV = 'MECANUM_NAV_SCENARIO_DIR'
 PATH_TYPES = ('square', 'line', 'circle', 'waypoints')
+PLANT_INTEGRATIONS = ('exact', 'euler')
 DEFAULT_ARENA = (-0.5, 2.5, -0.5, 2.5)
 DEFAULT_GOAL_TOLERANCE_M = 0.02
 DEFAULT_GOAL_TOLERANCE_DEG = 2.0
@@ -48,6 +49,9 @@ class PlantSettings:
     """Seed of the noise generator: the same seed reproduces the same run."""
     substeps: int = 10
     """Integration sub-steps per control period (the actuator lag is resolved at this rate)."""
+    integration: str = 'exact'
+    """'exact': closed-form arc of a constant body twist per sub-step (a real robot); 'euler':
+    the paper's eq. 3 per sub-step (with substeps 1 and no lag: the controller's own model)."""
 
     def validate(self, prefix='plant'):
         for name in ('actuator_time_constant_s', 'position_noise_std_m', 'heading_noise_std_rad',
@@ -57,6 +61,9 @@ class PlantSettings:
                 raise ValueError('%s.%s: expected a finite number >= 0, got %r' % (prefix, name, value))
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ValueError('%s.seed: expected an integer >= 0, got %r' % (prefix, self.seed))
+        if self.integration not in PLANT_INTEGRATIONS:
+            raise ValueError('%s.integration: expected one of %s, got %r'
+                             % (prefix, ', '.join(PLANT_INTEGRATIONS), self.integration))
         if (not isinstance(self.substeps, int) or isinstance(self.substeps, bool)
                 or not 1 <= self.substeps <= 1000):
             raise ValueError('%s.substeps: expected an integer in [1, 1000], got %r'

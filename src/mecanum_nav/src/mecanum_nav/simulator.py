@@ -5,7 +5,8 @@ like Marvelmind's), gives the controller the measured pose, the reference over t
 obstacles of that instant, then lets the plant integrate the returned input for Ts:
 
 * the plant is the exact continuous-time solution of xdot = R(theta) u for a body twist u held over
-  each sub-step (an arc, not the controller's Euler step), so model error is present as on a robot;
+  each sub-step (an arc, not the controller's Euler step), so model error is present as on a robot
+  (``integration: euler`` with one sub-step makes the plant the controller's own model instead);
 * with ``actuator_time_constant_s`` > 0 the applied twist follows the command through a first-order
   lag, discretised exactly per sub-step;
 * obstacles move by their scenario law; the controller sees their current position and velocity.
@@ -21,7 +22,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from mecanum_nav.controller import MpcController
-from mecanum_nav.model import angle_difference, wrap_angle
+from mecanum_nav.model import angle_difference, step_kinematics, wrap_angle
 from mecanum_nav.report import RunLogRecorder
 from mecanum_nav.scenario import PlantSettings, Scenario
 
@@ -63,13 +64,14 @@ class MecanumPlant:
         h = dt / substeps
         tau = self.settings.actuator_time_constant_s
         blend = 1.0 if tau <= 0.0 else 1.0 - math.exp(-h / tau)
+        integrate = integrate_body_twist if self.settings.integration == 'exact' else step_kinematics
         for _ in range(substeps):
             previous = self.applied_twist
             self.applied_twist = previous + blend * (command - previous)
             # The exact mean of the exponentially settling twist over the sub-step.
             mean_twist = (command + (previous - command) * (tau / h) * blend) if tau > 0.0 \
                 else self.applied_twist
-            self.pose = integrate_body_twist(self.pose, mean_twist, h)
+            self.pose = integrate(self.pose, mean_twist, h)
         self.pose[2] = wrap_angle(self.pose[2])
         return self.pose.copy()
 
