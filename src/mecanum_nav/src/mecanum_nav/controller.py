@@ -122,7 +122,7 @@ class ControllerSettings:
     max_iterations: int = 1
     """SCP iterations (QP solves) per step of the QP back-ends while the inputs still move (1 =
     real-time iteration: the warm start converges over the steps); a plan violating the nonlinear
-    D-CBF gets up to as many again; at least 10 on a cold start [-]."""
+    D-CBF gets up to as many again; at least 4 on a cold start (heuristic initial plan) [-]."""
     scp_step_tolerance: float = 0.02
     """SCP stops when no input moved more than this from the linearisation point [m/s, rad/s]."""
     scp_proximal_weight: float = 1.0
@@ -387,7 +387,7 @@ class MpcController(object):
         if self._prev_U is not None:
             U_guess = np.vstack([self._prev_U[1:], self._prev_U[-1:]])
         else:
-            U_guess = np.zeros((N, 3))
+            U_guess = self._cold_guess(state, x_ref)
         if self._prev_decay is not None:
             w_guess = self._prev_decay
         else:
@@ -444,6 +444,25 @@ class MpcController(object):
             fallback=fallback, solver=s.solver,
             iterations=int(sol.iterations), solver_time=float(sol.solver_time), decay=decay_out,
             dcbf_residual=residual)
+
+    def _cold_guess(self, state, x_ref):
+        """Initial plan without a previous one: a saturated proportional controller towards the
+        reference, rolled out on the model (obstacles ignored; the SCP iterations handle them).
+        Much closer to the optimum than standing still, so the first solve needs few iterations."""
+        s = self._settings
+        U = np.zeros((s.N, 3))
+        x = state.copy()
+        gain = 1.0 / max(s.Ts, 0.5)  # [1/s]: reach the reference in about 0.5 s if unsaturated
+        for k in range(s.N):
+            err = x_ref[min(k + 1, s.N)] - x
+            c, sn = math.cos(x[2]), math.sin(x[2])
+            vx, vy = gain * err[0], gain * err[1]
+            u = np.array([c * vx + sn * vy, -sn * vx + c * vy, gain * err[2]])
+            u[:2] = np.clip(u[:2], -s.v_max, s.v_max)
+            u[2] = np.clip(u[2], -s.omega_max, s.omega_max)
+            U[k] = u
+            x = x + s.Ts * np.array([c * u[0] - sn * u[1], sn * u[0] + c * u[1], u[2]])
+        return U
 
     def _fallback(self, state, slot_rows, gamma_eff):
         """Shifted previous plan while it satisfies the nonlinear D-CBF and the arena from the

@@ -306,8 +306,7 @@ class QpBackend(object):
         return self._lbz, self._ubz
 
     def reset(self):
-        self._lam_x = np.zeros(self.n_z)
-        self._lam_a = np.zeros(self.n_rows)
+        self._warm = False
 
     def qp_matrices(self, x0, obstacle_rows, gamma_eff, settings, U_bar, w_bar):
         """Dense H, g, A, lba of the QP linearised around U_bar (and w_bar for 'decay'), in
@@ -397,9 +396,11 @@ class QpBackend(object):
         z_guess = np.zeros(self.n_z)
         status, solver_time, candidates = 'not solved', 0.0, []
         x_ref = self._x_ref
-        # Without a warm start the linearisation point is far off: allow more iterations once.
-        cold = not np.any(u_bar)
-        max_iterations = max(settings.max_iterations, 10) if cold else settings.max_iterations
+        # Without a warm start (after reset) the linearisation point is a heuristic guess: allow a
+        # few more iterations once.
+        cold = not self._warm
+        self._warm = True
+        max_iterations = max(settings.max_iterations, 4) if cold else settings.max_iterations
         # A plan that violates the nonlinear D-CBF gets up to as many extra iterations again.
         for iterations in range(1, 2 * max_iterations + 1):
             if self.decay:
