@@ -338,7 +338,7 @@ class MpcController(object):
                 value = getattr(ob, name, None)
                 if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
                                                                       np.floating)) \
-                        or not np.isfinite(value):
+                        or not math.isfinite(value):
                     raise ValueError('obstacles[%d].%s must be a finite number, got %r' % (
                         i, name, value))
             if ob.radius < 0:
@@ -395,10 +395,11 @@ class MpcController(object):
         sol = self._backend.solve(p, state, slot_rows, gamma_eff, s, U_guess, w_guess)
 
         fallback = None
+        h_slots = None
         if sol.success:
             U, decay, arena_slack = sol.U, sol.decay, sol.arena_slack
             if sol.X is not None:
-                X, r_slots = sol.X, sol.residual
+                X, r_slots, h_slots = sol.X, sol.residual, sol.barrier
             else:
                 X = rollout(state, U, s.Ts)
                 r_slots = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K, decay)
@@ -413,12 +414,15 @@ class MpcController(object):
 
         # Per given obstacle: barrier along the plan, residuals, slack needed, activity.
         n_obs = rows.shape[0]
-        h = (barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], s.Ts)
-             if n_obs else np.zeros((N + 1, 0)))
+        slotted = slot_of >= 0
+        if h_slots is not None and np.all(slotted):
+            h = h_slots[:, slot_of]  # the back-end already evaluated them along this plan
+        elif n_obs:
+            h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], s.Ts)
+        else:
+            h = np.zeros((N + 1, 0))
         residual = np.full((K, n_obs), np.inf)
-        for i in range(n_obs):
-            if slot_of[i] >= 0:
-                residual[:, i] = r_slots[:, slot_of[i]]
+        residual[:, slotted] = r_slots[:, slot_of[slotted]]
         finite = np.isfinite(residual)
         needed = np.where(finite, -residual, 0.0)
         slack = np.max(needed, axis=0, initial=0.0) if n_obs else np.zeros(0)

@@ -116,13 +116,14 @@ class BackendSolution(object):
     (K, M) or None, arena slack, whether it converged, its status text, iterations."""
 
     __slots__ = ('U', 'slack', 'decay', 'arena_slack', 'success', 'status', 'iterations',
-                 'solver_time', 'X', 'residual')
+                 'solver_time', 'X', 'residual', 'barrier')
 
     def __init__(self, U, slack, decay, arena_slack, success, status, iterations, solver_time):
         self.U, self.slack, self.decay, self.arena_slack = U, slack, decay, arena_slack
         self.success, self.status, self.iterations = success, status, iterations
         self.solver_time = solver_time
-        self.X = self.residual = None  # exact rollout and D-CBF residuals, if already computed
+        # Exact rollout, D-CBF residuals and barrier values per slot, if already computed.
+        self.X = self.residual = self.barrier = None
 
 
 QP_SOLVERS = ('qpoases', 'daqp')
@@ -145,13 +146,17 @@ def make_backend(settings, num_slots):
     return NlpBackend(settings, num_slots)
 
 
-def slot_residuals(X, obstacle_rows, inflation, gamma_eff, Ts, horizon, decay=None):
+def slot_residuals(X, obstacle_rows, inflation, gamma_eff, Ts, horizon, decay=None,
+                   return_barrier=False):
     """Nonlinear D-CBF residuals r[k, j] = h_j(x_{k+1}) - w (1 - gamma) h_j(x_k), k < horizon,
-    of the plan X (N+1, 3) for every obstacle slot row; +inf for switched-off slots."""
+    of the plan X (N+1, 3) for every obstacle slot row; +inf for switched-off slots. With
+    return_barrier also h (N+1, M) along the plan."""
     from .barrier import barrier_along, dcbf_residual
     rows = np.asarray(obstacle_rows, dtype=float).reshape(-1, OBSTACLE_FIELDS)
     if rows.shape[0] == 0:
-        return np.zeros((horizon, 0))
-    h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], Ts)
-    r = dcbf_residual(h, gamma_eff, decay=decay, horizon=horizon)
-    return np.where(rows[None, :, 5] > 0.5, r, np.inf)
+        r, h = np.zeros((horizon, 0)), np.zeros((X.shape[0], 0))
+    else:
+        h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], Ts)
+        r = dcbf_residual(h, gamma_eff, decay=decay, horizon=horizon)
+        r = np.where(rows[None, :, 5] > 0.5, r, np.inf)
+    return (r, h) if return_barrier else r

@@ -433,11 +433,12 @@ class QpBackend(object):
             arena_slack = max(float(z[self.n_u + 2 * M]), 0.0)
             decay = np.maximum(z[self.n_u + 2 * M + 1:], 0.0).reshape(K, M) if self.decay else None
             X = rollout(x0, U, self.Ts)
-            r = slot_residuals(X, obstacle_rows, inflation, gamma_eff, self.Ts, K, decay)
+            r, h = slot_residuals(X, obstacle_rows, inflation, gamma_eff, self.Ts, K, decay,
+                                  return_barrier=True)
             violation = float(np.max(-r - slack[None, :], initial=0.0)) if M else 0.0
             step = float(np.max(np.abs(U.reshape(-1) - u_bar)))
             feasible = violation <= settings.cbf_tolerance
-            candidates.append((feasible, violation, U, slack, decay, arena_slack, X, r))
+            candidates.append((feasible, violation, U, slack, decay, arena_slack, X, r, h))
             if feasible and (step <= settings.scp_step_tolerance or iterations >= max_iterations):
                 break
             u_bar = U.reshape(-1)
@@ -448,13 +449,13 @@ class QpBackend(object):
             # Keep the iterate that satisfies the nonlinear D-CBF (up to its slack) at the lowest
             # true cost; if none does, the one with the smallest violation.
             def key(cand):
-                feasible, violation, U, slack, decay, arena_slack, X, r = cand
+                feasible, violation, U, slack, decay, arena_slack, X, r, _ = cand
                 true_slack = np.maximum(slack, np.max(-r, axis=0, initial=0.0)) if M else slack
                 merit = numeric_cost(X, U, x_ref, settings, true_slack, arena_slack, decay)
                 return (0.0 if feasible else violation, merit)
             best = min(candidates, key=key)
-        _, _, U, slack, decay, arena_slack, X, r = best
+        _, _, U, slack, decay, arena_slack, X, r, h = best
         solution = BackendSolution(U, slack, decay, arena_slack, True, status, iterations,
                                    solver_time)
-        solution.X, solution.residual = X, r
+        solution.X, solution.residual, solution.barrier = X, r, h
         return solution
