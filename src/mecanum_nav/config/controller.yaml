@@ -24,7 +24,7 @@ controller: mpc-dcbf       # mpc-dcbf | mpc-dc (h >= 0) | mpc (no safety constra
 solver: qpoases            # qpoases | daqp (SCP-QP, production) | ipopt (reference NLP)
 max_iterations: 1          # [-] QP solves per step while inputs still move (SCP back-ends; 1 =
                            #   real-time iteration); up to twice as many while the plan violates
-                           #   the D-CBF; at least 4 on a cold start
+                           #   the D-CBF; at least 2 on a cold start
 scp_proximal_weight: 1.0   # [-] Levenberg-Marquardt damping: proximal weight = this * H_ii + floor
 scp_proximal_floor: 1.0    # [s^2/m^2, s^2/rad^2] absolute part of the proximal weight
 scp_trust_region_v: 0.26   # [m/s] trust region of one SCP iteration on v_long, v_lat

@@ -122,7 +122,7 @@ class ControllerSettings:
     max_iterations: int = 1
     """SCP iterations (QP solves) per step of the QP back-ends while the inputs still move (1 =
     real-time iteration: the warm start converges over the steps); a plan violating the nonlinear
-    D-CBF gets up to as many again; at least 4 on a cold start (heuristic initial plan) [-]."""
+    D-CBF gets up to as many again; at least 2 on a cold start (heuristic initial plan) [-]."""
     scp_step_tolerance: float = 0.02
     """SCP stops when no input moved more than this from the linearisation point [m/s, rad/s]."""
     scp_proximal_weight: float = 1.0

@@ -396,11 +396,12 @@ class QpBackend(object):
         z_guess = np.zeros(self.n_z)
         status, solver_time, candidates = 'not solved', 0.0, []
         x_ref = self._x_ref
-        # Without a warm start (after reset) the linearisation point is a heuristic guess: allow a
-        # few more iterations once.
+        # Without a warm start (after reset) the linearisation point is the controller's heuristic
+        # guess; one more iteration there is cheap insurance (the first QPs are the slowest:
+        # qpOASES starts from an empty active set).
         cold = not self._warm
         self._warm = True
-        max_iterations = max(settings.max_iterations, 4) if cold else settings.max_iterations
+        max_iterations = max(settings.max_iterations, 2) if cold else settings.max_iterations
         # A plan that violates the nonlinear D-CBF gets up to as many extra iterations again.
         for iterations in range(1, 2 * max_iterations + 1):
             if self.decay:
