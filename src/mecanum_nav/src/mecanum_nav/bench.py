@@ -133,6 +133,20 @@ def format_table(rows):
     return '\n'.join(lines)
 
 
+def markdown_table(rows):
+    """The result rows as a Markdown table (for the README)."""
+    lines = ['| solver | N | M | mean ms | p50 ms | p95 ms | max ms | misses > 50 ms | min clearance m '
+             '| reached | CPU p50 ms | CPU max ms | QPs/step |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+    for r in rows:
+        lines.append('| %s | %d | %d | %.2f | %.2f | %.2f | %.1f | %d | %.4f | %s | %.2f | %.1f | %s |' % (
+            r['solver'], r['N'], r['M'], r['mean_ms'], r['p50_ms'], r['p95_ms'], r['max_ms'],
+            r['deadline_misses'], r['min_clearance_m'], 'yes' if r['reached'] else 'no',
+            r['cpu_p50_ms'], r['cpu_max_ms'],
+            '%.2f' % r['mean_iterations'] if r['solver'] != 'ipopt' else '-'))
+    return '\n'.join(lines)
+
+
 def target_check(rows, production, N=20, M=4):
     """Lines stating whether the production back-end meets the issue's targets at N, M."""
     def find(solver):
@@ -173,6 +187,7 @@ def main(argv=None):
     parser.add_argument('--ipopt-steps', type=int, default=None,
                         help='steps for IPOPT runs (default: same as --steps)')
     parser.add_argument('--seed', type=int, default=SEED, help='obstacle seed')
+    parser.add_argument('--markdown', action='store_true', help='also print a Markdown table')
     args = parser.parse_args(argv)
     try:
         solvers = args.solvers.split(',') if args.solvers else available_solvers()
@@ -200,6 +215,9 @@ def main(argv=None):
     print(format_table(rows))
     print()
     print('\n'.join(target_check(rows, solvers[0])))
+    if args.markdown:
+        print()
+        print(markdown_table(rows))
     out_dir = os.path.dirname(os.path.abspath(args.out))
     os.makedirs(out_dir, exist_ok=True)
     with open(args.out, 'w') as f:
