@@ -4,7 +4,8 @@ the mission on /mission/start once the robot's localisation is up.
 
 Mission time: the scenario's t = 0 is the ROS time published (latched) on /mission/start, taken
 ``~start_delay_s`` after the first /robot/odometry (the whole graph is then running). Before that
-the moving obstacles stand still at their t = 0 positions. mpc_dcbf_node (wait_for_mission_start)
+the moving obstacles stand still at their t = 0 positions. With ``~wait_for_controller`` the
+mission also waits for mpc_dcbf to report ready (a status not 'stopped'). mpc_dcbf_node (wait_for_mission_start)
 and mission_monitor use the same instant, so obstacle motion and reference stay in step.
 """
 import rospy
@@ -14,6 +15,7 @@ from std_msgs.msg import Time
 from visualization_msgs.msg import MarkerArray
 
 from mecanum_nav import marker_msgs, markers, node_util
+from mecanum_nav.msg import ControllerStatus
 
 NODE = 'sim_obstacles'
 
@@ -30,7 +32,8 @@ def obstacle_odometry(frame_id, stamp, address, x, y, vx, vy):
 
 
 class SimObstaclesNode:
-    def __init__(self, scenario, rate_hz, start_delay_s, frame_id, wait_for_robot):
+    def __init__(self, scenario, rate_hz, start_delay_s, frame_id, wait_for_robot,
+                 wait_for_controller):
         self.scenario = scenario
         self.frame_id = frame_id
         self.start_delay_s = start_delay_s
@@ -42,11 +45,17 @@ class SimObstaclesNode:
         self.pub_diagnostics = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=2)
         self.last_diagnostics = None
         self.period_s = 1.0 / rate_hz
+        self.controller_ready = not wait_for_controller
         if wait_for_robot:
             self.robot_sub = rospy.Subscriber('/robot/odometry', Odometry, self.on_robot,
                                               queue_size=1)
         else:
             self.robot_seen = rospy.Time(0)
+        if wait_for_controller:
+            # the controller may take long to start (CasADi build on a loaded machine): the
+            # mission must not run without it
+            self.status_sub = rospy.Subscriber('/mpc_dcbf/status', ControllerStatus,
+                                               self.on_status, queue_size=1)
         rospy.loginfo('%s: scenario %s, %d static and %d moving obstacles (hedgehogs %s)', NODE,
                       scenario.name, len(scenario.static_obstacles),
                       len(scenario.moving_obstacles),
@@ -54,10 +63,16 @@ class SimObstaclesNode:
         self.timer = rospy.Timer(rospy.Duration(self.period_s), self.on_timer)
 
     def on_robot(self, _msg):
-        if self.robot_seen is None:
+        if self.robot_seen is None and self.controller_ready:
             self.robot_seen = rospy.Time.now()
-            rospy.loginfo('%s: robot localisation is up; mission starts in %.1f s', NODE,
-                          self.start_delay_s)
+            rospy.loginfo('%s: robot localisation and controller are up; mission starts in '
+                          '%.1f s', NODE, self.start_delay_s)
+
+    def on_status(self, msg):
+        # ready = solving or waiting for the mission with fresh inputs (not stopped for them)
+        if not self.controller_ready and msg.mode != ControllerStatus.MODE_STOPPED:
+            self.controller_ready = True
+            rospy.loginfo('%s: controller ready (%s)', NODE, msg.mode_name)
 
     def on_timer(self, event):
         # an exception would silently end the rospy.Timer thread: log it and keep ticking
@@ -112,6 +127,7 @@ def main():
         start_delay_s = p('start_delay_s', 1.0, float, lambda v: v >= 0, '>= 0 s')
         frame_id = p('frame_id', 'map', str, lambda v: bool(v), 'non-empty')
         wait_for_robot = p('wait_for_robot', True, bool)
+        wait_for_controller = p('wait_for_controller', True, bool)
         from mecanum_nav.scenario import load_scenario
         try:
             scenario = load_scenario(scenario_name)
@@ -120,5 +136,6 @@ def main():
                 rospy.resolve_name('~scenario'), scenario_name, error))
     except ValueError as error:
         node_util.exit_on_parameter_error(NODE, error)
-    SimObstaclesNode(scenario, rate_hz, start_delay_s, frame_id, wait_for_robot)
+    SimObstaclesNode(scenario, rate_hz, start_delay_s, frame_id, wait_for_robot,
+                     wait_for_controller)
     rospy.spin()
