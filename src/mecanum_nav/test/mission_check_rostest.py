@@ -8,7 +8,6 @@ Parameters (private): wall_timeout_s (float, 300), cmd_rate_hz (float, 10; 0 = n
 cmd_rate_tolerance (float, 0.15 = 15 %), check_markers (bool, false), rviz_config (path).
 """
 import json
-import re
 import threading
 import unittest
 

@@ -5,8 +5,9 @@ the mission on /mission/start once the robot's localisation is up.
 Mission time: the scenario's t = 0 is the ROS time published (latched) on /mission/start, taken
 ``~start_delay_s`` after the first /robot/odometry (the whole graph is then running). Before that
 the moving obstacles stand still at their t = 0 positions. With ``~wait_for_controller`` the
-mission also waits for mpc_dcbf to report ready (a status not 'stopped'). mpc_dcbf_node (wait_for_mission_start)
-and mission_monitor use the same instant, so obstacle motion and reference stay in step.
+mission also waits for mpc_dcbf to report ready (a status not 'stopped'). mpc_dcbf_node
+(wait_for_mission_start) and mission_monitor use the same instant, so obstacle motion and
+reference stay in step.
 """
 import rospy
 from diagnostic_msgs.msg import DiagnosticArray
