@@ -15,7 +15,7 @@
   <arg name="base_config" default="$(find mecanum_base)/config/base.yaml" doc="geometry and base_node parameters"/>
   <arg name="driver_ns" default="" doc="namespace of the Marvelmind driver topics (hedge_pos_ang, ...), '' = global"/>
   <arg name="localisation_timeout_s" default="" doc="s, hedge_bridge stale_timeout_s override ('' = bridge_config's)"/>
-  <arg name="odometry_timeout_s" default="0.5" doc="s, mpc_dcbf stops when /robot/odometry is older"/>
+  <arg name="odometry_timeout_s" default="0.15" doc="s, mpc_dcbf stops when /robot/odometry is older"/>
   <arg name="output" default="log" doc="screen | log for the nodes' console output"/>
 
   <include file="$(find marvelmind_bridge)/launch/hedge_bridge.launch">

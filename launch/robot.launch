@@ -5,6 +5,11 @@
      /move_base_simple/goal; a scenario file gives a trajectory and static obstacles instead.
      Arguments: src/mecanum_nav/README.md, section "Launch files". -->
 <launch>
+  <!-- numpy's OpenBLAS worker threads busy-wait between the nodes' small matrix products and burn
+       a core each in a multi-threaded rospy node: one thread per node (applies to every node
+       below, included files too). -->
+  <env name="OPENBLAS_NUM_THREADS" value="1"/>
+  <env name="OMP_NUM_THREADS" value="1"/>
   <!-- Marvelmind driver: upstream hedge_rcv_bin when the installed marvelmind_nav is the upstream
        package (not this workspace's message-only copy), else marvelmind_bridge/hedge_serial. -->
   <arg name="upstream_marvelmind" default="$(eval find('marvelmind_nav') != find('mecanum_nav').replace('mecanum_nav', 'marvelmind_nav'))" doc="true: upstream hedge_rcv_bin; false: hedge_serial (default: upstream when installed system-wide)"/>
@@ -43,6 +48,10 @@
     <arg name="baud" value="$(arg motor_baud)"/>
   </include>
 
+  <!-- Stop latency after the last Marvelmind fix = this + mpc_dcbf's odometry timeout (0.15 s)
+       + one control period (0.1 s). 0.2 s suits one hedgehog at 16 Hz; with N hedgehogs sharing
+       the system use about 3 x N / rate (README, "Hardware bring-up"). '' = bridge.yaml (1.0 s). -->
+  <arg name="localisation_timeout_s" default="" doc="s, hedge_bridge stale timeout ('' = bridge.yaml)"/>
   <include file="$(dirname)/navigation.launch">
     <arg name="scenario" value="$(arg scenario)"/>
     <arg name="controller_config" value="$(arg controller_config)"/>
@@ -50,6 +59,7 @@
     <arg name="tracker_config" value="$(arg tracker_config)"/>
     <arg name="initial_yaw" value="$(arg initial_yaw)"/>
     <arg name="latency_s" value="$(arg latency_s)"/>
+    <arg name="localisation_timeout_s" value="$(arg localisation_timeout_s)"/>
     <arg name="output" value="$(arg output)"/>
   </include>
   <!-- Hedgehog address and mounting offset (overrides bridge.yaml's robot_hedgehogs). -->

@@ -4,6 +4,11 @@
        roslaunch launch/sim.launch scenario:=setpoint_static speed:=2 rviz:=false
      Arguments: src/mecanum_nav/README.md, section "Launch files". -->
 <launch>
+  <!-- numpy's OpenBLAS worker threads busy-wait between the nodes' small matrix products and burn
+       a core each in a multi-threaded rospy node: one thread per node (applies to every node
+       below, included files too). -->
+  <env name="OPENBLAS_NUM_THREADS" value="1"/>
+  <env name="OMP_NUM_THREADS" value="1"/>
   <arg name="scenario" default="square_static_moving" doc="shipped scenario name (src/mecanum_nav/scenarios/) or path to a scenario YAML"/>
   <arg name="rviz" default="$(eval optenv('DISPLAY', '') != '')" doc="start RViz (default: when a display exists)"/>
   <arg name="record" default="false" doc="rosbag of all topics"/>
@@ -19,7 +24,7 @@
   <arg name="output" default="log" doc="screen | log for the nodes' console output (mission_monitor always prints)"/>
   <arg name="driver_ns" default="" doc="namespace the navigation nodes read the Marvelmind topics from ('' = where sim_hedgehogs publishes them); the fault-injection tests relay through one"/>
   <arg name="localisation_timeout_s" default="" doc="s, hedge_bridge stale timeout override ('' = its config)"/>
-  <arg name="odometry_timeout_s" default="0.5" doc="s, mpc_dcbf stops when /robot/odometry is older"/>
+  <arg name="odometry_timeout_s" default="0.15" doc="s, mpc_dcbf stops when /robot/odometry is older"/>
   <arg name="latency_s" default="0.05" doc="s, simulated Marvelmind latency (also compensated by hedge_bridge)"/>
 
   <param name="/use_sim_time" value="true"/>
@@ -58,6 +63,10 @@
     <arg name="output" value="$(arg output)"/>
   </include>
   <param name="/hedge_bridge/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.launch_helpers $(arg scenario) start_yaw"/>
+  <!-- Stale timeout from the scenario's hedgehog count (launch_helpers.localisation_timeout_s):
+       0.2 s with the robot's hedgehog alone, 3 fix periods when obstacles share the 16 Hz. -->
+  <param name="/hedge_bridge/stale_timeout_s" type="double" if="$(eval localisation_timeout_s == '')"
+         command="/usr/bin/python3 -m mecanum_nav.launch_helpers $(arg scenario) localisation_timeout_s"/>
 
   <node pkg="mecanum_nav" type="mission_monitor" name="mission_monitor" output="screen"
         required="true">

@@ -3,14 +3,7 @@
 # 8}, every back-end; prints the table and writes bench/results.json. Expects the workspace to be
 # built (scripts/setup.sh). Extra arguments go to the benchmark (see: rosrun mecanum_nav bench -h).
 set -uo pipefail
-WS="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-cd "$WS"
-set +u  # ROS setup files read unset variables
-[ -f /opt/ros/noetic/setup.bash ] && . /opt/ros/noetic/setup.bash
-# shellcheck disable=SC1091
-. "$WS/devel/setup.bash"
-set -u
-export PATH="/usr/bin:$PATH"
-export PYTHONDONTWRITEBYTECODE=1
+# shellcheck source=ws_env.sh
+. "$(dirname "${BASH_SOURCE[0]}")/ws_env.sh"
 mkdir -p bench
 exec /usr/bin/python3 -m mecanum_nav.bench --out bench/results.json "$@"

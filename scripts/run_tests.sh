@@ -1,20 +1,17 @@
 #!/usr/bin/env bash
 # Runs every test of the workspace in one pytest session: the unit tests of each package and every
-# rostest integration test. Expects the workspace to be built (scripts/setup.sh). Exits non-zero if
+# rostest integration test. Arguments go to pytest; when the first one names tests
+# (scripts/run_tests.sh test/stale_localisation.test -q), only those run. Expects the workspace to be built (scripts/setup.sh). Exits non-zero if
 # any test fails, and also when no test was collected (pytest exit code 5): there are tests.
 set -uo pipefail
-WS="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-cd "$WS"
-set +u  # ROS setup files read unset variables
-[ -f /opt/ros/noetic/setup.bash ] && . /opt/ros/noetic/setup.bash
-# shellcheck disable=SC1091
-. "$WS/devel/setup.bash"
-set -u
-export PATH="/usr/bin:$PATH"
-export MPLBACKEND=Agg
-export PYTHONDONTWRITEBYTECODE=1
+# shellcheck source=ws_env.sh
+. "$(dirname "${BASH_SOURCE[0]}")/ws_env.sh"
 paths=()
-for d in src/*/test test; do [ -d "$d" ] && paths+=("$d"); done
+if [ "$#" -gt 0 ] && [ "${1#-}" = "$1" ]; then
+  : # the first argument names tests (a file, a directory, file::test): run only what is named
+else
+  for d in src/*/test test; do [ -d "$d" ] && paths+=("$d"); done
+fi
 /usr/bin/python3 -m pytest "${paths[@]}" "$@"
 rc=$?
 if [ "$rc" -eq 5 ]; then

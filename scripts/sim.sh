@@ -15,16 +15,8 @@
 #   CONTROLLER_OVERRIDES  YAML mapping of controller settings, e.g. "{controller: mpc}"
 #   SIM_ARGS   further roslaunch arguments, e.g. "latency_s:=0.1"
 set -uo pipefail
-WS="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-cd "$WS"
-set +u  # ROS setup files read unset variables
-[ -f /opt/ros/noetic/setup.bash ] && . /opt/ros/noetic/setup.bash
-# shellcheck disable=SC1091
-. "$WS/devel/setup.bash"
-set -u
-export PATH="/usr/bin:$PATH"
-export MPLBACKEND=Agg
-export PYTHONDONTWRITEBYTECODE=1
+# shellcheck source=ws_env.sh
+. "$(dirname "${BASH_SOURCE[0]}")/ws_env.sh"
 say() { printf '[sim] %s\n' "$*"; }
 
 SCENARIO="${SCENARIO:-square_static_moving}"

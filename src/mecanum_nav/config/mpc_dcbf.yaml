@@ -2,7 +2,7 @@
 # limits, solver) come from the scenario (~scenario) or from ~controller (config/controller.yaml),
 # then ~controller_overrides; see README "Nodes" and "Tuning".
 control_rate_hz: 0.0           # timer rate [Hz]; 0 = 1 / Ts (the prediction assumes one step per Ts)
-odometry_timeout_s: 0.5        # older /robot/odometry -> zero command + ERROR [s]
+odometry_timeout_s: 0.15       # older /robot/odometry -> zero command + ERROR [s]
 obstacles_timeout_s: 0.5       # older /obstacles -> zero command + ERROR [s] (tracker publishes at 10 Hz)
 require_obstacles: true        # false: run without an obstacle_tracker (no obstacles known)
 goal_tolerance_m: 0.05         # goal reached within this distance [m] (a scenario's own tolerance if larger)

@@ -27,3 +27,16 @@ def test_user_file_and_errors(tmp_path, capsys):
     assert scenario_value_main([str(path), 'colour']) == 1
     assert "unknown field 'colour'" in capsys.readouterr().err
     assert scenario_value_main([]) == 2
+
+
+def test_localisation_timeout_covers_three_missed_fixes_but_not_less_than_0_2_s():
+    from mecanum_nav.launch_helpers import localisation_timeout_s
+    assert localisation_timeout_s(1) == pytest.approx(0.2)         # 3 x 1/16 s = 0.1875 < 0.2
+    assert localisation_timeout_s(2) == pytest.approx(0.375)       # 3 x 2/16 s
+    assert localisation_timeout_s(4) == pytest.approx(0.75)        # 3 x 4/16 s
+    assert localisation_timeout_s(1, total_rate_hz=8.0) == pytest.approx(0.375)
+    with pytest.raises(ValueError):
+        localisation_timeout_s(0)
+    # robot + three moving obstacles share the 16 Hz system in setpoint_moving
+    assert scenario_value('setpoint_moving', 'localisation_timeout_s') == pytest.approx(0.75)
+    assert scenario_value('setpoint_free', 'localisation_timeout_s') == pytest.approx(0.2)
