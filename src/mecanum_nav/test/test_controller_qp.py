@@ -56,3 +56,50 @@ def test_first_dcbf_step_never_optimistic():
     c = MpcController(ControllerSettings(max_iterations=1))
     res = c.step([0.0, 0.0, 0.0], np.tile([2.0, 1.0, 0.0], (21, 1)), [ObstacleState(0.5, 0.1)])
     assert res.success and res.dcbf_residual[0, 0] >= -1e-7
+
+
+@pytest.mark.parametrize('relaxation', ['slack', 'decay'])
+def test_post_function_matches_numpy_references(relaxation):
+    # The SCP loop reads the rollout, residuals, barrier and cost of a QP solution from one CasADi
+    # Function; they must equal model.rollout, slot_residuals and numeric_cost.
+    from mecanum_nav.model import rollout
+    from mecanum_nav.solvers import numeric_cost, slot_residuals
+    from mecanum_nav.solvers_qp import PostLayout, build_post_function
+    N, K, M, Ts = 8, 5, 3, 0.1
+    s = ControllerSettings(N=N, cbf_horizon=K, max_obstacles=M, relaxation=relaxation).validate()
+    layout = MpcController(s)._backend.layout
+    rng = np.random.default_rng(5)
+    rows = np.column_stack([rng.uniform(0, 1, (M, 2)), rng.normal(0, 0.1, (M, 2)),
+                            rng.uniform(0.05, 0.1, M), [1.0, 0.0, 1.0]])
+    x0, x_ref = np.array([0.3, 0.2, 0.5]), rng.normal(size=(N + 1, 3))
+    gamma, inflation = 0.2, s.robot_radius + s.d_safe
+    p = pack_parameters(layout, x0, x_ref, rows, gamma, s)
+    n_w = K * M if relaxation == 'decay' else 0
+    u_bar = rng.normal(0, 0.2, 3 * N)
+    z = rng.normal(0, 0.2, 3 * N + 2 * M + 1 + n_w)
+    z[3 * N:3 * N + 2 * M] = [0.01, -0.02, 0.0, 0.03, 0.0, 0.0]
+    z[3 * N + 2 * M] = 0.004
+    umax = np.tile([0.26, 0.26, 1.8], N)
+    f = build_post_function(N, K, M, Ts, relaxation == 'decay', layout)
+    out = f(p, u_bar, z, umax).full().reshape(-1)
+    lay = PostLayout(N, K, M, n_w)
+    U = np.clip(u_bar + z[:3 * N], -umax, umax).reshape(N, 3)
+    slack = np.maximum(np.maximum(z[3 * N:3 * N + M], z[3 * N + M:3 * N + 2 * M]), 0.0)
+    decay = np.maximum(z[3 * N + 2 * M + 1:], 0.0).reshape(K, M) if n_w else None
+    X = rollout(x0, U, Ts)
+    r, h = slot_residuals(X, rows, inflation, gamma, Ts, K, decay, return_barrier=True)
+    np.testing.assert_allclose(out[lay.U], U.reshape(-1), atol=1e-15)
+    np.testing.assert_allclose(out[lay.slack], slack, atol=1e-15)
+    assert out[lay.arena_slack][0] == pytest.approx(0.004)
+    np.testing.assert_allclose(out[lay.X], X.reshape(-1), atol=1e-13)
+    np.testing.assert_allclose(out[lay.h], h.reshape(-1), atol=1e-13)
+    np.testing.assert_array_equal(np.isinf(out[lay.r]), np.isinf(r.reshape(-1)))
+    finite = np.isfinite(r.reshape(-1))
+    np.testing.assert_allclose(out[lay.r][finite], r.reshape(-1)[finite], atol=1e-13)
+    violation = max(float(np.max(-r - slack[None, :])), 0.0)
+    assert out[lay.violation][0] == pytest.approx(violation, abs=1e-13)
+    assert out[lay.step][0] == pytest.approx(np.max(np.abs(U.reshape(-1) - u_bar)), abs=1e-15)
+    true_slack = np.maximum(slack, np.max(-r, axis=0, initial=0.0))
+    merit = numeric_cost(X, U, x_ref, s, true_slack, 0.004, decay)
+    assert out[lay.merit][0] == pytest.approx(merit, rel=1e-12)
+    np.testing.assert_array_equal(out[lay.z], z)

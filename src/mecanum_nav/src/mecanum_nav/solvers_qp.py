@@ -3,9 +3,11 @@
 Around a nominal input sequence U_bar (the shifted previous solution) the states are condensed,
 X(U) ~ X_bar + S (U - U_bar), with X_bar the exact rollout of eq. 3 and S its Jacobian (closed form),
 and every barrier is linearised at X_bar. The QP matrices come from one CasADi SX Function of the
-parameter vector (built once, closed-form O(N^2) condensing); they are passed as CasADi matrices
-to one conic solver built once (daqp or qpOASES). A numpy version of the same matrices
-(qp_matrices) is kept as the readable reference for the tests.
+parameter vector (built once, closed-form O(N^2) condensing) and go, inside one CasADi MX Function
+per SCP iteration (build_scp_iteration), into one conic solver built once (daqp or qpOASES),
+followed by an SX post-processing Function (exact rollout, nonlinear D-CBF residuals, cost): one
+call from Python per QP. A numpy version of the QP matrices (qp_matrices) is kept as the readable
+reference for the tests.
 After each solve the nonlinear D-CBF inequality is checked on the exact rollout of the returned
 inputs; while it is violated beyond cbf_tolerance (or the inputs moved more than
 scp_step_tolerance from the linearisation point) the QP is re-linearised at the new solution, up to
@@ -22,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from .model import rollout
-from .solvers import BackendSolution, ParameterLayout, numeric_cost, slot_residuals
+from .solvers import BackendSolution, ParameterLayout, relaxation_cost, tracking_cost
 
 
 DAQP_EXIT_FLAGS = {1: 'optimal', 2: 'soft optimal', -1: 'infeasible', -2: 'cycling',
@@ -262,6 +264,114 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
                        ['p', 'u_bar', 'w_bar'], ['h', 'g', 'a', 'lba'])
 
 
+_POST_FUNCTIONS = {}
+
+
+def post_function(N, K, M, Ts, decay_mode, layout):
+    """post_function_build, memoised per problem shape like qp_data_function."""
+    key = (int(N), int(K), int(M), float(Ts), bool(decay_mode))
+    if key not in _POST_FUNCTIONS:
+        _POST_FUNCTIONS[key] = build_post_function(N, K, M, Ts, decay_mode, layout)
+    return _POST_FUNCTIONS[key]
+
+
+def build_post_function(N, K, M, Ts, decay_mode, layout):
+    """CasADi SX Function (p, u_bar, z, umax) -> one flat vector with everything the SCP loop needs
+    from a QP solution z: the clipped inputs U, slacks, decay rates, the exact rollout X of eq. 3,
+    the nonlinear D-CBF residuals r (+inf for switched-off slots) and barrier values h, the
+    violation max(-r - slack), the largest input change and the true cost of the plan (the same
+    quantities as model.rollout, barrier.barrier_along, solvers.slot_residuals and
+    solvers.numeric_cost, which the tests compare against) and z itself (to detect a non-finite
+    solution, which fmin/fmax would hide). Evaluating them inside the CasADi call
+    saves the numpy work and conversions of a Python post-processing (~0.2 ms per QP)."""
+    p = ca.SX.sym('p', layout.size)
+    u_bar = ca.SX.sym('u_bar', 3 * N)
+    n_w = K * M if decay_mode else 0
+    n_u = 3 * N
+    z = ca.SX.sym('z', n_u + 2 * M + 1 + n_w)
+    umax = ca.SX.sym('umax', n_u)
+    parts = layout.split(p)
+    U = ca.fmin(ca.fmax(u_bar + z[:n_u], -umax), umax)
+    slack = ca.fmax(ca.fmax(z[n_u:n_u + M], z[n_u + M:n_u + 2 * M]), 0)
+    arena_slack = ca.fmax(z[n_u + 2 * M], 0)
+    decay = ca.fmax(z[n_u + 2 * M + 1:], 0)
+    x0 = parts['x0']
+    X = [x0]
+    for k in range(N):
+        x = X[-1]
+        c, s = ca.cos(x[2]), ca.sin(x[2])
+        u = U[3 * k:3 * k + 3]
+        X.append(ca.vertcat(x[0] + Ts * (c * u[0] - s * u[1]), x[1] + Ts * (s * u[0] + c * u[1]),
+                            x[2] + Ts * u[2]))
+    one_minus_gamma = 1 - parts['gamma']
+    h = [[None] * M for _ in range(N + 1)]
+    r = [[None] * M for _ in range(K)]
+    violation = ca.SX(0)
+    true_slack = []
+    for j in range(M):
+        ob = parts['obstacles'][j, :]
+        radius = parts['inflation'] + ob[4]
+        for k in range(N + 1):
+            dx = X[k][0] - (ob[0] + k * Ts * ob[2])
+            dy = X[k][1] - (ob[1] + k * Ts * ob[3])
+            h[k][j] = dx * dx + dy * dy - radius * radius
+        needed = ca.SX(0)
+        for k in range(K):
+            factor = one_minus_gamma * (decay[k * M + j] if decay_mode else 1)
+            residual = h[k + 1][j] - factor * h[k][j]
+            needed = ca.fmax(needed, ca.if_else(ob[5] > 0.5, -residual, 0))
+            violation = ca.fmax(violation, ca.if_else(ob[5] > 0.5, -residual - slack[j], 0))
+            r[k][j] = ca.if_else(ob[5] > 0.5, residual, ca.inf)
+        true_slack.append(ca.fmax(slack[j], needed))
+    true_slack = ca.vertcat(*true_slack) if M else ca.SX(0, 1)
+    merit = tracking_cost(X, [U[3 * k:3 * k + 3] for k in range(N)], parts, N)
+    merit += relaxation_cost(true_slack, arena_slack, decay if decay_mode else None, parts)
+    step = ca.mmax(ca.fabs(U - u_bar))
+    flat = [U, slack, arena_slack, decay, ca.vertcat(*X),
+            ca.vertcat(*[r[k][j] for k in range(K) for j in range(M)]),
+            ca.vertcat(*[h[k][j] for k in range(N + 1) for j in range(M)]), violation, step, merit,
+            z]
+    return ca.Function('mpc_dcbf_qp_post', [p, u_bar, z, umax], [ca.vertcat(*flat)],
+                       ['p', 'u_bar', 'z', 'umax'], ['out'])
+
+
+class PostLayout(object):
+    """Slices of the flat output vector of build_post_function."""
+
+    def __init__(self, N, K, M, n_w):
+        sizes = [('U', 3 * N), ('slack', M), ('arena_slack', 1), ('decay', n_w),
+                 ('X', 3 * (N + 1)), ('r', K * M), ('h', (N + 1) * M), ('violation', 1),
+                 ('step', 1), ('merit', 1), ('z', 3 * N + 2 * M + 1 + n_w)]
+        offset = 0
+        for name, size in sizes:
+            setattr(self, name, slice(offset, offset + size))
+            offset += size
+        self.size = offset
+
+
+def build_scp_iteration(data, post, conic, n_u, n_z, n_w, N):
+    """One MX Function (p, u_bar, w_bar, bounds) -> flat output of the post Function: QP data,
+    trust-region bounds, the conic solve and the post-processing in one call (one numpy to CasADi
+    conversion per input instead of per matrix; the conic's stats stay readable through it).
+    bounds = (v_max, omega_max, trust_region_v, trust_region_omega)."""
+    p = ca.MX.sym('p', data.size1_in(0))
+    u_bar = ca.MX.sym('u_bar', n_u)
+    w_bar = ca.MX.sym('w_bar', n_w)
+    bounds = ca.MX.sym('bounds', 4)
+    H, g, A, lba = data(p, u_bar, w_bar)
+    umax = ca.repmat(ca.vertcat(bounds[0], bounds[0], bounds[1]), N, 1)
+    radius = ca.repmat(ca.vertcat(bounds[2], bounds[2], bounds[3]), N, 1)
+    n_rest = n_z - n_u
+    lbz = ca.vertcat(ca.fmax(-umax, u_bar - radius) - u_bar, ca.DM.zeros(n_rest))
+    ubz = ca.vertcat(ca.fmin(umax, u_bar + radius) - u_bar, ca.DM.inf(n_rest))
+    z_guess = ca.vertcat(ca.DM.zeros(n_z - n_w), w_bar)
+    sol = conic(h=H, g=g, a=A, lba=lba, uba=ca.DM.inf(lba.shape[0]), lbx=lbz, ubx=ubz,
+                x0=z_guess)
+    out = post(p, u_bar, sol['x'], umax)
+    return ca.Function('mpc_dcbf_scp_iteration', [p, u_bar, w_bar, bounds], [out],
+                       ['p', 'u_bar', 'w_bar', 'bounds'], ['out'], {'error_on_fail': False})
+
+
 class QpBackend(object):
     """Condensed SCP-QP of the MPC-DCBF problem for fixed N, Ts, slots and relaxation."""
 
@@ -282,6 +392,10 @@ class QpBackend(object):
                                 {'h': self._data.sparsity_out('h'),
                                  'a': self._data.sparsity_out('a')},
                                 _conic_options(self.name, settings))
+        self._post_layout = PostLayout(N, K, M, self.n_w)
+        self._iteration = build_scp_iteration(
+            self._data, post_function(N, K, M, self.Ts, self.decay, self.layout), self._solver,
+            self.n_u, self.n_z, self.n_w, N)
         self._uba = ca.DM.inf(self.n_rows)
         self._bounds_key = None
         # Arena rows: +x, -x, +y, -y per step; the sign pattern and slack column never change.
@@ -303,6 +417,7 @@ class QpBackend(object):
             self._umax = umax
             self._lbz_np, self._ubz_np = lbz, ubz
             self._lbz, self._ubz, self._bounds_key = ca.DM(lbz), ca.DM(ubz), key
+            self._bounds_vector = np.array(key, dtype=float)
         return self._lbz, self._ubz
 
     def reset(self):
@@ -387,15 +502,13 @@ class QpBackend(object):
 
     def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess):
         N, M, K = self.N, self.M, self.K
-        lbz, ubz = self._bounds(settings)
-        self._x_ref = p[self.layout.slices['x_ref']].reshape(N + 1, 3)
+        self._bounds(settings)
+        bounds = self._bounds_vector
+        out_layout = self._post_layout
         u_bar = np.clip(np.asarray(U_guess, dtype=float).reshape(-1), -self._umax, self._umax)
         w_bar = (np.maximum(np.asarray(w_guess, dtype=float).reshape(-1), 0.0) if self.decay
                  else np.zeros(0))
-        inflation = settings.robot_radius + settings.d_safe
-        z_guess = np.zeros(self.n_z)
         status, solver_time, candidates = 'not solved', 0.0, []
-        x_ref = self._x_ref
         # Without a warm start (after reset) the linearisation point is the controller's heuristic
         # guess; one more iteration there is cheap insurance (the first QPs are the slowest:
         # qpOASES starts from an empty active set).
@@ -404,58 +517,42 @@ class QpBackend(object):
         max_iterations = max(settings.max_iterations, 2) if cold else settings.max_iterations
         # A plan that violates the nonlinear D-CBF gets up to as many extra iterations again.
         for iterations in range(1, 2 * max_iterations + 1):
-            if self.decay:
-                z_guess[self.n_u + 2 * M + 1:] = w_bar
             t0 = time.perf_counter()
-            H, g, A, lba = self._data(p, u_bar, w_bar)
-            # Trust region around the linearisation point (the kinematics are far from linear in
-            # the heading, so a Gauss-Newton step in omega alone would swing bang-bang).
-            radius = self._trust_radius
-            lb_u = np.maximum(-self._umax, u_bar - radius) - u_bar
-            ub_u = np.minimum(self._umax, u_bar + radius) - u_bar
-            lbz_np, ubz_np = self._lbz_np.copy(), self._ubz_np.copy()
-            lbz_np[:self.n_u], ubz_np[:self.n_u] = lb_u, ub_u
-            sol = self._solver(h=H, g=g, a=A, lba=lba, uba=self._uba, lbx=lbz_np, ubx=ubz_np,
-                               x0=z_guess)
+            # QP data, trust region around the linearisation point (the kinematics are far from
+            # linear in the heading, so a Gauss-Newton step in omega alone would swing
+            # bang-bang), the QP and the exact rollout / nonlinear D-CBF check of its inputs.
+            out = self._iteration(p, u_bar, w_bar, bounds).full().reshape(-1)
             solver_time += time.perf_counter() - t0
-            stats = self._solver.stats()
+            stats = self._iteration.stats()
             status = stats.get('return_status', 'unknown')
             if self.name == 'daqp':
                 status = DAQP_EXIT_FLAGS.get(status, status)
             status = str(status)
-            z = np.asarray(sol['x']).reshape(-1)
-            if not stats.get('success', False) or not np.all(np.isfinite(z)):
+            if not stats.get('success', False) or not np.all(np.isfinite(out[out_layout.z])):
                 self.reset()
-                return BackendSolution(None, None, None, 0.0, False, 'QP %s: %s' % (self.name, status),
-                                       iterations, solver_time)
-            U = np.clip(u_bar + z[:self.n_u], -self._umax, self._umax).reshape(N, 3)
-            slack = np.maximum(np.maximum(z[self.n_u:self.n_u + M], z[self.n_u + M:self.n_u + 2 * M]),
-                               0.0)
-            arena_slack = max(float(z[self.n_u + 2 * M]), 0.0)
-            decay = np.maximum(z[self.n_u + 2 * M + 1:], 0.0).reshape(K, M) if self.decay else None
-            X = rollout(x0, U, self.Ts)
-            r, h = slot_residuals(X, obstacle_rows, inflation, gamma_eff, self.Ts, K, decay,
-                                  return_barrier=True)
-            violation = float(np.max(-r - slack[None, :], initial=0.0)) if M else 0.0
-            step = float(np.max(np.abs(U.reshape(-1) - u_bar)))
+                return BackendSolution(None, None, None, 0.0, False,
+                                       'QP %s: %s' % (self.name, status), iterations, solver_time)
+            U = out[out_layout.U].reshape(N, 3)
+            slack = out[out_layout.slack]
+            arena_slack = float(out[out_layout.arena_slack][0])
+            decay = out[out_layout.decay].reshape(K, M) if self.decay else None
+            X = out[out_layout.X].reshape(N + 1, 3)
+            r = out[out_layout.r].reshape(K, M)
+            h = out[out_layout.h].reshape(N + 1, M)
+            violation, step, merit = out[out_layout.violation.start:out_layout.merit.stop]
             feasible = violation <= settings.cbf_tolerance
-            candidates.append((feasible, violation, U, slack, decay, arena_slack, X, r, h))
+            candidates.append((feasible, violation, merit, U, slack, decay, arena_slack, X, r, h))
             if feasible and (step <= settings.scp_step_tolerance or iterations >= max_iterations):
                 break
-            u_bar = U.reshape(-1)
+            u_bar = out[out_layout.U]
             if self.decay:
-                w_bar = decay.reshape(-1)
+                w_bar = out[out_layout.decay]
         best = candidates[-1]
         if len(candidates) > 1:
             # Keep the iterate that satisfies the nonlinear D-CBF (up to its slack) at the lowest
             # true cost; if none does, the one with the smallest violation.
-            def key(cand):
-                feasible, violation, U, slack, decay, arena_slack, X, r, _ = cand
-                true_slack = np.maximum(slack, np.max(-r, axis=0, initial=0.0)) if M else slack
-                merit = numeric_cost(X, U, x_ref, settings, true_slack, arena_slack, decay)
-                return (0.0 if feasible else violation, merit)
-            best = min(candidates, key=key)
-        _, _, U, slack, decay, arena_slack, X, r, h = best
+            best = min(candidates, key=lambda cand: (0.0 if cand[0] else cand[1], cand[2]))
+        _, _, _, U, slack, decay, arena_slack, X, r, h = best
         solution = BackendSolution(U, slack, decay, arena_slack, True, status, iterations,
                                    solver_time)
         solution.X, solution.residual, solution.barrier = X, r, h
