@@ -350,14 +350,16 @@ class PostLayout(object):
 
 
 def build_scp_iteration(data, post, conic, n_u, n_z, n_w, N):
-    """One MX Function (p, u_bar, w_bar, bounds) -> flat output of the post Function: QP data,
-    trust-region bounds, the conic solve and the post-processing in one call (one numpy to CasADi
-    conversion per input instead of per matrix; the conic's stats stay readable through it).
-    bounds = (v_max, omega_max, trust_region_v, trust_region_omega)."""
-    p = ca.MX.sym('p', data.size1_in(0))
-    u_bar = ca.MX.sym('u_bar', n_u)
-    w_bar = ca.MX.sym('w_bar', n_w)
-    bounds = ca.MX.sym('bounds', 4)
+    """One MX Function of one flat input [p | u_bar | w_bar | bounds] to the flat output of the
+    post Function: QP data, trust-region bounds, the conic solve and the post-processing in one
+    call, bounds = (v_max, omega_max, trust_region_v, trust_region_omega). QpBackend evaluates it
+    through Function.buffer() on preallocated numpy arrays: no numpy <-> CasADi conversion at all
+    (a normal call converts every argument and result, ~10 us each); the conic's stats stay
+    readable through the buffer."""
+    n_p = data.size1_in(0)
+    inp = ca.MX.sym('in', n_p + n_u + n_w + 4)
+    p, u_bar, w_bar, bounds = ca.vertsplit(inp, [0, n_p, n_p + n_u, n_p + n_u + n_w,
+                                                 n_p + n_u + n_w + 4])
     H, g, A, lba = data(p, u_bar, w_bar)
     umax = ca.repmat(ca.vertcat(bounds[0], bounds[0], bounds[1]), N, 1)
     radius = ca.repmat(ca.vertcat(bounds[2], bounds[2], bounds[3]), N, 1)
@@ -368,8 +370,8 @@ def build_scp_iteration(data, post, conic, n_u, n_z, n_w, N):
     sol = conic(h=H, g=g, a=A, lba=lba, uba=ca.DM.inf(lba.shape[0]), lbx=lbz, ubx=ubz,
                 x0=z_guess)
     out = post(p, u_bar, sol['x'], umax)
-    return ca.Function('mpc_dcbf_scp_iteration', [p, u_bar, w_bar, bounds], [out],
-                       ['p', 'u_bar', 'w_bar', 'bounds'], ['out'], {'error_on_fail': False})
+    return ca.Function('mpc_dcbf_scp_iteration', [inp], [out], ['in'], ['out'],
+                       {'error_on_fail': False})
 
 
 class QpBackend(object):
@@ -396,6 +398,14 @@ class QpBackend(object):
         self._iteration = build_scp_iteration(
             self._data, post_function(N, K, M, self.Ts, self.decay, self.layout), self._solver,
             self.n_u, self.n_z, self.n_w, N)
+        n_p = self.layout.size
+        self._in = np.zeros(n_p + self.n_u + self.n_w + 4)
+        self._in_u = self._in[n_p:n_p + self.n_u]
+        self._in_w = self._in[n_p + self.n_u:n_p + self.n_u + self.n_w]
+        self._out = np.zeros(self._post_layout.size)
+        self._buffer, self._evaluate = self._iteration.buffer()
+        self._buffer.set_arg(0, memoryview(self._in))
+        self._buffer.set_res(0, memoryview(self._out))
         self._uba = ca.DM.inf(self.n_rows)
         self._bounds_key = None
         # Arena rows: +x, -x, +y, -y per step; the sign pattern and slack column never change.
@@ -417,7 +427,7 @@ class QpBackend(object):
             self._umax = umax
             self._lbz_np, self._ubz_np = lbz, ubz
             self._lbz, self._ubz, self._bounds_key = ca.DM(lbz), ca.DM(ubz), key
-            self._bounds_vector = np.array(key, dtype=float)
+            self._in[-4:] = key
         return self._lbz, self._ubz
 
     def reset(self):
@@ -503,7 +513,7 @@ class QpBackend(object):
     def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess):
         N, M, K = self.N, self.M, self.K
         self._bounds(settings)
-        bounds = self._bounds_vector
+        self._in[:self.layout.size] = p
         out_layout = self._post_layout
         u_bar = np.clip(np.asarray(U_guess, dtype=float).reshape(-1), -self._umax, self._umax)
         w_bar = (np.maximum(np.asarray(w_guess, dtype=float).reshape(-1), 0.0) if self.decay
@@ -521,9 +531,12 @@ class QpBackend(object):
             # QP data, trust region around the linearisation point (the kinematics are far from
             # linear in the heading, so a Gauss-Newton step in omega alone would swing
             # bang-bang), the QP and the exact rollout / nonlinear D-CBF check of its inputs.
-            out = self._iteration(p, u_bar, w_bar, bounds).full().reshape(-1)
+            self._in_u[:] = u_bar
+            self._in_w[:] = w_bar
+            self._evaluate()
             solver_time += time.perf_counter() - t0
-            stats = self._iteration.stats()
+            out = self._out.copy()  # the buffer is overwritten by the next iteration
+            stats = self._buffer.stats()
             status = stats.get('return_status', 'unknown')
             if self.name == 'daqp':
                 status = DAQP_EXIT_FLAGS.get(status, status)
