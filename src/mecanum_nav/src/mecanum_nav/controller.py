@@ -282,6 +282,7 @@ class MpcController(object):
         self._settings = dataclasses.replace(settings).validate()
         self._backend = make_backend(self._settings, self._settings.max_obstacles)
         self._obstacles_warned = False
+        self._template_settings = None
         self.reset()
 
     @property
@@ -314,6 +315,20 @@ class MpcController(object):
         return rebuild
 
     # -- input checking -------------------------------------------------------------------------
+
+    def _parameters(self, state, x_ref, slot_rows, gamma_eff):
+        """pack_parameters, with the settings-dependent part packed once per settings change."""
+        s, layout = self._settings, self._backend.layout
+        if self._template_settings is not s:
+            self._template = pack_parameters(layout, state, x_ref, slot_rows, gamma_eff, s)
+            self._template_settings = s
+        p = self._template.copy()
+        sl = layout.slices
+        p[sl['x0']] = state
+        p[sl['x_ref']] = x_ref.reshape(-1)
+        p[sl['obstacles']] = slot_rows.reshape(-1)
+        p[sl['gamma']] = gamma_eff
+        return p
 
     def _check_inputs(self, state, x_ref, obstacles):
         N = self._settings.N
@@ -379,13 +394,18 @@ class MpcController(object):
         N, K, M = s.N, s.horizon_cbf, s.max_obstacles
         state, x_ref, rows = self._check_inputs(state, x_ref, obstacles)
         x_ref = x_ref.copy()
-        x_ref[:, 2] = unwrap_relative(x_ref[:, 2], state[2])
+        heading = x_ref[:, 2]
+        if heading[0] == heading[-1] and np.all(heading == heading[0]):
+            # Constant reference heading (a set-point): unwrap_relative reduces to one scalar.
+            heading[:] = state[2] + _wrap_scalar(heading[0] - state[2])
+        else:
+            heading[:] = unwrap_relative(heading, state[2])
         slot_rows, slot_of = self._slots(state, rows)
         gamma_eff = 1.0 if s.controller == 'mpc-dc' else s.gamma
         inflation = s.robot_radius + s.d_safe
-        p = pack_parameters(self._backend.layout, state, x_ref, slot_rows, gamma_eff, s)
+        p = self._parameters(state, x_ref, slot_rows, gamma_eff)
         if self._prev_U is not None:
-            U_guess = np.vstack([self._prev_U[1:], self._prev_U[-1:]])
+            U_guess = np.concatenate([self._prev_U[1:], self._prev_U[-1:]])
         else:
             U_guess = self._cold_guess(state, x_ref)
         if self._prev_decay is not None:
@@ -415,14 +435,20 @@ class MpcController(object):
         # Per given obstacle: barrier along the plan, residuals, slack needed, activity.
         n_obs = rows.shape[0]
         slotted = slot_of >= 0
-        if h_slots is not None and np.all(slotted):
-            h = h_slots[:, slot_of]  # the back-end already evaluated them along this plan
+        in_order = n_obs <= M and bool(np.all(slotted))  # obstacle i in slot i (see _slots)
+        if h_slots is not None and in_order:
+            h = h_slots[:, :n_obs]  # the back-end already evaluated them along this plan
+        elif h_slots is not None and np.all(slotted):
+            h = h_slots[:, slot_of]
         elif n_obs:
             h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], s.Ts)
         else:
             h = np.zeros((N + 1, 0))
-        residual = np.full((K, n_obs), np.inf)
-        residual[:, slotted] = r_slots[:, slot_of[slotted]]
+        if in_order:
+            residual = r_slots[:, :n_obs].copy()
+        else:
+            residual = np.full((K, n_obs), np.inf)
+            residual[:, slotted] = r_slots[:, slot_of[slotted]]
         finite = np.isfinite(residual)
         needed = np.where(finite, -residual, 0.0)
         slack = np.max(needed, axis=0, initial=0.0) if n_obs else np.zeros(0)
@@ -513,6 +539,12 @@ class MpcController(object):
         return best_U, best_X, best_r, 'stop'
 
 
+
+
+def _wrap_scalar(angle):
+    """model.wrap_angle for one float (Python's % on floats is numpy's mod: same result)."""
+    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
+    return wrapped + 2.0 * math.pi if wrapped <= -math.pi else wrapped
 
 
 __all__ = ['ObstacleState', 'ControllerSettings', 'StepResult', 'MpcController',

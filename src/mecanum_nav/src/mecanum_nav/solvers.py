@@ -99,12 +99,15 @@ def relaxation_cost(slack, arena_slack, decay, parts):
 
 def numeric_cost(X, U, x_ref, settings, slack, arena_slack=0.0, decay=None):
     """The objective above evaluated in numpy on a plan (used to report one comparable cost)."""
-    X, U, x_ref = np.asarray(X), np.asarray(U), np.asarray(x_ref)
-    Q, R, Qf = (np.asarray(v, dtype=float) for v in (settings.Q, settings.R, settings.Q_terminal))
-    e = X - x_ref
-    J = 0.5 * np.sum(e[:-1] ** 2 * Q) + 0.5 * np.sum(U ** 2 * R) + 0.5 * np.sum(e[-1] ** 2 * Qf)
+    e = np.asarray(X) - np.asarray(x_ref)
+    e2 = e * e
+    U = np.asarray(U)
+    J = 0.5 * (float(np.dot(e2[:-1].sum(axis=0), settings.Q)) +
+               float(np.dot((U * U).sum(axis=0), settings.R)) +
+               float(np.dot(e2[-1], settings.Q_terminal)))
     slack = np.asarray(slack, dtype=float)
-    J += settings.slack_weight * np.sum(slack ** 2) + settings.slack_linear_weight * np.sum(slack)
+    J += settings.slack_weight * float(np.dot(slack, slack)) + \
+        settings.slack_linear_weight * float(slack.sum())
     J += settings.arena_slack_weight * (arena_slack ** 2 + arena_slack)
     if decay is not None:
         J += settings.P_w * np.sum((np.asarray(decay) - 1.0) ** 2)
