@@ -37,10 +37,13 @@ def _conic_options(name, settings):
     limit = settings.solver_max_iter
     if name == 'qpoases':
         # qpOASES' MPC preset (Options::setToMPC) where CasADi exposes it: ~10 % faster here.
+        # The Hessian is positive definite by construction (R > 0 plus the proximal floor, slack
+        # weights > 0), so qpOASES' regularisation and iterative refinement are switched off
+        # (another ~5 %; the solutions agree with them to 1e-7).
         opts.update({'printLevel': 'none', 'sparse': False, 'hessian_type': 'posdef',
                      'enableRamping': False, 'enableFarBounds': True, 'enableFlippingBounds': False,
-                     'enableRegularisation': True, 'enableNZCTests': False,
-                     'enableDriftCorrection': 0})
+                     'enableRegularisation': False, 'numRefinementSteps': 0,
+                     'enableNZCTests': False, 'enableDriftCorrection': 0})
         if limit is not None:
             opts['nWSR'] = int(limit)
     elif name == 'daqp':
@@ -360,8 +363,11 @@ def build_scp_iteration(data, post, conic, n_u, n_z, n_w, N):
     inp = ca.MX.sym('in', n_p + n_u + n_w + 4)
     p, u_bar, w_bar, bounds = ca.vertsplit(inp, [0, n_p, n_p + n_u, n_p + n_u + n_w,
                                                  n_p + n_u + n_w + 4])
-    H, g, A, lba = data(p, u_bar, w_bar)
     umax = ca.repmat(ca.vertcat(bounds[0], bounds[0], bounds[1]), N, 1)
+    # The linearisation point: the guess clipped to the input bounds, decay rates to w >= 0.
+    u_bar = ca.fmin(ca.fmax(u_bar, -umax), umax)
+    w_bar = ca.fmax(w_bar, 0)
+    H, g, A, lba = data(p, u_bar, w_bar)
     radius = ca.repmat(ca.vertcat(bounds[2], bounds[2], bounds[3]), N, 1)
     n_rest = n_z - n_u
     lbz = ca.vertcat(ca.fmax(-umax, u_bar - radius) - u_bar, ca.DM.zeros(n_rest))
@@ -515,9 +521,8 @@ class QpBackend(object):
         self._bounds(settings)
         self._in[:self.layout.size] = p
         out_layout = self._post_layout
-        u_bar = np.clip(np.asarray(U_guess, dtype=float).reshape(-1), -self._umax, self._umax)
-        w_bar = (np.maximum(np.asarray(w_guess, dtype=float).reshape(-1), 0.0) if self.decay
-                 else np.zeros(0))
+        u_bar = np.asarray(U_guess, dtype=float).reshape(-1)  # clipped inside the iteration
+        w_bar = np.asarray(w_guess, dtype=float).reshape(-1) if self.decay else None
         status, solver_time, candidates = 'not solved', 0.0, []
         # Without a warm start (after reset) the linearisation point is the controller's heuristic
         # guess; one more iteration there is cheap insurance (the first QPs are the slowest:
@@ -532,7 +537,8 @@ class QpBackend(object):
             # linear in the heading, so a Gauss-Newton step in omega alone would swing
             # bang-bang), the QP and the exact rollout / nonlinear D-CBF check of its inputs.
             self._in_u[:] = u_bar
-            self._in_w[:] = w_bar
+            if self.decay:
+                self._in_w[:] = w_bar
             self._evaluate()
             solver_time += time.perf_counter() - t0
             out = self._out.copy()  # the buffer is overwritten by the next iteration
