@@ -102,4 +102,36 @@ def test_post_function_matches_numpy_references(relaxation):
     true_slack = np.maximum(slack, np.max(-r, axis=0, initial=0.0))
     merit = numeric_cost(X, U, x_ref, s, true_slack, 0.004, decay)
     assert out[lay.merit][0] == pytest.approx(merit, rel=1e-12)
+    tracking = numeric_cost(X, U, x_ref, s, np.zeros(M), 0.0, None)
+    assert out[lay.tracking][0] == pytest.approx(tracking, rel=1e-12)
     np.testing.assert_array_equal(out[lay.z], z)
+
+
+@pytest.mark.parametrize('obstacles', [
+    [(0.8, 0.3), (1.2, 1.5)],                     # in slot order, every obstacle constrained
+    [(0.8, 0.3), (1.2, 1.5), (0.5, 1.6), (3.0, 3.0)],  # more obstacles than slots
+])
+def test_step_result_matches_the_general_expressions(obstacles):
+    # The step's fast paths (slot order, back-end tracking cost) must report what the general
+    # definitions give: cost of the returned plan, slack and activity from the residuals.
+    from mecanum_nav.controller import ObstacleState
+    from mecanum_nav.model import rollout
+    from mecanum_nav.solvers import numeric_cost
+    s = ControllerSettings(max_obstacles=3).validate()
+    c = MpcController(s)
+    obs = [ObstacleState(x, y, radius=0.08) for x, y in obstacles]
+    x_ref = np.tile([2.0, 2.0, 0.0], (s.N + 1, 1))
+    state = np.array([0.0, 0.0, 0.0])
+    for _ in range(4):
+        res = c.step(state, x_ref, obs)
+        assert res.success
+        X = rollout(state, res.U, s.Ts)
+        np.testing.assert_allclose(res.X[:, :2], X[:, :2], atol=1e-12)
+        r = res.dcbf_residual
+        needed = np.max(np.where(np.isfinite(r), -r, 0.0), axis=0, initial=0.0)
+        slack = np.where(needed > s.cbf_tolerance, needed, 0.0)
+        np.testing.assert_array_equal(res.slack, slack)
+        active = np.any(np.isfinite(r) & (r <= s.active_tolerance), axis=0) | (slack > 0)
+        np.testing.assert_array_equal(res.active, active)
+        assert res.cost == pytest.approx(numeric_cost(X, res.U, x_ref, s, slack), rel=1e-10)
+        state = X[1]

@@ -82,7 +82,7 @@ def test_single_pose_reference_is_broadcast(controller):
 
 @pytest.mark.parametrize('field, value', [
     ('x', float('nan')), ('y', float('inf')), ('vx', float('nan')), ('vy', None),
-    ('radius', -0.1), ('radius', 'big')])
+    ('radius', -0.1), ('radius', 'big'), ('x', True), ('radius', np.array([0.1, 0.2]))])
 def test_bad_obstacle_names_index_and_field(controller, field, value):
     good = ObstacleState(1.0, 1.0)
     bad = ObstacleState(1.0, 1.0)

@@ -22,7 +22,7 @@ import numpy as np
 from .barrier import barrier, barrier_along
 from .model import rollout, unwrap_relative, wrap_angle
 from .solvers import (OBSTACLE_FIELDS, available_solvers, make_backend, numeric_cost,
-                      pack_parameters, slot_residuals)
+                      pack_parameters, relaxation_penalty, slot_residuals)
 
 LOG = logging.getLogger('rosout')
 
@@ -347,6 +347,10 @@ class MpcController(object):
             raise ValueError('x_ref must be finite')
         if obstacles is None:
             obstacles = []
+        rows = self._obstacle_rows(obstacles)
+        if rows is not None:
+            return state, x_ref, rows
+        # Something is wrong with an obstacle: find it and name it.
         rows = np.zeros((len(obstacles), OBSTACLE_FIELDS))
         for i, ob in enumerate(obstacles):
             for name in ('x', 'y', 'vx', 'vy', 'radius'):
@@ -361,6 +365,24 @@ class MpcController(object):
             rows[i] = (ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0)
         return state, x_ref, rows
 
+    @staticmethod
+    def _obstacle_rows(obstacles):
+        """Rows (x, y, vx, vy, radius, 1) of valid obstacles in one pass, or None if any field is
+        not a finite number (bools included) or a radius is negative (then _check_inputs names it)."""
+        try:
+            values = [(ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0) for ob in obstacles]
+        except AttributeError:
+            return None
+        if bool in {type(v) for row in values for v in row}:
+            return None
+        try:
+            rows = np.array(values, dtype=float).reshape(len(values), OBSTACLE_FIELDS)
+        except (TypeError, ValueError):
+            return None
+        if not np.all(np.isfinite(rows)) or np.any(rows[:, 4] < 0):
+            return None
+        return rows
+
     def _slots(self, state, rows):
         """Obstacle slot rows (max_obstacles, 6) and, per given obstacle, its slot or -1. With more
         obstacles than slots, the ones with the smallest barrier value now take the slots."""
@@ -371,6 +393,9 @@ class MpcController(object):
         slot_of = np.full(rows.shape[0], -1, dtype=int)
         if s.controller == 'mpc' or rows.shape[0] == 0 or M == 0:
             return slot_rows, slot_of
+        if rows.shape[0] <= M:
+            slot_rows[:rows.shape[0]] = rows
+            return slot_rows, np.arange(rows.shape[0])
         order = np.arange(rows.shape[0])
         if rows.shape[0] > M:
             h_now = barrier(state[None, :2], rows[:, :2], s.robot_radius + s.d_safe + rows[:, 4])
@@ -444,19 +469,28 @@ class MpcController(object):
             h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], s.Ts)
         else:
             h = np.zeros((N + 1, 0))
-        if in_order:
+        if in_order and n_obs and s.controller != 'mpc' and np.all(np.isfinite(r_slots[:, :n_obs])):
+            # Every given obstacle is constrained (all residuals finite): the general
+            # expressions below reduce to one column minimum.
             residual = r_slots[:, :n_obs].copy()
+            worst = residual.min(axis=0)
+            slack = np.where(-worst > s.cbf_tolerance, -worst, 0.0)
+            active = (worst <= s.active_tolerance) | (slack > 0)
         else:
             residual = np.full((K, n_obs), np.inf)
             residual[:, slotted] = r_slots[:, slot_of[slotted]]
-        finite = np.isfinite(residual)
-        needed = np.where(finite, -residual, 0.0)
-        slack = np.max(needed, axis=0, initial=0.0) if n_obs else np.zeros(0)
-        slack = np.where(slack > s.cbf_tolerance, slack, 0.0)
-        active = (np.any(finite & (residual <= s.active_tolerance), axis=0) if n_obs
-                  else np.zeros(0, dtype=bool))
-        active = active | (slack > 0)
-        cost = numeric_cost(X, U, x_ref, s, slack, arena_slack, decay)
+            finite = np.isfinite(residual)
+            needed = np.where(finite, -residual, 0.0)
+            slack = np.max(needed, axis=0, initial=0.0) if n_obs else np.zeros(0)
+            slack = np.where(slack > s.cbf_tolerance, slack, 0.0)
+            active = (np.any(finite & (residual <= s.active_tolerance), axis=0) if n_obs
+                      else np.zeros(0, dtype=bool))
+            active = active | (slack > 0)
+        if fallback is None and getattr(sol, 'tracking_cost', None) is not None:
+            # The back-end evaluated the tracking part on this plan; add the relaxation terms.
+            cost = sol.tracking_cost + relaxation_penalty(s, slack, arena_slack, decay)
+        else:
+            cost = numeric_cost(X, U, x_ref, s, slack, arena_slack, decay)
         X_out = X.copy()
         X_out[:, 2] = wrap_angle(X_out[:, 2])
         decay_out = None

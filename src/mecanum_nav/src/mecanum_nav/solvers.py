@@ -105,12 +105,17 @@ def numeric_cost(X, U, x_ref, settings, slack, arena_slack=0.0, decay=None):
     J = 0.5 * (float(np.dot(e2[:-1].sum(axis=0), settings.Q)) +
                float(np.dot((U * U).sum(axis=0), settings.R)) +
                float(np.dot(e2[-1], settings.Q_terminal)))
+    return J + relaxation_penalty(settings, slack, arena_slack, decay)
+
+
+def relaxation_penalty(settings, slack, arena_slack=0.0, decay=None):
+    """The relaxation part of numeric_cost (slack, arena slack, decay rates)."""
     slack = np.asarray(slack, dtype=float)
-    J += settings.slack_weight * float(np.dot(slack, slack)) + \
+    J = settings.slack_weight * float(np.dot(slack, slack)) + \
         settings.slack_linear_weight * float(slack.sum())
     J += settings.arena_slack_weight * (arena_slack ** 2 + arena_slack)
     if decay is not None:
-        J += settings.P_w * np.sum((np.asarray(decay) - 1.0) ** 2)
+        J += settings.P_w * float(np.sum((np.asarray(decay) - 1.0) ** 2))
     return float(J)
 
 
@@ -119,14 +124,15 @@ class BackendSolution(object):
     (K, M) or None, arena slack, whether it converged, its status text, iterations."""
 
     __slots__ = ('U', 'slack', 'decay', 'arena_slack', 'success', 'status', 'iterations',
-                 'solver_time', 'X', 'residual', 'barrier')
+                 'solver_time', 'X', 'residual', 'barrier', 'tracking_cost')
 
     def __init__(self, U, slack, decay, arena_slack, success, status, iterations, solver_time):
         self.U, self.slack, self.decay, self.arena_slack = U, slack, decay, arena_slack
         self.success, self.status, self.iterations = success, status, iterations
         self.solver_time = solver_time
-        # Exact rollout, D-CBF residuals and barrier values per slot, if already computed.
-        self.X = self.residual = self.barrier = None
+        # Exact rollout, D-CBF residuals and barrier values per slot, and the tracking part of
+        # the cost on that rollout, if already computed.
+        self.X = self.residual = self.barrier = self.tracking_cost = None
 
 
 QP_SOLVERS = ('qpoases', 'daqp')

@@ -282,11 +282,11 @@ def build_post_function(N, K, M, Ts, decay_mode, layout):
     """CasADi SX Function (p, u_bar, z, umax) -> one flat vector with everything the SCP loop needs
     from a QP solution z: the clipped inputs U, slacks, decay rates, the exact rollout X of eq. 3,
     the nonlinear D-CBF residuals r (+inf for switched-off slots) and barrier values h, the
-    violation max(-r - slack), the largest input change and the true cost of the plan (the same
-    quantities as model.rollout, barrier.barrier_along, solvers.slot_residuals and
-    solvers.numeric_cost, which the tests compare against) and z itself (to detect a non-finite
-    solution, which fmin/fmax would hide). Evaluating them inside the CasADi call
-    saves the numpy work and conversions of a Python post-processing (~0.2 ms per QP)."""
+    violation max(-r - slack), the largest input change, the true cost of the plan and its
+    tracking part (the same quantities as model.rollout, barrier.barrier_along,
+    solvers.slot_residuals and solvers.numeric_cost, which the tests compare against) and z itself
+    (to detect a non-finite solution, which fmin/fmax would hide). Evaluating them inside the
+    CasADi call saves the numpy work and conversions of a Python post-processing (~0.2 ms per QP)."""
     p = ca.SX.sym('p', layout.size)
     u_bar = ca.SX.sym('u_bar', 3 * N)
     n_w = K * M if decay_mode else 0
@@ -327,13 +327,13 @@ def build_post_function(N, K, M, Ts, decay_mode, layout):
             r[k][j] = ca.if_else(ob[5] > 0.5, residual, ca.inf)
         true_slack.append(ca.fmax(slack[j], needed))
     true_slack = ca.vertcat(*true_slack) if M else ca.SX(0, 1)
-    merit = tracking_cost(X, [U[3 * k:3 * k + 3] for k in range(N)], parts, N)
-    merit += relaxation_cost(true_slack, arena_slack, decay if decay_mode else None, parts)
+    tracking = tracking_cost(X, [U[3 * k:3 * k + 3] for k in range(N)], parts, N)
+    merit = tracking + relaxation_cost(true_slack, arena_slack, decay if decay_mode else None, parts)
     step = ca.mmax(ca.fabs(U - u_bar))
     flat = [U, slack, arena_slack, decay, ca.vertcat(*X),
             ca.vertcat(*[r[k][j] for k in range(K) for j in range(M)]),
             ca.vertcat(*[h[k][j] for k in range(N + 1) for j in range(M)]), violation, step, merit,
-            z]
+            tracking, z]
     return ca.Function('mpc_dcbf_qp_post', [p, u_bar, z, umax], [ca.vertcat(*flat)],
                        ['p', 'u_bar', 'z', 'umax'], ['out'])
 
@@ -344,7 +344,7 @@ class PostLayout(object):
     def __init__(self, N, K, M, n_w):
         sizes = [('U', 3 * N), ('slack', M), ('arena_slack', 1), ('decay', n_w),
                  ('X', 3 * (N + 1)), ('r', K * M), ('h', (N + 1) * M), ('violation', 1),
-                 ('step', 1), ('merit', 1), ('z', 3 * N + 2 * M + 1 + n_w)]
+                 ('step', 1), ('merit', 1), ('tracking', 1), ('z', 3 * N + 2 * M + 1 + n_w)]
         offset = 0
         for name, size in sizes:
             setattr(self, name, slice(offset, offset + size))
@@ -558,9 +558,11 @@ class QpBackend(object):
             X = out[out_layout.X].reshape(N + 1, 3)
             r = out[out_layout.r].reshape(K, M)
             h = out[out_layout.h].reshape(N + 1, M)
-            violation, step, merit = out[out_layout.violation.start:out_layout.merit.stop]
+            violation, step, merit, tracking = out[out_layout.violation.start:
+                                                   out_layout.tracking.stop]
             feasible = violation <= settings.cbf_tolerance
-            candidates.append((feasible, violation, merit, U, slack, decay, arena_slack, X, r, h))
+            candidates.append((feasible, violation, merit, U, slack, decay, arena_slack, X, r, h,
+                               tracking))
             if feasible and (step <= settings.scp_step_tolerance or iterations >= max_iterations):
                 break
             u_bar = out[out_layout.U]
@@ -571,8 +573,9 @@ class QpBackend(object):
             # Keep the iterate that satisfies the nonlinear D-CBF (up to its slack) at the lowest
             # true cost; if none does, the one with the smallest violation.
             best = min(candidates, key=lambda cand: (0.0 if cand[0] else cand[1], cand[2]))
-        _, _, _, U, slack, decay, arena_slack, X, r, h = best
+        _, _, _, U, slack, decay, arena_slack, X, r, h, tracking = best
         solution = BackendSolution(U, slack, decay, arena_slack, True, status, iterations,
                                    solver_time)
         solution.X, solution.residual, solution.barrier = X, r, h
+        solution.tracking_cost = float(tracking)
         return solution
