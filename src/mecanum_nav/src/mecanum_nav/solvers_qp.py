@@ -228,12 +228,12 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
         ob = parts['obstacles'][j, :]
         enabled = ob[5]
         radius = inflation + ob[4]
-        h_bar, a_rows = [], []
+        h_bar, grad = [], []  # barrier and its position gradient 2 (p_k - o_j(k)) at X_bar
         for k in range(K + 1):
             ox, oy = ob[0] + k * Ts * ob[2], ob[1] + k * Ts * ob[3]
             dx, dy = px[k] - ox, py[k] - oy
             h_bar.append(dx * dx + dy * dy - radius * radius)
-            a_rows.append(position_row(k, [2 * dx, 2 * dy]) if k > 0 else {})
+            grad.append([2 * dx, 2 * dy])
         for k in range(K):
             row = k * M + j
             if decay_mode:
@@ -244,11 +244,23 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
             else:
                 factor = one_minus_gamma
                 const = h_bar[k + 1] - one_minus_gamma * h_bar[k]
-            coeff = dict((col, enabled * val) for col, val in a_rows[k + 1].items())
-            for col, val in a_rows[k].items():
-                coeff[col] = coeff.get(col, 0) - enabled * factor * val
-            for col, val in coeff.items():
-                A[(row, col)] = val
+            # Row = enabled * (grad_{k+1} . dp_{k+1}/dU - factor * grad_k . dp_k/dU), written per
+            # column with the common factors pulled out (position_row of both steps, combined):
+            # inputs of step k reach only p_{k+1}; earlier ones reach both.
+            g1 = [enabled * grad[k + 1][d] for d in range(2)]
+            if k > 0:
+                e = [enabled * (grad[k + 1][d] - factor * grad[k][d]) for d in range(2)]
+                shift = enabled * (sum(grad[k + 1][d] * C[k + 1][d] for d in range(2))
+                                   - factor * sum(grad[k][d] * C[k][d] for d in range(2)))
+            for m in range(k + 1):
+                w = g1 if m == k else e
+                for a in range(2):
+                    A[(row, 3 * m + a)] = w[0] * B[m][0][a] + w[1] * B[m][1][a]
+            for l in range(k):
+                if l == k - 1:
+                    A[(row, 3 * l + 2)] = sum(g1[d] * (C[k + 1][d] - C[k][d]) for d in range(2))
+                else:
+                    A[(row, 3 * l + 2)] = shift - (e[0] * C[l + 1][0] + e[1] * C[l + 1][1])
             A[(row, n_u + (j if k == 0 else M + j))] = 1
             lba[row] = -enabled * const
     arena = parts['arena']
