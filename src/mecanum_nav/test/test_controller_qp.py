@@ -135,3 +135,15 @@ def test_step_result_matches_the_general_expressions(obstacles):
         np.testing.assert_array_equal(res.active, active)
         assert res.cost == pytest.approx(numeric_cost(X, res.U, x_ref, s, slack), rel=1e-10)
         state = X[1]
+
+
+@pytest.mark.parametrize('solver_max_iter, success', [(None, True), (1, False)])
+def test_qpoases_status_without_stats_matches_the_solver_stats(solver_max_iter, success):
+    # The production path reads qpOASES' stats only after a failure; its success flag and text
+    # must be what the solver's stats say.
+    from mecanum_nav.controller import ObstacleState
+    c = MpcController(ControllerSettings(solver='qpoases', solver_max_iter=solver_max_iter))
+    res = c.step([0.0, 0.0, 0.0], [2.0, 1.0, 0.0], [ObstacleState(0.6, 0.3, radius=0.05)])
+    stats = c._backend._buffer.stats()
+    assert res.success is success is stats['success']
+    assert str(stats['return_status']) in res.status

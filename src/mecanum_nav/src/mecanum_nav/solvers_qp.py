@@ -27,6 +27,7 @@ from .model import rollout
 from .solvers import BackendSolution, ParameterLayout, relaxation_cost, tracking_cost
 
 
+QPOASES_SUCCESS = 'Successful return.'  # qpOASES' message for SUCCESSFUL_RETURN
 DAQP_EXIT_FLAGS = {1: 'optimal', 2: 'soft optimal', -1: 'infeasible', -2: 'cycling',
                    -3: 'unbounded', -4: 'iteration limit', -5: 'nonconvex',
                    -6: 'overdetermined initial active set'}
@@ -554,12 +555,19 @@ class QpBackend(object):
             self._evaluate()
             solver_time += time.perf_counter() - t0
             out = self._out.copy()  # the buffer is overwritten by the next iteration
-            stats = self._buffer.stats()
-            status = stats.get('return_status', 'unknown')
-            if self.name == 'daqp':
-                status = DAQP_EXIT_FLAGS.get(status, status)
-            status = str(status)
-            if not stats.get('success', False) or not np.all(np.isfinite(out[out_layout.z])):
+            if self.name == 'qpoases' and self._buffer.ret() == 0:
+                # CasADi's qpOASES interface returns non-zero exactly when qpOASES did not
+                # return SUCCESSFUL_RETURN (tested); reading the stats dictionary after an
+                # evaluation costs ~40 us, so it is read only when something went wrong.
+                success, status = True, QPOASES_SUCCESS
+            else:
+                stats = self._buffer.stats()
+                success = stats.get('success', False)
+                status = stats.get('return_status', 'unknown')
+                if self.name == 'daqp':
+                    status = DAQP_EXIT_FLAGS.get(status, status)
+                status = str(status)
+            if not success or not np.all(np.isfinite(out[out_layout.z])):
                 self.reset()
                 return BackendSolution(None, None, None, 0.0, False,
                                        'QP %s: %s' % (self.name, status), iterations, solver_time)
