@@ -422,10 +422,11 @@ class QpBackend(object):
         self._in_u = self._in[n_p:n_p + self.n_u]
         self._in_w = self._in[n_p + self.n_u:n_p + self.n_u + self.n_w]
         self._out = np.zeros(self._post_layout.size)
+        # The buffer keeps raw pointers into these two arrays: they are written in place only,
+        # never rebound, and live as long as the buffer (both are attributes of this object).
         self._buffer, self._evaluate = self._iteration.buffer()
         self._buffer.set_arg(0, memoryview(self._in))
         self._buffer.set_res(0, memoryview(self._out))
-        self._uba = ca.DM.inf(self.n_rows)
         self._bounds_key = None
         # Arena rows: +x, -x, +y, -y per step; the sign pattern and slack column never change.
         self._arena_sign = np.tile([1.0, -1.0, 1.0, -1.0], N)
@@ -434,20 +435,13 @@ class QpBackend(object):
         self.reset()
 
     def _bounds(self, settings):
+        """Input bounds and trust region (v_max, omega_max, trust_region_v, trust_region_omega)
+        into the iteration's input vector when they changed."""
         key = (settings.v_max, settings.omega_max, settings.scp_trust_region_v,
                settings.scp_trust_region_omega)
         if key != self._bounds_key:
-            self._trust_radius = np.tile([settings.scp_trust_region_v, settings.scp_trust_region_v,
-                                          settings.scp_trust_region_omega], self.N)
-            lbz = np.zeros(self.n_z)
-            ubz = np.full(self.n_z, np.inf)
-            umax = np.tile([settings.v_max, settings.v_max, settings.omega_max], self.N)
-            lbz[:self.n_u], ubz[:self.n_u] = -umax, umax
-            self._umax = umax
-            self._lbz_np, self._ubz_np = lbz, ubz
-            self._lbz, self._ubz, self._bounds_key = ca.DM(lbz), ca.DM(ubz), key
             self._in[-4:] = key
-        return self._lbz, self._ubz
+            self._bounds_key = key
 
     def reset(self):
         self._warm = False
