@@ -22,7 +22,7 @@ import numpy as np
 from .barrier import barrier, barrier_along
 from .model import rollout, unwrap_relative, wrap_angle
 from .solvers import (OBSTACLE_FIELDS, available_solvers, make_backend, numeric_cost,
-                      pack_parameters, slot_residuals)
+                      pack_parameters, relaxation_penalty, slot_residuals)
 
 LOG = logging.getLogger('rosout')
 
@@ -282,6 +282,7 @@ class MpcController(object):
         self._settings = dataclasses.replace(settings).validate()
         self._backend = make_backend(self._settings, self._settings.max_obstacles)
         self._obstacles_warned = False
+        self._template_settings = None
         self.reset()
 
     @property
@@ -315,6 +316,20 @@ class MpcController(object):
 
     # -- input checking -------------------------------------------------------------------------
 
+    def _parameters(self, state, x_ref, slot_rows, gamma_eff):
+        """pack_parameters, with the settings-dependent part packed once per settings change."""
+        s, layout = self._settings, self._backend.layout
+        if self._template_settings is not s:
+            self._template = pack_parameters(layout, state, x_ref, slot_rows, gamma_eff, s)
+            self._template_settings = s
+        p = self._template.copy()
+        sl = layout.slices
+        p[sl['x0']] = state
+        p[sl['x_ref']] = x_ref.reshape(-1)
+        p[sl['obstacles']] = slot_rows.reshape(-1)
+        p[sl['gamma']] = gamma_eff
+        return p
+
     def _check_inputs(self, state, x_ref, obstacles):
         N = self._settings.N
         state = np.asarray(state, dtype=float) if np.ndim(state) else None
@@ -332,6 +347,10 @@ class MpcController(object):
             raise ValueError('x_ref must be finite')
         if obstacles is None:
             obstacles = []
+        rows = self._obstacle_rows(obstacles)
+        if rows is not None:
+            return state, x_ref, rows
+        # Something is wrong with an obstacle: find it and name it.
         rows = np.zeros((len(obstacles), OBSTACLE_FIELDS))
         for i, ob in enumerate(obstacles):
             for name in ('x', 'y', 'vx', 'vy', 'radius'):
@@ -346,6 +365,24 @@ class MpcController(object):
             rows[i] = (ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0)
         return state, x_ref, rows
 
+    @staticmethod
+    def _obstacle_rows(obstacles):
+        """Rows (x, y, vx, vy, radius, 1) of valid obstacles in one pass, or None if any field is
+        not a finite number (bools included) or a radius is negative (then _check_inputs names it)."""
+        try:
+            values = [(ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0) for ob in obstacles]
+        except AttributeError:
+            return None
+        if bool in {type(v) for row in values for v in row}:
+            return None
+        try:
+            rows = np.array(values, dtype=float).reshape(len(values), OBSTACLE_FIELDS)
+        except (TypeError, ValueError):
+            return None
+        if not np.all(np.isfinite(rows)) or np.any(rows[:, 4] < 0):
+            return None
+        return rows
+
     def _slots(self, state, rows):
         """Obstacle slot rows (max_obstacles, 6) and, per given obstacle, its slot or -1. With more
         obstacles than slots, the ones with the smallest barrier value now take the slots."""
@@ -356,6 +393,9 @@ class MpcController(object):
         slot_of = np.full(rows.shape[0], -1, dtype=int)
         if s.controller == 'mpc' or rows.shape[0] == 0 or M == 0:
             return slot_rows, slot_of
+        if rows.shape[0] <= M:
+            slot_rows[:rows.shape[0]] = rows
+            return slot_rows, np.arange(rows.shape[0])
         order = np.arange(rows.shape[0])
         if rows.shape[0] > M:
             h_now = barrier(state[None, :2], rows[:, :2], s.robot_radius + s.d_safe + rows[:, 4])
@@ -379,13 +419,18 @@ class MpcController(object):
         N, K, M = s.N, s.horizon_cbf, s.max_obstacles
         state, x_ref, rows = self._check_inputs(state, x_ref, obstacles)
         x_ref = x_ref.copy()
-        x_ref[:, 2] = unwrap_relative(x_ref[:, 2], state[2])
+        heading = x_ref[:, 2]
+        if heading[0] == heading[-1] and np.all(heading == heading[0]):
+            # Constant reference heading (a set-point): unwrap_relative reduces to one scalar.
+            heading[:] = state[2] + _wrap_scalar(heading[0] - state[2])
+        else:
+            heading[:] = unwrap_relative(heading, state[2])
         slot_rows, slot_of = self._slots(state, rows)
         gamma_eff = 1.0 if s.controller == 'mpc-dc' else s.gamma
         inflation = s.robot_radius + s.d_safe
-        p = pack_parameters(self._backend.layout, state, x_ref, slot_rows, gamma_eff, s)
+        p = self._parameters(state, x_ref, slot_rows, gamma_eff)
         if self._prev_U is not None:
-            U_guess = np.vstack([self._prev_U[1:], self._prev_U[-1:]])
+            U_guess = np.concatenate([self._prev_U[1:], self._prev_U[-1:]])
         else:
             U_guess = self._cold_guess(state, x_ref)
         if self._prev_decay is not None:
@@ -415,22 +460,37 @@ class MpcController(object):
         # Per given obstacle: barrier along the plan, residuals, slack needed, activity.
         n_obs = rows.shape[0]
         slotted = slot_of >= 0
-        if h_slots is not None and np.all(slotted):
-            h = h_slots[:, slot_of]  # the back-end already evaluated them along this plan
+        in_order = n_obs <= M and bool(np.all(slotted))  # obstacle i in slot i (see _slots)
+        if h_slots is not None and in_order:
+            h = h_slots[:, :n_obs]  # the back-end already evaluated them along this plan
+        elif h_slots is not None and np.all(slotted):
+            h = h_slots[:, slot_of]
         elif n_obs:
             h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], s.Ts)
         else:
             h = np.zeros((N + 1, 0))
-        residual = np.full((K, n_obs), np.inf)
-        residual[:, slotted] = r_slots[:, slot_of[slotted]]
-        finite = np.isfinite(residual)
-        needed = np.where(finite, -residual, 0.0)
-        slack = np.max(needed, axis=0, initial=0.0) if n_obs else np.zeros(0)
-        slack = np.where(slack > s.cbf_tolerance, slack, 0.0)
-        active = (np.any(finite & (residual <= s.active_tolerance), axis=0) if n_obs
-                  else np.zeros(0, dtype=bool))
-        active = active | (slack > 0)
-        cost = numeric_cost(X, U, x_ref, s, slack, arena_slack, decay)
+        if in_order and n_obs and s.controller != 'mpc' and np.all(np.isfinite(r_slots[:, :n_obs])):
+            # Every given obstacle is constrained (all residuals finite): the general
+            # expressions below reduce to one column minimum.
+            residual = r_slots[:, :n_obs].copy()
+            worst = residual.min(axis=0)
+            slack = np.where(-worst > s.cbf_tolerance, -worst, 0.0)
+            active = (worst <= s.active_tolerance) | (slack > 0)
+        else:
+            residual = np.full((K, n_obs), np.inf)
+            residual[:, slotted] = r_slots[:, slot_of[slotted]]
+            finite = np.isfinite(residual)
+            needed = np.where(finite, -residual, 0.0)
+            slack = np.max(needed, axis=0, initial=0.0) if n_obs else np.zeros(0)
+            slack = np.where(slack > s.cbf_tolerance, slack, 0.0)
+            active = (np.any(finite & (residual <= s.active_tolerance), axis=0) if n_obs
+                      else np.zeros(0, dtype=bool))
+            active = active | (slack > 0)
+        if fallback is None and getattr(sol, 'tracking_cost', None) is not None:
+            # The back-end evaluated the tracking part on this plan; add the relaxation terms.
+            cost = sol.tracking_cost + relaxation_penalty(s, slack, arena_slack, decay)
+        else:
+            cost = numeric_cost(X, U, x_ref, s, slack, arena_slack, decay)
         X_out = X.copy()
         X_out[:, 2] = wrap_angle(X_out[:, 2])
         decay_out = None
@@ -513,6 +573,12 @@ class MpcController(object):
         return best_U, best_X, best_r, 'stop'
 
 
+
+
+def _wrap_scalar(angle):
+    """model.wrap_angle for one float (Python's % on floats is numpy's mod: same result)."""
+    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
+    return wrapped + 2.0 * math.pi if wrapped <= -math.pi else wrapped
 
 
 __all__ = ['ObstacleState', 'ControllerSettings', 'StepResult', 'MpcController',
