@@ -76,7 +76,7 @@ class MissionMonitorNode:
         rospy.loginfo('%s: scenario %s, time limit %.0f s, goal tolerance %.3f m / %.3f rad, '
                       'report to %s', NODE, scenario.name, options['time_limit_s'],
                       options['goal_tolerance_m'], options['goal_tolerance_rad'], options['out'])
-        self.timer = rospy.Timer(rospy.Duration(1.0 / options['rate_hz']), self.on_timer)
+        self.timer = node_util.guarded_timer(1.0 / options['rate_hz'], self.timer_step, NODE)
 
     def on_truth(self, msg):
         self.truth = pose_of(msg)
@@ -106,13 +106,6 @@ class MissionMonitorNode:
 
     def obstacles(self):
         return list(self.scenario.static_obstacles) + [self.moving[a] for a in sorted(self.moving)]
-
-    def on_timer(self, event):
-        # an exception would silently end the rospy.Timer thread: log it and keep ticking
-        try:
-            self.timer_step(event)
-        except Exception as error:
-            rospy.logerr_throttle(5.0, '%s: timer step failed: %r' % (NODE, error))
 
     def publish_diagnostics(self, now):
         if self.last_diagnostics is not None and now >= self.last_diagnostics and \

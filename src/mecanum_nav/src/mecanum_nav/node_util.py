@@ -1,4 +1,4 @@
-"""Small rospy helpers shared by the mecanum_nav nodes: validated parameters, diagnostics."""
+"""Small rospy helpers shared by the mecanum_nav nodes: validated parameters, diagnostics, timers."""
 import math
 import sys
 
@@ -72,3 +72,14 @@ def publish_diagnostics(publisher, statuses, stamp=None):
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
+
+
+def guarded_timer(period_s, step, node_name):
+    """rospy.Timer calling step(event) every period_s [s]; an exception in step is logged
+    (throttled) instead of silently ending the timer's thread, and the timer keeps ticking."""
+    def on_timer(event):
+        try:
+            step(event)
+        except Exception as error:   # noqa: BLE001 - any failure must not stop the node's loop
+            rospy.logerr_throttle(5.0, '%s: timer step failed: %r' % (node_name, error))
+    return rospy.Timer(rospy.Duration(period_s), on_timer)

@@ -98,7 +98,7 @@ class ObstacleTrackerNode:
         rospy.loginfo('%s: %d static obstacles, tracking hedgehogs %s, publishing /obstacles at '
                       '%.1f Hz', NODE, len(config.static_obstacles), self.tracker.addresses,
                       options['rate_hz'])
-        self.timer = rospy.Timer(rospy.Duration(self.period_s), self.on_timer)
+        self.timer = node_util.guarded_timer(self.period_s, self.timer_step, NODE)
 
     def on_robot(self, msg):
         p = msg.pose.pose.position
@@ -141,13 +141,6 @@ class ObstacleTrackerNode:
                 fixes.popleft()
             result[address] = [(x, y) for _, x, y in fixes]
         return result
-
-    def on_timer(self, event):
-        # an exception would silently end the rospy.Timer thread: log it and keep ticking
-        try:
-            self.timer_step(event)
-        except Exception as error:
-            rospy.logerr_throttle(5.0, '%s: timer step failed: %r' % (NODE, error))
 
     def timer_step(self, _event):
         now = rospy.Time.now()

@@ -61,7 +61,7 @@ class SimObstaclesNode:
                       scenario.name, len(scenario.static_obstacles),
                       len(scenario.moving_obstacles),
                       [m.address for m in scenario.moving_obstacles])
-        self.timer = rospy.Timer(rospy.Duration(self.period_s), self.on_timer)
+        self.timer = node_util.guarded_timer(self.period_s, self.timer_step, NODE)
 
     def on_robot(self, _msg):
         if self.robot_seen is None and self.controller_ready:
@@ -74,13 +74,6 @@ class SimObstaclesNode:
         if not self.controller_ready and msg.mode != ControllerStatus.MODE_STOPPED:
             self.controller_ready = True
             rospy.loginfo('%s: controller ready (%s)', NODE, msg.mode_name)
-
-    def on_timer(self, event):
-        # an exception would silently end the rospy.Timer thread: log it and keep ticking
-        try:
-            self.timer_step(event)
-        except Exception as error:
-            rospy.logerr_throttle(5.0, '%s: timer step failed: %r' % (NODE, error))
 
     def timer_step(self, _event):
         now = rospy.Time.now()

@@ -119,6 +119,19 @@ def relaxation_penalty(settings, slack, arena_slack=0.0, decay=None):
     return float(J)
 
 
+class BackendBase(object):
+    """What every back-end fixes at construction: horizon N, CBF horizon K, obstacle slots M,
+    Ts, the relaxation kind and the parameter layout; changing any of them means a new back-end."""
+
+    def __init__(self, settings, num_slots):
+        self.name = settings.solver
+        self.N, self.M = settings.N, int(num_slots)
+        self.K = settings.N if settings.cbf_horizon is None else settings.cbf_horizon
+        self.Ts = settings.Ts
+        self.decay = settings.relaxation == 'decay'
+        self.layout = ParameterLayout(self.N, self.M)
+
+
 class BackendSolution(object):
     """What a back-end returns: inputs U (N, 3), D-CBF slack per slot (M,), decay rates
     (K, M) or None, arena slack, whether it converged, its status text, iterations."""

@@ -11,20 +11,15 @@ import casadi as ca
 import numpy as np
 
 from .model import rollout
-from .solvers import (BackendSolution, ParameterLayout, relaxation_cost, symbolic_barrier,
+from .solvers import (BackendBase, BackendSolution, relaxation_cost, symbolic_barrier,
                       symbolic_step, tracking_cost)
 
 
-class NlpBackend(object):
+class NlpBackend(BackendBase):
     """IPOPT on the exact nonlinear problem for fixed N, Ts, slots and relaxation."""
 
     def __init__(self, settings, num_slots):
-        self.name = settings.solver
-        self.N, self.M = settings.N, int(num_slots)
-        self.K = settings.N if settings.cbf_horizon is None else settings.cbf_horizon
-        self.Ts = settings.Ts
-        self.decay = settings.relaxation == 'decay'
-        self.layout = ParameterLayout(self.N, self.M)
+        BackendBase.__init__(self, settings, num_slots)
         self._build(settings)
 
     def _build(self, settings):

@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from .model import rollout
-from .solvers import BackendSolution, ParameterLayout, relaxation_cost, tracking_cost
+from .solvers import BackendBase, BackendSolution, relaxation_cost, tracking_cost
 
 
 QPOASES_SUCCESS = 'Successful return.'  # qpOASES' message for SUCCESSFUL_RETURN
@@ -393,16 +393,11 @@ def build_scp_iteration(data, post, conic, n_u, n_z, n_w, N):
                        {'error_on_fail': False})
 
 
-class QpBackend(object):
+class QpBackend(BackendBase):
     """Condensed SCP-QP of the MPC-DCBF problem for fixed N, Ts, slots and relaxation."""
 
     def __init__(self, settings, num_slots):
-        self.name = settings.solver
-        self.N, self.M = settings.N, int(num_slots)
-        self.K = settings.N if settings.cbf_horizon is None else settings.cbf_horizon
-        self.Ts = settings.Ts
-        self.decay = settings.relaxation == 'decay'
-        self.layout = ParameterLayout(self.N, self.M)
+        BackendBase.__init__(self, settings, num_slots)
         N, M, K = self.N, self.M, self.K
         self.n_u = 3 * N
         self.n_w = K * M if self.decay else 0
