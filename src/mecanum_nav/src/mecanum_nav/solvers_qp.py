@@ -18,6 +18,10 @@ Variables z = [U (3N, row-major per step) | slack of k = 0 (M) | slack of k >= 1
 arena slack (1) | w (K M, 'decay' only)].
 Rows: D-CBF for k < K and slot j (index k M + j), then the arena, 4 per step k = 1..N.
 """
+import contextlib
+import ctypes
+import os
+import sys
 import time
 
 import casadi as ca
@@ -393,6 +397,36 @@ def build_scp_iteration(data, post, conic, n_u, n_z, n_w, N):
                        {'error_on_fail': False})
 
 
+def _flush_c_stdio():
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+
+
+@contextlib.contextmanager
+def _c_stdout_silenced():
+    """Sends what C code writes to file descriptor 1 to /dev/null for the duration. qpOASES
+    prints its licence banner whenever a solver instance is created (its printLevel option does
+    not cover it): without this, at every controller build into node logs and terminals."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError, AttributeError):   # no usable fd 1 (e.g. a closed stdout)
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        _flush_c_stdio()
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        _flush_c_stdio()   # C's buffered output must reach /dev/null, not the restored fd 1
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
 class QpBackend(BackendBase):
     """Condensed SCP-QP of the MPC-DCBF problem for fixed N, Ts, slots and relaxation."""
 
@@ -404,10 +438,11 @@ class QpBackend(BackendBase):
         self.n_z = self.n_u + 2 * M + 1 + self.n_w
         self.n_rows = K * M + 4 * N
         self._data = qp_data_function(N, K, M, self.Ts, self.decay, self.layout)
-        self._solver = ca.conic('mpc_dcbf_qp', self.name,
-                                {'h': self._data.sparsity_out('h'),
-                                 'a': self._data.sparsity_out('a')},
-                                _conic_options(self.name, settings))
+        with _c_stdout_silenced():   # qpOASES' banner (see _c_stdout_silenced)
+            self._solver = ca.conic('mpc_dcbf_qp', self.name,
+                                    {'h': self._data.sparsity_out('h'),
+                                     'a': self._data.sparsity_out('a')},
+                                    _conic_options(self.name, settings))
         self._post_layout = PostLayout(N, K, M, self.n_w)
         self._iteration = build_scp_iteration(
             self._data, post_function(N, K, M, self.Ts, self.decay, self.layout), self._solver,
@@ -419,7 +454,9 @@ class QpBackend(BackendBase):
         self._out = np.zeros(self._post_layout.size)
         # The buffer keeps raw pointers into these two arrays: they are written in place only,
         # never rebound, and live as long as the buffer (both are attributes of this object).
-        self._buffer, self._evaluate = self._iteration.buffer()
+        with _c_stdout_silenced():   # the solver memory is created here: banner again
+            self._buffer, self._evaluate = self._iteration.buffer()
+        self._first_evaluation = True  # and once more at the first evaluation
         self._buffer.set_arg(0, memoryview(self._in))
         self._buffer.set_res(0, memoryview(self._out))
         self._bounds_key = None
@@ -541,7 +578,12 @@ class QpBackend(BackendBase):
             self._in_u[:] = u_bar
             if self.decay:
                 self._in_w[:] = w_bar
-            self._evaluate()
+            if self._first_evaluation:
+                with _c_stdout_silenced():
+                    self._evaluate()
+                self._first_evaluation = False
+            else:
+                self._evaluate()
             solver_time += time.perf_counter() - t0
             out = self._out.copy()  # the buffer is overwritten by the next iteration
             if self.name == 'qpoases' and self._buffer.ret() == 0:
