@@ -22,13 +22,7 @@ from marvelmind_nav.msg import (beacon_distance, beacon_pos_a, hedge_imu_fusion,
 from marvelmind_bridge import protocol as p
 from marvelmind_bridge.pty_hedgehog import PtyHedgehog
 
-FRAME_0011 = bytes.fromhex('ff 47 11 00 16 e8 03 00 00 d2 04 00 00 c9 fd ff ff 7a 03 00 00 02 05 '
-                           '00 20 0c 00 37 5e')
-FRAME_0081 = bytes.fromhex('ff 47 81 00 1a 7b 68 e5 cf 8b 01 00 00 d2 04 00 00 c9 fd ff ff 7a 03 '
-                           '00 00 02 05 00 20 0c 00 8e 31')
-FRAME_0001 = bytes.fromhex('ff 47 01 00 10 e8 03 00 00 7b 00 c7 ff 59 00 02 05 00 20 0c 00 df dd')
-FRAME_0012 = bytes.fromhex('ff 47 12 00 1d 02 01 00 00 00 00 00 00 00 00 d0 07 00 00 00 02 88 13 '
-                           '00 00 00 00 00 00 d0 07 00 00 00 11 84')
+from marvelmind_vectors import FRAME_0001, FRAME_0011, FRAME_0012, FRAME_0081
 NS = '/mm/'
 TOPICS = {
     'hedge_pos_ang': hedge_pos_ang, 'hedge_pos_a': hedge_pos_a, 'hedge_pos': hedge_pos,
