@@ -38,9 +38,9 @@
     <arg name="speed" value="$(arg speed)"/>
   </include>
   <!-- The start pose comes from the scenario (validated by its loader). -->
-  <param name="/sim_base/initial_x" type="double" command="/usr/bin/python3 -m mecanum_nav.launch_helpers $(arg scenario) start_x"/>
-  <param name="/sim_base/initial_y" type="double" command="/usr/bin/python3 -m mecanum_nav.launch_helpers $(arg scenario) start_y"/>
-  <param name="/sim_base/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.launch_helpers $(arg scenario) start_yaw"/>
+  <param name="/sim_base/initial_x" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_x"/>
+  <param name="/sim_base/initial_y" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_y"/>
+  <param name="/sim_base/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_yaw"/>
   <param name="/sim_base/seed" value="$(arg seed)" type="int"/>
 
   <include file="$(find marvelmind_bridge)/launch/sim_hedgehogs.launch">
@@ -62,11 +62,11 @@
     <arg name="latency_s" value="$(arg latency_s)"/>
     <arg name="output" value="$(arg output)"/>
   </include>
-  <param name="/hedge_bridge/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.launch_helpers $(arg scenario) start_yaw"/>
+  <param name="/hedge_bridge/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_yaw"/>
   <!-- Stale timeout from the scenario's hedgehog count (launch_helpers.localisation_timeout_s):
        0.2 s with the robot's hedgehog alone, 3 fix periods when obstacles share the 16 Hz. -->
   <param name="/hedge_bridge/stale_timeout_s" type="double" if="$(eval localisation_timeout_s == '')"
-         command="/usr/bin/python3 -m mecanum_nav.launch_helpers $(arg scenario) localisation_timeout_s"/>
+         command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) localisation_timeout_s"/>
 
   <node pkg="mecanum_nav" type="mission_monitor" name="mission_monitor" output="screen"
         required="true">

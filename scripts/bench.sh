@@ -6,4 +6,4 @@ set -uo pipefail
 # shellcheck source=ws_env.sh
 . "$(dirname "${BASH_SOURCE[0]}")/ws_env.sh"
 mkdir -p bench
-exec /usr/bin/python3 -m mecanum_nav.bench --out bench/results.json "$@"
+exec /usr/bin/python3 -m mecanum_nav.offline.bench --out bench/results.json "$@"

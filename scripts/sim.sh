@@ -32,11 +32,11 @@ if [ -z "${RVIZ:-}" ]; then
 fi
 
 # Validate the scenario first: a typo fails here with the loader's message, not deep in a launch.
-if ! DURATION="$(/usr/bin/python3 -m mecanum_nav.launch_helpers "$SCENARIO" duration)"; then
+if ! DURATION="$(/usr/bin/python3 -m mecanum_nav.offline.launch_helpers "$SCENARIO" duration)"; then
   say "unknown or invalid scenario '$SCENARIO'"
   exit 2
 fi
-NAME="$(/usr/bin/python3 -m mecanum_nav.launch_helpers "$SCENARIO" name)"
+NAME="$(/usr/bin/python3 -m mecanum_nav.offline.launch_helpers "$SCENARIO" name)"
 OUT="${OUT:-$WS/sim_out/$NAME-$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"

@@ -2,4 +2,5 @@
 from setuptools import setup
 from catkin_pkg.python_setup import generate_distutils_setup
 
-setup(**generate_distutils_setup(packages=['mecanum_base'], package_dir={'': 'src'}))
+setup(**generate_distutils_setup(packages=['mecanum_base', 'mecanum_base.driver', 'mecanum_base.sim',
+                                          'mecanum_base.ros'], package_dir={'': 'src'}))

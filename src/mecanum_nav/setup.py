@@ -2,4 +2,5 @@
 from setuptools import setup
 from catkin_pkg.python_setup import generate_distutils_setup
 
-setup(**generate_distutils_setup(packages=['mecanum_nav'], package_dir={'': 'src'}))
+setup(**generate_distutils_setup(packages=['mecanum_nav', 'mecanum_nav.controller', 'mecanum_nav.offline',
+                                          'mecanum_nav.ros'], package_dir={'': 'src'}))

@@ -15,8 +15,8 @@ import rospy
 import rostest
 from nav_msgs.msg import Odometry
 
-from marvelmind_bridge import protocol as p
-from marvelmind_bridge.pty_hedgehog import PtyHedgehog
+from marvelmind_bridge.driver import protocol as p
+from marvelmind_bridge.sim.pty_hedgehog import PtyHedgehog
 
 ADDRESS = 5
 RATE_HZ = 16.0

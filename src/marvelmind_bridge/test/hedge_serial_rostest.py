@@ -19,8 +19,8 @@ from marvelmind_nav.msg import (beacon_distance, beacon_pos_a, hedge_imu_fusion,
                                 hedge_pos, hedge_pos_a, hedge_pos_ang, hedge_quality,
                                 hedge_telemetry, marvelmind_waypoint)
 
-from marvelmind_bridge import protocol as p
-from marvelmind_bridge.pty_hedgehog import PtyHedgehog
+from marvelmind_bridge.driver import protocol as p
+from marvelmind_bridge.sim.pty_hedgehog import PtyHedgehog
 
 from marvelmind_vectors import FRAME_0001, FRAME_0011, FRAME_0012, FRAME_0081
 NS = '/mm/'

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from marvelmind_bridge.clock_sync import ClockSync, ClockSyncSettings
+from marvelmind_bridge.estimation.clock_sync import ClockSync, ClockSyncSettings
 
 
 def test_one_sample_stamped_too_early_does_not_shift_the_others():

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from marvelmind_bridge.cv_filter import CvSettings, CvTrack, TrackManager
-from marvelmind_bridge.validation import REASON_OUTLIER, REASON_TOO_OLD
+from marvelmind_bridge.estimation.cv_filter import CvSettings, CvTrack, TrackManager
+from marvelmind_bridge.estimation.validation import REASON_OUTLIER, REASON_TOO_OLD
 
 
 def feed(track, v, start=(0.5, 1.5), rate=5.0, duration=10.0, noise=0.02, seed=3, t0=0.0):

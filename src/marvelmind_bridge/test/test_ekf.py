@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from marvelmind_bridge.ekf import EkfSettings, RobotEkf, wrap_angle, IX, IY, ITH, IVL, IVT, IW
-from marvelmind_bridge.validation import REASON_OUTLIER, REASON_TOO_OLD
+from marvelmind_bridge.estimation.ekf import EkfSettings, RobotEkf, wrap_angle, IX, IY, ITH, IVL, IVT, IW
+from marvelmind_bridge.estimation.validation import REASON_OUTLIER, REASON_TOO_OLD
 
 
 def constant_twist_pose(t, start, v_long, v_lat, omega):

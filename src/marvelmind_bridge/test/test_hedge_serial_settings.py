@@ -1,7 +1,7 @@
 """Parameter validation of the hedge_serial node (no ROS master needed)."""
 import pytest
 
-from marvelmind_bridge.hedge_serial_node import validate_settings
+from marvelmind_bridge.ros.hedge_serial_node import validate_settings
 
 
 def test_defaults():

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from marvelmind_bridge.hedge_sim import (HedgehogSimulator, RobotHedgehog, SimConfig,
-                                         parse_robot_hedgehogs)
+from marvelmind_bridge.hedgehogs import RobotHedgehog, parse_robot_hedgehogs
+from marvelmind_bridge.sim.hedge_sim import HedgehogSimulator, SimConfig
 
 CLEAN = dict(noise_enabled=False, dropouts_enabled=False, outliers_enabled=False)
 

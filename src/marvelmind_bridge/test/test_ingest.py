@@ -4,12 +4,13 @@ import math
 import numpy as np
 import pytest
 
-from marvelmind_bridge.ekf import IX, IY, ITH
-from marvelmind_bridge.hedge_sim import HedgehogSimulator, RobotHedgehog, SimConfig
-from marvelmind_bridge.ingest import (HedgeIngest, IngestSettings, OUTCOME_IGNORED_ADDRESS,
+from marvelmind_bridge.estimation.ekf import IX, IY, ITH
+from marvelmind_bridge.hedgehogs import RobotHedgehog
+from marvelmind_bridge.sim.hedge_sim import HedgehogSimulator, SimConfig
+from marvelmind_bridge.estimation.ingest import (HedgeIngest, IngestSettings, OUTCOME_IGNORED_ADDRESS,
                                       OUTCOME_INITIALISED, OUTCOME_REINITIALISED, OUTCOME_ROBOT,
                                       OUTCOME_TRACK)
-from marvelmind_bridge.validation import HedgeSample
+from marvelmind_bridge.estimation.validation import HedgeSample
 
 STD = (0.03, 0.03, 0.05)
 

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from marvelmind_bridge.motion_heading import MotionHeading, MotionHeadingSettings
+from marvelmind_bridge.estimation.motion_heading import MotionHeading, MotionHeadingSettings
 
 
 def drive(mh, yaw_map, v=(0.2, 0.0, 0.1), duration=3.0, offset=(0.1, 0.0), outlier_at=None,

@@ -1,10 +1,10 @@
-"""Unit tests of marvelmind_bridge.protocol against the worked frames of NOTES.md section 5.11."""
+"""Unit tests of marvelmind_bridge.driver.protocol against the worked frames of NOTES.md section 5.11."""
 import random
 import struct
 
 import pytest
 
-from marvelmind_bridge import protocol as p
+from marvelmind_bridge.driver import protocol as p
 
 from marvelmind_vectors import FRAME_0001, FRAME_0011, FRAME_0012, FRAME_0081
 ALL_VECTORS = [FRAME_0011, FRAME_0081, FRAME_0001, FRAME_0012]

@@ -6,8 +6,8 @@ import time
 import pytest
 import serial
 
-from marvelmind_bridge import protocol as p
-from marvelmind_bridge.pty_hedgehog import PtyHedgehog, circle_position_frame
+from marvelmind_bridge.driver import protocol as p
+from marvelmind_bridge.sim.pty_hedgehog import PtyHedgehog, circle_position_frame
 
 
 def read_for(port, parser, duration_s=0.3):

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from marvelmind_bridge.validation import (
+from marvelmind_bridge.estimation.validation import (
     HedgeSample, ReinitMonitor, SampleValidator, REASON_BACKWARDS_TIMESTAMP,
     REASON_COORDINATES_UNAVAILABLE, REASON_NOT_FINITE, REASON_OUTSIDE_ARENA,
     REASON_REPEATED_TIMESTAMP)

@@ -13,7 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import JointState
 
-from mecanum_base.motor_protocol import (ProtocolError, encode_encoder_frame, frame,
+from mecanum_base.driver.motor_protocol import (ProtocolError, encode_encoder_frame, frame,
                                          parse_host_line)
 
 NAMES = ['front_left_wheel', 'front_right_wheel', 'rear_left_wheel', 'rear_right_wheel']

@@ -5,8 +5,8 @@ import time
 
 import pytest
 
-from mecanum_base.motor_link import MotorBoardLink
-from mecanum_base.motor_protocol import (EncoderFrame, EncoderTracker, InfoFrame, ProtocolError,
+from mecanum_base.driver.motor_link import MotorBoardLink
+from mecanum_base.driver.motor_protocol import (EncoderFrame, EncoderTracker, InfoFrame, ProtocolError,
                                          checksum, describe_flags, encode_encoder_frame,
                                          encode_speed_command, frame, parse_board_line,
                                          parse_host_line)

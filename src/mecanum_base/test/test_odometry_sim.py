@@ -6,7 +6,7 @@ import pytest
 
 from mecanum_base.kinematics import MecanumGeometry, inverse_kinematics
 from mecanum_base.odometry import OdometryNoise, WheelOdometry
-from mecanum_base.wheel_sim import WheelSimSettings, WheelSimulator
+from mecanum_base.sim.wheel_sim import WheelSimSettings, WheelSimulator
 
 GEOM = MecanumGeometry().validate()
 

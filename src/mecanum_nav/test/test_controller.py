@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from mecanum_nav.barrier import barrier_along, dcbf_residual
-from mecanum_nav.controller import ControllerSettings, MpcController, ObstacleState
+from mecanum_nav.controller.mpc import MpcController
+from mecanum_nav.controller.settings import ControllerSettings
+from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.model import step_kinematics
 from mecanum_nav.reference import PathReference, SetpointReference
 

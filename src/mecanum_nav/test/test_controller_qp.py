@@ -4,9 +4,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mecanum_nav.controller import ControllerSettings, MpcController
-from mecanum_nav.solvers import pack_parameters, symbolic_step
-from mecanum_nav.solvers_qp import build_qp_data_function, condensed_jacobian
+from mecanum_nav.controller.mpc import MpcController
+
+from mecanum_nav.controller.settings import ControllerSettings
+from mecanum_nav.controller.backend import pack_parameters, symbolic_step
+from mecanum_nav.controller.qp import build_qp_data_function, condensed_jacobian
 
 
 def test_condensed_jacobian_matches_casadi_ad():
@@ -52,7 +54,7 @@ def test_qp_data_function_matches_numpy_reference(relaxation):
 def test_first_dcbf_step_never_optimistic():
     # x_1 is linear in u_0 and h convex: whatever the linearisation point, the k = 0 row of the QP
     # implies the nonlinear inequality. Check it on the returned plans of a cold first step.
-    from mecanum_nav.controller import ObstacleState
+    from mecanum_nav.obstacles import ObstacleState
     c = MpcController(ControllerSettings(max_iterations=1))
     res = c.step([0.0, 0.0, 0.0], np.tile([2.0, 1.0, 0.0], (21, 1)), [ObstacleState(0.5, 0.1)])
     assert res.success and res.dcbf_residual[0, 0] >= -1e-7
@@ -63,8 +65,8 @@ def test_post_function_matches_numpy_references(relaxation):
     # The SCP loop reads the rollout, residuals, barrier and cost of a QP solution from one CasADi
     # Function; they must equal model.rollout, slot_residuals and numeric_cost.
     from mecanum_nav.model import rollout
-    from mecanum_nav.solvers import numeric_cost, slot_residuals
-    from mecanum_nav.solvers_qp import PostLayout, build_post_function
+    from mecanum_nav.controller.backend import numeric_cost, slot_residuals
+    from mecanum_nav.controller.qp import PostLayout, build_post_function
     N, K, M, Ts = 8, 5, 3, 0.1
     s = ControllerSettings(N=N, cbf_horizon=K, max_obstacles=M, relaxation=relaxation).validate()
     layout = MpcController(s)._backend.layout
@@ -114,9 +116,9 @@ def test_post_function_matches_numpy_references(relaxation):
 def test_step_result_matches_the_general_expressions(obstacles):
     # The step's fast paths (slot order, back-end tracking cost) must report what the general
     # definitions give: cost of the returned plan, slack and activity from the residuals.
-    from mecanum_nav.controller import ObstacleState
+    from mecanum_nav.obstacles import ObstacleState
     from mecanum_nav.model import rollout
-    from mecanum_nav.solvers import numeric_cost
+    from mecanum_nav.controller.backend import numeric_cost
     s = ControllerSettings(max_obstacles=3).validate()
     c = MpcController(s)
     obs = [ObstacleState(x, y, radius=0.08) for x, y in obstacles]
@@ -141,7 +143,7 @@ def test_step_result_matches_the_general_expressions(obstacles):
 def test_qpoases_status_without_stats_matches_the_solver_stats(solver_max_iter, success):
     # The production path reads qpOASES' stats only after a failure; its success flag and text
     # must be what the solver's stats say.
-    from mecanum_nav.controller import ObstacleState
+    from mecanum_nav.obstacles import ObstacleState
     c = MpcController(ControllerSettings(solver='qpoases', solver_max_iter=solver_max_iter))
     res = c.step([0.0, 0.0, 0.0], [2.0, 1.0, 0.0], [ObstacleState(0.6, 0.3, radius=0.05)])
     stats = c._backend._buffer.stats()

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from mecanum_nav.launch_helpers import scenario_value, scenario_value_main
+from mecanum_nav.offline.launch_helpers import scenario_value, scenario_value_main
 from mecanum_nav.scenario import load_scenario
 
 
@@ -30,7 +30,7 @@ def test_user_file_and_errors(tmp_path, capsys):
 
 
 def test_localisation_timeout_covers_three_missed_fixes_but_not_less_than_0_2_s():
-    from mecanum_nav.launch_helpers import localisation_timeout_s
+    from mecanum_nav.offline.launch_helpers import localisation_timeout_s
     assert localisation_timeout_s(1) == pytest.approx(0.2)         # 3 x 1/16 s = 0.1875 < 0.2
     assert localisation_timeout_s(2) == pytest.approx(0.375)       # 3 x 2/16 s
     assert localisation_timeout_s(4) == pytest.approx(0.75)        # 3 x 4/16 s

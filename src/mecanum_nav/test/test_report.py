@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import yaml
 
-from mecanum_nav.controller import ObstacleState
-from mecanum_nav.report import (FIGURES, RunLog, RunLogRecorder, comparison_table,
+from mecanum_nav.obstacles import ObstacleState
+from mecanum_nav.offline.report import (FIGURES, RunLog, RunLogRecorder, comparison_table,
                                 compute_metrics, control_smoothness, write_report)
 from mecanum_nav.scenario import scenario_from_dict
-from mecanum_nav.simulate_cli import main
+from mecanum_nav.offline.simulate_cli import main
 
 ROBOT_RADIUS = 0.2
 D_SAFE = 0.03
@@ -190,7 +190,7 @@ def test_executable_is_a_two_line_wrapper():
     path = os.path.join(os.path.dirname(__file__), '..', 'scripts', 'simulate')
     with open(path) as stream:
         lines = stream.read().splitlines()
-    assert lines == ['#!/usr/bin/env python3', 'from mecanum_nav.simulate_cli import main; main()']
+    assert lines == ['#!/usr/bin/env python3', 'from mecanum_nav.offline.simulate_cli import main; main()']
     assert os.stat(path).st_mode & stat.S_IXUSR
 
 

@@ -11,9 +11,9 @@ import pytest
 
 from mecanum_nav.model import step_kinematics
 from mecanum_nav.scenario import PlantSettings, load_scenario, scenario_from_dict
-from mecanum_nav.simulator import (ClosedLoopSimulator, MecanumPlant, goal_errors,
+from mecanum_nav.offline.simulator import (ClosedLoopSimulator, MecanumPlant, goal_errors,
                                    integrate_body_twist)
-from mecanum_nav.report import compute_metrics
+from mecanum_nav.offline.report import compute_metrics
 
 PAPER_SCENARIOS = ('setpoint_free', 'setpoint_static', 'setpoint_moving', 'square_free',
                    'square_static', 'square_static_moving')
@@ -97,8 +97,8 @@ def test_goal_errors_wrap_the_heading():
 
 
 def test_simulator_imports_no_rospy():
-    code = ('import sys, mecanum_nav.simulator, mecanum_nav.report, mecanum_nav.scenario, '
-            'mecanum_nav.simulate_cli; sys.exit(1 if "rospy" in sys.modules else 0)')
+    code = ('import sys, mecanum_nav.offline.simulator, mecanum_nav.offline.report, mecanum_nav.scenario, '
+            'mecanum_nav.offline.simulate_cli; sys.exit(1 if "rospy" in sys.modules else 0)')
     assert subprocess.run([sys.executable, '-c', code]).returncode == 0
 
 
@@ -203,8 +203,8 @@ def test_reference_nlp_back_end_closes_the_loop_too():
 
 
 def test_obstacle_position_noise_perturbs_only_moving_obstacles():
-    from mecanum_nav.controller import ObstacleState
-    from mecanum_nav.simulator import _with_position_noise
+    from mecanum_nav.obstacles import ObstacleState
+    from mecanum_nav.offline.simulator import _with_position_noise
     rng = np.random.default_rng(3)
     static = ObstacleState(x=1.0, y=1.0, radius=0.1, id=1000, is_static=True)
     assert _with_position_noise(static, rng, 0.05) is static

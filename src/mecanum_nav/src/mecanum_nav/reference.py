@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from .model import wrap_angle
+from mecanum_nav.model import wrap_angle
 
 
 class Reference(object):

@@ -19,7 +19,9 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 import yaml
 
-from mecanum_nav.controller import ControllerSettings, ObstacleState
+from mecanum_nav.controller.settings import ControllerSettings
+
+from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.reference import PathReference, Reference, SetpointReference
 
 SCENARIO_DIR_ENV = 'MECANUM_NAV_SCENARIO_DIR'

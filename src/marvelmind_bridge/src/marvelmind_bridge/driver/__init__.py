@@ -1,0 +1,1 @@
+"""Marvelmind serial protocol (framing, CRC, packet decoding and encoding), without ROS."""

@@ -1,0 +1,1 @@
+"""Motor-board line protocol and its serial link, without ROS."""

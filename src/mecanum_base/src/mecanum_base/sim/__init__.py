@@ -1,0 +1,1 @@
+"""Simulated wheel dynamics for sim_base, without ROS."""

@@ -1,0 +1,187 @@
+"""Shared pieces of the MPC-DCBF optimisation problem for every solver back-end: the layout of the
+CasADi parameter vector (everything that may change between steps without a rebuild), symbolic
+kinematics and barrier, and the registry of back-ends.
+
+Parameter vector p (one CasADi symbol, filled by pack_parameters):
+    x0 (3) | x_ref (N+1, 3) row-major, heading already unwrapped | per obstacle slot j:
+    (o_x, o_y, v_x, v_y, r_obs, enabled) (6 M) | gamma_eff | robot_radius + d_safe |
+    Q (3) | R (3) | Q_terminal (3) | slack_weight | slack_linear_weight | arena_slack_weight |
+    arena (x_min, x_max, y_min, y_max) | P_w | SCP proximal weight and floor
+"""
+import casadi as ca
+import numpy as np
+
+from mecanum_nav.controller.settings import NLP_SOLVERS, QP_SOLVERS
+
+OBSTACLE_FIELDS = 6  # o_x, o_y, v_x, v_y, r_obs, enabled
+
+
+class ParameterLayout(object):
+    """Offsets of each block of the parameter vector for a horizon N and M obstacle slots."""
+
+    def __init__(self, N, M):
+        self.N, self.M = int(N), int(M)
+        sizes = [('x0', 3), ('x_ref', 3 * (self.N + 1)), ('obstacles', OBSTACLE_FIELDS * self.M),
+                 ('gamma', 1), ('inflation', 1), ('Q', 3), ('R', 3), ('Q_terminal', 3),
+                 ('slack_weight', 1), ('slack_linear_weight', 1), ('arena_slack_weight', 1),
+                 ('arena', 4), ('P_w', 1), ('proximal', 2)]
+        self.slices = {}
+        offset = 0
+        for name, size in sizes:
+            self.slices[name] = slice(offset, offset + size)
+            offset += size
+        self.size = offset
+
+    def split(self, p):
+        """Dictionary of the symbolic blocks of p (x_ref as (N+1) x 3, obstacles as M x 6)."""
+        parts = {name: p[s] for name, s in self.slices.items()}
+        parts['x_ref'] = ca.reshape(parts['x_ref'], 3, self.N + 1).T
+        parts['obstacles'] = ca.reshape(parts['obstacles'], OBSTACLE_FIELDS, self.M).T
+        return parts
+
+
+def pack_parameters(layout, x0, x_ref, obstacle_rows, gamma_eff, settings):
+    """Numeric parameter vector for the layout (numpy, one allocation)."""
+    p = np.empty(layout.size)
+    sl = layout.slices
+    p[sl['x0']] = x0
+    p[sl['x_ref']] = np.asarray(x_ref, dtype=float).reshape(-1)
+    p[sl['obstacles']] = np.asarray(obstacle_rows, dtype=float).reshape(-1)
+    p[sl['gamma']] = gamma_eff
+    p[sl['inflation']] = settings.robot_radius + settings.d_safe
+    p[sl['Q']] = settings.Q
+    p[sl['R']] = settings.R
+    p[sl['Q_terminal']] = settings.Q_terminal
+    p[sl['slack_weight']] = settings.slack_weight
+    p[sl['slack_linear_weight']] = settings.slack_linear_weight
+    p[sl['arena_slack_weight']] = settings.arena_slack_weight
+    p[sl['arena']] = settings.arena
+    p[sl['P_w']] = settings.P_w
+    p[sl['proximal']] = (settings.scp_proximal_weight, settings.scp_proximal_floor)
+    return p
+
+
+def symbolic_step(x, u, Ts):
+    """Paper eq. 3 on CasADi symbols."""
+    c, s = ca.cos(x[2]), ca.sin(x[2])
+    return ca.vertcat(x[0] + Ts * (c * u[0] - s * u[1]),
+                      x[1] + Ts * (s * u[0] + c * u[1]),
+                      x[2] + Ts * u[2])
+
+
+def symbolic_barrier(px, py, obstacle, k, Ts, inflation):
+    """h of the obstacle row (o_x, o_y, v_x, v_y, r_obs, enabled) at prediction step k."""
+    ox = obstacle[0] + k * Ts * obstacle[2]
+    oy = obstacle[1] + k * Ts * obstacle[3]
+    radius = inflation + obstacle[4]
+    return (px - ox) ** 2 + (py - oy) ** 2 - radius ** 2
+
+
+def tracking_cost(X, U, parts, N):
+    """0.5 sum_{k<N} (e_k' Q e_k + u_k' R u_k) + 0.5 e_N' Q_terminal e_N (paper eq. 5 plus a
+    terminal weight). X is a list of N+1 state 3-vectors, U a list of N input 3-vectors."""
+    Q, R, Qf = parts['Q'], parts['R'], parts['Q_terminal']
+    J = 0
+    for k in range(N):
+        e = X[k] - parts['x_ref'][k, :].T
+        J += 0.5 * ca.sum1(Q * e ** 2) + 0.5 * ca.sum1(R * U[k] ** 2)
+    e = X[N] - parts['x_ref'][N, :].T
+    return J + 0.5 * ca.sum1(Qf * e ** 2)
+
+
+def relaxation_cost(slack, arena_slack, decay, parts):
+    """Penalties of the relaxations: quadratic + linear on the D-CBF slack (exact penalty), the
+    same on the arena slack, and P_w (w - 1)^2 on the decay rates."""
+    J = parts['slack_weight'] * ca.sumsqr(slack) + parts['slack_linear_weight'] * ca.sum1(slack)
+    J += parts['arena_slack_weight'] * (arena_slack ** 2 + arena_slack)
+    if decay is not None:
+        J += parts['P_w'] * ca.sumsqr(decay - 1)
+    return J
+
+
+def numeric_cost(X, U, x_ref, settings, slack, arena_slack=0.0, decay=None):
+    """The objective above evaluated in numpy on a plan (used to report one comparable cost)."""
+    e = np.asarray(X) - np.asarray(x_ref)
+    e2 = e * e
+    U = np.asarray(U)
+    J = 0.5 * (float(np.dot(e2[:-1].sum(axis=0), settings.Q)) +
+               float(np.dot((U * U).sum(axis=0), settings.R)) +
+               float(np.dot(e2[-1], settings.Q_terminal)))
+    return J + relaxation_penalty(settings, slack, arena_slack, decay)
+
+
+def relaxation_penalty(settings, slack, arena_slack=0.0, decay=None):
+    """The relaxation part of numeric_cost (slack, arena slack, decay rates)."""
+    slack = np.asarray(slack, dtype=float)
+    J = settings.slack_weight * float(np.dot(slack, slack)) + \
+        settings.slack_linear_weight * float(slack.sum())
+    J += settings.arena_slack_weight * (arena_slack ** 2 + arena_slack)
+    if decay is not None:
+        J += settings.P_w * float(np.sum((np.asarray(decay) - 1.0) ** 2))
+    return float(J)
+
+
+class BackendBase(object):
+    """What every back-end fixes at construction: horizon N, CBF horizon K, obstacle slots M,
+    Ts, the relaxation kind and the parameter layout; changing any of them means a new back-end."""
+
+    def __init__(self, settings, num_slots):
+        self.name = settings.solver
+        self.N, self.M = settings.N, int(num_slots)
+        self.K = settings.N if settings.cbf_horizon is None else settings.cbf_horizon
+        self.Ts = settings.Ts
+        self.decay = settings.relaxation == 'decay'
+        self.layout = ParameterLayout(self.N, self.M)
+
+
+class BackendSolution(object):
+    """What a back-end returns: inputs U (N, 3), D-CBF slack per slot (M,), decay rates
+    (K, M) or None, arena slack, whether it converged, its status text, iterations."""
+
+    __slots__ = ('U', 'slack', 'decay', 'arena_slack', 'success', 'status', 'iterations',
+                 'solver_time', 'X', 'residual', 'barrier', 'tracking_cost')
+
+    def __init__(self, U, slack, decay, arena_slack, success, status, iterations, solver_time):
+        self.U, self.slack, self.decay, self.arena_slack = U, slack, decay, arena_slack
+        self.success, self.status, self.iterations = success, status, iterations
+        self.solver_time = solver_time
+        # Exact rollout, D-CBF residuals and barrier values per slot, and the tracking part of
+        # the cost on that rollout, if already computed.
+        self.X = self.residual = self.barrier = self.tracking_cost = None
+
+
+
+
+def available_solvers():
+    """Back-end names usable in this CasADi build, production QP path first."""
+    names = [s for s in QP_SOLVERS if ca.has_conic(s)]
+    names += [s for s in NLP_SOLVERS if ca.has_nlpsol(s)]
+    return names
+
+
+def make_backend(settings, num_slots):
+    """Build the back-end named settings.solver once for the settings' structural fields."""
+    if settings.solver not in available_solvers():
+        raise ValueError('solver %r is not in this CasADi build; available: %s'
+                         % (settings.solver, available_solvers()))
+    if settings.solver in QP_SOLVERS:
+        from mecanum_nav.controller.qp import QpBackend
+        return QpBackend(settings, num_slots)
+    from mecanum_nav.controller.nlp import NlpBackend
+    return NlpBackend(settings, num_slots)
+
+
+def slot_residuals(X, obstacle_rows, inflation, gamma_eff, Ts, horizon, decay=None,
+                   return_barrier=False):
+    """Nonlinear D-CBF residuals r[k, j] = h_j(x_{k+1}) - w (1 - gamma) h_j(x_k), k < horizon,
+    of the plan X (N+1, 3) for every obstacle slot row; +inf for switched-off slots. With
+    return_barrier also h (N+1, M) along the plan."""
+    from mecanum_nav.barrier import barrier_along, dcbf_residual
+    rows = np.asarray(obstacle_rows, dtype=float).reshape(-1, OBSTACLE_FIELDS)
+    if rows.shape[0] == 0:
+        r, h = np.zeros((horizon, 0)), np.zeros((X.shape[0], 0))
+    else:
+        h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], Ts)
+        r = dcbf_residual(h, gamma_eff, decay=decay, horizon=horizon)
+        r = np.where(rows[None, :, 5] > 0.5, r, np.inf)
+    return (r, h) if return_barrier else r

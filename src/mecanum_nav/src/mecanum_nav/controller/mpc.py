@@ -1,0 +1,384 @@
+"""MPC with discrete-time control barrier functions (MPC-DCBF) for the holonomic Mecanum base.
+
+Paper eq. 5-9 plus the D-CBF constraint of eq. 15 for every obstacle slot and every step of the CBF
+horizon, with moving obstacles predicted at constant velocity. One MpcController owns one solver
+back-end built once (see solvers_qp.py and solvers_nlp.py); each step() fills the parameter vector,
+warm-starts from the shifted previous plan, solves, checks the returned plan against the nonlinear
+barrier and returns a StepResult. On solver failure it falls back to the shifted previous plan
+while that still satisfies the barrier, else to a stop that respects it.
+
+Variants (ControllerSettings.controller): 'mpc-dcbf' (the paper), 'mpc-dc' (distance constraint
+h(x_k) >= 0 on the horizon, i.e. gamma = 1) and 'mpc' (no safety constraint, Table III baseline).
+"""
+import dataclasses
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Optional, Tuple
+
+import numpy as np
+
+from mecanum_nav.barrier import barrier, barrier_along
+from mecanum_nav.model import rollout, unwrap_relative, wrap_angle
+from mecanum_nav.controller.backend import (OBSTACLE_FIELDS, make_backend, numeric_cost,
+                                            pack_parameters, relaxation_penalty, slot_residuals)
+from mecanum_nav.controller.settings import STRUCTURAL_FIELDS, ControllerSettings
+from mecanum_nav.obstacles import ObstacleState  # noqa: F401  (the type step() takes)
+
+LOG = logging.getLogger('rosout')
+
+
+@dataclass
+class StepResult:
+    """Outcome of one control step. M = number of obstacles passed to step()."""
+    u: np.ndarray
+    """Input to apply now (v_long [m/s], v_lat [m/s], omega [rad/s])."""
+    X: np.ndarray
+    """Predicted states (N+1, 3), exact rollout of U from the state; heading wrapped."""
+    U: np.ndarray
+    """Planned inputs (N, 3)."""
+    cost: float
+    """Objective of the returned plan (tracking + relaxation penalties) [-]."""
+    slack: np.ndarray
+    """Per obstacle (M,): relaxation the plan needs on its D-CBF constraints [m^2] (0 if none)."""
+    max_slack: float
+    h: np.ndarray
+    """Barrier values along the plan (N+1, M) [m^2]."""
+    min_barrier: float
+    """Smallest entry of h; +inf with no obstacles [m^2]."""
+    active: np.ndarray
+    """Per obstacle (M,): its D-CBF constraint is active or relaxed somewhere in the horizon."""
+    num_active: int
+    success: bool
+    """True when the solver converged and its plan is used; False when a fallback is used."""
+    status: str
+    """The back-end's status text, or the failure reason and the fallback."""
+    solve_time: float
+    """Wall time of the whole step() [s]."""
+    cpu_time: float = 0.0
+    """CPU time of this process during step() [s] (robust to other load on the machine)."""
+    fallback: Optional[str] = None
+    """None, 'shifted-plan' or 'stop'."""
+    solver: str = ''
+    iterations: int = 0
+    """Solver iterations (QP solves for the SCP back-ends, IPOPT iterations for ipopt)."""
+    solver_time: float = 0.0
+    """Time spent inside the CasADi calls [s]."""
+    decay: Optional[np.ndarray] = None
+    """Decay rates w (cbf_horizon, M) of the 'decay' relaxation, else None."""
+    dcbf_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    """h(x_{k+1}) - w (1 - gamma) h(x_k) per CBF step and obstacle (K, M) [m^2]; +inf for
+    obstacles not constrained (controller 'mpc' or beyond max_obstacles)."""
+
+
+class MpcController(object):
+    """MPC-DCBF (or a baseline) with one solver back-end, built once."""
+
+    def __init__(self, settings=None):
+        settings = ControllerSettings() if settings is None else settings
+        if not isinstance(settings, ControllerSettings):
+            raise ValueError('settings must be a ControllerSettings, got %r' % (type(settings),))
+        self._settings = dataclasses.replace(settings).validate()
+        self._backend = make_backend(self._settings, self._settings.max_obstacles)
+        self._obstacles_warned = False
+        self._template_settings = None
+        self.reset()
+
+    @property
+    def settings(self):
+        """A copy of the current settings (change them with update_settings)."""
+        return dataclasses.replace(self._settings)
+
+    def reset(self):
+        """Forget the warm start and the previous plan."""
+        self._prev_U = None
+        self._prev_decay = None
+        self._fallback_shifts = 0
+        self._backend.reset()
+
+    def update_settings(self, **changes):
+        """Change settings live; only structural fields (STRUCTURAL_FIELDS) rebuild the problem."""
+        new = self._settings.replace(**changes)
+        rebuild = any(getattr(new, f) != getattr(self._settings, f) for f in STRUCTURAL_FIELDS)
+        if rebuild:
+            backend = make_backend(new, new.max_obstacles)
+            same_shape = (new.N, new.horizon_cbf, new.max_obstacles) == (
+                self._settings.N, self._settings.horizon_cbf, self._settings.max_obstacles)
+            self._settings, self._backend = new, backend
+            if same_shape:
+                self._prev_decay = None  # the previous plan still warm-starts the new back-end
+            else:
+                self.reset()
+        else:
+            self._settings = new
+        return rebuild
+
+    # -- input checking -------------------------------------------------------------------------
+
+    def _parameters(self, state, x_ref, slot_rows, gamma_eff):
+        """pack_parameters, with the settings-dependent part packed once per settings change."""
+        s, layout = self._settings, self._backend.layout
+        if self._template_settings is not s:
+            self._template = pack_parameters(layout, state, x_ref, slot_rows, gamma_eff, s)
+            self._template_settings = s
+        p = self._template.copy()
+        sl = layout.slices
+        p[sl['x0']] = state
+        p[sl['x_ref']] = x_ref.reshape(-1)
+        p[sl['obstacles']] = slot_rows.reshape(-1)
+        p[sl['gamma']] = gamma_eff
+        return p
+
+    def _check_inputs(self, state, x_ref, obstacles):
+        N = self._settings.N
+        state = np.asarray(state, dtype=float) if np.ndim(state) else None
+        if state is None or state.shape != (3,):
+            raise ValueError('state must have shape (3,) (x, y, theta), got %r' % (
+                None if state is None else state.shape,))
+        if not np.all(np.isfinite(state)):
+            raise ValueError('state must be finite, got %s' % state)
+        x_ref = np.asarray(x_ref, dtype=float)
+        if x_ref.ndim == 1 and x_ref.shape == (3,):
+            x_ref = np.tile(x_ref, (N + 1, 1))
+        if x_ref.shape != (N + 1, 3):
+            raise ValueError('x_ref must have shape (N+1, 3) = (%d, 3), got %s' % (N + 1, x_ref.shape))
+        if not np.all(np.isfinite(x_ref)):
+            raise ValueError('x_ref must be finite')
+        if obstacles is None:
+            obstacles = []
+        rows = self._obstacle_rows(obstacles)
+        if rows is not None:
+            return state, x_ref, rows
+        # Something is wrong with an obstacle: find it and name it.
+        rows = np.zeros((len(obstacles), OBSTACLE_FIELDS))
+        for i, ob in enumerate(obstacles):
+            for name in ('x', 'y', 'vx', 'vy', 'radius'):
+                value = getattr(ob, name, None)
+                if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
+                                                                      np.floating)) \
+                        or not math.isfinite(value):
+                    raise ValueError('obstacles[%d].%s must be a finite number, got %r' % (
+                        i, name, value))
+            if ob.radius < 0:
+                raise ValueError('obstacles[%d].radius must be >= 0, got %r' % (i, ob.radius))
+            rows[i] = (ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0)
+        return state, x_ref, rows
+
+    @staticmethod
+    def _obstacle_rows(obstacles):
+        """Rows (x, y, vx, vy, radius, 1) of valid obstacles in one pass, or None if any field is
+        not a finite number (bools included) or a radius is negative (then _check_inputs names it)."""
+        try:
+            values = [(ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0) for ob in obstacles]
+        except AttributeError:
+            return None
+        if bool in {type(v) for row in values for v in row}:
+            return None
+        try:
+            rows = np.array(values, dtype=float).reshape(len(values), OBSTACLE_FIELDS)
+        except (TypeError, ValueError):
+            return None
+        if not np.all(np.isfinite(rows)) or np.any(rows[:, 4] < 0):
+            return None
+        return rows
+
+    def _slots(self, state, rows):
+        """Obstacle slot rows (max_obstacles, 6) and, per given obstacle, its slot or -1. With more
+        obstacles than slots, the ones with the smallest barrier value now take the slots."""
+        s = self._settings
+        M = s.max_obstacles
+        slot_rows = np.zeros((M, OBSTACLE_FIELDS))
+        slot_rows[:, 0:2] = 1.0e3  # switched off, and far away so linearisations stay benign
+        slot_of = np.full(rows.shape[0], -1, dtype=int)
+        if s.controller == 'mpc' or rows.shape[0] == 0 or M == 0:
+            return slot_rows, slot_of
+        if rows.shape[0] <= M:
+            slot_rows[:rows.shape[0]] = rows
+            return slot_rows, np.arange(rows.shape[0])
+        order = np.arange(rows.shape[0])
+        if rows.shape[0] > M:
+            h_now = barrier(state[None, :2], rows[:, :2], s.robot_radius + s.d_safe + rows[:, 4])
+            order = np.argsort(h_now)[:M]
+            if not self._obstacles_warned:
+                LOG.warning('MPC-DCBF: %d obstacles but only %d slots (max_obstacles); the %d '
+                            'nearest are constrained', rows.shape[0], M, M)
+                self._obstacles_warned = True
+        for slot, i in enumerate(order):
+            slot_rows[slot] = rows[i]
+            slot_of[i] = slot
+        return slot_rows, slot_of
+
+    # -- the step -------------------------------------------------------------------------------
+
+    def step(self, state, x_ref, obstacles=()):
+        """One MPC step from state (3,) tracking x_ref (N+1, 3) among obstacles."""
+        t_start = time.perf_counter()
+        cpu_start = time.process_time()
+        s = self._settings
+        N, K, M = s.N, s.horizon_cbf, s.max_obstacles
+        state, x_ref, rows = self._check_inputs(state, x_ref, obstacles)
+        x_ref = x_ref.copy()
+        heading = x_ref[:, 2]
+        if heading[0] == heading[-1] and np.all(heading == heading[0]):
+            # Constant reference heading (a set-point): unwrap_relative reduces to one scalar.
+            heading[:] = state[2] + _wrap_scalar(heading[0] - state[2])
+        else:
+            heading[:] = unwrap_relative(heading, state[2])
+        slot_rows, slot_of = self._slots(state, rows)
+        gamma_eff = 1.0 if s.controller == 'mpc-dc' else s.gamma
+        inflation = s.robot_radius + s.d_safe
+        p = self._parameters(state, x_ref, slot_rows, gamma_eff)
+        if self._prev_U is not None:
+            U_guess = np.concatenate([self._prev_U[1:], self._prev_U[-1:]])
+        else:
+            U_guess = self._cold_guess(state, x_ref)
+        if self._prev_decay is not None:
+            w_guess = self._prev_decay
+        else:
+            w_guess = np.ones((K, M))
+        sol = self._backend.solve(p, state, slot_rows, gamma_eff, s, U_guess, w_guess)
+
+        fallback = None
+        h_slots = None
+        if sol.success:
+            U, decay, arena_slack = sol.U, sol.decay, sol.arena_slack
+            if sol.X is not None:
+                X, r_slots, h_slots = sol.X, sol.residual, sol.barrier
+            else:
+                X = rollout(state, U, s.Ts)
+                r_slots = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K, decay)
+            status = sol.status
+            self._prev_U, self._prev_decay = U.copy(), (None if decay is None else decay.copy())
+            self._fallback_shifts = 0
+        else:
+            U, X, r_slots, fallback = self._fallback(state, slot_rows, gamma_eff)
+            decay, arena_slack = None, 0.0
+            status = '%s; fallback %s' % (sol.status, fallback)
+            LOG.warning('MPC-DCBF solver failed (%s): using fallback %s', sol.status, fallback)
+
+        # Per given obstacle: barrier along the plan, residuals, slack needed, activity.
+        n_obs = rows.shape[0]
+        slotted = slot_of >= 0
+        in_order = n_obs <= M and bool(np.all(slotted))  # obstacle i in slot i (see _slots)
+        if h_slots is not None and in_order:
+            h = h_slots[:, :n_obs]  # the back-end already evaluated them along this plan
+        elif h_slots is not None and np.all(slotted):
+            h = h_slots[:, slot_of]
+        elif n_obs:
+            h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], s.Ts)
+        else:
+            h = np.zeros((N + 1, 0))
+        if in_order and n_obs and s.controller != 'mpc' and np.all(np.isfinite(r_slots[:, :n_obs])):
+            # Every given obstacle is constrained (all residuals finite): the general
+            # expressions below reduce to one column minimum.
+            residual = r_slots[:, :n_obs].copy()
+            worst = residual.min(axis=0)
+            slack = np.where(-worst > s.cbf_tolerance, -worst, 0.0)
+            active = (worst <= s.active_tolerance) | (slack > 0)
+        else:
+            residual = np.full((K, n_obs), np.inf)
+            residual[:, slotted] = r_slots[:, slot_of[slotted]]
+            finite = np.isfinite(residual)
+            needed = np.where(finite, -residual, 0.0)
+            slack = np.max(needed, axis=0, initial=0.0) if n_obs else np.zeros(0)
+            slack = np.where(slack > s.cbf_tolerance, slack, 0.0)
+            active = (np.any(finite & (residual <= s.active_tolerance), axis=0) if n_obs
+                      else np.zeros(0, dtype=bool))
+            active = active | (slack > 0)
+        if fallback is None and getattr(sol, 'tracking_cost', None) is not None:
+            # The back-end evaluated the tracking part on this plan; add the relaxation terms.
+            cost = sol.tracking_cost + relaxation_penalty(s, slack, arena_slack, decay)
+        else:
+            cost = numeric_cost(X, U, x_ref, s, slack, arena_slack, decay)
+        X_out = X.copy()
+        X_out[:, 2] = wrap_angle(X_out[:, 2])
+        decay_out = None
+        if decay is not None:
+            decay_out = np.ones((K, n_obs))
+            for i in range(n_obs):
+                if slot_of[i] >= 0:
+                    decay_out[:, i] = decay[:, slot_of[i]]
+        return StepResult(
+            u=U[0].copy(), X=X_out, U=U.copy(), cost=cost, slack=slack,
+            max_slack=float(np.max(slack, initial=0.0)), h=h,
+            min_barrier=float(np.min(h)) if h.size else math.inf, active=active,
+            num_active=int(np.sum(active)), success=bool(sol.success), status=status,
+            solve_time=time.perf_counter() - t_start, cpu_time=time.process_time() - cpu_start,
+            fallback=fallback, solver=s.solver,
+            iterations=int(sol.iterations), solver_time=float(sol.solver_time), decay=decay_out,
+            dcbf_residual=residual)
+
+    def _cold_guess(self, state, x_ref):
+        """Initial plan without a previous one: a saturated proportional controller towards the
+        reference, rolled out on the model (obstacles ignored; the SCP iterations handle them).
+        Much closer to the optimum than standing still, so the first solve needs few iterations."""
+        s = self._settings
+        U = np.zeros((s.N, 3))
+        x = state.copy()
+        gain = 1.0 / max(s.Ts, 0.5)  # [1/s]: reach the reference in about 0.5 s if unsaturated
+        for k in range(s.N):
+            err = x_ref[min(k + 1, s.N)] - x
+            c, sn = math.cos(x[2]), math.sin(x[2])
+            vx, vy = gain * err[0], gain * err[1]
+            u = np.array([c * vx + sn * vy, -sn * vx + c * vy, gain * err[2]])
+            u[:2] = np.clip(u[:2], -s.v_max, s.v_max)
+            u[2] = np.clip(u[2], -s.omega_max, s.omega_max)
+            U[k] = u
+            x = x + s.Ts * np.array([c * u[0] - sn * u[1], sn * u[0] + c * u[1], u[2]])
+        return U
+
+    def _fallback(self, state, slot_rows, gamma_eff):
+        """Shifted previous plan while it satisfies the nonlinear D-CBF and the arena from the
+        current state; else a stop, or, where standing still would violate the barrier (an obstacle
+        closing in, or already inside the safety circle), the one-step input that best restores it."""
+        s = self._settings
+        N, K = s.N, s.horizon_cbf
+        inflation = s.robot_radius + s.d_safe
+        tol = s.cbf_tolerance
+        if self._prev_U is not None and self._fallback_shifts < N - 1:
+            U = np.vstack([self._prev_U[1:], np.zeros((1, 3))])
+            X = rollout(state, U, s.Ts)
+            r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K)
+            xmin, xmax, ymin, ymax = s.arena
+            in_arena = np.all((X[1:, 0] >= xmin - 1e-9) & (X[1:, 0] <= xmax + 1e-9) &
+                              (X[1:, 1] >= ymin - 1e-9) & (X[1:, 1] <= ymax + 1e-9))
+            if np.all(r >= -tol) and in_arena:
+                self._prev_U = U
+                self._fallback_shifts += 1
+                return U, X, r, 'shifted-plan'
+        self._prev_U, self._prev_decay, self._fallback_shifts = None, None, 0
+        self._backend.reset()
+        candidates = [np.zeros(3)]
+        enabled = slot_rows[:, 5] > 0.5
+        for row in slot_rows[enabled]:
+            away = state[:2] - row[:2]
+            norm = np.linalg.norm(away)
+            if norm > 1e-9:
+                world = away / norm * s.v_max
+                c, sn = math.cos(state[2]), math.sin(state[2])
+                candidates.append(np.array([c * world[0] + sn * world[1],
+                                            -sn * world[0] + c * world[1], 0.0]))
+        best_U, best_X, best_r, best_score = None, None, None, -math.inf
+        for u in candidates:
+            U = np.zeros((N, 3))
+            U[0] = np.clip(u, -s.v_max, s.v_max)
+            X = rollout(state, U, s.Ts)
+            r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K)
+            score = float(np.min(r[0])) if r.size else math.inf
+            if score >= -tol:
+                return U, X, r, 'stop'  # the zero input comes first: stop whenever it is safe
+            if score > best_score:
+                best_U, best_X, best_r, best_score = U, X, r, score
+        return best_U, best_X, best_r, 'stop'
+
+
+
+
+def _wrap_scalar(angle):
+    """model.wrap_angle for one float (Python's % on floats is numpy's mod: same result)."""
+    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
+    return wrapped + 2.0 * math.pi if wrapped <= -math.pi else wrapped
+
+
+__all__ = ['StepResult', 'MpcController']

@@ -1,0 +1,111 @@
+"""Reference back-end: the full nonlinear MPC-DCBF problem (paper eq. 5-9 and 15) solved by IPOPT.
+
+Multiple shooting: states and inputs are decision variables, eq. 3 is an equality constraint, the
+D-CBF inequalities are the exact nonlinear ones. Built once with nlpsol; everything that may change
+between steps is in the parameter vector or the variable bounds. Warm-started from the shifted
+previous solution (primal and dual).
+"""
+import time
+
+import casadi as ca
+import numpy as np
+
+from mecanum_nav.model import rollout
+from mecanum_nav.controller.backend import (BackendBase, BackendSolution, relaxation_cost, symbolic_barrier,
+                      symbolic_step, tracking_cost)
+
+
+class NlpBackend(BackendBase):
+    """IPOPT on the exact nonlinear problem for fixed N, Ts, slots and relaxation."""
+
+    def __init__(self, settings, num_slots):
+        BackendBase.__init__(self, settings, num_slots)
+        self._build(settings)
+
+    def _build(self, settings):
+        N, M, K, Ts = self.N, self.M, self.K, self.Ts
+        p = ca.SX.sym('p', self.layout.size)
+        parts = self.layout.split(p)
+        self.n_x = 3 * (N + 1)
+        self.n_u = 3 * N
+        self.n_z = self.n_x + self.n_u + 2 * M + 1 + (K * M if self.decay else 0)
+        z = ca.SX.sym('z', self.n_z)
+        X = [z[3 * k:3 * k + 3] for k in range(N + 1)]
+        U = [z[self.n_x + 3 * k:self.n_x + 3 * k + 3] for k in range(N)]
+        o = self.n_x + self.n_u
+        slack = z[o:o + 2 * M]  # per slot: slack of k = 0, then of k >= 1
+        arena_slack = z[o + 2 * M]
+        decay = z[o + 2 * M + 1:] if self.decay else None
+
+        equalities = [X[0] - parts['x0']]
+        for k in range(N):
+            equalities.append(X[k + 1] - symbolic_step(X[k], U[k], Ts))
+        inequalities = []
+        gamma, inflation = parts['gamma'], parts['inflation']
+        for j in range(M):
+            obstacle = parts['obstacles'][j, :]
+            h = [symbolic_barrier(X[k][0], X[k][1], obstacle, k, Ts, inflation)
+                 for k in range(K + 1)]
+            for k in range(K):
+                w = decay[k * M + j] if self.decay else 1
+                inequalities.append(obstacle[5] * (h[k + 1] - w * (1 - gamma) * h[k])
+                                    + slack[j if k == 0 else M + j])
+        xmin, xmax, ymin, ymax = (parts['arena'][i] for i in range(4))
+        for k in range(1, N + 1):
+            inequalities += [X[k][0] - xmin + arena_slack, xmax - X[k][0] + arena_slack,
+                             X[k][1] - ymin + arena_slack, ymax - X[k][1] + arena_slack]
+        g = ca.vertcat(*(equalities + inequalities))
+        self.n_eq = 3 * (N + 1)
+        self.n_g = g.shape[0]
+        f = tracking_cost(X, U, parts, N) + relaxation_cost(slack, arena_slack, decay, parts)
+        ipopt = {'print_level': 0, 'sb': 'yes', 'tol': 1e-8, 'constr_viol_tol': 1e-8,
+                 'max_iter': int(settings.solver_max_iter) if settings.solver_max_iter else 500,
+                 'warm_start_init_point': 'yes', 'warm_start_bound_push': 1e-9,
+                 'warm_start_mult_bound_push': 1e-9, 'mu_strategy': 'adaptive'}
+        if settings.solver_time_limit is not None:
+            ipopt['max_wall_time'] = float(settings.solver_time_limit)
+        self._solver = ca.nlpsol('mpc_dcbf_nlp', 'ipopt', {'x': z, 'p': p, 'f': f, 'g': g},
+                                 {'ipopt': ipopt, 'print_time': False, 'error_on_fail': False})
+        self._lbg = np.concatenate([np.zeros(self.n_eq), np.zeros(self.n_g - self.n_eq)])
+        self._ubg = np.concatenate([np.zeros(self.n_eq), np.full(self.n_g - self.n_eq, np.inf)])
+        self.reset()
+
+    def reset(self):
+        self._lam_x = np.zeros(self.n_z)
+        self._lam_g = np.zeros(self.n_g)
+
+    def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess):
+        N, M, K = self.N, self.M, self.K
+        lbz = np.full(self.n_z, -np.inf)
+        ubz = np.full(self.n_z, np.inf)
+        umax = np.tile([settings.v_max, settings.v_max, settings.omega_max], N)
+        lbz[self.n_x:self.n_x + self.n_u], ubz[self.n_x:self.n_x + self.n_u] = -umax, umax
+        lbz[self.n_x + self.n_u:] = 0.0
+        U_guess = np.clip(np.asarray(U_guess, dtype=float).reshape(N, 3), -umax.reshape(N, 3),
+                          umax.reshape(N, 3))
+        z0 = np.zeros(self.n_z)
+        z0[:self.n_x] = rollout(x0, U_guess, self.Ts).reshape(-1)
+        z0[self.n_x:self.n_x + self.n_u] = U_guess.reshape(-1)
+        if self.decay:
+            z0[self.n_x + self.n_u + 2 * M + 1:] = np.maximum(np.asarray(w_guess).reshape(-1), 0.0)
+        t0 = time.perf_counter()
+        sol = self._solver(x0=z0, p=p, lbx=lbz, ubx=ubz, lbg=self._lbg, ubg=self._ubg,
+                           lam_x0=self._lam_x, lam_g0=self._lam_g)
+        solver_time = time.perf_counter() - t0
+        stats = self._solver.stats()
+        status = str(stats.get('return_status', 'unknown'))
+        iterations = int(stats.get('iter_count', 0))
+        z = np.asarray(sol['x']).reshape(-1)
+        if not stats.get('success', False) or not np.all(np.isfinite(z)):
+            self.reset()
+            return BackendSolution(None, None, None, 0.0, False, 'IPOPT: %s' % status, iterations,
+                                   solver_time)
+        self._lam_x = np.asarray(sol['lam_x']).reshape(-1)
+        self._lam_g = np.asarray(sol['lam_g']).reshape(-1)
+        o = self.n_x + self.n_u
+        # IPOPT relaxes bounds by ~1e-8; the applied input must respect them exactly.
+        U = np.clip(z[self.n_x:o], -umax, umax).reshape(N, 3)
+        slack = np.maximum(np.maximum(z[o:o + M], z[o + M:o + 2 * M]), 0.0)
+        decay = z[o + 2 * M + 1:].reshape(K, M) if self.decay else None
+        return BackendSolution(U, slack, decay, max(float(z[o + 2 * M]), 0.0), True, status,
+                               iterations, solver_time)

@@ -1,0 +1,204 @@
+"""Settings of the MPC-DCBF controller: every weight, limit and structural choice in one dataclass,
+validated once (ControllerSettings.validate) before a problem is built. Imports no CasADi, so
+scenario files and parameter readers can use it without loading the solvers."""
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Optional, Tuple
+
+import numpy as np
+
+CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
+RELAXATIONS = ('slack', 'decay')
+DEFAULT_SOLVER = 'qpoases'
+QP_SOLVERS = ('qpoases', 'daqp')   # SCP-QP back-end (controller/qp.py)
+NLP_SOLVERS = ('ipopt',)          # NLP reference back-end (controller/nlp.py)
+SOLVERS = QP_SOLVERS + NLP_SOLVERS
+# Fields whose change needs a new CasADi problem; every other field is a parameter of the built one.
+STRUCTURAL_FIELDS = ('Ts', 'N', 'cbf_horizon', 'max_obstacles', 'solver', 'relaxation',
+                     'solver_max_iter', 'solver_time_limit')
+
+def _as_vector(value, n, name, positive=False, nonnegative=False):
+    arr = np.asarray(value, dtype=float).reshape(-1) if np.ndim(value) else None
+    if arr is None or arr.shape != (n,):
+        raise ValueError('%s must be %d numbers, got %r' % (name, n, value))
+    if not np.all(np.isfinite(arr)):
+        raise ValueError('%s must be finite, got %r' % (name, value))
+    if positive and np.any(arr <= 0):
+        raise ValueError('%s must be > 0, got %r' % (name, value))
+    if nonnegative and np.any(arr < 0):
+        raise ValueError('%s must be >= 0, got %r' % (name, value))
+    return tuple(float(v) for v in arr)
+
+
+def _check_number(name, value, low=None, high=None, low_open=False, integer=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError('%s must be a number, got %r' % (name, value))
+    if integer and int(value) != value:
+        raise ValueError('%s must be an integer, got %r' % (name, value))
+    if not math.isfinite(value):
+        raise ValueError('%s must be finite, got %r' % (name, value))
+    if low is not None and (value <= low if low_open else value < low):
+        raise ValueError('%s = %r out of range: must be %s %r%s' % (
+            name, value, '>' if low_open else '>=', low,
+            '' if high is None else ' and <= %r' % high))
+    if high is not None and value > high:
+        raise ValueError('%s = %r out of range: must be <= %r' % (name, value, high))
+
+
+@dataclass
+class ControllerSettings:
+    """Every tunable of the MPC-DCBF controller (SI units)."""
+    Ts: float = 0.1
+    """Sampling time of the prediction model and the control loop [s]."""
+    N: int = 20
+    """Prediction horizon [steps]."""
+    cbf_horizon: Optional[int] = None
+    """Number of horizon steps k = 0..cbf_horizon-1 with a D-CBF constraint; None = N."""
+    gamma: float = 0.1
+    """D-CBF decay rate gamma in [0, 1] of h(x_{k+1}) >= (1 - gamma) h(x_k) [-]."""
+    d_safe: float = 0.03
+    """Safety distance added to the robot and obstacle radii [m]."""
+    robot_radius: float = 0.235
+    """Radius of the circle enclosing the robot (half diagonal of 340 x 320 mm) [m]."""
+    v_max: float = 0.26
+    """Bound on |v_long| and |v_lat| [m/s]."""
+    omega_max: float = 1.8
+    """Bound on |omega| [rad/s]."""
+    Q: Tuple[float, float, float] = (1000.0, 900.0, 10.0)
+    """Stage weights on the pose error (x [1/m^2], y [1/m^2], theta [1/rad^2]) (paper Q_tr)."""
+    R: Tuple[float, float, float] = (0.20, 0.20, 0.15)
+    """Stage weights on (v_long, v_lat [s^2/m^2], omega [s^2/rad^2]); from the paper's R_tr, see
+    README (linear velocity weight on both linear components, angular weight on omega)."""
+    Q_terminal: Tuple[float, float, float] = (1000.0, 900.0, 10.0)
+    """Weights on the pose error at the end of the horizon (same units as Q)."""
+    slack_weight: float = 1.0e6
+    """Quadratic weight on each D-CBF slack [1/m^4]."""
+    slack_linear_weight: float = 1.0e6
+    """Linear weight on each D-CBF slack [1/m^2]; large enough to be an exact penalty."""
+    arena_slack_weight: float = 1.0e6
+    """Quadratic and linear weight on the arena-bound slack [1/m^2, 1/m]."""
+    relaxation: str = 'slack'
+    """'slack' (slack only) or 'decay' (slack plus the decay-rate relaxation w_k, CDC 2021)."""
+    P_w: float = 1.0e3
+    """Weight of (w_k - 1)^2 in the decay-rate relaxation [-]."""
+    arena: Tuple[float, float, float, float] = (-0.5, 2.5, -0.5, 2.5)
+    """Bounds on the robot centre (x_min, x_max, y_min, y_max) [m]."""
+    max_obstacles: int = 8
+    """Number of obstacle slots in the built problem (the nearest ones are used) [-]."""
+    controller: str = 'mpc-dcbf'
+    """'mpc-dcbf', 'mpc-dc' (h >= 0, gamma = 1) or 'mpc' (no safety constraint)."""
+    solver: str = DEFAULT_SOLVER
+    """Back-end: a QP solver of the SCP path ('qpoases', 'daqp') or 'ipopt'."""
+    max_iterations: int = 1
+    """SCP iterations (QP solves) per step of the QP back-ends while the inputs still move (1 =
+    real-time iteration: the warm start converges over the steps); a plan violating the nonlinear
+    D-CBF gets up to as many again; at least 2 on a cold start (heuristic initial plan) [-]."""
+    scp_step_tolerance: float = 0.02
+    """SCP stops when no input moved more than this from the linearisation point [m/s, rad/s]."""
+    scp_proximal_weight: float = 1.0
+    """Levenberg-Marquardt damping of the SCP QPs: each input gets the proximal weight
+    rho_i = scp_proximal_weight * H_ii + scp_proximal_floor on (U_i - U_bar_i)^2 (a trust region
+    around the linearisation point; no effect on the converged solution) [-]."""
+    scp_proximal_floor: float = 1.0
+    """Absolute part of the proximal weight [s^2/m^2, s^2/rad^2]."""
+    scp_trust_region_v: float = 0.26
+    """Trust region of one SCP iteration on v_long and v_lat around the linearisation point [m/s]."""
+    scp_trust_region_omega: float = 0.2
+    """Trust region of one SCP iteration on omega around the linearisation point [rad/s]."""
+    cbf_tolerance: float = 1.0e-4
+    """Nonlinear D-CBF violation tolerated on the returned plan beyond k = 0 (SCP linearisation
+    error; 1e-4 m^2 is 0.15 mm at the safety circle); smaller slack reads 0 [m^2]."""
+    active_tolerance: float = 1.0e-4
+    """A D-CBF constraint within this of equality counts as active [m^2]."""
+    solver_max_iter: Optional[int] = None
+    """Iteration limit passed to the solver (None = solver default; IPOPT 500) [-]."""
+    solver_time_limit: Optional[float] = None
+    """Wall-time limit of one IPOPT solve (None = none) [s]."""
+
+    def __post_init__(self):
+        for name in ('Q', 'R', 'Q_terminal', 'arena'):
+            value = getattr(self, name)
+            if isinstance(value, (list, np.ndarray)):
+                setattr(self, name, tuple(float(v) for v in np.asarray(value).reshape(-1)))
+
+    def validate(self):
+        """Raise ValueError naming the first inconsistent field; return self."""
+        _check_number('Ts', self.Ts, 0.0, 10.0, low_open=True)
+        _check_number('N', self.N, 1, 500, integer=True)
+        if self.cbf_horizon is not None:
+            _check_number('cbf_horizon', self.cbf_horizon, 1, self.N, integer=True)
+        _check_number('gamma', self.gamma, 0.0, 1.0)
+        _check_number('d_safe', self.d_safe, 0.0)
+        _check_number('robot_radius', self.robot_radius, 0.0)
+        _check_number('v_max', self.v_max, 0.0, low_open=True)
+        _check_number('omega_max', self.omega_max, 0.0, low_open=True)
+        self.Q = _as_vector(self.Q, 3, 'Q', nonnegative=True)
+        self.R = _as_vector(self.R, 3, 'R', positive=True)
+        self.Q_terminal = _as_vector(self.Q_terminal, 3, 'Q_terminal', nonnegative=True)
+        for name in ('slack_weight', 'slack_linear_weight', 'arena_slack_weight', 'P_w'):
+            _check_number(name, getattr(self, name), 0.0, low_open=True)
+        if self.relaxation not in RELAXATIONS:
+            raise ValueError('relaxation must be one of %s, got %r' % (RELAXATIONS, self.relaxation))
+        self.arena = _as_vector(self.arena, 4, 'arena')
+        if not (self.arena[0] < self.arena[1] and self.arena[2] < self.arena[3]):
+            raise ValueError('arena must be (x_min, x_max, y_min, y_max) with x_min < x_max and '
+                             'y_min < y_max, got %r' % (self.arena,))
+        _check_number('max_obstacles', self.max_obstacles, 0, 64, integer=True)
+        if self.controller not in CONTROLLERS:
+            raise ValueError('controller must be one of %s, got %r' % (CONTROLLERS, self.controller))
+        if self.solver not in SOLVERS:
+            raise ValueError('solver must be one of %s, got %r' % (SOLVERS, self.solver))
+        _check_number('max_iterations', self.max_iterations, 1, 50, integer=True)
+        _check_number('scp_step_tolerance', self.scp_step_tolerance, 0.0, low_open=True)
+        _check_number('scp_proximal_weight', self.scp_proximal_weight, 0.0)
+        _check_number('scp_proximal_floor', self.scp_proximal_floor, 0.0)
+        _check_number('scp_trust_region_v', self.scp_trust_region_v, 0.0, low_open=True)
+        _check_number('scp_trust_region_omega', self.scp_trust_region_omega, 0.0, low_open=True)
+        _check_number('cbf_tolerance', self.cbf_tolerance, 0.0, low_open=True)
+        _check_number('active_tolerance', self.active_tolerance, 0.0)
+        if self.solver_max_iter is not None:
+            _check_number('solver_max_iter', self.solver_max_iter, 1, integer=True)
+        if self.solver_time_limit is not None:
+            _check_number('solver_time_limit', self.solver_time_limit, 0.0, low_open=True)
+        self.N = int(self.N)
+        self.max_obstacles = int(self.max_obstacles)
+        return self
+
+    @property
+    def horizon_cbf(self):
+        """The CBF horizon with None resolved to N [steps]."""
+        return self.N if self.cbf_horizon is None else int(self.cbf_horizon)
+
+    @classmethod
+    def from_dict(cls, d):
+        """Settings from a mapping (e.g. YAML); unknown keys raise ValueError naming them."""
+        if d is None:
+            d = {}
+        if not isinstance(d, dict):
+            raise ValueError('controller settings must be a mapping, got %r' % (d,))
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError('unknown controller setting(s) %s; known: %s' % (unknown, sorted(known)))
+        return cls(**d).validate()
+
+    def to_dict(self):
+        """Plain-Python dictionary (lists for vectors), the inverse of from_dict."""
+        out = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = list(value) if isinstance(value, tuple) else value
+        return out
+
+    def replace(self, **changes):
+        """A validated copy with some fields changed."""
+        known = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ValueError('unknown controller setting(s) %s' % unknown)
+        return dataclasses.replace(self, **changes).validate()
+
+
+__all__ = ['ControllerSettings', 'CONTROLLERS', 'RELAXATIONS', 'DEFAULT_SOLVER', 'QP_SOLVERS',
+           'NLP_SOLVERS', 'SOLVERS', 'STRUCTURAL_FIELDS']

@@ -1,0 +1,236 @@
+"""Benchmark of the MPC-DCBF solver back-ends (`make bench`, `rosrun mecanum_nav bench`).
+
+For every horizon N, obstacle count M and back-end, one closed loop on the exact kinematics: a
+set-point task (0, 0, 0) -> (2, 2, 0) in the 3 x 3 m arena among a fixed, seeded mix of static and
+moving obstacles (the first M of one list of 8). Per configuration: per-step time of the whole
+MpcController.step() call (mean, p50, p95, max in ms), steps over the 50 ms deadline, closed-loop
+minimum physical clearance (centre distance minus both radii) and whether the goal was reached
+(position error <= 2 cm, heading error <= 2 deg). Prints a table and writes a JSON list with
+fields solver, N, M, mean_ms, p50_ms, p95_ms, max_ms, deadline_misses, min_clearance_m, reached
+(plus the same percentiles in process CPU time, cpu_p50_ms, cpu_p95_ms, cpu_max_ms, which other
+load on the machine inflates less; steps, fallbacks, mean_iterations, time_to_goal_s).
+"""
+import argparse
+import gc
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+from mecanum_nav.controller.backend import available_solvers
+
+from mecanum_nav.controller.mpc import MpcController
+
+from mecanum_nav.controller.settings import ControllerSettings
+
+from mecanum_nav.obstacles import ObstacleState
+from mecanum_nav.model import angle_difference, step_kinematics
+
+START = np.array([0.0, 0.0, 0.0])
+GOAL = np.array([2.0, 2.0, 0.0])
+DEADLINE_S = 0.05
+SEED = 20240611
+GOAL_TOLERANCE_M = 0.02
+GOAL_TOLERANCE_RAD = math.radians(2.0)
+
+
+def bench_obstacles(seed=SEED, count=8):
+    """The fixed obstacle list: even indices static near the start-goal diagonal, odd ones moving
+    across it at 0.05-0.12 m/s. Each obstacle's safety circle leaves the start and goal free."""
+    rng = np.random.default_rng(seed)
+    inflation = 0.235 + 0.03
+    obstacles = []
+    while len(obstacles) < count:
+        i = len(obstacles)
+        radius = float(rng.uniform(0.05, 0.10))
+        if i % 2 == 0:
+            s = rng.uniform(0.3, 0.75)
+            offset = rng.uniform(-0.25, 0.25)
+            x, y = 2.0 * s - offset / math.sqrt(2), 2.0 * s + offset / math.sqrt(2)
+            vx = vy = 0.0
+        else:
+            s = rng.uniform(0.25, 0.75)
+            cx, cy = 2.0 * s, 2.0 * s
+            speed = rng.uniform(0.05, 0.12)
+            direction = rng.choice([-1.0, 1.0])
+            # Starts 0.8 m off the diagonal and crosses it perpendicularly after ~7-16 s.
+            nx, ny = direction / math.sqrt(2), -direction / math.sqrt(2)
+            x, y = cx - 0.8 * nx, cy - 0.8 * ny
+            vx, vy = speed * nx, speed * ny
+        clear = True
+        for p in (START[:2], GOAL[:2]):
+            if math.hypot(x - p[0], y - p[1]) < inflation + radius + 0.15:
+                clear = False
+        for o in obstacles:
+            if o.is_static and vx == 0.0 and math.hypot(x - o.x, y - o.y) < o.radius + radius + 0.1:
+                clear = False
+        if clear:
+            obstacles.append(ObstacleState(x, y, vx, vy, radius, id=10 + i, is_static=(vx == 0.0)))
+    return obstacles
+
+
+def obstacles_at(obstacles, t):
+    return [ObstacleState(o.x + o.vx * t, o.y + o.vy * t, o.vx, o.vy, o.radius, o.id, o.is_static)
+            for o in obstacles]
+
+
+def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
+    """One closed loop; returns the result row (dict)."""
+    overrides = dict(settings_overrides or {})
+    settings = ControllerSettings(solver=solver, N=N, max_obstacles=max(M, 1), **overrides)
+    controller = MpcController(settings)
+    all_obstacles = bench_obstacles(seed)[:M]
+    x = START.copy()
+    times, cpu_times, iterations, fallbacks = [], [], [], 0
+    min_clearance = math.inf
+    time_to_goal = None
+    gc.collect()
+    for i in range(steps):
+        t = i * settings.Ts
+        obs = obstacles_at(all_obstacles, t)
+        for o in obs:
+            min_clearance = min(min_clearance, math.hypot(x[0] - o.x, x[1] - o.y)
+                                - settings.robot_radius - o.radius)
+        x_ref = np.tile(GOAL, (N + 1, 1))
+        res = controller.step(x, x_ref, obs)
+        times.append(res.solve_time)
+        cpu_times.append(res.cpu_time)
+        iterations.append(res.iterations)
+        fallbacks += res.fallback is not None
+        x = step_kinematics(x, res.u, settings.Ts)
+        at_goal = (np.linalg.norm(x[:2] - GOAL[:2]) <= GOAL_TOLERANCE_M and
+                   abs(angle_difference(x[2], GOAL[2])) <= GOAL_TOLERANCE_RAD)
+        if at_goal and time_to_goal is None:
+            time_to_goal = (i + 1) * settings.Ts
+        if at_goal and np.linalg.norm(res.u) < 1e-3:
+            break  # parked: the rest of the run would only repeat trivial solves
+    for o in obstacles_at(all_obstacles, len(times) * settings.Ts):
+        min_clearance = min(min_clearance, math.hypot(x[0] - o.x, x[1] - o.y)
+                            - settings.robot_radius - o.radius)
+    ms = 1e3 * np.asarray(times)
+    reached = bool(np.linalg.norm(x[:2] - GOAL[:2]) <= GOAL_TOLERANCE_M and
+                   abs(angle_difference(x[2], GOAL[2])) <= GOAL_TOLERANCE_RAD)
+    return {'solver': solver, 'N': N, 'M': M,
+            'mean_ms': round(float(np.mean(ms)), 4), 'p50_ms': round(float(np.percentile(ms, 50)), 4),
+            'p95_ms': round(float(np.percentile(ms, 95)), 4), 'max_ms': round(float(np.max(ms)), 4),
+            'deadline_misses': int(np.sum(ms > 1e3 * DEADLINE_S)),
+            'min_clearance_m': round(float(min_clearance), 5), 'reached': reached,
+            'cpu_p50_ms': round(float(np.percentile(1e3 * np.asarray(cpu_times), 50)), 4),
+            'cpu_p95_ms': round(float(np.percentile(1e3 * np.asarray(cpu_times), 95)), 4),
+            'cpu_max_ms': round(float(np.max(1e3 * np.asarray(cpu_times))), 4),
+            'steps': len(times), 'fallbacks': int(fallbacks),
+            'mean_iterations': round(float(np.mean(iterations)), 3),
+            'time_to_goal_s': time_to_goal}
+
+
+def format_table(rows):
+    head = ('solver', 'N', 'M', 'mean_ms', 'p50_ms', 'p95_ms', 'max_ms', 'misses', 'clear_m',
+            'reached', 'cpu_p50', 'cpu_p95', 'cpu_max', 'steps', 'fallb', 'iters')
+    lines = ['%-8s %3s %2s %8s %8s %8s %8s %6s %8s %7s %8s %8s %8s %5s %5s %6s' % head]
+    for r in rows:
+        lines.append('%-8s %3d %2d %8.3f %8.3f %8.3f %8.3f %6d %8.4f %7s %8.3f %8.3f %8.3f %5d %5d %6.2f'
+                     % (r['solver'], r['N'], r['M'], r['mean_ms'], r['p50_ms'], r['p95_ms'],
+                        r['max_ms'], r['deadline_misses'], r['min_clearance_m'],
+                        'yes' if r['reached'] else 'no', r['cpu_p50_ms'], r['cpu_p95_ms'],
+                        r['cpu_max_ms'], r['steps'], r['fallbacks'], r['mean_iterations']))
+    return '\n'.join(lines)
+
+
+def markdown_table(rows):
+    """The result rows as a Markdown table (for the README)."""
+    lines = ['| solver | N | M | mean ms | p50 ms | p95 ms | max ms | misses > 50 ms | min clearance m '
+             '| reached | CPU p50 ms | CPU max ms | QPs/step |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+    for r in rows:
+        lines.append('| %s | %d | %d | %.2f | %.2f | %.2f | %.1f | %d | %.4f | %s | %.2f | %.1f | %s |' % (
+            r['solver'], r['N'], r['M'], r['mean_ms'], r['p50_ms'], r['p95_ms'], r['max_ms'],
+            r['deadline_misses'], r['min_clearance_m'], 'yes' if r['reached'] else 'no',
+            r['cpu_p50_ms'], r['cpu_max_ms'],
+            '%.2f' % r['mean_iterations'] if r['solver'] != 'ipopt' else '-'))
+    return '\n'.join(lines)
+
+
+def target_check(rows, production, N=20, M=4):
+    """Lines stating whether the production back-end meets the issue's targets at N, M."""
+    def find(solver):
+        for r in rows:
+            if r['solver'] == solver and r['N'] == N and r['M'] == M:
+                return r
+        return None
+    prod, ref = find(production), find('ipopt')
+    if prod is None:
+        return ['targets: no %s run at N=%d, M=%d' % (production, N, M)]
+    checks = [('p50 <= 1 ms', prod['p50_ms'] <= 1.0), ('p95 <= 3 ms', prod['p95_ms'] <= 3.0),
+              ('max <= 10 ms', prod['max_ms'] <= 10.0),
+              ('no deadline miss', prod['deadline_misses'] == 0)]
+    if ref is not None:
+        speedup = ref['p50_ms'] / max(prod['p50_ms'], 1e-9)
+        checks.append(('>= 10x faster than IPOPT (p50: %.1fx; CPU time p50: %.1fx)' % (
+            speedup, ref['cpu_p50_ms'] / max(prod['cpu_p50_ms'], 1e-9)), speedup >= 10.0))
+        checks.append(('clearance >= IPOPT (%.4f vs %.4f m)' % (
+            prod['min_clearance_m'], ref['min_clearance_m']),
+            prod['min_clearance_m'] >= ref['min_clearance_m'] - 1e-6))
+    return ['targets for %s at N=%d, M=%d:' % (production, N, M)] + [
+        '  [%s] %s' % ('ok' if ok else 'MISSED', text) for text, ok in checks]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--out', default=os.path.join('bench', 'results.json'),
+                        help='JSON output file (default bench/results.json)')
+    parser.add_argument('--solvers', default=None,
+                        help='comma-separated back-ends (default: all available: %s)'
+                        % ','.join(available_solvers()))
+    parser.add_argument('--horizons', default='10,20,40', help='N values (default 10,20,40)')
+    parser.add_argument('--obstacles', default='1,4,8', help='M values (default 1,4,8)')
+    parser.add_argument('--steps', type=int, default=200,
+                        help='closed-loop steps per run (default 200 = 20 s; a run ends early once '
+                        'the robot is parked at the goal)')
+    parser.add_argument('--ipopt-steps', type=int, default=None,
+                        help='steps for IPOPT runs (default: same as --steps)')
+    parser.add_argument('--seed', type=int, default=SEED, help='obstacle seed')
+    parser.add_argument('--markdown', action='store_true', help='also print a Markdown table')
+    args = parser.parse_args(argv)
+    try:
+        solvers = args.solvers.split(',') if args.solvers else available_solvers()
+        horizons = [int(v) for v in args.horizons.split(',')]
+        counts = [int(v) for v in args.obstacles.split(',')]
+    except ValueError as exc:
+        parser.error(str(exc))
+    unknown = [s for s in solvers if s not in available_solvers()]
+    if unknown:
+        parser.error('unknown solver(s) %s; available: %s' % (unknown, available_solvers()))
+    rows = []
+    t0 = time.time()
+    for N in horizons:
+        for M in counts:
+            for solver in solvers:
+                steps = args.ipopt_steps if (solver == 'ipopt' and args.ipopt_steps) else args.steps
+                row = run_case(solver, N, M, steps, seed=args.seed)
+                rows.append(row)
+                print('  %-8s N=%-3d M=%d  p50 %8.3f ms  max %8.3f ms  clearance %.4f m  %s'
+                      '  (%.0f s elapsed)' % (solver, N, M, row['p50_ms'], row['max_ms'],
+                                             row['min_clearance_m'],
+                                             'reached' if row['reached'] else 'NOT reached',
+                                             time.time() - t0), flush=True)
+    print()
+    print(format_table(rows))
+    print()
+    print('\n'.join(target_check(rows, solvers[0])))
+    if args.markdown:
+        print()
+        print(markdown_table(rows))
+    out_dir = os.path.dirname(os.path.abspath(args.out))
+    os.makedirs(out_dir, exist_ok=True)
+    with open(args.out, 'w') as f:
+        json.dump(rows, f, indent=1)
+    print('wrote %s (%d runs, %.0f s)' % (args.out, len(rows), time.time() - t0))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,165 @@
+"""The ``simulate`` tool: run a scenario offline in closed loop and write the paper's figures and metrics.
+
+    rosrun mecanum_nav simulate SCENARIO [--controller mpc-dcbf|mpc-dc|mpc] [--solver NAME]
+                                [--out DIR] [--seed S] [--noise-m STD] [--lag-s TAU] [--compare]
+
+SCENARIO is a shipped name (``rosrun mecanum_nav simulate --list``) or a YAML path. With
+``--compare`` the scenario runs once per controller (MPC-DCBF, MPC-DC, unconstrained MPC) and a
+Markdown table like the paper's Table III is written next to the three reports.
+"""
+import argparse
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+
+CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
+
+
+def _parse_args(argv):
+    parser = argparse.ArgumentParser(
+        prog='simulate', description='Offline closed-loop simulation of an MPC-DCBF scenario.')
+    parser.add_argument('scenario', nargs='?', help='shipped scenario name or path to a YAML file')
+    parser.add_argument('--controller', choices=CONTROLLERS,
+                        help="safety formulation (default: the scenario's, normally mpc-dcbf)")
+    parser.add_argument('--solver', help="solver back-end (default: the scenario's); one of "
+                                         "mecanum_nav.controller.backend.available_solvers()")
+    parser.add_argument('--out', help='output directory (default: ./sim_results/<scenario>)')
+    parser.add_argument('--seed', type=int, help='noise seed (default: the scenario plant seed)')
+    parser.add_argument('--noise-m', type=float, dest='noise_m',
+                        help='robot position noise standard deviation [m] (default: the scenario\'s)')
+    parser.add_argument('--lag-s', type=float, dest='lag_s',
+                        help='actuator first-order time constant [s] (default: the scenario\'s)')
+    parser.add_argument('--compare', action='store_true',
+                        help='run mpc-dcbf, mpc-dc and mpc and write comparison.md')
+    parser.add_argument('--list', action='store_true', help='list the shipped scenarios and exit')
+    parser.add_argument('--quiet', action='store_true', help='no progress output')
+    args = parser.parse_args(argv)
+    if not args.list and not args.scenario:
+        parser.error('SCENARIO is required (or --list)')
+    if args.compare and args.controller:
+        parser.error('--compare runs every controller; do not combine it with --controller')
+    return args
+
+
+class Progress(object):
+    """One status line on stderr, rewritten in place on a terminal, every 10 % otherwise."""
+
+    def __init__(self, label, stream=None, quiet=False):
+        self.label, self.quiet = label, quiet
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = hasattr(stream, 'isatty') and stream.isatty()
+        self.next_fraction = 0.0
+        self.min_clearance = math.inf
+        self.last_print = 0.0
+
+    def __call__(self, t, t_end, result, pose):
+        if self.quiet:
+            return
+        fraction = min(t / t_end, 1.0) if t_end > 0 else 1.0
+        now = time.monotonic()
+        if self.tty and now - self.last_print < 0.1 and fraction < 1.0:
+            return
+        if not self.tty and fraction < self.next_fraction:
+            return
+        self.next_fraction = fraction + 0.1
+        self.last_print = now
+        line = ('%s %3.0f%%  t = %5.1f / %.1f s  pose (%.2f, %.2f, %.2f)  solve %.1f ms%s'
+                % (self.label, 100.0 * fraction, t, t_end, pose[0], pose[1], pose[2],
+                   1e3 * result.solve_time, '' if result.success else '  [%s]' % result.status))
+        self.stream.write(('\r' + line + '   ') if self.tty else line + '\n')
+        self.stream.flush()
+
+    def done(self, metrics):
+        if self.quiet:
+            return
+        if self.tty:
+            self.stream.write('\n')
+        self.stream.write('%s done: reached %s, final error %.3f m / %.2f deg, min clearance %s m, '
+                          'collisions %d, solve p50 %s ms\n'
+                          % (self.label, metrics['reached'], metrics['final_position_error_m'],
+                             metrics['final_heading_error_deg'],
+                             'n/a' if metrics['min_clearance_m'] is None
+                             else '%.3f' % metrics['min_clearance_m'],
+                             metrics['collisions'], metrics['solve_time_p50_ms']))
+        self.stream.flush()
+
+
+def run_one(scenario, out_dir, controller=None, solver=None, plant=None, quiet=False):
+    """Simulate once and write the report; returns the metrics dictionary."""
+    from mecanum_nav.offline.report import write_report
+    from mecanum_nav.offline.simulator import ClosedLoopSimulator
+    overrides = {}
+    if controller:
+        overrides['controller'] = controller
+    if solver:
+        overrides['solver'] = solver
+    simulator = ClosedLoopSimulator(scenario, plant_settings=plant, **overrides)
+    settings = simulator.settings
+    progress = Progress('[%s %s/%s]' % (scenario.name, settings.controller, settings.solver),
+                        quiet=quiet)
+    simulator.progress = progress
+    log = simulator.run()
+    metrics = write_report(log, scenario, out_dir)
+    progress.done(metrics)
+    return metrics
+
+
+def main(argv=None):
+    """Entry point; with argv None (the executable) it exits with the status, else returns it."""
+    status = run(sys.argv[1:] if argv is None else list(argv))
+    if argv is None:
+        sys.exit(status)
+    return status
+
+
+def run(argv):
+    args = _parse_args(argv)
+    from mecanum_nav.offline.report import write_comparison
+    from mecanum_nav.scenario import load_scenario, shipped_scenarios
+    if args.list:
+        for name in shipped_scenarios():
+            print(name)
+        return 0
+    try:
+        scenario = load_scenario(args.scenario)
+        plant = scenario.plant
+        changes = {}
+        if args.seed is not None:
+            changes['seed'] = args.seed
+        if args.noise_m is not None:
+            changes['position_noise_std_m'] = args.noise_m
+        if args.lag_s is not None:
+            changes['actuator_time_constant_s'] = args.lag_s
+        plant = dataclasses.replace(plant, **changes).validate('--seed/--noise-m/--lag-s')
+        if args.solver:
+            from mecanum_nav.controller.backend import available_solvers
+            if args.solver not in available_solvers():
+                raise ValueError('--solver: %r is not available (available: %s)'
+                                 % (args.solver, ', '.join(available_solvers())))
+    except ValueError as error:
+        sys.stderr.write('simulate: %s\n' % error)
+        return 2
+    out_dir = args.out or os.path.join('sim_results', scenario.name)
+    if args.compare:
+        results = []
+        for controller in CONTROLLERS:
+            results.append(run_one(scenario, os.path.join(out_dir, controller), controller,
+                                   args.solver, plant, args.quiet))
+        path = write_comparison(results, scenario, out_dir)
+        with open(path) as stream:
+            sys.stdout.write(stream.read())
+        print('wrote %s and one report per controller under %s' % (path, out_dir))
+        return 0
+    metrics = run_one(scenario, out_dir, args.controller, args.solver, plant, args.quiet)
+    print(json.dumps({key: metrics[key] for key in (
+        'reached', 'time_to_goal_s', 'final_position_error_m', 'final_heading_error_deg',
+        'min_clearance_m', 'collisions', 'solve_time_p50_ms')}))
+    print('wrote figures and metrics.json to %s' % out_dir)
+    return 0
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,248 @@
+"""mission_monitor node: measures a simulated mission from ground truth (clearance, collisions,
+tracking error, time to goal), prints progress, and at the end prints a summary and writes the
+report (metrics.json, mission.json, plots, via the core's report code); ends the launch when the
+mission is done or timed out (it is a required node)."""
+import dataclasses
+import json
+import math
+import os
+import re
+import time
+
+import numpy as np
+import rospy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from std_msgs.msg import String, Time
+
+from mecanum_nav.ros import node_util
+from mecanum_nav.obstacles import ObstacleState
+from mecanum_nav.mission import MissionJudge
+from mecanum_nav.msg import ControllerStatus
+
+NODE = 'mission_monitor'
+OBSTACLE_FRAME = re.compile(r'^obstacle_(\d+)$')
+# The live controller stops within its own tolerance (5 cm, 0.1 rad) of the Marvelmind estimate,
+# whose noise is about 2 cm and whose heading (single hedgehog: from motion) is worse; judged
+# from ground truth, the goal counts as reached within these larger defaults.
+GROUND_TRUTH_TOLERANCE_M = 0.10
+GROUND_TRUTH_TOLERANCE_RAD = 0.25
+
+
+def yaw_of(q):
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def pose_of(msg):
+    p = msg.pose.pose.position
+    return np.array([p.x, p.y, yaw_of(msg.pose.pose.orientation)])
+
+
+class MissionMonitorNode:
+    def __init__(self, scenario, options):
+        from mecanum_nav.offline.report import RunLogRecorder
+        self.scenario = scenario
+        self.options = options
+        s = scenario.controller
+        self.robot_radius = s.robot_radius
+        self.reference = scenario.reference()
+        self.judge = MissionJudge(self.reference, options['goal_tolerance_m'],
+                                  options['goal_tolerance_rad'], options['time_limit_s'],
+                                  options['settle_s'], s.d_safe, options['clearance_tolerance_m'])
+        self.recorder = RunLogRecorder(scenario_name=scenario.name, controller=s.controller,
+                                       solver=s.solver, Ts=s.Ts, robot_radius=s.robot_radius,
+                                       d_safe=s.d_safe)
+        self.radius_of = {m.address: m.radius for m in scenario.moving_obstacles}
+        self.moving = {}
+        self.truth = None
+        self.estimate = None
+        self.u = np.zeros(3)
+        self.status = None
+        self.mission_start = None
+        self.done = False
+        self.last_progress = -math.inf
+        self.wall_start = time.monotonic()
+        self.pub_result = rospy.Publisher('~result', String, queue_size=1, latch=True)
+        self.pub_diagnostics = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=2)
+        self.last_diagnostics = None
+        self.summary = None
+        rospy.Subscriber('/sim/ground_truth', Odometry, self.on_truth, queue_size=5)
+        rospy.Subscriber('/sim/obstacle_odometry', Odometry, self.on_obstacle, queue_size=20)
+        rospy.Subscriber('/robot/odometry', Odometry, self.on_estimate, queue_size=5)
+        rospy.Subscriber('/cmd_vel', Twist, self.on_cmd, queue_size=5)
+        rospy.Subscriber('/mpc_dcbf/status', ControllerStatus, self.on_status, queue_size=5)
+        rospy.Subscriber('/mission/start', Time, self.on_start, queue_size=1)
+        rospy.loginfo('%s: scenario %s, time limit %.0f s, goal tolerance %.3f m / %.3f rad, '
+                      'report to %s', NODE, scenario.name, options['time_limit_s'],
+                      options['goal_tolerance_m'], options['goal_tolerance_rad'], options['out'])
+        self.timer = node_util.guarded_timer(1.0 / options['rate_hz'], self.timer_step, NODE)
+
+    def on_truth(self, msg):
+        self.truth = pose_of(msg)
+
+    def on_estimate(self, msg):
+        self.estimate = pose_of(msg)
+
+    def on_obstacle(self, msg):
+        match = OBSTACLE_FRAME.match(msg.child_frame_id)
+        if match is None:
+            return
+        address = int(match.group(1))
+        p, v = msg.pose.pose.position, msg.twist.twist.linear
+        self.moving[address] = ObstacleState(x=p.x, y=p.y, vx=v.x, vy=v.y,
+                                             radius=self.radius_of.get(address, 0.1),
+                                             id=address, is_static=False)
+
+    def on_cmd(self, msg):
+        self.u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
+
+    def on_status(self, msg):
+        self.status = msg
+
+    def on_start(self, msg):
+        if self.mission_start is None:
+            self.mission_start = msg.data
+
+    def obstacles(self):
+        return list(self.scenario.static_obstacles) + [self.moving[a] for a in sorted(self.moving)]
+
+    def publish_diagnostics(self, now):
+        if self.last_diagnostics is not None and now >= self.last_diagnostics and \
+                (now - self.last_diagnostics).to_sec() < 1.0:
+            return
+        self.last_diagnostics = now
+        if self.summary is not None:
+            level = node_util.OK if self.summary['success'] else node_util.WARN
+            message = 'mission %s' % ('succeeded' if self.summary['success'] else
+                                      'failed: ' + '; '.join(self.summary['reasons']))
+        else:
+            level, message = node_util.OK, ('running' if self.mission_start is not None
+                                            else 'waiting for /mission/start')
+        clearance = self.judge.min_clearance
+        node_util.publish_diagnostics(self.pub_diagnostics, [node_util.diagnostic(
+            '%s: mission' % NODE, level, message, hardware_id='simulation',
+            scenario=self.scenario.name, rows=len(self.recorder),
+            min_clearance_m='none' if math.isinf(clearance) else '%.3f' % clearance,
+            collision=self.judge.collision)], now)
+
+    def timer_step(self, _event):
+        now = rospy.Time.now()
+        if not now.is_zero():
+            self.publish_diagnostics(now)
+        if self.done or self.mission_start is None or self.truth is None:
+            return
+        t = (now - self.mission_start).to_sec()
+        if t < 0:
+            return
+        x = self.truth.copy()
+        obstacles = self.obstacles()
+        clearances = [math.hypot(x[0] - o.x, x[1] - o.y) - o.radius - self.robot_radius
+                      for o in obstacles]
+        outcome = self.judge.update(t, x, clearances)
+        status = self.status
+        extra = {}
+        if status is not None:
+            extra = dict(cost=status.cost, solve_time=status.solve_time, slack=status.max_slack,
+                         success=status.success)
+        self.recorder.append(t, x, self.u, self.reference.pose_at(t), obstacles,
+                             x_measured=self.estimate if self.estimate is not None else x,
+                             wall_time=time.monotonic() - self.wall_start, **extra)
+        if t - self.last_progress >= self.options['progress_period_s']:
+            self.last_progress = t
+            rospy.loginfo('%s: %s', NODE, self.judge.progress_line(t, x))
+        if outcome is not None:
+            self.done = True
+            self.finish(outcome)
+
+    def finish(self, outcome):
+        verdict = self.judge.verdict()
+        summary = dict(scenario=self.scenario.name, **verdict)
+        metrics = {}
+        out = self.options['out']
+        try:
+            from mecanum_nav.offline.report import compute_metrics, write_report
+            log = self.recorder.to_log()
+            judged = dataclasses.replace(self.scenario,
+                                         goal_tolerance_m=self.options['goal_tolerance_m'],
+                                         goal_tolerance_rad=self.options['goal_tolerance_rad'])
+            if self.options['write_plots']:
+                metrics = write_report(log, judged, out)
+            else:
+                os.makedirs(out, exist_ok=True)
+                metrics = compute_metrics(log, judged)
+                with open(os.path.join(out, 'metrics.json'), 'w') as stream:
+                    json.dump(metrics, stream, indent=2)
+        except Exception as error:   # the verdict must still come out
+            rospy.logerr('%s: writing the report failed: %r', NODE, error)
+            summary['report_error'] = repr(error)
+        summary['rms_tracking_error_m'] = metrics.get('rms_tracking_error_m')
+        summary['collisions'] = metrics.get('collisions')
+        summary['control_steps'] = metrics.get('control_steps')
+        summary['solve_time_mean_ms'] = metrics.get('solve_time_mean_ms')
+        summary['out'] = out
+        try:
+            os.makedirs(out, exist_ok=True)
+            with open(os.path.join(out, 'mission.json'), 'w') as stream:
+                json.dump(summary, stream, indent=2)
+                stream.write('\n')
+        except OSError as error:
+            rospy.logerr('%s: cannot write %s: %s', NODE, out, error)
+        self.summary = summary
+        self.pub_result.publish(String(data=json.dumps(summary)))
+        lines = ['', '=== mission %s: %s ===' % (self.scenario.name,
+                                                  'SUCCESS' if summary['success'] else 'FAILED'),
+                 'outcome: %s' % outcome,
+                 'time to goal: %s' % ('%.1f s' % summary['time_to_goal_s']
+                                       if summary['time_to_goal_s'] is not None else '-'),
+                 'min clearance (ground truth): %s (limit %.3f m)' % (
+                     '%.3f m' % summary['min_clearance_m'] if summary['min_clearance_m']
+                     is not None else 'no obstacles', summary['clearance_limit_m']),
+                 'collisions: %s' % ('yes' if summary['collision'] else 'no'),
+                 'rms tracking error: %s m' % summary['rms_tracking_error_m']]
+        lines += ['problem: %s' % r for r in summary['reasons']]
+        lines.append('report: %s' % out)
+        rospy.loginfo('%s: %s', NODE, '\n'.join(lines))
+        if self.options['shutdown_when_done']:
+            rospy.Timer(rospy.Duration(0.5), lambda _e: rospy.signal_shutdown('mission done'),
+                        oneshot=True)
+
+
+def main():
+    rospy.init_node(NODE)
+    try:
+        p = node_util.param
+        name = p('scenario', 'square_static_moving', str, lambda v: bool(v),
+                 'a shipped scenario name or a path')
+        from mecanum_nav.scenario import load_scenario
+        try:
+            scenario = load_scenario(name)
+        except (OSError, ValueError) as error:
+            raise node_util.ParameterError('parameter %s = %r: %s' % (
+                rospy.resolve_name('~scenario'), name, error))
+        stamp = time.strftime('%Y%m%d-%H%M%S')
+        default_out = os.path.expanduser('~/.ros/mecanum_nav/reports/%s-%s' % (scenario.name,
+                                                                              stamp))
+        options = dict(
+            out=os.path.expanduser(p('out', '', str)) or default_out,
+            rate_hz=p('rate_hz', 0.0, float, lambda v: 0 <= v <= 100, 'in [0, 100] Hz (0 = 1/Ts)')
+            or 1.0 / scenario.controller.Ts,
+            progress_period_s=p('progress_period_s', 5.0, float, lambda v: v > 0, '> 0 s'),
+            time_limit_s=p('time_limit_s', 0.0, float, lambda v: v >= 0,
+                           '>= 0 s (0 = the scenario duration)') or scenario.duration,
+            goal_tolerance_m=p('goal_tolerance_m', 0.0, float, lambda v: v >= 0,
+                               '>= 0 m (0 = max(scenario, %.2f m))' % GROUND_TRUTH_TOLERANCE_M)
+            or max(scenario.goal_tolerance_m, GROUND_TRUTH_TOLERANCE_M),
+            goal_tolerance_rad=p('goal_tolerance_rad', 0.0, float, lambda v: v >= 0,
+                                 '>= 0 rad (0 = max(scenario, %.2f rad))'
+                                 % GROUND_TRUTH_TOLERANCE_RAD)
+            or max(scenario.goal_tolerance_rad, GROUND_TRUTH_TOLERANCE_RAD),
+            settle_s=p('settle_s', 0.5, float, lambda v: v >= 0, '>= 0 s'),
+            clearance_tolerance_m=p('clearance_tolerance_m', 0.02, float, lambda v: v >= 0,
+                                    '>= 0 m'),
+            write_plots=p('write_plots', True, bool),
+            shutdown_when_done=p('shutdown_when_done', True, bool))
+    except ValueError as error:
+        node_util.exit_on_parameter_error(NODE, error)
+    MissionMonitorNode(scenario, options)
+    rospy.spin()

@@ -1,0 +1,136 @@
+"""sim_obstacles node (scenario player): moves a scenario's obstacles on the ROS clock, publishes
+their ground truth on /sim/obstacle_odometry (for sim_hedgehogs and mission_monitor) and starts
+the mission on /mission/start once the robot's localisation is up.
+
+Mission time: the scenario's t = 0 is the ROS time published (latched) on /mission/start, taken
+``~start_delay_s`` after the first /robot/odometry (the whole graph is then running). Before that
+the moving obstacles stand still at their t = 0 positions. With ``~wait_for_controller`` the
+mission also waits for mpc_dcbf to report ready (a status not 'stopped'). mpc_dcbf_node
+(wait_for_mission_start) and mission_monitor use the same instant, so obstacle motion and
+reference stay in step.
+"""
+import rospy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Time
+from visualization_msgs.msg import MarkerArray
+
+from mecanum_nav.ros import marker_msgs, node_util
+from mecanum_nav import markers
+from mecanum_nav.msg import ControllerStatus
+
+NODE = 'sim_obstacles'
+
+
+def obstacle_odometry(frame_id, stamp, address, x, y, vx, vy):
+    msg = Odometry()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = stamp
+    msg.child_frame_id = 'obstacle_%d' % address
+    msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+    msg.pose.pose.orientation.w = 1.0
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y = vx, vy
+    return msg
+
+
+class SimObstaclesNode:
+    def __init__(self, scenario, rate_hz, start_delay_s, frame_id, wait_for_robot,
+                 wait_for_controller):
+        self.scenario = scenario
+        self.frame_id = frame_id
+        self.start_delay_s = start_delay_s
+        self.mission_start = None
+        self.robot_seen = None
+        self.pub_obstacles = rospy.Publisher('/sim/obstacle_odometry', Odometry, queue_size=20)
+        self.pub_start = rospy.Publisher('/mission/start', Time, queue_size=1, latch=True)
+        self.pub_markers = rospy.Publisher('~markers', MarkerArray, queue_size=2)
+        self.pub_diagnostics = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=2)
+        self.last_diagnostics = None
+        self.period_s = 1.0 / rate_hz
+        self.controller_ready = not wait_for_controller
+        if wait_for_robot:
+            self.robot_sub = rospy.Subscriber('/robot/odometry', Odometry, self.on_robot,
+                                              queue_size=1)
+        else:
+            self.robot_seen = rospy.Time(0)
+        if wait_for_controller:
+            # the controller may take long to start (CasADi build on a loaded machine): the
+            # mission must not run without it
+            self.status_sub = rospy.Subscriber('/mpc_dcbf/status', ControllerStatus,
+                                               self.on_status, queue_size=1)
+        rospy.loginfo('%s: scenario %s, %d static and %d moving obstacles (hedgehogs %s)', NODE,
+                      scenario.name, len(scenario.static_obstacles),
+                      len(scenario.moving_obstacles),
+                      [m.address for m in scenario.moving_obstacles])
+        self.timer = node_util.guarded_timer(self.period_s, self.timer_step, NODE)
+
+    def on_robot(self, _msg):
+        if self.robot_seen is None and self.controller_ready:
+            self.robot_seen = rospy.Time.now()
+            rospy.loginfo('%s: robot localisation and controller are up; mission starts in '
+                          '%.1f s', NODE, self.start_delay_s)
+
+    def on_status(self, msg):
+        # ready = solving or waiting for the mission with fresh inputs (not stopped for them)
+        if not self.controller_ready and msg.mode != ControllerStatus.MODE_STOPPED:
+            self.controller_ready = True
+            rospy.loginfo('%s: controller ready (%s)', NODE, msg.mode_name)
+
+    def timer_step(self, _event):
+        now = rospy.Time.now()
+        if now.is_zero():
+            return   # simulated clock not running yet
+        if self.mission_start is None and self.robot_seen is not None and \
+                (now - self.robot_seen).to_sec() >= self.start_delay_s:
+            self.mission_start = now
+            self.pub_start.publish(Time(data=now))
+            rospy.loginfo('%s: mission %s started at t = %.2f s', NODE, self.scenario.name,
+                          now.to_sec())
+        t = 0.0 if self.mission_start is None else (now - self.mission_start).to_sec()
+        truth = []
+        for obstacle in self.scenario.moving_obstacles:
+            state = obstacle.state_at(t)
+            vx, vy = (state.vx, state.vy) if self.mission_start is not None else (0.0, 0.0)
+            self.pub_obstacles.publish(obstacle_odometry(self.frame_id, now, obstacle.address,
+                                                         state.x, state.y, vx, vy))
+            truth.append(state)
+        if self.last_diagnostics is None or (now - self.last_diagnostics).to_sec() >= 1.0 or \
+                now < self.last_diagnostics:
+            self.last_diagnostics = now
+            node_util.publish_diagnostics(self.pub_diagnostics, [node_util.diagnostic(
+                '%s: scenario player' % NODE, node_util.OK,
+                'mission running' if self.mission_start is not None else
+                'waiting for /robot/odometry', hardware_id='simulation',
+                scenario=self.scenario.name, mission_time_s='%.2f' % t,
+                moving_obstacles=len(truth))], now)
+        if self.pub_markers.get_num_connections() > 0:
+            out = [marker_msgs.delete_all(self.frame_id, now)]
+            for state in truth:
+                out.append(marker_msgs.disc(markers.NS_GROUND_TRUTH, state.id, state.x, state.y,
+                                            state.radius, markers.COLOURS['text'], self.frame_id,
+                                            now, 3.0 * self.period_s, height=0.005, alpha=0.35))
+            self.pub_markers.publish(MarkerArray(markers=out))
+
+
+def main():
+    rospy.init_node(NODE)
+    try:
+        p = node_util.param
+        scenario_name = p('scenario', 'square_static_moving', str, lambda v: bool(v),
+                          'a shipped scenario name or a path')
+        rate_hz = p('rate_hz', 20.0, float, lambda v: 0 < v <= 200, 'in (0, 200] Hz')
+        start_delay_s = p('start_delay_s', 1.0, float, lambda v: v >= 0, '>= 0 s')
+        frame_id = p('frame_id', 'map', str, lambda v: bool(v), 'non-empty')
+        wait_for_robot = p('wait_for_robot', True, bool)
+        wait_for_controller = p('wait_for_controller', True, bool)
+        from mecanum_nav.scenario import load_scenario
+        try:
+            scenario = load_scenario(scenario_name)
+        except (OSError, ValueError) as error:
+            raise node_util.ParameterError('parameter %s = %r: %s' % (
+                rospy.resolve_name('~scenario'), scenario_name, error))
+    except ValueError as error:
+        node_util.exit_on_parameter_error(NODE, error)
+    SimObstaclesNode(scenario, rate_hz, start_delay_s, frame_id, wait_for_robot,
+                     wait_for_controller)
+    rospy.spin()
