@@ -24,20 +24,25 @@ NODE_PYTHON=/usr/bin/python3
 
 # ---- 1. platform and system packages ---------------------------------------------------------
 . /etc/os-release 2>/dev/null || true
+# What the nodes and tools import, from the distribution (built against its numpy 1.x): scipy,
+# shapely and networkx (path layer), dask + distributed (campaign cluster), tqdm (progress bars).
 COMMON_PKGS="python3-pip python3-pytest python3-yaml python3-numpy python3-matplotlib python3-serial
+  python3-scipy python3-shapely python3-networkx python3-tqdm python3-jsonschema
   xvfb imagemagick"
 if [ -f /opt/ros/noetic/setup.bash ] || [ "${ID:-}" = "ubuntu" ]; then
   PLATFORM="noetic"
   ROS_PKGS="ros-noetic-ros-base ros-noetic-rostest ros-noetic-roslaunch ros-noetic-rosbash
     ros-noetic-geometry-msgs ros-noetic-nav-msgs ros-noetic-sensor-msgs
     ros-noetic-visualization-msgs ros-noetic-diagnostic-msgs ros-noetic-tf2-ros
-    ros-noetic-rosbag ros-noetic-dynamic-reconfigure ros-noetic-rviz python3-catkin-pkg"
+    ros-noetic-rosbag ros-noetic-dynamic-reconfigure ros-noetic-rviz ros-noetic-diagnostic-updater
+    python3-catkin-pkg"
 elif [ "${ID:-}" = "debian" ]; then
   PLATFORM="debian"
   ROS_PKGS="ros-base-dev catkin python3-rospy python3-rostest python3-roslaunch rosbash
     python3-geometry-msgs python3-nav-msgs python3-sensor-msgs python3-visualization-msgs
     python3-diagnostic-msgs python3-tf2-ros python3-rosbag python3-dynamic-reconfigure
-    libdynamic-reconfigure-config-init-mutex-dev rviz"
+    libdynamic-reconfigure-config-init-mutex-dev rviz python3-diagnostic-updater python3-dask
+    python3-distributed"
 else
   die "unsupported platform '${PRETTY_NAME:-unknown}': use Debian 12 or Ubuntu 20.04 with ROS Noetic"
 fi
@@ -79,6 +84,14 @@ then
   "$NODE_PYTHON" -c 'import casadi, numpy; print("[setup] casadi", casadi.__version__, "numpy", numpy.__version__)'
 else
   log "python packages: casadi present for $NODE_PYTHON"
+fi
+# Ubuntu 20.04's dask/distributed packages are too old for the campaign runner: PyPI there
+# (Debian 12 has python3-dask and python3-distributed 2022.12 from step 1).
+if ! "$NODE_PYTHON" -c 'import dask, distributed' 2>/dev/null; then
+  log "installing dask[distributed] for $NODE_PYTHON"
+  PIP_BREAK_SYSTEM_PACKAGES=1 $SUDO env PIP_BREAK_SYSTEM_PACKAGES=1 "$NODE_PYTHON" -m pip install \
+    --quiet --disable-pip-version-check "dask[distributed]>=2021.3" "numpy<2" \
+    || die "pip install of dask[distributed] failed"
 fi
 
 # ---- 3. catkin build ---------------------------------------------------------------------------

@@ -20,7 +20,7 @@ import sys
 import pytest
 
 WS = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PACKAGES = ('mecanum_nav', 'marvelmind_bridge', 'mecanum_base')
+PACKAGES = ('mecanum_nav', 'marvelmind_bridge', 'mecanum_base', 'mecanum_common')
 
 # The ROS run time (rospkg, a file-system lookup of package paths, is not part of it).
 ROS_MODULES = ('rospy', 'rosgraph', 'roslib', 'tf2_ros', 'tf', 'diagnostic_updater',
