@@ -22,6 +22,12 @@ bool success
 string solver_status      # the back-end's status text, or the fallback reason
 bool fallback_used
 
+# Which safety mechanism acted on the applied step, most severe first: "unsafe" (no input
+# satisfies the barrier; the least-violating one is applied), "fallback-stop" / "fallback-plan"
+# (solver failed; safe stop search or shifted previous plan), "slack-now" (the applied step needed
+# D-CBF slack), "slack-later" (slack only later in the horizon), "none".
+string safety
+
 # Wall-clock time of the solve [s].
 float64 solve_time
 

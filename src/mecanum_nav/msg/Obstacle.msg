@@ -23,5 +23,9 @@ float64 effective_radius
 # Covariance of the (x, y) position, row-major 2 x 2 [m^2]: [xx, xy, yx, yy].
 float64[4] position_covariance
 
+# Covariance of the (vx, vy) velocity estimate, row-major 2 x 2 [m^2/s^2]: [xx, xy, yx, yy]
+# (zeros for static obstacles). The controller grows the radius it predicts at step k with it.
+float64[4] velocity_covariance
+
 # True for obstacles that do not move (from parameters); false for tracked moving obstacles.
 bool is_static

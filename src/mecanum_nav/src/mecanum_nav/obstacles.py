@@ -5,7 +5,9 @@ from dataclasses import dataclass
 @dataclass
 class ObstacleState:
     """A circular obstacle in the map frame: centre x, y [m], velocity vx, vy [m/s] (constant over
-    the horizon), radius [m], id (e.g. the hedgehog address), is_static."""
+    the horizon), radius [m], id (e.g. the hedgehog address), is_static, and velocity_std [m/s]:
+    the standard deviation of the velocity estimate along its worst axis (0 = exactly known), with
+    which the controller grows the radius it predicts k steps ahead."""
     x: float
     y: float
     vx: float = 0.0
@@ -13,3 +15,4 @@ class ObstacleState:
     radius: float = 0.05
     id: int = 0
     is_static: bool = True
+    velocity_std: float = 0.0

@@ -60,6 +60,9 @@ class StepResult:
     """CPU time of this process during step() [s] (robust to other load on the machine)."""
     fallback: Optional[str] = None
     """None, 'shifted-plan' or 'stop'."""
+    safety: str = 'none'
+    """Which safety mechanism acted on the applied step (ControllerStatus.safety): 'none',
+    'slack-later', 'slack-now', 'fallback-plan', 'fallback-stop' or 'unsafe'."""
     solver: str = ''
     iterations: int = 0
     """Solver iterations (QP solves for the SCP back-ends, IPOPT iterations for ipopt)."""
@@ -299,8 +302,16 @@ class MpcController(object):
             for i in range(n_obs):
                 if slot_of[i] >= 0:
                     decay_out[:, i] = decay[:, slot_of[i]]
+        if fallback is not None:
+            safety = 'fallback-plan' if fallback == 'shifted-plan' else 'fallback-stop'
+        elif residual.size and np.any(-residual[0] > s.cbf_tolerance):
+            safety = 'slack-now'
+        elif np.any(slack > 0):
+            safety = 'slack-later'
+        else:
+            safety = 'none'
         return StepResult(
-            u=U[0].copy(), X=X_out, U=U.copy(), cost=cost, slack=slack,
+            u=U[0].copy(), X=X_out, U=U.copy(), cost=cost, slack=slack, safety=safety,
             max_slack=float(np.max(slack, initial=0.0)), h=h,
             min_barrier=float(np.min(h)) if h.size else math.inf, active=active,
             num_active=int(np.sum(active)), success=bool(sol.success), status=status,
