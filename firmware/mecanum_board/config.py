@@ -70,3 +70,9 @@ PID_KP = 0.03                      # duty per rad/s of error
 PID_KI = 0.4                       # duty per rad of accumulated error
 PID_KD = 0.0                       # duty per rad/s^2 (on the measurement: no kick on new targets)
 DUTY_LIMIT = 1.0                   # lower it to cap the motor voltage (e.g. 6 V motors on 12 V)
+
+# ---- safety net --------------------------------------------------------------------------------
+# The RP2040's hardware watchdog resets the chip (all pins back to inputs: motors stop) when the
+# main loop hangs for this long. Off by default because it also resets the board when mpremote
+# interrupts main.py for a re-flash; turn it on once the robot is set up. None = off.
+HARDWARE_WATCHDOG_MS = None
