@@ -106,7 +106,8 @@ class SimHal:
         self.undervoltage_active = False
         self._lock = threading.Lock()
         self._physics_time = clock()
-        self._ticks_origin_s = clock() - start_ticks_ms / 1000.0
+        self._ticks_origin_s = clock()
+        self._start_ticks_ms = start_ticks_ms
 
     def _advance_physics(self):
         now = self.clock()
@@ -117,7 +118,9 @@ class SimHal:
 
     # ---- HAL interface -------------------------------------------------------------------------
     def ticks_ms(self):
-        return int((self.clock() - self._ticks_origin_s) * 1000.0) % TICKS_PERIOD
+        # Rounded, not truncated: a manual clock stepping 0.001 s must give whole, even ms steps.
+        elapsed_ms = int(round((self.clock() - self._ticks_origin_s) * 1000.0))
+        return (self._start_ticks_ms + elapsed_ms) % TICKS_PERIOD
 
     @staticmethod
     def ticks_diff(newer, older):

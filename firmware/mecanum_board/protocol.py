@@ -43,8 +43,9 @@ def encoder_frame(uptime_ms, counts, flags):
 
 def info_frame(text):
     """``$I,<text>*CS``, cut so that the whole line stays within the host's 120-byte limit."""
-    # '$I,' + '*CS' + '\n' = 7 bytes around the text; '*' and '$' would confuse the framing.
-    text = text.replace('*', '.').replace('$', '.').replace('\n', ' ')
+    # '$I,' + '*CS' + '\n' = 7 bytes around the text; a '*' in the text would look like the
+    # start of the checksum to a receiver that searches from the left.
+    text = text.replace('*', '.').replace('\n', ' ')
     return frame('I,' + text[:MAX_LINE_BYTES - 7])
 
 

@@ -30,10 +30,10 @@ def test_host_accepts_the_firmware_frames():
 
 
 def test_info_frame_stays_within_the_line_limit_and_framing():
-    line = info_frame('x*$' * 100)
+    line = info_frame('x*\n' * 100)
     assert len(line) <= MAX_LINE_BYTES
-    text = host.parse_board_line(line.rstrip(b'\n')).text
-    assert '*' not in text and '$' not in text
+    assert line.count(b'*') == 1 and line.count(b'\n') == 1
+    assert host.parse_board_line(line.rstrip(b'\n')).text.startswith('x.')
 
 
 def test_trailing_cr_and_lower_case_checksum_are_accepted():
