@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs every test of the workspace in one pytest session: the unit tests of each package and every
+# Runs every test of the workspace in one pytest session: the unit tests of each package and of the
+# firmware (firmware/*/test), and every
 # rostest integration test. Arguments go to pytest; when the first one names tests
 # (scripts/run_tests.sh test/stale_localisation.test -q), only those run. Expects the workspace to be built (scripts/setup.sh). Exits non-zero if
 # any test fails, and also when no test was collected (pytest exit code 5): there are tests.
@@ -10,7 +11,7 @@ paths=()
 if [ "$#" -gt 0 ] && [ "${1#-}" = "$1" ]; then
   : # the first argument names tests (a file, a directory, file::test): run only what is named
 else
-  for d in src/*/test test; do [ -d "$d" ] && paths+=("$d"); done
+  for d in src/*/test firmware/*/test test; do [ -d "$d" ] && paths+=("$d"); done
 fi
 /usr/bin/python3 -m pytest "${paths[@]}" "$@"
 rc=$?
