@@ -6,7 +6,7 @@ import pytest
 import board
 import config
 from hal_sim import TICKS_PERIOD, ManualClock, SimHal
-from mecanum_base.motor_protocol import (EncoderFrame, EncoderTracker, InfoFrame, checksum,
+from mecanum_base.driver.motor_protocol import (EncoderFrame, EncoderTracker, InfoFrame, checksum,
                                          encode_speed_command, parse_board_line)
 from protocol import FLAG_DRIVER_FAULT, FLAG_HEARTBEAT_STOP, FLAG_UNDERVOLTAGE
 

@@ -4,7 +4,7 @@ import math
 import pytest
 
 from encoder import WheelEncoder, counter_delta, wrap_int32
-from mecanum_base.motor_protocol import EncoderTracker, parse_board_line
+from mecanum_base.driver.motor_protocol import EncoderTracker, parse_board_line
 from protocol import encoder_frame
 
 

@@ -3,7 +3,7 @@ import random
 
 import pytest
 
-from mecanum_base import motor_protocol as host
+from mecanum_base.driver import motor_protocol as host
 from protocol import (MAX_LINE_BYTES, FrameError, LineAssembler, checksum, encoder_frame,
                       frame, info_frame, parse_speed_command, seq_gap)
 
