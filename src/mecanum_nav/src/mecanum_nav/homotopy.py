@@ -1,0 +1,198 @@
+"""Homotopy candidates around moving obstacles: which side of an obstacle a plan passes, warm starts
+that pass it on the left, on the right, or wait, and the choice among solved candidates with a
+hysteresis so the robot does not chatter between sides.
+
+The D-CBF MPC is local: its SCP linearises the barrier at the warm start, so it keeps the topology
+the warm start has (pass left, pass right, wait) and, in a symmetric encounter, may find none. As
+in TEB's homotopy-class planner, the controller solves the same problem from K warm starts in
+distinct topologies and applies the best feasible plan. This module is the geometry of that
+(numpy only); ``controller/mpc.py`` runs the solves.
+
+Conventions: an obstacle row is (x, y, vx, vy, radius, ...) in the map frame, predicted at
+constant velocity o(k) = o + k Ts v; the travel direction of an encounter is the unit vector from
+the robot to the end of its reference. ``side = +1`` means the robot passes the obstacle on the
+obstacle's left as seen along the travel direction (robot to the left of it), ``-1`` on its right,
+``0`` undecided (the plan passes through the obstacle's centre line, e.g. it waits or brakes).
+"""
+import math
+from dataclasses import dataclass
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from mecanum_nav.model import wrap_angle
+
+LEFT = 1
+RIGHT = -1
+WAIT = 0
+LABELS = {LEFT: 'left', RIGHT: 'right', WAIT: 'wait'}
+
+
+def _rows(rows):
+    """Obstacle rows as a 2-D float array (0 rows allowed)."""
+    rows = np.asarray(rows, dtype=float)
+    return rows.reshape(0, 5) if rows.size == 0 else np.atleast_2d(rows)
+
+
+def travel_direction(state, x_ref):
+    """Unit vector from the robot's position to the end of the reference, or the robot's heading
+    when the reference ends where the robot is (parked: any direction is as good)."""
+    d = np.asarray(x_ref, dtype=float)[-1, :2] - np.asarray(state, dtype=float)[:2]
+    norm = float(np.hypot(d[0], d[1]))
+    if norm < 1e-6:
+        theta = float(state[2])
+        return np.array([math.cos(theta), math.sin(theta)])
+    return d / norm
+
+
+def predicted_obstacle(row, k, Ts):
+    """Centre of obstacle ``row`` at prediction step k (constant velocity)."""
+    return np.array([row[0] + k * Ts * row[2], row[1] + k * Ts * row[3]])
+
+
+def closest_approach(X, row, Ts):
+    """(step k*, distance) of the plan X (N+1, >=2) to the predicted obstacle."""
+    k = np.arange(X.shape[0])
+    ox = row[0] + k * Ts * row[2]
+    oy = row[1] + k * Ts * row[3]
+    dist = np.hypot(X[:, 0] - ox, X[:, 1] - oy)
+    k_star = int(np.argmin(dist))
+    return k_star, float(dist[k_star])
+
+
+def side_of(X, row, Ts, direction, tolerance_m=0.02):
+    """LEFT, RIGHT or WAIT: on which side of the obstacle the plan X passes at closest approach.
+
+    The lateral offset of the robot from the obstacle, measured along the left normal of the
+    travel direction, decides; within ``tolerance_m`` of the centre line it is WAIT."""
+    k_star, _ = closest_approach(X, row, Ts)
+    offset = np.asarray(X[k_star, :2], dtype=float) - predicted_obstacle(row, k_star, Ts)
+    normal = np.array([-direction[1], direction[0]])
+    lateral = float(offset @ normal)
+    if abs(lateral) <= tolerance_m:
+        return WAIT
+    return LEFT if lateral > 0 else RIGHT
+
+
+def threatening_obstacles(X, rows, Ts, trigger_distance_m, limit):
+    """Indices of the obstacles whose predicted positions come within ``trigger_distance_m`` of
+    the plan X (centre to centre, radii included), nearest first, at most ``limit``."""
+    found = []
+    for i, row in enumerate(_rows(rows)):
+        _, dist = closest_approach(X, row, Ts)
+        if dist - row[4] <= trigger_distance_m:
+            found.append((dist - row[4], i))
+    return [i for _, i in sorted(found)[:limit]]
+
+
+def _follow(state, points, N, Ts, v_max, omega_max, heading_ref):
+    """Inputs (N, 3) that follow the waypoint polyline ``points`` from ``state`` at v_max with a
+    saturated proportional heading controller towards ``heading_ref`` (N+1,), in the body frame."""
+    U = np.zeros((N, 3))
+    p = np.asarray(state[:2], dtype=float).copy()
+    theta = float(state[2])
+    target = 0
+    for k in range(N):
+        while target < len(points) - 1 and np.hypot(*(points[target] - p)) < v_max * Ts:
+            target += 1
+        delta = points[target] - p
+        dist = float(np.hypot(delta[0], delta[1]))
+        speed = min(v_max, dist / Ts)
+        world = delta / dist * speed if dist > 1e-9 else np.zeros(2)
+        omega = float(np.clip(wrap_angle(heading_ref[k + 1] - theta) / Ts, -omega_max, omega_max))
+        c, s = math.cos(theta), math.sin(theta)
+        v_long, v_lat = c * world[0] + s * world[1], -s * world[0] + c * world[1]
+        # The box |v_long|, |v_lat| <= v_max: scale both to keep the direction.
+        scale = max(1.0, abs(v_long) / v_max, abs(v_lat) / v_max)
+        U[k] = (v_long / scale, v_lat / scale, omega)
+        c_w, s_w = math.cos(theta), math.sin(theta)
+        p = p + Ts * np.array([c_w * U[k, 0] - s_w * U[k, 1], s_w * U[k, 0] + c_w * U[k, 1]])
+        theta = theta + Ts * omega
+    return U
+
+
+def detour_guess(state, x_ref, row, side, clearance_m, Ts, v_max, omega_max):
+    """Warm-start inputs (N, 3) passing obstacle ``row`` on ``side`` (LEFT or RIGHT).
+
+    The plan heads for a waypoint beside the obstacle's predicted position at the straight-line
+    closest approach, ``clearance_m`` (robot radius + obstacle radius + d_safe + margin) from its
+    centre along the normal of the travel direction, then for the reference's end."""
+    x_ref = np.asarray(x_ref, dtype=float)
+    N = x_ref.shape[0] - 1
+    direction = travel_direction(state, x_ref)
+    normal = np.array([-direction[1], direction[0]])
+    straight = np.linspace(np.asarray(state[:2], dtype=float), x_ref[-1, :2], N + 1)
+    k_star, _ = closest_approach(straight, row, Ts)
+    k_star = max(k_star, 1)
+    beside = predicted_obstacle(row, k_star, Ts) + side * clearance_m * normal
+    points = [beside, x_ref[-1, :2]]
+    return _follow(state, np.array(points), N, Ts, v_max, omega_max, x_ref[:, 2])
+
+
+def wait_guess(state, x_ref, rows, Ts, v_max, omega_max, clearance_m):
+    """Warm-start inputs (N, 3) that yield: back away from the nearest threatening obstacle along
+    the line joining them when it is within ``clearance_m``, else stand still."""
+    x_ref = np.asarray(x_ref, dtype=float)
+    N = x_ref.shape[0] - 1
+    rows = _rows(rows)
+    p = np.asarray(state[:2], dtype=float)
+    if rows.shape[0]:
+        gaps = np.hypot(rows[:, 0] - p[0], rows[:, 1] - p[1]) - rows[:, 4]
+        nearest = rows[int(np.argmin(gaps))]
+        away = p - nearest[:2]
+        norm = float(np.hypot(away[0], away[1]))
+        if norm > 1e-9 and float(np.min(gaps)) < clearance_m:
+            retreat = p + away / norm * v_max * N * Ts
+            heading = np.full(N + 1, float(state[2]))
+            return _follow(state, np.array([retreat]), N, Ts, v_max, omega_max, heading)
+    return np.zeros((N, 3))
+
+
+@dataclass
+class Candidate:
+    """One solved candidate: its label (e.g. 'left 11'), whether its applied step satisfies the
+    barrier without slack, and the plan's cost."""
+    label: str
+    feasible: bool
+    cost: float
+    result: object = None
+
+
+def choose(candidates: Sequence[Candidate], previous_label: Optional[str], hysteresis: float):
+    """The candidate to apply: the cheapest feasible one, except that the previously chosen label
+    is kept while it is feasible and costs at most (1 + hysteresis) times the cheapest. With no
+    feasible candidate, the cheapest of all (the controller reports its slack)."""
+    if not candidates:
+        raise ValueError('choose() needs at least one candidate')
+    pool = [c for c in candidates if c.feasible] or list(candidates)
+    best = min(pool, key=lambda c: c.cost)
+    if previous_label is not None:
+        for c in pool:
+            if c.label == previous_label and c.cost <= best.cost * (1.0 + hysteresis) + 1e-9:
+                return c
+    return best
+
+
+def candidate_topologies(X, rows, Ts, direction, trigger_distance_m, num_candidates):
+    """The topologies to try besides the current plan's own, for up to ``num_candidates - 1``
+    extra warm starts: per threatening obstacle (nearest first) the side the plan does not take
+    (both sides when the plan is undecided), then waiting. Returns [(side, obstacle index)], with
+    obstacle index None for WAIT."""
+    extra = num_candidates - 1
+    if extra <= 0:
+        return []
+    rows = _rows(rows)
+    out: List = []
+    for i in threatening_obstacles(X, rows, Ts, trigger_distance_m, limit=extra):
+        own = side_of(X, rows[i], Ts, direction)
+        for side in ((LEFT, RIGHT) if own == WAIT else (-own,)):
+            if len(out) < extra:
+                out.append((side, i))
+    if out and len(out) < extra:
+        out.append((WAIT, None))
+    return out
+
+
+__all__ = ['LEFT', 'RIGHT', 'WAIT', 'LABELS', 'Candidate', 'choose', 'candidate_topologies',
+           'closest_approach', 'detour_guess', 'side_of', 'threatening_obstacles',
+           'travel_direction', 'wait_guess', 'predicted_obstacle']

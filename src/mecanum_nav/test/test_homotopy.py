@@ -1,0 +1,139 @@
+"""Unit tests of the homotopy-candidate geometry: sides, closest approach, warm starts, the choice
+with hysteresis. Hand-made encounters along the x axis, so the expectations follow by hand."""
+import math
+
+import numpy as np
+import pytest
+
+from mecanum_nav import homotopy as H
+from mecanum_nav.model import rollout
+
+Ts, N, V_MAX, OMEGA_MAX = 0.1, 20, 0.26, 1.8
+
+
+def straight_plan(y=0.0, speed=0.2):
+    """Plan from (0, y) along +x at ``speed``."""
+    k = np.arange(N + 1)
+    return np.column_stack([k * Ts * speed, np.full(N + 1, y), np.zeros(N + 1)])
+
+
+def goal_ref(x=2.0, y=0.0, theta=0.0):
+    return np.tile([x, y, theta], (N + 1, 1))
+
+
+def test_travel_direction_points_at_the_reference_end():
+    np.testing.assert_allclose(H.travel_direction([0, 0, 0], goal_ref(3, 4)), [0.6, 0.8])
+
+
+def test_parked_robot_travel_direction_is_its_heading():
+    d = H.travel_direction([1.0, 1.0, math.pi / 2], goal_ref(1.0, 1.0))
+    np.testing.assert_allclose(d, [0.0, 1.0], atol=1e-12)
+
+
+def test_closest_approach_of_head_on_encounter():
+    # Robot at 0.2 m/s from x=0, obstacle from x=1.2 at -0.4 m/s: they meet when
+    # 0.02 k = 1.2 - 0.04 k, k = 20, both at x = 0.4.
+    row = np.array([1.2, 0.0, -0.4, 0.0, 0.1])
+    k, dist = H.closest_approach(straight_plan(), row, Ts)
+    assert k == 20 and dist == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize('y, expected', [(0.3, H.LEFT), (-0.3, H.RIGHT), (0.01, H.WAIT)])
+def test_side_of_static_obstacle(y, expected):
+    row = np.array([1.0, 0.0, 0.0, 0.0, 0.1])
+    plan = straight_plan(y=y, speed=0.26)   # passes x = 1.0 at step ~4
+    assert H.side_of(plan, row, Ts, np.array([1.0, 0.0])) == expected
+
+
+def test_side_is_relative_to_travel_direction():
+    row = np.array([-1.0, 0.0, 0.0, 0.0, 0.1])
+    plan = straight_plan(y=0.3, speed=-0.26)  # travelling -x, above the obstacle: its right side
+    assert H.side_of(plan, row, Ts, np.array([-1.0, 0.0])) == H.RIGHT
+
+
+def test_threatening_obstacles_nearest_first_within_trigger():
+    rows = np.array([[1.0, 0.9, 0, 0, 0.1],     # 0.9 - 0.1 = 0.8 m from the plan
+                     [0.5, 0.3, 0, 0, 0.1],     # 0.3 - 0.1 = 0.2 m
+                     [3.0, 3.0, 0, 0, 0.1]])    # far
+    plan = straight_plan(speed=0.26)
+    assert H.threatening_obstacles(plan, rows, Ts, 1.0, limit=3) == [1, 0]
+    assert H.threatening_obstacles(plan, rows, Ts, 0.5, limit=3) == [1]
+    assert H.threatening_obstacles(plan, rows, Ts, 1.0, limit=1) == [1]
+    assert H.threatening_obstacles(plan, np.zeros((0, 6)), Ts, 1.0, limit=3) == []
+
+
+@pytest.mark.parametrize('side', [H.LEFT, H.RIGHT])
+def test_detour_guess_passes_on_the_asked_side_with_clearance(side):
+    state = np.array([0.0, 0.0, 0.0])
+    ref = goal_ref(2.0, 0.0)
+    row = np.array([1.0, 0.0, 0.0, 0.0, 0.1])
+    U = H.detour_guess(state, ref, row, side, clearance_m=0.45, Ts=Ts, v_max=V_MAX,
+                       omega_max=OMEGA_MAX)
+    assert U.shape == (N, 3)
+    assert np.all(np.abs(U[:, :2]) <= V_MAX + 1e-12) and np.all(np.abs(U[:, 2]) <= OMEGA_MAX)
+    X = rollout(state, U, Ts)
+    assert H.side_of(X, row, Ts, np.array([1.0, 0.0])) == side
+    # It heads for the waypoint (1.0, +-0.45) at full speed: 0.26 m/s for 2 s covers 0.52 m of
+    # the 1.095 m to it, all of it lateral-and-forward in the right proportion.
+    assert np.sign(X[-1, 1]) == side
+    assert X[-1, 1] * side == pytest.approx(0.52 * 0.45 / math.hypot(1.0, 0.45), abs=0.02)
+
+
+def test_detour_around_moving_obstacle_aims_at_its_predicted_position():
+    state = np.array([0.0, 0.0, 0.0])
+    ref = goal_ref(2.0, 0.0)
+    row = np.array([2.0, 0.0, -0.5, 0.0, 0.1])   # head-on, meets the straight line early
+    U = H.detour_guess(state, ref, row, H.LEFT, 0.45, Ts, V_MAX, OMEGA_MAX)
+    X = rollout(state, U, Ts)
+    assert H.side_of(X, row, Ts, np.array([1.0, 0.0])) == H.LEFT
+
+
+def test_wait_guess_backs_away_from_a_close_obstacle_and_else_stands():
+    state = np.array([0.0, 0.0, 0.0])
+    near = np.array([[0.4, 0.0, -0.3, 0.0, 0.1]])
+    U = H.wait_guess(state, goal_ref(), near, Ts, V_MAX, OMEGA_MAX, clearance_m=0.5)
+    assert U[0, 0] == pytest.approx(-V_MAX) and U[0, 1] == pytest.approx(0.0, abs=1e-12)
+    far = np.array([[2.0, 0.0, 0.0, 0.0, 0.1]])
+    assert not np.any(H.wait_guess(state, goal_ref(), far, Ts, V_MAX, OMEGA_MAX, 0.5))
+
+
+def test_choose_cheapest_feasible():
+    c = [H.Candidate('left 1', True, 5.0), H.Candidate('right 1', True, 4.0),
+         H.Candidate('wait', False, 1.0)]
+    assert H.choose(c, None, 0.2).label == 'right 1'
+
+
+def test_choose_keeps_previous_side_within_hysteresis():
+    c = [H.Candidate('left 1', True, 4.5), H.Candidate('right 1', True, 4.0)]
+    assert H.choose(c, 'left 1', 0.2).label == 'left 1'      # 4.5 <= 1.2 * 4.0
+    assert H.choose(c, 'left 1', 0.1).label == 'right 1'     # 4.5 > 1.1 * 4.0
+
+
+def test_choose_never_keeps_an_infeasible_previous():
+    c = [H.Candidate('left 1', False, 1.0), H.Candidate('right 1', True, 4.0)]
+    assert H.choose(c, 'left 1', 10.0).label == 'right 1'
+
+
+def test_choose_without_feasible_takes_cheapest_and_needs_candidates():
+    c = [H.Candidate('a', False, 3.0), H.Candidate('b', False, 2.0)]
+    assert H.choose(c, None, 0.2).label == 'b'
+    with pytest.raises(ValueError):
+        H.choose([], None, 0.2)
+
+
+def test_candidate_topologies_symmetric_plan_gets_both_sides_then_wait():
+    rows = np.array([[1.0, 0.0, -0.2, 0.0, 0.1]])
+    plan = straight_plan(speed=0.0)          # braking on the line: undecided
+    d = np.array([1.0, 0.0])
+    assert H.candidate_topologies(plan, rows, Ts, d, 1.5, 4) == [(H.LEFT, 0), (H.RIGHT, 0),
+                                                                  (H.WAIT, None)]
+    assert H.candidate_topologies(plan, rows, Ts, d, 1.5, 2) == [(H.LEFT, 0)]
+    assert H.candidate_topologies(plan, rows, Ts, d, 1.5, 1) == []
+
+
+def test_candidate_topologies_decided_plan_gets_the_other_side():
+    rows = np.array([[1.0, 0.0, 0.0, 0.0, 0.1]])
+    plan = straight_plan(y=0.3, speed=0.26)
+    d = np.array([1.0, 0.0])
+    assert H.candidate_topologies(plan, rows, Ts, d, 1.5, 3) == [(H.RIGHT, 0), (H.WAIT, None)]
+    assert H.candidate_topologies(plan, np.zeros((0, 6)), Ts, d, 1.5, 3) == []
