@@ -1,17 +1,24 @@
-# mpc_dcbf_node parameters (private, ~name). Controller settings (Ts, N, gamma, d_safe, weights,
-# limits, solver) come from the scenario (~scenario) or from ~controller (config/controller.yaml),
-# then ~controller_overrides; see README "Nodes" and "Tuning".
+# mpc_dcbf_node parameters (private, ~name): the only place their defaults are stored
+# (mecanum_nav.node_settings.MpcDcbfSettings declares type, unit and range). Controller settings
+# (Ts, N, gamma, d_safe, weights, limits, solver) come from the scenario (~scenario) or from
+# ~controller_config / ~controller, then ~controller_overrides; see README "Nodes" and "Tuning".
+scenario: ''                   # scenario name or path ('' = goals from RViz / ~path)
+controller_config: ''          # YAML file of ControllerSettings fields ('' = the core's defaults)
+controller: {}                 # ControllerSettings fields over controller_config
+controller_overrides: {}       # ControllerSettings fields applied last
 control_rate_hz: 0.0           # timer rate [Hz]; 0 = 1 / Ts (the prediction assumes one step per Ts)
 odometry_timeout_s: 0.15       # older /robot/odometry -> zero command + ERROR [s]
-obstacles_timeout_s: 0.5       # older /obstacles -> zero command + ERROR [s] (tracker publishes at 10 Hz)
+obstacles_timeout_s: 0.5       # older /obstacles -> hold the pose with the last obstacles [s] (tracker at 10 Hz)
+obstacles_grace_s: 1.0         # ... for this long more, then zero command + ERROR [s]
 require_obstacles: true        # false: run without an obstacle_tracker (no obstacles known)
 goal_tolerance_m: 0.05         # goal reached within this distance [m] (a scenario's own tolerance if larger)
 goal_tolerance_rad: 0.1        # ... and this heading error [rad]
 frame_id: map                  # frame of odometry, obstacles, goals and published paths
 wait_for_mission_start: false  # true (sim.launch): a scenario's reference starts at /mission/start
 path_speed_m_s: 0.2            # speed along a nav_msgs/Path received on ~path [m/s]
+robot_uncertainty_sigmas: 2.0  # obstacle radius += min(k * sigma_max(robot pose covariance), cap) [-]
+max_robot_inflation_m: 0.05    # cap of that inflation [m]
+max_yaw_std_rad: 0.1745        # yaw std of /robot/odometry above this: hold the pose, "heading uncertain" [rad] (10 deg)
 publish_markers: true          # ~markers for RViz (only built while someone subscribes)
 prediction_marker_every: 4     # draw every k-th predicted obstacle position [-]
 dynamic_reconfigure: true      # live tuning server on ~ (gamma, d_safe, weights, limits)
-robot_uncertainty_sigmas: 2.0  # obstacle radius += min(k * sigma_max(robot pose covariance), cap) [-]
-max_robot_inflation_m: 0.05    # cap of that inflation [m]

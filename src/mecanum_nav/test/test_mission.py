@@ -57,3 +57,14 @@ def test_trajectory_needs_the_reference_to_finish():
     assert '50 %' in judge.progress_line(4.0, (1.0, 1.0, 0.0))
     assert math.isinf(setpoint_judge().min_clearance)
     assert 'distance to goal 2.83 m' in setpoint_judge().progress_line(0.0, (0, 0, 0))
+
+
+def test_min_duration_keeps_a_mission_that_starts_at_its_goal_running():
+    judge = setpoint_judge(min_duration_s=10.0)
+    assert judge.update(0.0, (2.0, 2.0, 0.0)) is None
+    assert judge.update(1.0, (2.0, 2.0, 0.0)) is None      # settled, but before 10 s
+    assert judge.update(5.0, (2.0, 2.3, 0.0)) is None      # pushed away by an obstacle
+    assert judge.update(9.8, (2.0, 2.01, 0.0)) is None     # back: settling restarts at 9.8
+    assert judge.update(10.0, (2.0, 2.0, 0.0)) is None     # 0.2 s < settle_s
+    assert judge.update(10.3, (2.0, 2.0, 0.0)) == 'reached'
+    assert judge.verdict()['time_to_goal_s'] == pytest.approx(9.8)

@@ -2,7 +2,9 @@
 final verdict (success criteria of ``make sim`` and the integration tests).
 
 Done: the ground-truth pose stays within the goal tolerance of the reference's final pose (after
-the reference's duration, for trajectories) for ``settle_s``, or the time limit passes.
+the reference's duration, for trajectories, and not before ``min_duration_s``) for ``settle_s``, or
+the time limit passes. ``min_duration_s`` judges missions that start at the goal (a parked robot
+that must yield to an obstacle and come back): the robot must be at its goal at that time.
 Success: reached, no collision (physical clearance from ground truth > 0 throughout), and the
 minimum clearance >= d_safe - ``clearance_tolerance_m``.
 """
@@ -10,14 +12,12 @@ import math
 
 import numpy as np
 
-
-def wrap(angle):
-    return math.atan2(math.sin(angle), math.cos(angle))
+from mecanum_common.conversions import angle_difference
 
 
 class MissionJudge:
     def __init__(self, reference, goal_tolerance_m, goal_tolerance_rad, time_limit_s,
-                 settle_s=0.5, d_safe=0.03, clearance_tolerance_m=0.02):
+                 settle_s=0.5, d_safe=0.03, clearance_tolerance_m=0.02, min_duration_s=0.0):
         self.reference = reference
         self.final = np.asarray(reference.final_pose(), dtype=float)
         self.is_setpoint = math.isinf(reference.duration())
@@ -27,6 +27,7 @@ class MissionJudge:
         self.settle_s = settle_s
         self.d_safe = d_safe
         self.clearance_tolerance_m = clearance_tolerance_m
+        self.min_duration_s = min_duration_s
         self.at_goal_since = None
         self.reached_at = None
         self.min_clearance = math.inf
@@ -39,7 +40,7 @@ class MissionJudge:
     def at_goal(self, t, x):
         finished = self.is_setpoint or self.reference.is_finished(t)
         return finished and self.distance_to_goal(x) <= self.goal_tolerance_m and \
-            abs(wrap(x[2] - self.final[2])) <= self.goal_tolerance_rad
+            abs(angle_difference(x[2], self.final[2])) <= self.goal_tolerance_rad
 
     def update(self, t, x, clearances=()):
         """One ground-truth sample; returns the outcome once done, else None."""
@@ -53,7 +54,7 @@ class MissionJudge:
         if self.at_goal(t, x):
             if self.at_goal_since is None:
                 self.at_goal_since = t
-            if t - self.at_goal_since >= self.settle_s:
+            if t - self.at_goal_since >= self.settle_s and t >= self.min_duration_s:
                 self.reached_at = self.at_goal_since
                 self.outcome = 'reached'
         else:

@@ -47,7 +47,12 @@ def exit_on_parameter_error(error):
 def make_updater(hardware_id, period_s=1.0):
     """A diagnostic_updater.Updater for this node, publishing every ``period_s`` [s] from
     :meth:`Updater.update` calls (the nodes call it from their loop or a timer)."""
-    updater = diagnostic_updater.Updater(period=period_s)
+    # Updater() takes no period: it re-reads ~diagnostic_period (default 1 s) every 0.25 s, so the
+    # period is set there unless the user already set one.
+    updater = diagnostic_updater.Updater()
+    if not rospy.has_param('~diagnostic_period'):
+        rospy.set_param('~diagnostic_period', float(period_s))
+    updater.period = float(rospy.get_param('~diagnostic_period'))
     updater.setHardwareID(hardware_id)
     return updater
 

@@ -1,0 +1,123 @@
+"""Settings of the mecanum_nav nodes mpc_dcbf, mission_monitor and sim_obstacles (ROS-free).
+
+One dataclass per node on ``mecanum_common.settings.NodeSettings``: every private parameter with its
+type, unit and accepted range; the defaults live only in the YAML files named by ``DEFAULTS``
+(``config/mpc_dcbf.yaml``, ``config/mission_monitor.yaml``, ``config/sim_obstacles.yaml``). The
+nodes read them once with ``mecanum_common.ros.node.read_settings``. The controller's own settings
+(Ts, N, gamma, d_safe, weights, limits) are ``controller.settings.ControllerSettings``, not these.
+"""
+import math
+from dataclasses import dataclass
+
+from mecanum_common.settings import NodeSettings, setting
+
+DIAGNOSTIC_KEYS = ('diagnostic_period',)
+"""Private parameters that diagnostic_updater itself reads (set by make_updater)."""
+
+# dynamic_reconfigure's server writes its parameters into ~ (see MpcDcbf.cfg): not node settings.
+RECONFIGURE_KEYS = ('gamma', 'd_safe', 'v_max', 'omega_max', 'slack_weight', 'q_x', 'q_y',
+                    'q_theta', 'qt_x', 'qt_y', 'qt_theta', 'r_v_long', 'r_v_lat', 'r_omega',
+                    'groups')
+
+
+def _non_empty(value):
+    return bool(value)
+
+
+@dataclass
+class MpcDcbfSettings(NodeSettings):
+    """Private parameters of mpc_dcbf_node (controller settings aside)."""
+    DEFAULTS = (('mecanum_nav', 'config/mpc_dcbf.yaml'),)
+    IGNORED_KEYS = DIAGNOSTIC_KEYS + RECONFIGURE_KEYS
+
+    scenario: str = setting('', "scenario name or path: its controller settings and reference "
+                            "('' = none: goals from /move_base_simple/goal or ~path)")
+    controller_config: str = setting('', "YAML file of ControllerSettings fields, used without a "
+                                     "scenario ('' = the core's defaults)")
+    controller: dict = setting('', 'ControllerSettings fields over controller_config')
+    controller_overrides: dict = setting('', 'ControllerSettings fields applied last')
+    control_rate_hz: float = setting('Hz', 'timer rate; 0 = 1 / Ts', low=0.0, high=200.0)
+    odometry_timeout_s: float = setting('s', 'older /robot/odometry: zero command, ERROR',
+                                        low=0.0, high=10.0, low_open=True)
+    obstacles_timeout_s: float = setting(
+        's', 'older /obstacles: the robot stops tracking and holds its pose (barrier on the last '
+        'obstacles, extrapolated at constant velocity)', low=0.0, high=10.0, low_open=True)
+    obstacles_grace_s: float = setting(
+        's', 'after obstacles_timeout_s, hold this long more, then zero command and ERROR',
+        low=0.0, high=10.0)
+    require_obstacles: bool = setting('', 'false: run without an obstacle_tracker')
+    goal_tolerance_m: float = setting('m', 'goal reached within this distance', low=0.0,
+                                      high=1.0, low_open=True)
+    goal_tolerance_rad: float = setting('rad', 'goal reached within this heading error',
+                                        low=0.0, high=math.pi, low_open=True)
+    frame_id: str = setting('', 'frame of odometry, obstacles, goals and paths',
+                            accepted='a non-empty string', check=_non_empty)
+    wait_for_mission_start: bool = setting('', "true: the scenario's reference starts at "
+                                           "/mission/start")
+    path_speed_m_s: float = setting('m/s', 'speed along a ~path', low=0.0, high=5.0,
+                                    low_open=True)
+    robot_uncertainty_sigmas: float = setting('-', 'obstacle radius += k * sigma of the robot '
+                                              'position (capped)', low=0.0, high=10.0)
+    max_robot_inflation_m: float = setting('m', 'cap of that inflation', low=0.0, high=1.0)
+    max_yaw_std_rad: float = setting(
+        'rad', 'yaw std of /robot/odometry (covariance[35]) above which the robot holds its pose '
+        'instead of driving (heading uncertain)', low=0.0, high=2.0 * math.pi, low_open=True)
+    publish_markers: bool = setting('', '~markers for RViz')
+    prediction_marker_every: int = setting('-', 'draw every k-th predicted obstacle position',
+                                           low=1, high=1000)
+    dynamic_reconfigure: bool = setting('', 'live tuning server on ~')
+
+
+@dataclass
+class MissionMonitorSettings(NodeSettings):
+    """Private parameters of mission_monitor. Zeros mean 'from the scenario' (see each doc)."""
+    DEFAULTS = (('mecanum_nav', 'config/mission_monitor.yaml'),)
+    IGNORED_KEYS = DIAGNOSTIC_KEYS
+
+    scenario: str = setting('', 'shipped scenario name or path', accepted='a non-empty string',
+                            check=_non_empty)
+    out: str = setting('', "report folder ('' = ~/.ros/mecanum_nav/reports/SCENARIO-TIME)")
+    rate_hz: float = setting('Hz', 'ground-truth sampling rate; 0 = 1 / Ts', low=0.0, high=100.0)
+    progress_period_s: float = setting('s', 'progress line period', low=0.0, high=3600.0,
+                                       low_open=True)
+    time_limit_s: float = setting('s', "give up after this mission time; 0 = the scenario's "
+                                  "duration", low=0.0, high=1e5)
+    goal_tolerance_m: float = setting('m', "goal tolerance on ground truth; 0 = max(scenario's, "
+                                      "ground_truth_tolerance_m)", low=0.0, high=1.0)
+    goal_tolerance_rad: float = setting('rad', "heading tolerance; 0 = max(scenario's, "
+                                        "ground_truth_tolerance_rad)", low=0.0, high=math.pi)
+    ground_truth_tolerance_m: float = setting(
+        'm', 'smallest goal tolerance judged on ground truth (the controller stops on the noisy '
+        'estimate)', low=0.0, high=1.0, low_open=True)
+    ground_truth_tolerance_rad: float = setting('rad', 'the same for the heading', low=0.0,
+                                                high=math.pi, low_open=True)
+    settle_s: float = setting('s', 'time within the tolerance that counts as reached', low=0.0,
+                              high=60.0)
+    min_duration_s: float = setting('s', 'the mission is not done before this time (a robot '
+                                    'parked at its goal must still be there then)', low=0.0,
+                                    high=1e5)
+    clearance_tolerance_m: float = setting('m', 'success needs clearance >= d_safe - this',
+                                           low=0.0, high=1.0)
+    write_plots: bool = setting('', 'write the PNG figures of the report')
+    shutdown_when_done: bool = setting('', 'end the launch when the mission is done')
+
+
+@dataclass
+class SimObstaclesSettings(NodeSettings):
+    """Private parameters of sim_obstacles (the scenario player)."""
+    DEFAULTS = (('mecanum_nav', 'config/sim_obstacles.yaml'),)
+    IGNORED_KEYS = DIAGNOSTIC_KEYS
+
+    scenario: str = setting('', 'shipped scenario name or path', accepted='a non-empty string',
+                            check=_non_empty)
+    rate_hz: float = setting('Hz', 'ground-truth publication rate', low=0.0, high=200.0,
+                             low_open=True)
+    start_delay_s: float = setting('s', 'mission start after the first /robot/odometry',
+                                   low=0.0, high=600.0)
+    frame_id: str = setting('', 'frame of the ground truth', accepted='a non-empty string',
+                            check=_non_empty)
+    wait_for_robot: bool = setting('', 'start the mission only after /robot/odometry')
+    wait_for_controller: bool = setting('', 'and after mpc_dcbf reports ready')
+
+
+__all__ = ['MpcDcbfSettings', 'MissionMonitorSettings', 'SimObstaclesSettings']
