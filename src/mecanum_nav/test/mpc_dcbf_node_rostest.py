@@ -154,10 +154,17 @@ class MpcDcbfNodeTest(unittest.TestCase):
         self.assertTrue(any(math.isfinite(s.min_barrier) for s in solving))
         self.assertGreater(max(s.solve_time for s in solving), 0.0)
         self.assertTrue(self.paths and len(self.paths[-1].poses) == 21)
-        # stopped: the last commands are zero
+        # holding the goal with the barrier active: the controller still runs, the robot stays
         rospy.sleep(0.5)
         with self.plant.lock:
-            self.assertTrue(np.all(self.plant.u == 0.0))
+            self.assertLess(np.max(np.abs(self.plant.u)), 0.01, self.plant.u)
+            before = self.plant.state.copy()
+        rospy.sleep(1.0)
+        with self.plant.lock:
+            self.assertLess(np.linalg.norm(self.plant.state[:2] - before[:2]), 5e-3)
+        held = [s for s in self.statuses[-5:] if s.mode == ControllerStatus.MODE_GOAL_REACHED]
+        self.assertTrue(held and all(s.solve_time > 0 and 'goal reached' in s.solver_status
+                                     for s in held), self.statuses[-1])
 
     def test_3_goal_outside_arena_rejected_robot_holds(self):
         self.pub_goal.publish(goal_msg(5.0, 1.0))
@@ -169,7 +176,9 @@ class MpcDcbfNodeTest(unittest.TestCase):
             before = self.plant.state.copy()
         rospy.sleep(1.0)
         with self.plant.lock:
-            self.assertLess(np.linalg.norm(self.plant.state - before), 1e-6)
+            self.assertLess(np.linalg.norm(self.plant.state - before), 2e-3)
+        # holding with the controller running (barrier active), not a bare zero command
+        self.assertGreater(self.statuses[-1].solve_time, 0.0)
 
     def test_4_goal_inside_obstacle_rejected(self):
         self.pub_goal.publish(goal_msg(1.05, 0.55))

@@ -101,3 +101,11 @@ def test_raw_fix_drawn_only_when_coordinates_available():
     assert markers.usable_fix(1.0, 2.0, 0x02)
     assert not markers.usable_fix(1.0, 2.0, 0x03)      # bit 0: coordinates unavailable
     assert not markers.usable_fix(float('nan'), 2.0, 0x00)
+
+
+def test_status_text_shows_hold_reason_and_safety_mechanism():
+    text = markers.status_text('setpoint', 0.5, 0.01, safety='slack-now',
+                               note='hold: heading uncertain')
+    lines = text.split('\n')
+    assert lines[:3] == ['mode: setpoint', 'hold: heading uncertain', 'safety: slack-now']
+    assert 'safety' not in markers.status_text('idle', 0.5, 0.01, safety='none')

@@ -144,13 +144,21 @@ def predicted_obstacle_positions(x, y, vx, vy, Ts, N, every=1):
 
 
 def status_text(mode_name, min_barrier, solve_time_s, success=True, fallback=None,
-                num_active=0, num_obstacles=0, distance_to_goal=None):
-    """Multi-line text of the status panel next to the robot."""
+                num_active=0, num_obstacles=0, distance_to_goal=None, safety=None, note=None):
+    """Multi-line text of the status panel next to the robot.
+
+    safety: which safety mechanism acted (ControllerStatus.safety), shown unless 'none'; note: why
+    the robot holds or stops (e.g. 'heading uncertain', 'operator stop'), shown on line 2."""
     if min_barrier is None or not math.isfinite(min_barrier):
         barrier = 'min h: none (no obstacles)'
     else:
         barrier = 'min h: %+.4f m^2' % min_barrier
-    lines = ['mode: %s' % mode_name, barrier,
+    lines = ['mode: %s' % mode_name]
+    if note:
+        lines.append(note)
+    if safety and safety != 'none':
+        lines.append('safety: %s' % safety)
+    lines += [barrier,
              'solve: %.1f ms%s' % (1000.0 * solve_time_s,
                                     '' if success else ' FAILED (%s)' % (fallback or 'fallback')),
              'active: %d / %d obstacles' % (num_active, num_obstacles)]

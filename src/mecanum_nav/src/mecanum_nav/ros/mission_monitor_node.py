@@ -11,32 +11,27 @@ import time
 
 import numpy as np
 import rospy
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String, Time
 
-from mecanum_nav.ros import node_util
-from mecanum_nav.obstacles import ObstacleState
+from mecanum_common.conversions import quaternion_to_yaw
+from mecanum_common.ros.node import exit_on_parameter_error, guarded_timer, make_updater, \
+    read_settings
+from mecanum_common.settings import ParameterError
 from mecanum_nav.mission import MissionJudge
 from mecanum_nav.msg import ControllerStatus
+from mecanum_nav.node_settings import MissionMonitorSettings
+from mecanum_nav.obstacles import ObstacleState
 
 NODE = 'mission_monitor'
 OBSTACLE_FRAME = re.compile(r'^obstacle_(\d+)$')
-# The live controller stops within its own tolerance (5 cm, 0.1 rad) of the Marvelmind estimate,
-# whose noise is about 2 cm and whose heading (single hedgehog: from motion) is worse; judged
-# from ground truth, the goal counts as reached within these larger defaults.
-GROUND_TRUTH_TOLERANCE_M = 0.10
-GROUND_TRUTH_TOLERANCE_RAD = 0.25
-
-
-def yaw_of(q):
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def pose_of(msg):
-    p = msg.pose.pose.position
-    return np.array([p.x, p.y, yaw_of(msg.pose.pose.orientation)])
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    return np.array([p.x, p.y, quaternion_to_yaw(q.x, q.y, q.z, q.w)])
 
 
 class MissionMonitorNode:
@@ -49,7 +44,8 @@ class MissionMonitorNode:
         self.reference = scenario.reference()
         self.judge = MissionJudge(self.reference, options['goal_tolerance_m'],
                                   options['goal_tolerance_rad'], options['time_limit_s'],
-                                  options['settle_s'], s.d_safe, options['clearance_tolerance_m'])
+                                  options['settle_s'], s.d_safe, options['clearance_tolerance_m'],
+                                  options['min_duration_s'])
         self.recorder = RunLogRecorder(scenario_name=scenario.name, controller=s.controller,
                                        solver=s.solver, Ts=s.Ts, robot_radius=s.robot_radius,
                                        d_safe=s.d_safe)
@@ -64,8 +60,8 @@ class MissionMonitorNode:
         self.last_progress = -math.inf
         self.wall_start = time.monotonic()
         self.pub_result = rospy.Publisher('~result', String, queue_size=1, latch=True)
-        self.pub_diagnostics = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=2)
-        self.last_diagnostics = None
+        self.updater = make_updater('simulation')
+        self.updater.add('mission', self.diagnose)
         self.summary = None
         rospy.Subscriber('/sim/ground_truth', Odometry, self.on_truth, queue_size=5)
         rospy.Subscriber('/sim/obstacle_odometry', Odometry, self.on_obstacle, queue_size=20)
@@ -76,7 +72,7 @@ class MissionMonitorNode:
         rospy.loginfo('%s: scenario %s, time limit %.0f s, goal tolerance %.3f m / %.3f rad, '
                       'report to %s', NODE, scenario.name, options['time_limit_s'],
                       options['goal_tolerance_m'], options['goal_tolerance_rad'], options['out'])
-        self.timer = node_util.guarded_timer(1.0 / options['rate_hz'], self.timer_step, NODE)
+        self.timer = guarded_timer(1.0 / options['rate_hz'], self.timer_step, NODE)
 
     def on_truth(self, msg):
         self.truth = pose_of(msg)
@@ -107,29 +103,27 @@ class MissionMonitorNode:
     def obstacles(self):
         return list(self.scenario.static_obstacles) + [self.moving[a] for a in sorted(self.moving)]
 
-    def publish_diagnostics(self, now):
-        if self.last_diagnostics is not None and now >= self.last_diagnostics and \
-                (now - self.last_diagnostics).to_sec() < 1.0:
-            return
-        self.last_diagnostics = now
+    def diagnose(self, stat):
+        """diagnostic_updater task 'mission_monitor: mission'."""
         if self.summary is not None:
-            level = node_util.OK if self.summary['success'] else node_util.WARN
+            level = DiagnosticStatus.OK if self.summary['success'] else DiagnosticStatus.WARN
             message = 'mission %s' % ('succeeded' if self.summary['success'] else
                                       'failed: ' + '; '.join(self.summary['reasons']))
         else:
-            level, message = node_util.OK, ('running' if self.mission_start is not None
-                                            else 'waiting for /mission/start')
+            level, message = DiagnosticStatus.OK, ('running' if self.mission_start is not None
+                                                   else 'waiting for /mission/start')
+        stat.summary(level, message)
         clearance = self.judge.min_clearance
-        node_util.publish_diagnostics(self.pub_diagnostics, [node_util.diagnostic(
-            '%s: mission' % NODE, level, message, hardware_id='simulation',
-            scenario=self.scenario.name, rows=len(self.recorder),
-            min_clearance_m='none' if math.isinf(clearance) else '%.3f' % clearance,
-            collision=self.judge.collision)], now)
+        stat.add('scenario', self.scenario.name)
+        stat.add('rows', len(self.recorder))
+        stat.add('min_clearance_m', 'none' if math.isinf(clearance) else '%.3f' % clearance)
+        stat.add('collision', self.judge.collision)
+        return stat
 
     def timer_step(self, _event):
         now = rospy.Time.now()
         if not now.is_zero():
-            self.publish_diagnostics(now)
+            self.updater.update()
         if self.done or self.mission_start is None or self.truth is None:
             return
         t = (now - self.mission_start).to_sec()
@@ -208,41 +202,31 @@ class MissionMonitorNode:
                         oneshot=True)
 
 
+def options_from(settings, scenario):
+    """The monitor's working values: the settings with their 'from the scenario' zeros resolved."""
+    stamp = time.strftime('%Y%m%d-%H%M%S')
+    default_out = os.path.expanduser('~/.ros/mecanum_nav/reports/%s-%s' % (scenario.name, stamp))
+    options = dataclasses.asdict(settings)
+    options.update(
+        out=os.path.expanduser(settings.out) or default_out,
+        rate_hz=settings.rate_hz or 1.0 / scenario.controller.Ts,
+        time_limit_s=settings.time_limit_s or scenario.duration,
+        goal_tolerance_m=settings.goal_tolerance_m or max(scenario.goal_tolerance_m,
+                                                          settings.ground_truth_tolerance_m),
+        goal_tolerance_rad=settings.goal_tolerance_rad or max(
+            scenario.goal_tolerance_rad, settings.ground_truth_tolerance_rad))
+    return options
+
+
 def main():
     rospy.init_node(NODE)
+    settings = read_settings(MissionMonitorSettings)
+    from mecanum_nav.scenario import load_scenario
     try:
-        p = node_util.param
-        name = p('scenario', 'square_static_moving', str, lambda v: bool(v),
-                 'a shipped scenario name or a path')
-        from mecanum_nav.scenario import load_scenario
-        try:
-            scenario = load_scenario(name)
-        except (OSError, ValueError) as error:
-            raise node_util.ParameterError('parameter %s = %r: %s' % (
-                rospy.resolve_name('~scenario'), name, error))
-        stamp = time.strftime('%Y%m%d-%H%M%S')
-        default_out = os.path.expanduser('~/.ros/mecanum_nav/reports/%s-%s' % (scenario.name,
-                                                                              stamp))
-        options = dict(
-            out=os.path.expanduser(p('out', '', str)) or default_out,
-            rate_hz=p('rate_hz', 0.0, float, lambda v: 0 <= v <= 100, 'in [0, 100] Hz (0 = 1/Ts)')
-            or 1.0 / scenario.controller.Ts,
-            progress_period_s=p('progress_period_s', 5.0, float, lambda v: v > 0, '> 0 s'),
-            time_limit_s=p('time_limit_s', 0.0, float, lambda v: v >= 0,
-                           '>= 0 s (0 = the scenario duration)') or scenario.duration,
-            goal_tolerance_m=p('goal_tolerance_m', 0.0, float, lambda v: v >= 0,
-                               '>= 0 m (0 = max(scenario, %.2f m))' % GROUND_TRUTH_TOLERANCE_M)
-            or max(scenario.goal_tolerance_m, GROUND_TRUTH_TOLERANCE_M),
-            goal_tolerance_rad=p('goal_tolerance_rad', 0.0, float, lambda v: v >= 0,
-                                 '>= 0 rad (0 = max(scenario, %.2f rad))'
-                                 % GROUND_TRUTH_TOLERANCE_RAD)
-            or max(scenario.goal_tolerance_rad, GROUND_TRUTH_TOLERANCE_RAD),
-            settle_s=p('settle_s', 0.5, float, lambda v: v >= 0, '>= 0 s'),
-            clearance_tolerance_m=p('clearance_tolerance_m', 0.02, float, lambda v: v >= 0,
-                                    '>= 0 m'),
-            write_plots=p('write_plots', True, bool),
-            shutdown_when_done=p('shutdown_when_done', True, bool))
-    except ValueError as error:
-        node_util.exit_on_parameter_error(NODE, error)
-    MissionMonitorNode(scenario, options)
+        scenario = load_scenario(settings.scenario)
+    except (OSError, ValueError) as error:
+        exit_on_parameter_error(ParameterError(
+            'scenario', settings.scenario, 'a shipped scenario name or a path (%s)' % error,
+            rospy.get_name() + '/'))
+    MissionMonitorNode(scenario, options_from(settings, scenario))
     rospy.spin()

@@ -1,28 +1,46 @@
 """mpc_dcbf node: runs the MPC-DCBF core (``controller.MpcController``) on a timer at the control
 rate. Inputs /robot/odometry, /obstacles, a goal (/move_base_simple/goal) or a reference (the
-scenario's, or a nav_msgs/Path on ~path); outputs /cmd_vel, ~predicted_path, ~reference_path,
-~status, ~markers and /diagnostics. Stale inputs stop the robot; live tuning through
-dynamic_reconfigure (validated by the core's settings)."""
+scenario's, or a nav_msgs/Path on ~path), the operator stop ~stop; outputs /cmd_vel,
+~predicted_path, ~reference_path, ~status, ~markers and /diagnostics (diagnostic_updater); live
+tuning through dynamic_reconfigure (validated by the core's settings).
+
+Every control step ends in one of three ways, each publishing command, status, markers and
+diagnostics through :meth:`MpcDcbfNode.publish_step`:
+
+- track: the reference drives the controller;
+- hold(reason): nothing to track (idle, goal reached, rejected goal, waiting for the mission,
+  heading uncertain, obstacles briefly stale): the controller holds a set-point (the goal once
+  reached, else the pose where the hold began) with the D-CBF constraints active, so the robot
+  yields to an obstacle and comes back;
+- stop(reason): zero command without the controller, only when the pose is unknown (no or stale
+  /robot/odometry), the obstacles are unknown for longer than the grace, or the operator stopped.
+"""
 import math
-import os
+import re
 import threading
 
 import numpy as np
 import rospy
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_updater import FrequencyStatusParam, HeaderlessTopicDiagnostic
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
-from std_msgs.msg import Time
+from std_msgs.msg import Bool, Time
 from visualization_msgs.msg import Marker, MarkerArray
 
-from mecanum_nav.ros import marker_msgs, node_util
+from mecanum_common.conversions import angle_difference, quaternion_to_yaw, yaw_to_quaternion
+from mecanum_common.ros.node import exit_on_parameter_error, make_updater, private_parameters, \
+    read_settings
+from mecanum_common.settings import ParameterError
 from mecanum_nav import markers
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.controller.settings import ControllerSettings
-from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.msg import ControllerStatus, ObstacleArray
+from mecanum_nav.node_settings import MpcDcbfSettings
 from mecanum_nav.obstacle_tracker import inflation
+from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.reference import PathReference, SetpointReference
+from mecanum_nav.ros import marker_msgs
 
 NODE = 'mpc_dcbf'
 MODE_NAMES = {ControllerStatus.MODE_IDLE: 'idle', ControllerStatus.MODE_SETPOINT: 'setpoint',
@@ -33,14 +51,14 @@ MODE_NAMES = {ControllerStatus.MODE_IDLE: 'idle', ControllerStatus.MODE_SETPOINT
 TUNABLE = ('gamma', 'd_safe', 'v_max', 'omega_max', 'slack_weight')
 WEIGHT_FIELDS = {'Q': ('q_x', 'q_y', 'q_theta'), 'R': ('r_v_long', 'r_v_lat', 'r_omega'),
                  'Q_terminal': ('qt_x', 'qt_y', 'qt_theta')}
-
-
-def yaw_of(q):
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def wrap(angle):
-    return math.atan2(math.sin(angle), math.cos(angle))
+# /diagnostics level of each safety mechanism (ControllerStatus.safety) that acted on a step.
+SAFETY_LEVELS = {'none': DiagnosticStatus.OK, 'slack-later': DiagnosticStatus.OK,
+                 'slack-now': DiagnosticStatus.WARN, 'fallback-plan': DiagnosticStatus.WARN,
+                 'fallback-stop': DiagnosticStatus.WARN, 'unsafe': DiagnosticStatus.ERROR}
+OPERATOR_STOP = 'operator stop'
+HEADING_UNCERTAIN = 'heading uncertain'
+STALE_PREFIX = "Haven't received"
+YAW_VARIANCE_INDEX = 35   # (yaw, yaw) of the row-major 6 x 6 pose covariance
 
 
 def pose_stamped(frame_id, stamp, x, y, theta):
@@ -48,8 +66,9 @@ def pose_stamped(frame_id, stamp, x, y, theta):
     msg.header.frame_id = frame_id
     msg.header.stamp = stamp
     msg.pose.position.x, msg.pose.position.y = float(x), float(y)
-    msg.pose.orientation.z = math.sin(0.5 * theta)
-    msg.pose.orientation.w = math.cos(0.5 * theta)
+    q = yaw_to_quaternion(theta)
+    msg.pose.orientation.x, msg.pose.orientation.y = q[0], q[1]
+    msg.pose.orientation.z, msg.pose.orientation.w = q[2], q[3]
     return msg
 
 
@@ -61,128 +80,127 @@ def path_msg(frame_id, stamp, poses):
     return msg
 
 
-def read_options():
-    """Node parameters (controller settings aside), validated; raises ParameterError."""
-    p = node_util.param
-    return dict(
-        scenario=p('scenario', '', str),
-        controller_config=p('controller_config', '', str),
-        control_rate_hz=p('control_rate_hz', 0.0, float, lambda v: 0 <= v <= 200,
-                          'in [0, 200] Hz (0 = 1 / Ts)'),
-        odometry_timeout_s=p('odometry_timeout_s', 0.5, float, lambda v: v > 0, '> 0 s'),
-        obstacles_timeout_s=p('obstacles_timeout_s', 0.5, float, lambda v: v > 0, '> 0 s'),
-        require_obstacles=p('require_obstacles', True, bool),
-        goal_tolerance_m=p('goal_tolerance_m', 0.05, float, lambda v: v > 0, '> 0 m'),
-        goal_tolerance_rad=p('goal_tolerance_rad', 0.1, float, lambda v: v > 0, '> 0 rad'),
-        frame_id=p('frame_id', 'map', str, lambda v: bool(v), 'non-empty'),
-        wait_for_mission_start=p('wait_for_mission_start', False, bool),
-        path_speed_m_s=p('path_speed_m_s', 0.2, float, lambda v: v > 0, '> 0 m/s'),
-        robot_uncertainty_sigmas=p('robot_uncertainty_sigmas', 2.0, float, lambda v: v >= 0,
-                                   '>= 0'),
-        max_robot_inflation_m=p('max_robot_inflation_m', 0.05, float, lambda v: v >= 0,
-                                '>= 0 m'),
-        publish_markers=p('publish_markers', True, bool),
-        prediction_marker_every=p('prediction_marker_every', 4, int, lambda v: v >= 1, '>= 1'),
-        controller_overrides=p('controller_overrides', {}, dict))
+def yaw_of(orientation):
+    q = orientation
+    return quaternion_to_yaw(q.x, q.y, q.z, q.w)
 
 
-def controller_settings(options):
+def controller_parameter_error(parameter, value, error, namespace):
+    """ParameterError for a ControllerSettings ValueError, naming the field when the message
+    starts with one that ``value`` (a mapping of fields) sets."""
+    text = str(error)
+    match = re.match(r'(?:unknown controller setting\(s\) \[\')?([A-Za-z_]\w*)', text)
+    if isinstance(value, dict) and match and match.group(1) in value:
+        field = match.group(1)
+        return ParameterError('%s.%s' % (parameter, field), value[field],
+                              'a valid ControllerSettings value (%s)' % text, namespace)
+    return ParameterError(parameter, value, 'valid ControllerSettings fields (%s)' % text,
+                          namespace)
+
+
+def controller_settings(options, namespace=''):
     """ControllerSettings: the scenario's (file block over the defaults), else the file
-    ~controller_config (e.g. config/controller.yaml) with the mapping ~controller over it, then
-    ~controller_overrides; validated by the core."""
+    ``controller_config`` (e.g. config/controller.yaml) with the mapping ``controller`` over it,
+    then ``controller_overrides``; validated by the core. Raises ParameterError."""
     scenario = None
-    if options['scenario']:
+    if options.scenario:
         from mecanum_nav.scenario import load_scenario
         try:
-            scenario = load_scenario(options['scenario'])
+            scenario = load_scenario(options.scenario)
         except (OSError, ValueError) as error:
-            raise node_util.ParameterError('parameter %s = %r: %s' % (
-                rospy.resolve_name('~scenario'), options['scenario'], error))
+            raise ParameterError('scenario', options.scenario,
+                                 'a shipped scenario name or a path (%s)' % error, namespace)
         settings = scenario.controller
     else:
         block = {}
-        path = options['controller_config']
-        if path:
+        if options.controller_config:
             # read here, not through the parameter server: YAML nulls (e.g. cbf_horizon: null)
             # cannot travel over XML-RPC
+            import os
             import yaml
             try:
-                with open(os.path.expanduser(path)) as stream:
+                with open(os.path.expanduser(options.controller_config)) as stream:
                     block = yaml.safe_load(stream) or {}
             except (OSError, yaml.YAMLError) as error:
-                raise node_util.ParameterError('parameter %s = %r: cannot read: %s' % (
-                    rospy.resolve_name('~controller_config'), path, error))
-        extra = rospy.get_param('~controller', {})
-        if isinstance(block, dict) and isinstance(extra, dict):
-            block = dict(block, **extra)
-        else:
-            block = extra if not isinstance(extra, dict) else block
-        if not isinstance(block, dict):
-            raise node_util.ParameterError('parameter %s = %r is invalid: accepted a mapping of '
-                                           'ControllerSettings fields'
-                                           % (rospy.resolve_name('~controller'), block))
+                raise ParameterError('controller_config', options.controller_config,
+                                     'a readable YAML file (cannot read: %s)' % error, namespace)
+            if not isinstance(block, dict):
+                raise ParameterError('controller_config', options.controller_config,
+                                     'a YAML file holding a mapping of ControllerSettings fields',
+                                     namespace)
+        block = dict(block, **options.controller)
         try:
             settings = ControllerSettings.from_dict(block)
         except (TypeError, ValueError) as error:
-            raise node_util.ParameterError('parameter %s: %s'
-                                           % (rospy.resolve_name('~controller'), error))
-    if options['controller_overrides']:
+            raise controller_parameter_error('controller', block, error, namespace)
+    if options.controller_overrides:
         try:
-            settings = settings.replace(**options['controller_overrides'])
+            settings = settings.replace(**options.controller_overrides)
         except (TypeError, ValueError) as error:
-            raise node_util.ParameterError('parameter %s: %s' % (
-                rospy.resolve_name('~controller_overrides'), error))
+            raise controller_parameter_error('controller_overrides',
+                                             options.controller_overrides, error, namespace)
     try:
         settings.validate()
     except ValueError as error:
-        raise node_util.ParameterError('controller settings: %s' % error)
+        raise controller_parameter_error('controller_overrides' if options.controller_overrides
+                                         else 'controller', options.controller_overrides or
+                                         options.controller, error, namespace)
     return settings, scenario
 
 
 class MpcDcbfNode:
-    def __init__(self, controller, options, scenario=None):
+    def __init__(self, controller, options, scenario=None, goal_tolerance_m=None):
         self.controller = controller
         self.settings = controller.settings
-        self.options = options
-        self.frame_id = options['frame_id']
+        self.options = options            # MpcDcbfSettings
+        self.frame_id = options.frame_id
         self.lock = threading.RLock()
         self.odometry = None          # (stamp, state (3,))
         self.robot_covariance = (0.0, 0.0, 0.0, 0.0)   # x, y block of the odometry covariance
+        self.yaw_std = 0.0            # [rad] from the odometry covariance
         self.robot_inflation_m = 0.0  # added to every obstacle radius for the robot's uncertainty
         self.obstacles_msg = None
         self.obstacles_received = None
         self.mission_start = None     # ROS time the reference's t = 0 refers to
         self.reference = None
+        self.reference_label = ''
         self.mode = ControllerStatus.MODE_IDLE
-        self.stop_reason = ''
+        self.rejection = ''           # why the last goal was refused (mode STOPPED, holding)
+        self.operator_stopped = False
+        self.hold_pose = None         # set-point while holding (None while tracking)
+        self.stop_reason = ''         # reason of the current stop ('' while the controller runs)
+        self.paused_since = None      # ROS time a trajectory stopped being tracked
         self.goal_reported = False
-        self.goal_tolerance_m = options['goal_tolerance_m']
-        self.goal_tolerance_rad = options['goal_tolerance_rad']
-        self.counts = dict(steps=0, fallbacks=0, failures=0, stale_stops=0, rejected_goals=0,
-                           errors=0)
-        self.last_error_level = node_util.OK
+        self.goal_tolerance_m = goal_tolerance_m or options.goal_tolerance_m
+        self.goal_tolerance_rad = options.goal_tolerance_rad
+        self.counts = dict(steps=0, holds=0, fallbacks=0, failures=0, stale_stops=0,
+                           rejected_goals=0, errors=0)
         self.last_result = None
-        self.last_stale = ''
-        self.stale_since = None        # ROS time the current stop for stale inputs began
-        self.last_diagnostics = rospy.Time(0)
+        self.last_status = None
+        self.diagnosis = (DiagnosticStatus.WARN, 'starting', '')   # level, message, safety
 
         self.pub_cmd = rospy.Publisher('/cmd_vel', Twist, queue_size=2)
         self.pub_predicted = rospy.Publisher('~predicted_path', Path, queue_size=2)
         self.pub_reference = rospy.Publisher('~reference_path', Path, queue_size=1, latch=True)
         self.pub_status = rospy.Publisher('~status', ControllerStatus, queue_size=5)
         self.pub_markers = rospy.Publisher('~markers', MarkerArray, queue_size=2)
-        self.pub_diagnostics = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=5)
+        rate_hz = options.control_rate_hz or 1.0 / self.settings.Ts
+        self.updater = make_updater('mecanum_robot')
+        self.updater.add('controller', self.diagnose)
+        self.cmd_rate = {'min': 0.9 * rate_hz, 'max': 1.1 * rate_hz}
+        self.cmd_diagnostic = HeaderlessTopicDiagnostic(
+            '/cmd_vel', self.updater, FrequencyStatusParam(self.cmd_rate, 0.0, 10))
         rospy.Subscriber('/robot/odometry', Odometry, self.on_odometry, queue_size=2)
         rospy.Subscriber('/obstacles', ObstacleArray, self.on_obstacles, queue_size=2)
         rospy.Subscriber('/move_base_simple/goal', PoseStamped, self.on_goal, queue_size=2)
         rospy.Subscriber('~path', Path, self.on_path, queue_size=1)
-        if options['wait_for_mission_start']:
+        rospy.Subscriber('~stop', Bool, self.on_stop, queue_size=1)
+        if options.wait_for_mission_start:
             rospy.Subscriber('/mission/start', Time, self.on_mission_start, queue_size=1)
 
         if scenario is not None:
             self.set_reference(scenario.reference(), 'scenario %s' % scenario.name,
                                start_now=False)
-        rate_hz = options['control_rate_hz'] or 1.0 / self.settings.Ts
         if abs(rate_hz * self.settings.Ts - 1.0) > 0.05:
             rospy.logwarn('%s: control_rate_hz %.2f does not match the controller period Ts = '
                           '%.3f s: the prediction assumes one step per Ts', NODE, rate_hz,
@@ -197,8 +215,7 @@ class MpcDcbfNode:
 
     def on_odometry(self, msg):
         p = msg.pose.pose.position
-        theta = yaw_of(msg.pose.pose.orientation)
-        state = np.array([p.x, p.y, theta])
+        state = np.array([p.x, p.y, yaw_of(msg.pose.pose.orientation)])
         if not np.all(np.isfinite(state)):
             self.counts['errors'] += 1
             rospy.logwarn_throttle(5.0, '%s: ignoring non-finite /robot/odometry' % NODE)
@@ -209,9 +226,13 @@ class MpcDcbfNode:
                                    % (NODE, msg.header.frame_id, self.frame_id))
             return
         c = msg.pose.covariance
+        yaw_variance = c[YAW_VARIANCE_INDEX]
+        # a NaN variance is no confidence at all
+        yaw_std = math.sqrt(yaw_variance) if yaw_variance >= 0.0 else math.inf
         with self.lock:
             self.odometry = (rospy.Time.now(), state)
             self.robot_covariance = (c[0], c[1], c[6], c[7])
+            self.yaw_std = yaw_std if math.isfinite(yaw_std) else math.inf
 
     def on_obstacles(self, msg):
         with self.lock:
@@ -224,6 +245,15 @@ class MpcDcbfNode:
                 self.mission_start = msg.data
                 rospy.loginfo('%s: mission starts at t = %.2f s', NODE, msg.data.to_sec())
 
+    def on_stop(self, msg):
+        with self.lock:
+            if bool(msg.data) != self.operator_stopped:
+                self.operator_stopped = bool(msg.data)
+                if self.operator_stopped:
+                    rospy.logwarn('%s: operator stop: zero command until ~stop is false', NODE)
+                else:
+                    rospy.loginfo('%s: operator stop released, resuming', NODE)
+
     def on_goal(self, msg):
         p = msg.pose.position
         goal = np.array([p.x, p.y, yaw_of(msg.pose.orientation)])
@@ -233,7 +263,7 @@ class MpcDcbfNode:
                 self.counts['rejected_goals'] += 1
                 self.reference = None
                 self.mode = ControllerStatus.MODE_STOPPED
-                self.stop_reason = 'goal rejected: %s' % reason
+                self.rejection = 'goal rejected: %s' % reason
                 rospy.logerr('%s: rejected goal (%.2f, %.2f, %.2f rad): %s. Holding position.',
                              NODE, goal[0], goal[1], goal[2], reason)
                 return
@@ -254,7 +284,7 @@ class MpcDcbfNode:
                 return
         with self.lock:
             heading = float(self.odometry[1][2]) if self.odometry else 0.0
-        reference = PathReference.waypoints(np.array(points), self.options['path_speed_m_s'],
+        reference = PathReference.waypoints(np.array(points), self.options.path_speed_m_s,
                                             heading=heading)
         with self.lock:
             self.set_reference(reference, 'path of %d points' % len(points), start_now=True)
@@ -282,9 +312,11 @@ class MpcDcbfNode:
         self.reference = reference
         self.reference_label = label
         self.goal_reported = False
-        self.stop_reason = ''
+        self.rejection = ''
+        self.hold_pose = None
+        self.paused_since = None
         self.controller.reset()
-        if start_now or not self.options['wait_for_mission_start']:
+        if start_now or not self.options.wait_for_mission_start:
             self.mission_start = None if not start_now else rospy.Time.now()
         self.mode = ControllerStatus.MODE_SETPOINT if math.isinf(reference.duration()) \
             else ControllerStatus.MODE_TRAJECTORY
@@ -299,13 +331,19 @@ class MpcDcbfNode:
             poses = reference.sample(0.0, duration / (n - 1), n)
         self.pub_reference.publish(path_msg(self.frame_id, rospy.Time.now(), poses))
 
+    def obstacles_age(self, now):
+        return math.inf if self.obstacles_received is None else \
+            (now - self.obstacles_received).to_sec()
+
     def current_obstacles(self, now):
-        """ObstacleStates extrapolated to ``now`` at constant velocity; radius = the tracker's
-        effective radius plus the robot's own position uncertainty (robot_uncertainty_sigmas)."""
+        """ObstacleStates extrapolated to ``now`` at constant velocity (at most over the timeout
+        and the grace); radius = the tracker's effective radius plus the robot's own position
+        uncertainty (robot_uncertainty_sigmas)."""
         msg = self.obstacles_msg
         if msg is None:
             return []
-        dt = min(max((now - msg.header.stamp).to_sec(), 0.0), self.options['obstacles_timeout_s'])
+        horizon = self.options.obstacles_timeout_s + self.options.obstacles_grace_s
+        dt = min(max((now - msg.header.stamp).to_sec(), 0.0), horizon)
         result = []
         for o in msg.obstacles:
             values = (o.position.x, o.position.y, o.velocity.x, o.velocity.y, o.effective_radius)
@@ -336,83 +374,165 @@ class MpcDcbfNode:
 
     # -- the control step ------------------------------------------------------------------------
 
-    def stale_input(self, now):
+    def stop_needed(self, now):
+        """Why the controller cannot run at all ('' when it can): unknown pose, operator stop,
+        obstacles unknown beyond the grace."""
         if self.odometry is None:
             return 'no /robot/odometry received yet'
         age = (now - self.odometry[0]).to_sec()
-        if age > self.options['odometry_timeout_s']:
-            return "Haven't received /robot/odometry for %.1f s" % age
-        if self.options['require_obstacles']:
+        if age > self.options.odometry_timeout_s:
+            return "%s /robot/odometry for %.1f s" % (STALE_PREFIX, age)
+        if self.operator_stopped:
+            return OPERATOR_STOP
+        if self.options.require_obstacles:
             if self.obstacles_received is None:
                 return 'no /obstacles received yet'
-            age = (now - self.obstacles_received).to_sec()
-            if age > self.options['obstacles_timeout_s']:
-                return "Haven't received /obstacles for %.1f s" % age
+            age = self.obstacles_age(now)
+            if age > self.options.obstacles_timeout_s + self.options.obstacles_grace_s:
+                return "%s /obstacles for %.1f s" % (STALE_PREFIX, age)
+        return ''
+
+    def hold_needed(self, now, state):
+        """Why the robot holds a set-point instead of tracking ('' when it tracks)."""
+        if self.options.require_obstacles:
+            age = self.obstacles_age(now)
+            if age > self.options.obstacles_timeout_s:
+                return "%s /obstacles for %.1f s: holding with the last obstacles" % (
+                    STALE_PREFIX, age)
+        if self.mode == ControllerStatus.MODE_STOPPED and self.rejection:
+            return self.rejection
+        if self.reference is None:
+            return 'no goal'
+        if self.mode == ControllerStatus.MODE_GOAL_REACHED:
+            return 'goal reached'
+        if self.yaw_std > self.options.max_yaw_std_rad:
+            return '%s (yaw std %.2f rad > %.2f rad)' % (HEADING_UNCERTAIN, self.yaw_std,
+                                                         self.options.max_yaw_std_rad)
+        if self.options.wait_for_mission_start and self.mission_start is None:
+            return 'waiting for /mission/start'
         return ''
 
     def on_timer(self, _event):
+        now = rospy.Time.now()
         try:
             with self.lock:
-                self.control_step(rospy.Time.now())
+                self.control_step(now)
         except Exception as error:   # never die with the wheels turning: stop and report
             self.counts['errors'] += 1
-            self.pub_cmd.publish(Twist())
             rospy.logerr_throttle(2.0, '%s: control step failed: %r; commanding zero' %
                                   (NODE, error))
+            with self.lock:
+                self.stop(now, 'control step failed: %r' % (error,))
 
     def control_step(self, now):
-        stale = self.stale_input(now)
-        if stale:
-            self.pub_cmd.publish(Twist())
-            if self.stale_since is None:
-                self.stale_since = now
-            if stale != self.last_stale and stale.startswith('Haven'):
-                self.counts['stale_stops'] += 1
-            self.last_stale = stale
-            if stale.startswith('Haven'):
-                rospy.logerr_throttle(2.0, '%s: %s. Stopping robot until it continues.'
-                                      % (NODE, stale))
-            else:   # start-up: not an error yet
-                rospy.logwarn_throttle(10.0, '%s: waiting for inputs (%s); commanding zero'
-                                       % (NODE, stale))
-            self.publish_status(now, None, stale_reason=stale)
-            self.publish_diagnostics(now, node_util.ERROR, stale)
+        reason = self.stop_needed(now)
+        if reason:
+            self.stop(now, reason)
             return
-        if self.stale_since is not None:
-            # A trajectory's clock pauses while the robot is held: it resumes where it stopped
-            # instead of chasing a reference that ran on (and cutting corners to catch up).
-            if self.mission_start is not None and self.mode == ControllerStatus.MODE_TRAJECTORY:
-                self.mission_start += now - self.stale_since
-            self.stale_since = None
-        if self.last_stale:
-            rospy.loginfo('%s: inputs are back, resuming', NODE)
-            self.last_stale = ''
+        if self.stop_reason:
+            rospy.loginfo('%s: %s is over, resuming', NODE, self.stop_reason)
+            self.stop_reason = ''
             self.controller.reset()
         state = self.odometry[1]
         self.robot_inflation_m = inflation(self.robot_covariance,
-                                           self.options['robot_uncertainty_sigmas'],
-                                           self.options['max_robot_inflation_m'])
+                                           self.options.robot_uncertainty_sigmas,
+                                           self.options.max_robot_inflation_m)
         obstacles = self.current_obstacles(now)
-        if self.reference is None or self.mode in (ControllerStatus.MODE_GOAL_REACHED,
-                                                   ControllerStatus.MODE_STOPPED):
-            self.pub_cmd.publish(Twist())
-            self.publish_status(now, None, state=state, obstacles=obstacles)
-            self.publish_markers(now, state, None, obstacles)
-            self.publish_diagnostics(now, node_util.WARN if self.stop_reason else node_util.OK,
-                                     self.stop_reason or MODE_NAMES[self.mode])
-            return
-        if self.options['wait_for_mission_start'] and self.mission_start is None:
-            self.pub_cmd.publish(Twist())
-            self.publish_status(now, None, state=state, obstacles=obstacles)
-            self.publish_diagnostics(now, node_util.OK, 'waiting for /mission/start')
-            return
+        reason = self.hold_needed(now, state)
+        if reason:
+            self.hold(now, state, obstacles, reason)
+        else:
+            self.track(now, state, obstacles)
+
+    def pause_trajectory(self, now):
+        if self.paused_since is None and self.mission_start is not None and \
+                self.mode == ControllerStatus.MODE_TRAJECTORY:
+            self.paused_since = now
+
+    def resume_trajectory(self, now):
+        # A trajectory's clock pauses while the robot is not tracking it: it resumes where it
+        # stopped instead of chasing a reference that ran on (and cutting corners to catch up).
+        if self.paused_since is not None and self.mission_start is not None:
+            self.mission_start += now - self.paused_since
+        self.paused_since = None
+
+    def stop(self, now, reason):
+        """Zero command without the controller (pose unknown, obstacles unknown, operator)."""
+        if reason != self.stop_reason:
+            if reason.startswith(STALE_PREFIX):
+                self.counts['stale_stops'] += 1
+            self.stop_reason = reason
+        if reason.startswith(STALE_PREFIX):
+            rospy.logerr_throttle(2.0, '%s: %s. Stopping robot until it continues.'
+                                  % (NODE, reason))
+        elif reason.startswith('no '):   # start-up: not an error yet
+            rospy.logwarn_throttle(10.0, '%s: waiting for inputs (%s); commanding zero'
+                                   % (NODE, reason))
+        self.pause_trajectory(now)
+        self.hold_pose = None
+        state = self.odometry[1] if self.odometry is not None else None
+        level = DiagnosticStatus.ERROR if reason.startswith(STALE_PREFIX) or \
+            reason.startswith('control step failed') else DiagnosticStatus.WARN
+        self.publish_step(now, state, [], None, None, Twist(), ControllerStatus.MODE_STOPPED,
+                          reason, level)
+
+    def hold_setpoint(self, state):
+        """The pose held: the goal once reached, else the pose where the hold began. Within the
+        goal tolerance of it the set-point is the current pose, so the robot does not chase
+        localisation noise and only the barrier moves it."""
+        if self.mode == ControllerStatus.MODE_GOAL_REACHED and self.reference is not None:
+            target = np.asarray(self.reference.final_pose(), dtype=float)
+        else:
+            if self.hold_pose is None:
+                self.hold_pose = np.array(state, dtype=float)
+            target = self.hold_pose
+        near = math.hypot(state[0] - target[0], state[1] - target[1]) <= \
+            self.goal_tolerance_m and \
+            abs(angle_difference(state[2], target[2])) <= self.goal_tolerance_rad
+        return np.array(state, dtype=float) if near else target
+
+    def hold(self, now, state, obstacles, reason):
+        """Hold a set-point with the D-CBF constraints active (see hold_setpoint)."""
+        self.pause_trajectory(now)
+        setpoint = self.hold_setpoint(state)
+        x_ref = np.tile(setpoint, (self.settings.N + 1, 1))
+        result = self.controller.step(state, x_ref, obstacles)
+        self.counts['holds'] += 1
+        mode = self.mode if self.reference is not None or self.rejection else \
+            ControllerStatus.MODE_IDLE
+        level = DiagnosticStatus.OK
+        if reason.startswith(STALE_PREFIX) or reason.startswith(HEADING_UNCERTAIN) or \
+                self.rejection:
+            level = DiagnosticStatus.WARN
+        self.publish_step(now, state, obstacles, result, x_ref, self.command(result), mode,
+                          reason, level)
+
+    def track(self, now, state, obstacles):
+        self.hold_pose = None
         if self.mission_start is None:
             self.mission_start = now
+        self.resume_trajectory(now)
         t = (now - self.mission_start).to_sec()
         s = self.settings
         x_ref = self.reference.sample(max(t, 0.0), s.Ts, s.N + 1)
         result = self.controller.step(state, x_ref, obstacles)
         self.counts['steps'] += 1
+        final = self.reference.final_pose()
+        finished = math.isinf(self.reference.duration()) or self.reference.is_finished(t)
+        if finished and math.hypot(state[0] - final[0], state[1] - final[1]) <= \
+                self.goal_tolerance_m and \
+                abs(angle_difference(state[2], final[2])) <= self.goal_tolerance_rad:
+            self.mode = ControllerStatus.MODE_GOAL_REACHED
+            if not self.goal_reported:
+                self.goal_reported = True
+                rospy.loginfo('%s: goal reached (%s) at (%.3f, %.3f, %.3f rad) after %.1f s; '
+                              'holding it with the barrier active', NODE, self.reference_label,
+                              state[0], state[1], state[2], t)
+        self.publish_step(now, state, obstacles, result, x_ref, self.command(result), self.mode,
+                          '', DiagnosticStatus.OK)
+
+    def command(self, result):
+        """The Twist of a step's first input (zero if the controller returned none)."""
         if not result.success:
             self.counts['fallbacks'] += 1
             rospy.logwarn_throttle(2.0, '%s: solver failed (%s), fallback %s; %d fallbacks so far'
@@ -424,67 +544,88 @@ class MpcDcbfNode:
             u = np.zeros(3)
         cmd = Twist()
         cmd.linear.x, cmd.linear.y, cmd.angular.z = float(u[0]), float(u[1]), float(u[2])
-        final = self.reference.final_pose()
-        finished = math.isinf(self.reference.duration()) or self.reference.is_finished(t)
-        reached = finished and \
-            math.hypot(state[0] - final[0], state[1] - final[1]) <= self.goal_tolerance_m and \
-            abs(wrap(state[2] - final[2])) <= self.goal_tolerance_rad
-        if reached:
-            cmd = Twist()
-            self.mode = ControllerStatus.MODE_GOAL_REACHED
-            if not self.goal_reported:
-                self.goal_reported = True
-                rospy.loginfo('%s: goal reached (%s) at (%.3f, %.3f, %.3f rad) after %.1f s; '
-                              'stopping', NODE, self.reference_label, state[0], state[1],
-                              state[2], t)
-        self.pub_cmd.publish(cmd)
-        self.last_result = result
-        self.pub_predicted.publish(path_msg(self.frame_id, now, result.X))
-        self.publish_status(now, result, state=state, obstacles=obstacles, x_ref=x_ref)
-        self.publish_markers(now, state, result, obstacles)
-        level = node_util.OK if result.success else node_util.WARN
-        self.publish_diagnostics(now, level, 'ok' if result.success else
-                                 'solver fallback: %s' % result.status)
+        return cmd
 
     # -- outputs ---------------------------------------------------------------------------------
 
-    def distance_to_goal(self, state, x_ref=None):
+    def publish_step(self, now, state, obstacles, result, x_ref, cmd, mode, reason, level):
+        """The one output path of every control step: command, status, path, markers and
+        diagnostics. ``reason``: why the robot holds or stops ('' while tracking)."""
+        self.pub_cmd.publish(cmd)
+        self.cmd_diagnostic.tick()
+        self.last_result = result
+        safety = str(getattr(result, 'safety', 'none')) if result is not None else 'none'
+        if result is not None:
+            self.pub_predicted.publish(path_msg(self.frame_id, now, result.X))
+            level = max(level, SAFETY_LEVELS.get(safety, DiagnosticStatus.WARN))
+        status = self.status_msg(now, state, obstacles, result, x_ref, mode, reason, safety)
+        self.pub_status.publish(status)
+        self.last_status = status
+        self.publish_markers(now, state, result, obstacles, status, reason)
+        if result is not None and not result.success:
+            message = 'solver fallback: %s' % result.status
+        elif safety not in ('none', 'slack-later'):
+            message = 'safety: %s' % safety
+        else:
+            message = ''
+        message = '; '.join(m for m in (reason, message) if m) or 'ok'
+        changed = level != self.diagnosis[0]
+        self.diagnosis = (level, message, safety)
+        if changed:   # a change of level is news: do not wait for the period
+            self.updater.force_update()
+        else:
+            self.updater.update()
+
+    def distance_to_goal(self, state, x_ref, mode):
         if state is None or self.reference is None:
             return float('nan')
-        target = x_ref[0] if x_ref is not None and self.mode == \
-            ControllerStatus.MODE_TRAJECTORY else self.reference.final_pose()
+        target = x_ref[0] if x_ref is not None and mode == ControllerStatus.MODE_TRAJECTORY \
+            else self.reference.final_pose()
         return math.hypot(state[0] - target[0], state[1] - target[1])
 
-    def publish_status(self, now, result, state=None, obstacles=(), x_ref=None, stale_reason=''):
+    def status_msg(self, now, state, obstacles, result, x_ref, mode, reason, safety):
         msg = ControllerStatus()
         msg.header.stamp = now
         msg.header.frame_id = self.frame_id
-        mode = ControllerStatus.MODE_STOPPED if stale_reason else self.mode
         msg.mode = mode
         msg.mode_name = MODE_NAMES[mode]
         msg.controller = self.settings.controller
         msg.solver = self.settings.solver
         msg.num_obstacles = len(obstacles)
-        msg.distance_to_goal = self.distance_to_goal(state, x_ref)
+        msg.distance_to_goal = self.distance_to_goal(state, x_ref, mode)
+        msg.safety = safety
         if result is None:
-            msg.success = not stale_reason and not self.stop_reason
-            msg.solver_status = stale_reason or self.stop_reason or 'not solving (%s)' % \
-                MODE_NAMES[mode]
+            msg.success = False
+            msg.solver_status = reason or 'not solving'
             msg.min_barrier = float('inf')
         else:
             msg.success = bool(result.success)
-            msg.solver_status = str(result.status)
+            msg.solver_status = '%s (holding, barrier active; solver: %s)' % (
+                reason, result.status) if reason else str(result.status)
             msg.fallback_used = result.fallback is not None
             msg.solve_time = float(result.solve_time)
             msg.cost = float(result.cost)
             msg.max_slack = float(result.max_slack)
             msg.min_barrier = float(result.min_barrier)
             msg.num_active_constraints = int(result.num_active)
-        self.pub_status.publish(msg)
-        self.last_status = msg
+        return msg
 
-    def publish_markers(self, now, state, result, obstacles):
-        if not self.options['publish_markers'] or self.pub_markers.get_num_connections() == 0:
+    def diagnose(self, stat):
+        """diagnostic_updater task 'mpc_dcbf: controller'."""
+        level, message, safety = self.diagnosis
+        stat.summary(level, message)
+        s = self.settings
+        values = dict(mode=MODE_NAMES[self.last_status.mode] if self.last_status else 'starting',
+                      safety=safety, controller=s.controller, solver=s.solver, gamma=s.gamma,
+                      d_safe_m=s.d_safe, v_max_m_s=s.v_max, omega_max_rad_s=s.omega_max,
+                      yaw_std_rad='%.3f' % self.yaw_std, operator_stop=self.operator_stopped)
+        values.update(self.counts)
+        for key, value in values.items():
+            stat.add(key, str(value))
+        return stat
+
+    def publish_markers(self, now, state, result, obstacles, status, reason):
+        if not self.options.publish_markers or self.pub_markers.get_num_connections() == 0:
             return
         s = self.settings
         lifetime = 3.0 * self.period_s
@@ -510,7 +651,7 @@ class MpcDcbfNode:
             if not obstacle.is_static and math.hypot(obstacle.vx, obstacle.vy) > 1e-6:
                 for k, x, y in markers.predicted_obstacle_positions(
                         obstacle.x, obstacle.y, obstacle.vx, obstacle.vy, s.Ts, s.N,
-                        self.options['prediction_marker_every']):
+                        self.options.prediction_marker_every):
                     out.append(marker_msgs.disc(
                         markers.NS_PREDICTED_OBSTACLES, obstacle.id * 1000 + k, x, y,
                         obstacle.radius, markers.COLOURS['prediction'], frame, now, lifetime,
@@ -523,28 +664,18 @@ class MpcDcbfNode:
             arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.25, 0.04, 0.04
             arrow.color = marker_msgs.colour(markers.COLOURS['goal'])
             out.append(arrow)
-        status = getattr(self, 'last_status', None)
-        if state is not None and status is not None:
+        if state is not None:
+            note = None
+            if reason:
+                note = ('stop: %s' if result is None else 'hold: %s') % reason
             content = markers.status_text(
                 status.mode_name, status.min_barrier, status.solve_time, status.success or
                 result is None, status.solver_status if status.fallback_used else None,
-                status.num_active_constraints, status.num_obstacles, status.distance_to_goal)
+                status.num_active_constraints, status.num_obstacles, status.distance_to_goal,
+                safety=status.safety, note=note)
             out.append(marker_msgs.text(markers.NS_STATUS_TEXT, 0, state[0], state[1] + 0.45,
                                         0.3, content, frame, now, lifetime))
         self.pub_markers.publish(MarkerArray(markers=out))
-
-    def publish_diagnostics(self, now, level, message):
-        if (now - self.last_diagnostics).to_sec() < 1.0 and now >= self.last_diagnostics and \
-                level == self.last_error_level:
-            return
-        self.last_diagnostics = now
-        self.last_error_level = level
-        s = self.settings
-        node_util.publish_diagnostics(self.pub_diagnostics, [node_util.diagnostic(
-            '%s: controller' % NODE, level, message, hardware_id='mecanum_robot',
-            mode=MODE_NAMES[self.mode], controller=s.controller, solver=s.solver,
-            gamma=s.gamma, d_safe_m=s.d_safe, v_max_m_s=s.v_max, omega_max_rad_s=s.omega_max,
-            **self.counts)], now)
 
 
 def start_reconfigure(node):
@@ -585,18 +716,17 @@ def start_reconfigure(node):
 
 def main():
     rospy.init_node(NODE)
+    options = read_settings(MpcDcbfSettings)
     try:
-        options = read_options()
-        settings, scenario = controller_settings(options)
-        if options['scenario']:
-            goal_tolerance_set = rospy.has_param('~goal_tolerance_m')
-            if not goal_tolerance_set:
-                options['goal_tolerance_m'] = max(scenario.goal_tolerance_m,
-                                                  options['goal_tolerance_m'])
-    except ValueError as error:
-        node_util.exit_on_parameter_error(NODE, error)
+        settings, scenario = controller_settings(options, rospy.get_name() + '/')
+    except ParameterError as error:
+        exit_on_parameter_error(error)
+    goal_tolerance_m = None
+    if scenario is not None and 'goal_tolerance_m' not in private_parameters():
+        # a scenario's own tolerance when larger, unless ~goal_tolerance_m is set explicitly
+        goal_tolerance_m = max(scenario.goal_tolerance_m, options.goal_tolerance_m)
     controller = MpcController(settings)   # builds the CasADi problem once
-    node = MpcDcbfNode(controller, options, scenario)
-    if node_util.param('dynamic_reconfigure', True, bool):
+    node = MpcDcbfNode(controller, options, scenario, goal_tolerance_m)
+    if options.dynamic_reconfigure:
         node.reconfigure = start_reconfigure(node)
     rospy.spin()

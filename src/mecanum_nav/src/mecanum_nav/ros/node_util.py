@@ -1,4 +1,7 @@
-"""Small rospy helpers shared by the mecanum_nav nodes: validated parameters, diagnostics, timers."""
+"""Legacy rospy helpers (validated parameters, hand-built diagnostics, timer), kept only for
+obstacle_tracker_node until it moves to the shared pattern (mecanum_common.settings,
+mecanum_common.ros.node: read_settings, make_updater, guarded_timer); delete this module then.
+mpc_dcbf, mission_monitor and sim_obstacles no longer use it."""
 import math
 import sys
 

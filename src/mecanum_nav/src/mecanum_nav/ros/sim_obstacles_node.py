@@ -10,14 +10,18 @@ mission also waits for mpc_dcbf to report ready (a status not 'stopped'). mpc_dc
 reference stay in step.
 """
 import rospy
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Time
 from visualization_msgs.msg import MarkerArray
 
-from mecanum_nav.ros import marker_msgs, node_util
+from mecanum_common.ros.node import exit_on_parameter_error, guarded_timer, make_updater, \
+    read_settings
+from mecanum_common.settings import ParameterError
 from mecanum_nav import markers
 from mecanum_nav.msg import ControllerStatus
+from mecanum_nav.node_settings import SimObstaclesSettings
+from mecanum_nav.ros import marker_msgs
 
 NODE = 'sim_obstacles'
 
@@ -44,8 +48,9 @@ class SimObstaclesNode:
         self.pub_obstacles = rospy.Publisher('/sim/obstacle_odometry', Odometry, queue_size=20)
         self.pub_start = rospy.Publisher('/mission/start', Time, queue_size=1, latch=True)
         self.pub_markers = rospy.Publisher('~markers', MarkerArray, queue_size=2)
-        self.pub_diagnostics = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=2)
-        self.last_diagnostics = None
+        self.updater = make_updater('simulation')
+        self.updater.add('scenario player', self.diagnose)
+        self.mission_time_s = 0.0
         self.period_s = 1.0 / rate_hz
         self.controller_ready = not wait_for_controller
         if wait_for_robot:
@@ -62,7 +67,7 @@ class SimObstaclesNode:
                       scenario.name, len(scenario.static_obstacles),
                       len(scenario.moving_obstacles),
                       [m.address for m in scenario.moving_obstacles])
-        self.timer = node_util.guarded_timer(self.period_s, self.timer_step, NODE)
+        self.timer = guarded_timer(self.period_s, self.timer_step, NODE)
 
     def on_robot(self, _msg):
         if self.robot_seen is None and self.controller_ready:
@@ -75,6 +80,15 @@ class SimObstaclesNode:
         if not self.controller_ready and msg.mode != ControllerStatus.MODE_STOPPED:
             self.controller_ready = True
             rospy.loginfo('%s: controller ready (%s)', NODE, msg.mode_name)
+
+    def diagnose(self, stat):
+        """diagnostic_updater task 'sim_obstacles: scenario player'."""
+        stat.summary(DiagnosticStatus.OK, 'mission running' if self.mission_start is not None
+                     else 'waiting for /robot/odometry')
+        stat.add('scenario', self.scenario.name)
+        stat.add('mission_time_s', '%.2f' % self.mission_time_s)
+        stat.add('moving_obstacles', len(self.scenario.moving_obstacles))
+        return stat
 
     def timer_step(self, _event):
         now = rospy.Time.now()
@@ -94,15 +108,8 @@ class SimObstaclesNode:
             self.pub_obstacles.publish(obstacle_odometry(self.frame_id, now, obstacle.address,
                                                          state.x, state.y, vx, vy))
             truth.append(state)
-        if self.last_diagnostics is None or (now - self.last_diagnostics).to_sec() >= 1.0 or \
-                now < self.last_diagnostics:
-            self.last_diagnostics = now
-            node_util.publish_diagnostics(self.pub_diagnostics, [node_util.diagnostic(
-                '%s: scenario player' % NODE, node_util.OK,
-                'mission running' if self.mission_start is not None else
-                'waiting for /robot/odometry', hardware_id='simulation',
-                scenario=self.scenario.name, mission_time_s='%.2f' % t,
-                moving_obstacles=len(truth))], now)
+        self.mission_time_s = t
+        self.updater.update()
         if self.pub_markers.get_num_connections() > 0:
             out = [marker_msgs.delete_all(self.frame_id, now)]
             for state in truth:
@@ -114,23 +121,14 @@ class SimObstaclesNode:
 
 def main():
     rospy.init_node(NODE)
+    settings = read_settings(SimObstaclesSettings)
+    from mecanum_nav.scenario import load_scenario
     try:
-        p = node_util.param
-        scenario_name = p('scenario', 'square_static_moving', str, lambda v: bool(v),
-                          'a shipped scenario name or a path')
-        rate_hz = p('rate_hz', 20.0, float, lambda v: 0 < v <= 200, 'in (0, 200] Hz')
-        start_delay_s = p('start_delay_s', 1.0, float, lambda v: v >= 0, '>= 0 s')
-        frame_id = p('frame_id', 'map', str, lambda v: bool(v), 'non-empty')
-        wait_for_robot = p('wait_for_robot', True, bool)
-        wait_for_controller = p('wait_for_controller', True, bool)
-        from mecanum_nav.scenario import load_scenario
-        try:
-            scenario = load_scenario(scenario_name)
-        except (OSError, ValueError) as error:
-            raise node_util.ParameterError('parameter %s = %r: %s' % (
-                rospy.resolve_name('~scenario'), scenario_name, error))
-    except ValueError as error:
-        node_util.exit_on_parameter_error(NODE, error)
-    SimObstaclesNode(scenario, rate_hz, start_delay_s, frame_id, wait_for_robot,
-                     wait_for_controller)
+        scenario = load_scenario(settings.scenario)
+    except (OSError, ValueError) as error:
+        exit_on_parameter_error(ParameterError(
+            'scenario', settings.scenario, 'a shipped scenario name or a path (%s)' % error,
+            rospy.get_name() + '/'))
+    SimObstaclesNode(scenario, settings.rate_hz, settings.start_delay_s, settings.frame_id,
+                     settings.wait_for_robot, settings.wait_for_controller)
     rospy.spin()
