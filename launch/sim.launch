@@ -20,6 +20,9 @@
   <arg name="time_limit" default="0" doc="s of simulated time until mission_monitor gives up (0 = the scenario's duration)"/>
   <arg name="shutdown_when_done" default="true" doc="mission_monitor ends the launch when done"/>
   <arg name="write_plots" default="true" doc="mission_monitor writes the PNG figures"/>
+  <arg name="min_duration" default="0" doc="s of simulated time before mission_monitor may call the mission done (scenarios that start at the goal)"/>
+  <arg name="clearance_tolerance" default="0.02" doc="m, mission success needs ground-truth clearance >= d_safe - this"/>
+  <arg name="initial_yaw_std" default="0.05" doc="rad, hedge_bridge's trust in the start heading: the scenario's start yaw is exact in simulation (mpc_dcbf holds while the yaw std exceeds its max_yaw_std_rad)"/>
   <arg name="controller_overrides" default="{}" doc="YAML mapping of ControllerSettings fields, e.g. &quot;{controller: mpc}&quot;"/>
   <arg name="output" default="log" doc="screen | log for the nodes' console output (mission_monitor always prints)"/>
   <arg name="driver_ns" default="" doc="namespace the navigation nodes read the Marvelmind topics from ('' = where sim_hedgehogs publishes them); the fault-injection tests relay through one"/>
@@ -63,6 +66,7 @@
     <arg name="output" value="$(arg output)"/>
   </include>
   <param name="/hedge_bridge/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_yaw"/>
+  <param name="/hedge_bridge/initial_yaw_std_rad" type="double" value="$(arg initial_yaw_std)"/>
   <!-- Stale timeout from the scenario's hedgehog count (launch_helpers.localisation_timeout_s):
        0.2 s with the robot's hedgehog alone, 3 fix periods when obstacles share the 16 Hz. -->
   <param name="/hedge_bridge/stale_timeout_s" type="double" if="$(eval localisation_timeout_s == '')"
@@ -75,6 +79,8 @@
     <param name="time_limit_s" value="$(arg time_limit)" type="double"/>
     <param name="shutdown_when_done" value="$(arg shutdown_when_done)"/>
     <param name="write_plots" value="$(arg write_plots)"/>
+    <param name="min_duration_s" value="$(arg min_duration)" type="double"/>
+    <param name="clearance_tolerance_m" value="$(arg clearance_tolerance)" type="double"/>
   </node>
 
   <node pkg="rosbag" type="record" name="record" args="-a -o $(arg bag_prefix)"

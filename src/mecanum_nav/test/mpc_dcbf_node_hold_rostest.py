@@ -1,0 +1,209 @@
+#!/usr/bin/env python3
+"""rostest: mpc_dcbf_node enforces the barrier in every mode. A kinematic plant (integrated here
+from /cmd_vel) starts idle (no goal ever given) while an obstacle drives through its position:
+the robot yields (true clearance >= d_safe - 5 mm) and comes back. The operator stop (~stop)
+commands zero even with an obstacle coming; a large yaw std in the odometry covariance holds the
+robot ("heading uncertain", WARN) and a small one lets it drive."""
+import math
+import threading
+import unittest
+
+import numpy as np
+import rospy
+import rostest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Bool
+
+from mecanum_nav.msg import ControllerStatus, Obstacle, ObstacleArray
+
+ROBOT_RADIUS = 0.235      # ControllerSettings defaults (no scenario, no controller_config)
+D_SAFE = 0.03
+START = (1.0, 1.0, 0.0)
+OBSTACLE_RADIUS = 0.1
+OBSTACLE_SPEED = 0.15     # [m/s] in +x along y = 1.05 (through the robot, 5 cm off its centre)
+
+
+class World:
+    """Robot x_{k+1} = x_k + dt R(theta) u at 50 Hz from the latest /cmd_vel, and one obstacle
+    that moves when started; true clearance measured every step."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.state = np.array(START, dtype=float)
+        self.u = np.zeros(3)
+        self.nonzero_cmds = 0
+        self.obstacle = np.array([0.2, 1.05])
+        self.obstacle_velocity = np.zeros(2)
+        self.min_clearance = math.inf
+        self.yaw_variance = 0.0
+
+    def on_cmd(self, msg):
+        with self.lock:
+            self.u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
+            if np.any(np.abs(self.u) > 1e-9):
+                self.nonzero_cmds += 1
+
+    def step(self, dt):
+        with self.lock:
+            c, s = math.cos(self.state[2]), math.sin(self.state[2])
+            v_long, v_lat, omega = self.u
+            self.state = self.state + dt * np.array([c * v_long - s * v_lat,
+                                                     s * v_long + c * v_lat, omega])
+            self.obstacle = self.obstacle + dt * self.obstacle_velocity
+            clearance = np.hypot(*(self.state[:2] - self.obstacle)) - OBSTACLE_RADIUS - \
+                ROBOT_RADIUS
+            self.min_clearance = min(self.min_clearance, clearance)
+
+
+class MpcDcbfHoldTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        rospy.init_node('mpc_dcbf_node_hold_rostest')
+        cls.world = World()
+        cls.statuses = []
+        cls.diagnostics = []
+        cls.pub_odom = rospy.Publisher('/robot/odometry', Odometry, queue_size=5)
+        cls.pub_obstacles = rospy.Publisher('/obstacles', ObstacleArray, queue_size=5)
+        cls.pub_goal = rospy.Publisher('/move_base_simple/goal', PoseStamped, queue_size=5)
+        cls.pub_stop = rospy.Publisher('/mpc_dcbf/stop', Bool, queue_size=1, latch=True)
+        rospy.Subscriber('/cmd_vel', Twist, cls.world.on_cmd)
+        rospy.Subscriber('/mpc_dcbf/status', ControllerStatus, cls.statuses.append)
+        rospy.Subscriber('/diagnostics', DiagnosticArray, cls.diagnostics.append)
+        threading.Thread(target=cls.run_world, daemon=True).start()
+        deadline = rospy.Time.now() + rospy.Duration(60)
+        while not (cls.statuses and cls.statuses[-1].mode == ControllerStatus.MODE_IDLE) and \
+                rospy.Time.now() < deadline:
+            rospy.sleep(0.1)
+
+    @classmethod
+    def run_world(cls):
+        rate = rospy.Rate(50)
+        k = 0
+        world = cls.world
+        while not rospy.is_shutdown():
+            world.step(0.02)
+            k += 1
+            with world.lock:
+                x, y, theta = world.state
+                ox, oy = world.obstacle
+                vx, vy = world.obstacle_velocity
+                yaw_variance = world.yaw_variance
+            try:
+                if k % 2 == 0:
+                    odom = Odometry()
+                    odom.header.stamp = rospy.Time.now()
+                    odom.header.frame_id = 'map'
+                    odom.child_frame_id = 'base_link'
+                    odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
+                    odom.pose.pose.orientation.z = math.sin(theta / 2)
+                    odom.pose.pose.orientation.w = math.cos(theta / 2)
+                    covariance = [0.0] * 36
+                    covariance[0] = covariance[7] = 1e-4
+                    covariance[35] = yaw_variance
+                    odom.pose.covariance = covariance
+                    cls.pub_odom.publish(odom)
+                if k % 5 == 0:
+                    array = ObstacleArray()
+                    array.header.stamp = rospy.Time.now()
+                    array.header.frame_id = 'map'
+                    obstacle = Obstacle(id=11, radius=OBSTACLE_RADIUS,
+                                        effective_radius=OBSTACLE_RADIUS, is_static=False)
+                    obstacle.position.x, obstacle.position.y = ox, oy
+                    obstacle.velocity.x, obstacle.velocity.y = vx, vy
+                    array.obstacles = [obstacle]
+                    cls.pub_obstacles.publish(array)
+                rate.sleep()
+            except (rospy.ROSException, rospy.ROSInterruptException):   # shutting down
+                return
+
+    def wait_for(self, predicate, timeout, what):
+        deadline = rospy.Time.now() + rospy.Duration(timeout)
+        while rospy.Time.now() < deadline:
+            if predicate():
+                return
+            rospy.sleep(0.05)
+        self.fail('timed out after %.0f s waiting for %s (last status %s)' % (
+            timeout, what, self.statuses[-1] if self.statuses else None))
+
+    def move_obstacle(self, position, velocity):
+        with self.world.lock:
+            self.world.obstacle = np.array(position, dtype=float)
+            self.world.obstacle_velocity = np.array(velocity, dtype=float)
+            self.world.min_clearance = math.inf
+
+    def test_1_idle_robot_yields_to_an_obstacle_driving_through_it_and_returns(self):
+        self.assertEqual(self.statuses[-1].mode, ControllerStatus.MODE_IDLE)
+        self.assertIn('no goal', self.statuses[-1].solver_status)
+        self.move_obstacle((0.2, 1.05), (OBSTACLE_SPEED, 0.0))
+        # the obstacle passes x = 1 after 5.3 s and is 0.7 m past the robot after 10 s
+        rospy.sleep(10.0)
+        with self.world.lock:
+            clearance = self.world.min_clearance
+            pushed_off = self.world.nonzero_cmds
+        self.move_obstacle((1.7, 1.05), (0.0, 0.0))
+        self.assertGreaterEqual(clearance, D_SAFE - 0.005, 'true clearance %.3f m' % clearance)
+        self.assertGreater(pushed_off, 0, 'the robot never moved: the barrier is not enforced')
+        held = [s for s in self.statuses if s.mode == ControllerStatus.MODE_IDLE and
+                s.num_obstacles == 1]
+        self.assertTrue(held and all(s.solve_time > 0.0 for s in held[-20:]))
+        self.wait_for(lambda: np.hypot(*(self.world.state[:2] - START[:2])) < 0.05, 20,
+                      'the robot back at its start pose')
+        self.assertEqual(self.statuses[-1].mode, ControllerStatus.MODE_IDLE)
+
+    def test_2_operator_stop_commands_zero_and_resume_holds_again(self):
+        self.pub_stop.publish(Bool(data=True))
+        self.wait_for(lambda: self.statuses[-1].solver_status == 'operator stop', 5,
+                      'operator stop status')
+        self.assertEqual(self.statuses[-1].mode, ControllerStatus.MODE_STOPPED)
+        rospy.sleep(0.3)
+        with self.world.lock:
+            count = self.world.nonzero_cmds
+        # an obstacle coming now does not move the stopped robot
+        self.move_obstacle((1.7, 1.0), (-OBSTACLE_SPEED, 0.0))
+        rospy.sleep(2.0)
+        self.assertEqual(self.world.nonzero_cmds, count)
+        self.assertTrue(all(s.mode == ControllerStatus.MODE_STOPPED for s in self.statuses[-5:]))
+        self.assertTrue(any(s.name == 'mpc_dcbf: controller' and s.level == 1 and
+                            'operator stop' in s.message
+                            for d in self.diagnostics[-10:] for s in d.status))
+        self.move_obstacle((2.3, 2.3), (0.0, 0.0))
+        self.pub_stop.publish(Bool(data=False))
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_IDLE, 5,
+                      'idle again')
+
+    def test_3_large_yaw_std_holds_small_yaw_std_drives(self):
+        with self.world.lock:
+            self.world.yaw_variance = 0.5 ** 2
+            start = self.world.state.copy()
+        self.pub_goal.publish(self.goal(0.5, 0.5))
+        self.wait_for(lambda: 'heading uncertain' in self.statuses[-1].solver_status, 5,
+                      'heading uncertain')
+        self.assertEqual(self.statuses[-1].mode, ControllerStatus.MODE_SETPOINT)
+        rospy.sleep(1.5)
+        with self.world.lock:
+            moved = np.hypot(*(self.world.state[:2] - start[:2]))
+        self.assertLess(moved, 0.03)   # driving would cover ~0.39 m in 1.5 s
+        self.assertTrue(any(s.name == 'mpc_dcbf: controller' and s.level == 1 and
+                            'heading uncertain' in s.message
+                            for d in self.diagnostics[-10:] for s in d.status))
+        with self.world.lock:
+            self.world.yaw_variance = 0.05 ** 2
+        self.wait_for(lambda: np.hypot(*(self.world.state[:2] - start[:2])) > 0.1, 10,
+                      'driving once the heading is confident')
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_GOAL_REACHED, 30,
+                      'goal reached')
+
+    @staticmethod
+    def goal(x, y):
+        msg = PoseStamped()
+        msg.header.frame_id = 'map'
+        msg.header.stamp = rospy.Time.now()
+        msg.pose.position.x, msg.pose.position.y = x, y
+        msg.pose.orientation.w = 1.0
+        return msg
+
+
+if __name__ == '__main__':
+    rostest.rosrun('mecanum_nav', 'mpc_dcbf_hold', MpcDcbfHoldTest)
