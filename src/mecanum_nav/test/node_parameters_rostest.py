@@ -12,12 +12,27 @@ CASES = [
     ('obstacle_tracker', ['_obstacle_addresses:=[11, 300]'], 'obstacle_addresses[1] = 300'),
     ('obstacle_tracker', ['_static_obstacles:=[{x: 1.0, y: 0.5, radius: 0}]'],
      'static_obstacles[0].radius'),
-    ('mpc_dcbf_node', ['_odometry_timeout_s:=0.0'], 'odometry_timeout_s = 0.0'),
-    ('mpc_dcbf_node', ['_controller_overrides:={gamma: 5.0}'], 'gamma'),
-    ('mpc_dcbf_node', ['_scenario:=no_such_scenario'], 'no_such_scenario'),
-    ('mpc_dcbf_node', ['_controller_config:=/nonexistent/controller.yaml'], 'cannot read'),
-    ('sim_obstacles', ['_scenario:=no_such_scenario'], 'no_such_scenario'),
-    ('mission_monitor', ['_scenario:=setpoint_free', '_settle_s:=-1.0'], 'settle_s = -1.0'),
+    # the nodes on mecanum_common.settings: 'parameter /NODE/NAME = VALUE is invalid: accepted ...'
+    ('mpc_dcbf_node', ['_odometry_timeout_s:=0.0'],
+     'parameter {node}/odometry_timeout_s = 0.0 is invalid: accepted a finite number in (0, 10] s'),
+    ('mpc_dcbf_node', ['_max_yaw_std_rad:=-0.1'],
+     'parameter {node}/max_yaw_std_rad = -0.1 is invalid: accepted a finite number in (0, '),
+    ('mpc_dcbf_node', ['_odometry_timeout:=0.2'],
+     'parameter {node}/odometry_timeout = 0.2 is invalid: accepted no such parameter'),
+    ('mpc_dcbf_node', ['_controller_overrides:={gamma: 5.0}'],
+     'parameter {node}/controller_overrides.gamma = 5.0 is invalid: accepted a valid '
+     'ControllerSettings value (gamma'),
+    ('mpc_dcbf_node', ['_scenario:=no_such_scenario'],
+     "parameter {node}/scenario = 'no_such_scenario' is invalid: accepted a shipped scenario"),
+    ('mpc_dcbf_node', ['_controller_config:=/nonexistent/controller.yaml'],
+     "parameter {node}/controller_config = '/nonexistent/controller.yaml' is invalid: accepted a "
+     "readable YAML file (cannot read"),
+    ('sim_obstacles', ['_scenario:=no_such_scenario'],
+     "parameter {node}/scenario = 'no_such_scenario' is invalid: accepted a shipped scenario"),
+    ('sim_obstacles', ['_rate_hz:=0.0'],
+     'parameter {node}/rate_hz = 0.0 is invalid: accepted a finite number in (0, 200] Hz'),
+    ('mission_monitor', ['_scenario:=setpoint_free', '_settle_s:=-1.0'],
+     'parameter {node}/settle_s = -1.0 is invalid: accepted a finite number in [0, 60] s'),
 ]
 
 
@@ -26,6 +41,7 @@ class NodeParameters(unittest.TestCase):
         rospy.init_node('node_parameters', anonymous=True)
         for index, (node, args, expected) in enumerate(CASES):
             name = '__name:=bad_%s_%d' % (node, index)
+            expected = expected.format(node='/bad_%s_%d' % (node, index))
             proc = subprocess.run(['rosrun', 'mecanum_nav', node, name] + args,
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=60,
                                   universal_newlines=True)
