@@ -1,5 +1,6 @@
 """Time-parameterised references for the MPC: a fixed goal pose (set-point) or a piecewise-linear
-path driven at constant speed (the paper's square, straight lines, circles, any waypoint list).
+path driven at constant speed (the paper's square, straight lines, circles, any waypoint list),
+or a planned path of the path layer advanced by the robot's progress (``ProgressPathReference``).
 
 Every sample is a pose (x [m], y [m], theta [rad]) with theta wrapped into (-pi, pi]; the
 controller unwraps it relative to the robot's heading before it enters the cost.
@@ -8,7 +9,7 @@ import math
 
 import numpy as np
 
-from mecanum_nav.model import wrap_angle
+from mecanum_nav.model import angle_difference, wrap_angle
 
 
 class Reference(object):
@@ -167,3 +168,96 @@ class PathReference(Reference):
 
     def duration(self):
         return self.t_start + self.length / self.speed
+
+
+class ProgressPathReference(Reference):
+    """Reference along a planned path (``mecanum_nav.planning.geometry.PlannedPath`` or anything
+    with ``length``, ``point_at(s)``, ``heading_at(s)`` and ``project(point, s_min, s_max)``),
+    advanced by the robot's own progress and ending at the goal pose as a set-point.
+
+    The reference runs at ``speed`` [m/s] from an anchor (t_anchor, s_anchor): the pose at time t
+    is the path point at s = s_anchor + speed (t - t_anchor), clamped to [s_anchor, length]; past
+    the end it is the goal pose. Without ``advance`` calls the anchor stays (t_start, 0), a plain
+    time-parameterised reference. ``advance(t, pose)`` moves the anchor to (t, the robot's
+    projection onto the path), searched only within ``window_back_m`` behind and
+    ``window_ahead_m`` (+ the distance the reference ran since the last call) ahead of the last
+    anchor, so the projection never jumps to a far part of the path that passes close by. A robot
+    that had to yield therefore finds its reference waiting where it is, not seconds ahead (a
+    wall-clock reference would pull it across the corner it is waiting at, and then rush).
+
+    heading: 'goal' holds the goal heading all the way (a holonomic base need not turn, and a
+    constant heading keeps the MPC's rotation linearisation exact), 'tangent' faces along the
+    path and turns to the goal heading over the last ``tangent_blend_m`` of it.
+    """
+
+    HEADINGS = ('goal', 'tangent')
+
+    def __init__(self, path, speed, goal_heading, heading='goal', t_start=0.0, window_back_m=0.3,
+                 window_ahead_m=0.5, tangent_blend_m=0.3):
+        if not (np.isfinite(speed) and speed > 0):
+            raise ValueError('speed must be a finite number > 0 m/s, got %r' % (speed,))
+        if heading not in self.HEADINGS:
+            raise ValueError("heading must be 'goal' or 'tangent', got %r" % (heading,))
+        for name, value in (('goal_heading', goal_heading), ('t_start', t_start)):
+            if not np.isfinite(value):
+                raise ValueError('%s must be finite, got %r' % (name, value))
+        for name, value in (('window_back_m', window_back_m), ('window_ahead_m', window_ahead_m),
+                            ('tangent_blend_m', tangent_blend_m)):
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError('%s must be a finite number >= 0 m, got %r' % (name, value))
+        if not (np.isfinite(path.length) and path.length > 0):
+            raise ValueError('path must have a finite length > 0 m, got %r' % (path.length,))
+        self.path = path
+        self.speed = float(speed)
+        self.heading_mode = heading
+        self.goal_heading = wrap_angle(float(goal_heading))
+        self.window_back_m = float(window_back_m)
+        self.window_ahead_m = float(window_ahead_m)
+        self.tangent_blend_m = float(tangent_blend_m)
+        self.t_anchor = float(t_start)
+        self.s_anchor = 0.0
+        end = np.asarray(path.point_at(path.length), dtype=float)
+        self.goal = np.array([end[0], end[1], self.goal_heading])
+
+    @property
+    def length(self):
+        return float(self.path.length)
+
+    def advance(self, t, robot_pose):
+        """Move the anchor to (t, the robot's projection onto the path); returns (s [m], distance
+        of the robot from the path [m])."""
+        t = float(t)
+        ran = self.speed * max(t - self.t_anchor, 0.0)
+        s, distance = self.path.project(np.asarray(robot_pose, dtype=float)[:2],
+                                        self.s_anchor - self.window_back_m,
+                                        self.s_anchor + ran + self.window_ahead_m)
+        self.t_anchor, self.s_anchor = t, float(s)
+        return self.s_anchor, float(distance)
+
+    def arc_length_at(self, t):
+        """Arc length [m] the reference is at, at time t [s]."""
+        return min(self.s_anchor + self.speed * max(float(t) - self.t_anchor, 0.0), self.length)
+
+    def _heading(self, s):
+        if self.heading_mode == 'goal':
+            return self.goal_heading
+        tangent = float(self.path.heading_at(s))
+        to_go = self.length - s
+        if self.tangent_blend_m <= 0.0 or to_go >= self.tangent_blend_m:
+            return tangent
+        weight = 1.0 - to_go / self.tangent_blend_m
+        return tangent + weight * angle_difference(self.goal_heading, tangent)
+
+    def pose_at(self, t):
+        s = self.arc_length_at(t)
+        if s >= self.length:
+            return self.goal.copy()
+        p = self.path.point_at(s)
+        return np.array([p[0], p[1], wrap_angle(self._heading(s))])
+
+    def final_pose(self):
+        return self.goal.copy()
+
+    def duration(self):
+        """When the reference reaches the goal if the robot keeps up from the anchor on [s]."""
+        return self.t_anchor + (self.length - self.s_anchor) / self.speed

@@ -22,6 +22,7 @@ import yaml
 from mecanum_nav.controller.settings import ControllerSettings
 
 from mecanum_nav.obstacles import ObstacleState
+from mecanum_nav.planning.settings import PathLayerSettings
 from mecanum_nav.reference import PathReference, Reference, SetpointReference
 
 SCENARIO_DIR_ENV = 'MECANUM_NAV_SCENARIO_DIR'
@@ -143,6 +144,13 @@ class Scenario:
     settle_time_s: float = DEFAULT_SETTLE_TIME_S
     stop_when_reached: bool = True
     source: str = ''
+    planner: Optional[PathLayerSettings] = None
+    """The optional ``planner:`` mapping (path layer settings); None or ``enabled: false`` = the
+    scenario runs with its bare goal or path, as the paper's do."""
+
+    @property
+    def uses_planner(self) -> bool:
+        return self.planner is not None and self.planner.enabled
 
     @property
     def is_setpoint(self) -> bool:
@@ -240,7 +248,7 @@ def load_scenario(name_or_path: str) -> Scenario:
 
 TOP_LEVEL_KEYS = ('name', 'description', 'start', 'goal', 'path', 'arena', 'duration',
                   'goal_tolerance_m', 'goal_tolerance_deg', 'settle_time_s', 'stop_when_reached',
-                  'static_obstacles', 'moving_obstacles', 'controller', 'plant')
+                  'static_obstacles', 'moving_obstacles', 'controller', 'plant', 'planner')
 PATH_KEYS = {
     'square': ('type', 'origin', 'side', 'speed', 'heading', 't_start', 'start_corner', 'ccw'),
     'line': ('type', 'start', 'end', 'speed', 'heading', 't_start'),
@@ -434,6 +442,21 @@ def _parse_controller(raw, arena):
     return settings
 
 
+def _parse_planner(raw, has_goal):
+    """The optional ``planner`` mapping: PathLayerSettings fields over config/path_layer.yaml."""
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise ValueError('planner: expected a mapping of path layer settings, got %r' % (raw,))
+    try:
+        settings = PathLayerSettings.from_dict(raw)
+    except ValueError as error:  # ParameterError: names the parameter, value and range
+        raise ValueError('planner.%s: %s' % (getattr(error, 'name', '?'), error)) from None
+    if settings.enabled and not has_goal:
+        raise ValueError('planner.enabled: the path layer plans to a goal; this scenario has a path')
+    return settings
+
+
 def scenario_from_dict(data: Dict[str, Any], default_name: str = 'scenario') -> Scenario:
     """Validate a scenario mapping (as read from YAML) and build the ``Scenario``."""
     if not isinstance(data, dict):
@@ -489,11 +512,13 @@ def scenario_from_dict(data: Dict[str, Any], default_name: str = 'scenario') -> 
     plant_raw = data.get('plant') or {}
     _mapping(plant_raw, 'plant', [f.name for f in dataclasses.fields(PlantSettings)])
     plant = PlantSettings(**plant_raw).validate()
+    planner = _parse_planner(data.get('planner'), goal is not None)
     scenario = Scenario(name=name, description=description.strip(), start=start, arena=arena,
                         duration=duration, goal=goal, path=path, static_obstacles=statics,
                         moving_obstacles=movers, controller=controller,
                         goal_tolerance_m=tolerance_m, goal_tolerance_rad=math.radians(tolerance_deg),
-                        plant=plant, settle_time_s=settle, stop_when_reached=stop_when_reached)
+                        plant=plant, settle_time_s=settle, stop_when_reached=stop_when_reached,
+                        planner=planner)
     _check_goal_clear_of_static_obstacles(scenario)
     return scenario
 

@@ -1,0 +1,254 @@
+"""The path layer as one stateful object: ``PathLayer.update(t, robot_pose, static_obstacles, goal)``
+returns the reference the MPC should track (or None when there is nothing to track) and keeps
+``status`` (state, reason, replans) for the node's status and diagnostics.
+
+It plans once per goal with the visibility-graph planner and then only replans when
+
+- the goal moves (position or heading) beyond its tolerance            -> reason 'goal',
+- the static obstacles change beyond their tolerance (added, removed,
+  moved or resized)                                                     -> reason 'obstacles',
+- the robot is farther from the path than ``off_path_distance_m``       -> reason 'off_path',
+- no progress toward the goal for ``stall_time_s`` while not at it      -> reason 'stall'
+  (from where the robot is; moving obstacles slower than
+  ``parked_obstacle_speed_m_s`` are then planned around as if static).
+
+Progress is the remaining path length to the goal: it must fall by ``progress_min_m``. Without
+progress for ``stall_timeout_s`` (the stall replan included) the state becomes 'stalled' with a
+reason; the reference is still returned (the robot keeps trying safely; the caller decides
+whether to give the goal up) and progress clears the state again. No ROS, no CasADi.
+"""
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+import numpy as np
+
+from mecanum_common.conversions import angle_difference
+from mecanum_nav.planning.settings import PathLayerSettings
+from mecanum_nav.planning.visibility import STATUS_AT_GOAL, PathPlanner, PlanResult
+from mecanum_nav.reference import ProgressPathReference, SetpointReference
+
+LOG = logging.getLogger('rosout')
+
+STATE_IDLE = 'idle'
+STATE_FOLLOWING = 'following'
+STATE_REACHED = 'reached'
+STATE_STALLED = 'stalled'
+STATE_NO_PATH = 'no_path'
+
+
+@dataclass
+class PathLayerStatus:
+    """What the path layer is doing (for ~status, diagnostics and tests)."""
+    state: str = STATE_IDLE
+    """'idle' (no goal), 'following', 'reached', 'stalled' or 'no_path' (the goal is refused)."""
+    reason: str = ''
+    """Human-readable why of the state ('no collision-free path ...', 'no progress ...')."""
+    replans: int = 0
+    """Plans made since construction (the first plan of a goal included)."""
+    last_replan_reason: str = ''
+    """'goal', 'obstacles', 'off_path' or 'stall' (the first plan of a goal is 'goal')."""
+    last_replan_time: float = -math.inf
+    plan: Optional[PlanResult] = None
+    """The planner's last result (path, escape / approach points, status, message)."""
+    remaining_m: float = math.nan
+    """Path length still to go from the robot's projection [m]."""
+    distance_from_path_m: float = math.nan
+    replan_log: List[tuple] = field(default_factory=list)
+    """(t, reason) of every plan."""
+
+
+class PathLayer:
+    """Global path layer for one robot (see the module docstring).
+
+    arena (x_min, x_max, y_min, y_max), robot_radius, d_safe [m] and v_max [m/s] are the
+    controller's (``for_controller`` takes them from ControllerSettings).
+    """
+
+    def __init__(self, settings: PathLayerSettings, arena, robot_radius, d_safe, v_max):
+        if not (math.isfinite(v_max) and v_max > 0.0):
+            raise ValueError('v_max must be a finite number > 0 m/s, got %r' % (v_max,))
+        self.settings = settings
+        self.planner = PathPlanner(arena, robot_radius, d_safe, settings.clearance_margin_m)
+        self.speed = settings.speed_fraction * float(v_max)
+        self.status = PathLayerStatus()
+        self.reference = None
+        self._goal = None
+        self._planned_obstacles = []
+        self._parked = []
+        self._best_remaining = math.inf
+        self._last_progress_time = 0.0
+        self._stall_replanned = False
+        self._last_result = None
+
+    @classmethod
+    def for_controller(cls, settings: PathLayerSettings, controller_settings):
+        c = controller_settings
+        return cls(settings, c.arena, c.robot_radius, c.d_safe, c.v_max)
+
+    # ------------------------------------------------------------------------------- triggers
+
+    def _goal_changed(self, goal):
+        if self._goal is None:
+            return True
+        s = self.settings
+        return (math.hypot(goal[0] - self._goal[0], goal[1] - self._goal[1]) > s.goal_tolerance_m
+                or abs(angle_difference(goal[2], self._goal[2])) > s.goal_heading_tolerance_rad)
+
+    def _obstacles_changed(self, obstacles):
+        """True unless every obstacle has a planned one within tolerance (centre and radius) and
+        the counts agree."""
+        planned = self._planned_obstacles
+        if len(planned) != len(obstacles):
+            return True
+        tolerance = self.settings.obstacle_tolerance_m
+        unmatched = list(range(len(planned)))
+        for obstacle in obstacles:
+            match = next((i for i in unmatched
+                          if math.hypot(obstacle.x - planned[i][0], obstacle.y - planned[i][1]) <= tolerance
+                          and abs(obstacle.radius - planned[i][2]) <= tolerance), None)
+            if match is None:
+                return True
+            unmatched.remove(match)
+        return False
+
+    # ------------------------------------------------------------------------------- planning
+
+    def _plan(self, t, pose, obstacles, goal, reason, parked=()):
+        """Plan for (goal, obstacles + parked) and, if that succeeds, build the new reference.
+        The goal and obstacles are recorded either way (so a refused goal is not retried every
+        tick, only when it or the obstacles change). Returns the PlanResult."""
+        result = self.planner.plan(pose[:2], goal[:2], list(obstacles) + list(parked))
+        self._last_result = result
+        status = self.status
+        status.replans += 1
+        status.last_replan_reason, status.last_replan_time = reason, float(t)
+        status.replan_log.append((float(t), reason))
+        self._goal = np.array(goal, dtype=float)
+        self._planned_obstacles = [(o.x, o.y, o.radius) for o in obstacles]
+        if not result.ok:
+            return result
+        status.plan = result
+        self._parked = list(parked)
+        s = self.settings
+        if result.status == STATUS_AT_GOAL:
+            self.reference = SetpointReference(goal)
+        else:
+            self.reference = ProgressPathReference(result.path, self.speed, goal[2], heading=s.heading,
+                                                   t_start=t, window_back_m=s.window_back_m,
+                                                   window_ahead_m=s.window_ahead_m,
+                                                   tangent_blend_m=s.tangent_blend_m)
+            self.reference.advance(t, pose)
+        self._best_remaining = self._remaining()
+        LOG.info('path layer: planned (%s): %s, %.2f m', reason, result.message,
+                 result.path.length if result.path is not None else 0.0)
+        return result
+
+    def _remaining(self):
+        reference = self.reference
+        if isinstance(reference, ProgressPathReference):
+            return reference.length - reference.s_anchor
+        return 0.0
+
+    def _refuse(self, result):
+        self.reference = None
+        self.status.plan = result
+        self.status.state = STATE_NO_PATH
+        self.status.reason = result.message
+        LOG.warning('path layer: goal refused: %s', result.message)
+        return None
+
+    def reset(self):
+        """Forget the goal and the plan (e.g. goal cancelled); the replan count is kept."""
+        replans = self.status.replans
+        self.status = PathLayerStatus(replans=replans)
+        self.reference, self._goal, self._planned_obstacles, self._parked = None, None, [], []
+        self._best_remaining, self._stall_replanned = math.inf, False
+
+    def update(self, t, robot_pose, static_obstacles, goal, moving_obstacles=()):
+        """One tick at time t [s]: robot_pose (x, y, theta), static obstacles (objects with x, y,
+        radius [m]), goal (x, y, theta) or None, optional moving obstacles (objects with x, y, vx,
+        vy, radius) for the stall replan. Returns the Reference to track, or None (no goal, or the
+        goal is refused: ``status.state`` 'no_path', ``status.reason`` says why)."""
+        s = self.settings
+        t = float(t)
+        pose = np.asarray(robot_pose, dtype=float).reshape(3)
+        if goal is None:
+            self.reset()
+            return None
+        goal = np.asarray(goal, dtype=float).reshape(3)
+        static_obstacles = list(static_obstacles)
+        if self._goal_changed(goal):
+            self._last_progress_time, self._stall_replanned = t, False
+            self.reference = None
+            if not self._plan(t, pose, static_obstacles, goal, 'goal').ok:
+                return self._refuse(self._last_result)
+        elif self._obstacles_changed(static_obstacles):
+            if not self._plan(t, pose, static_obstacles, goal, 'obstacles', self._parked).ok:
+                return self._refuse(self._last_result)
+        elif self.reference is None:
+            return None  # refused before, and neither the goal nor the obstacles changed
+        reference = self.reference
+        if isinstance(reference, SetpointReference):
+            self.status.state, self.status.reason = STATE_REACHED, ''
+            return reference
+        _, off = reference.advance(t, pose)
+        if off > s.off_path_distance_m:
+            if not self._plan(t, pose, static_obstacles, goal, 'off_path', self._parked).ok:
+                return self._refuse(self._last_result)
+            reference = self.reference
+            if isinstance(reference, SetpointReference):
+                return reference
+            _, off = reference.advance(t, pose)
+        remaining = reference.length - reference.s_anchor
+        self.status.remaining_m, self.status.distance_from_path_m = remaining, off
+        if math.hypot(pose[0] - goal[0], pose[1] - goal[1]) <= s.reached_tolerance_m:
+            self.status.state, self.status.reason = STATE_REACHED, ''
+            self._last_progress_time, self._stall_replanned = t, False
+            return reference
+        if remaining < self._best_remaining - s.progress_min_m:
+            self._best_remaining = remaining
+            self._last_progress_time, self._stall_replanned = t, False
+            if self.status.state == STATE_STALLED:
+                LOG.info('path layer: progress again')
+        if self.status.state != STATE_STALLED or t - self._last_progress_time < s.stall_timeout_s:
+            self.status.state, self.status.reason = STATE_FOLLOWING, ''
+        waited = t - self._last_progress_time
+        if waited >= s.stall_time_s and not self._stall_replanned:
+            self._stall_replan(t, pose, static_obstacles, goal, moving_obstacles)
+        if waited >= s.stall_timeout_s:
+            if self.status.state != STATE_STALLED:
+                LOG.warning('path layer: stalled %.2f m from the goal', remaining)
+            self.status.state = STATE_STALLED
+            self.status.reason = ('no progress toward the goal for %.1f s (%.2f m of path left; '
+                                  'replanned at t = %.1f s)'
+                                  % (waited, remaining, self.status.last_replan_time))
+        return self.reference
+
+    def _stall_replan(self, t, pose, static_obstacles, goal, moving_obstacles):
+        """Plan again from where the robot is, around parked movers too; on failure keep the
+        current reference (the robot goes on trying; the stall timeout reports it)."""
+        self._stall_replanned = True
+        parked = [_as_static(o) for o in moving_obstacles
+                  if math.hypot(getattr(o, 'vx', 0.0), getattr(o, 'vy', 0.0))
+                  < self.settings.parked_obstacle_speed_m_s]
+        previous, previous_parked = self.reference, self._parked
+        if self._plan(t, pose, static_obstacles, goal, 'stall', parked).ok:
+            return
+        if parked and self._plan(t, pose, static_obstacles, goal, 'stall').ok:
+            return
+        self.reference, self._parked = previous, previous_parked
+
+
+@dataclass
+class _StaticSnapshot:
+    x: float
+    y: float
+    radius: float
+    id: int = -1
+
+
+def _as_static(obstacle):
+    return _StaticSnapshot(float(obstacle.x), float(obstacle.y), float(obstacle.radius),
+                           int(getattr(obstacle, 'id', -1)))
