@@ -253,7 +253,8 @@ class ProgressPathReference(Reference):
         if s >= self.length:
             return self.goal.copy()
         p = self.path.point_at(s)
-        return np.array([p[0], p[1], wrap_angle(self._heading(s))])
+        heading = self.goal_heading if self.heading_mode == 'goal' else wrap_angle(self._heading(s))
+        return np.array([p[0], p[1], heading])
 
     def final_pose(self):
         return self.goal.copy()

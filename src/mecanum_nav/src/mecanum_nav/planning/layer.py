@@ -194,6 +194,12 @@ class PathLayer:
             self.status.state, self.status.reason = STATE_REACHED, ''
             return reference
         _, off = reference.advance(t, pose)
+        if math.hypot(pose[0] - goal[0], pose[1] - goal[1]) <= s.reached_tolerance_m:
+            self.status.remaining_m = reference.length - reference.s_anchor
+            self.status.distance_from_path_m = off
+            self.status.state, self.status.reason = STATE_REACHED, ''
+            self._last_progress_time, self._stall_replanned = t, False
+            return reference
         if off > s.off_path_distance_m:
             if not self._plan(t, pose, static_obstacles, goal, 'off_path', self._parked).ok:
                 return self._refuse(self._last_result)
@@ -203,10 +209,6 @@ class PathLayer:
             _, off = reference.advance(t, pose)
         remaining = reference.length - reference.s_anchor
         self.status.remaining_m, self.status.distance_from_path_m = remaining, off
-        if math.hypot(pose[0] - goal[0], pose[1] - goal[1]) <= s.reached_tolerance_m:
-            self.status.state, self.status.reason = STATE_REACHED, ''
-            self._last_progress_time, self._stall_replanned = t, False
-            return reference
         if remaining < self._best_remaining - s.progress_min_m:
             self._best_remaining = remaining
             self._last_progress_time, self._stall_replanned = t, False
