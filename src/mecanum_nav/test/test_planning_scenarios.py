@@ -21,8 +21,9 @@ from mecanum_nav.scenario import load_scenario
 SCENARIOS = ('blocked_gap', 'goal_behind_obstacle', 'u_trap')
 
 
-def run(scenario, use_path_layer=True):
-    """The ClosedLoopSimulator loop with the path layer; returns (RunLog, PathLayer)."""
+def run(scenario, use_path_layer=True, path_layer_from_s=0.0):
+    """The ClosedLoopSimulator loop with the path layer (switched on at ``path_layer_from_s``,
+    the bare set-point before); returns (RunLog, PathLayer)."""
     settings = scenario.controller
     Ts, N = settings.Ts, settings.N
     controller = MpcController(settings)
@@ -39,7 +40,7 @@ def run(scenario, use_path_layer=True):
         t = k * Ts
         obstacles = scenario.obstacles_at(t)
         measured = plant.measure()
-        if use_path_layer:
+        if use_path_layer and t >= path_layer_from_s - 1e-9:
             reference = layer.update(t, measured, [o for o in obstacles if o.is_static], goal,
                                      [o for o in obstacles if not o.is_static])
             assert reference is not None, layer.status.reason
@@ -87,4 +88,18 @@ def test_bare_set_point_parks_at_the_safety_circles(name):
     metrics = compute_metrics(log, scenario)
     assert not metrics['reached']
     assert metrics['final_position_error_m'] > 0.5
+    assert metrics['min_clearance_m'] >= scenario.controller.d_safe - 0.005
+
+
+def test_robot_parked_at_the_safety_circle_escapes_and_reaches_the_goal():
+    """The measured failure, then the fix: 15 s of bare set-point park the robot at the safety
+    circle (inside the clearance margin); the path layer switched on there plans from the nearest
+    free point (a short escape straight away from the obstacle) and the robot arrives."""
+    scenario = load_scenario('goal_behind_obstacle')
+    log, layer = run(scenario, path_layer_from_s=15.0)
+    metrics = compute_metrics(log, scenario)
+    parked = log.x[int(round(15.0 / scenario.controller.Ts))]
+    assert np.hypot(parked[0] - 1.4, parked[1] - 1.0) == pytest.approx(0.15 + 0.265, abs=0.01)
+    assert layer.status.plan.start_escape is not None
+    assert metrics['reached'] and metrics['collisions'] == 0, metrics
     assert metrics['min_clearance_m'] >= scenario.controller.d_safe - 0.005
