@@ -1,7 +1,6 @@
 """PathLayer (mecanum_nav.planning.layer): the first plan, each replanning trigger (goal, static
 obstacles, off path, stall), the stall state and its reason, the refused goal, reached and idle;
 and the path layer's settings and the scenario 'planner' mapping."""
-import math
 
 import numpy as np
 import pytest
