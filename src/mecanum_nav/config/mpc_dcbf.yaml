@@ -19,6 +19,11 @@ path_speed_m_s: 0.2            # speed along a nav_msgs/Path received on ~path [
 robot_uncertainty_sigmas: 2.0  # obstacle radius += min(k * sigma_max(robot pose covariance), cap) [-]
 max_robot_inflation_m: 0.05    # cap of that inflation [m]
 max_yaw_std_rad: 0.1745        # yaw std of /robot/odometry above this: hold the pose, "heading uncertain" [rad] (10 deg)
+heading_acquisition: true      # heading uncertain and a goal to go to: short straight moves so the estimator sees the heading
+heading_acquisition_speed_m_s: 0.1     # forward speed of such a move [m/s]
+heading_acquisition_distance_m: 0.4    # length of one move [m] (the bridge needs motion_min_distance_m = 0.3)
+heading_acquisition_attempts: 2        # moves tried before holding with "no heading after N acquisition moves" [-]
+path_layer: {enabled: true}    # goals from RViz: plan around static obstacles (README "Path layer"; keys of config/path_layer.yaml)
 publish_markers: true          # ~markers for RViz (only built while someone subscribes)
 prediction_marker_every: 4     # draw every k-th predicted obstacle position [-]
 dynamic_reconfigure: true      # live tuning server on ~ (gamma, d_safe, weights, limits)

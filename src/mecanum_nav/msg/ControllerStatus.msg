@@ -9,6 +9,8 @@ uint8 MODE_SETPOINT=1     # driving to a goal pose
 uint8 MODE_TRAJECTORY=2   # tracking a time-parameterised reference
 uint8 MODE_GOAL_REACHED=3 # goal reached (or trajectory finished): zero command
 uint8 MODE_STOPPED=4      # stopped for safety: stale inputs, rejected goal, solver fallback to stop
+uint8 MODE_STALLED=5      # following the path layer's path without progress toward the goal for
+                          # path_layer.stall_timeout_s (still trying, barrier active; see solver_status)
 uint8 mode
 string mode_name          # the same as text, e.g. "setpoint"
 

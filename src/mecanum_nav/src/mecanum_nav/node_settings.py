@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 from mecanum_common.settings import NodeSettings, setting
+from mecanum_nav.planning.settings import PathLayerSettings
 
 DIAGNOSTIC_KEYS = ('diagnostic_period',)
 """Private parameters that diagnostic_updater itself reads (set by make_updater)."""
@@ -62,10 +63,26 @@ class MpcDcbfSettings(NodeSettings):
     max_yaw_std_rad: float = setting(
         'rad', 'yaw std of /robot/odometry (covariance[35]) above which the robot holds its pose '
         'instead of driving (heading uncertain)', low=0.0, high=2.0 * math.pi, low_open=True)
+    heading_acquisition: bool = setting('', 'heading uncertain and a goal to go to: make short '
+                                        'straight moves (only while the reachable disc is clear)')
+    heading_acquisition_speed_m_s: float = setting('m/s', 'forward speed of a heading-acquisition '
+                                                   'move', low=0.0, high=0.5, low_open=True)
+    heading_acquisition_distance_m: float = setting('m', 'length of one heading-acquisition move',
+                                                    low=0.0, high=2.0, low_open=True)
+    heading_acquisition_attempts: int = setting('-', 'moves tried before holding', low=0,
+                                                high=10)
+    path_layer: dict = setting('', 'path layer for goals from /move_base_simple/goal: keys of '
+                               'config/path_layer.yaml (PathLayerSettings) over its defaults')
     publish_markers: bool = setting('', '~markers for RViz')
     prediction_marker_every: int = setting('-', 'draw every k-th predicted obstacle position',
                                            low=1, high=1000)
     dynamic_reconfigure: bool = setting('', 'live tuning server on ~')
+
+    def check(self, namespace=''):
+        """The path layer's own settings (PathLayerSettings over config/path_layer.yaml), read
+        here so that a bad ~path_layer key fails at start-up like any other parameter."""
+        self.path_layer_settings = PathLayerSettings.from_dict(
+            self.path_layer, namespace=namespace + 'path_layer/')
 
 
 @dataclass

@@ -14,6 +14,12 @@ diagnostics through :meth:`MpcDcbfNode.publish_step`:
   yields to an obstacle and comes back;
 - stop(reason): zero command without the controller, only when the pose is unknown (no or stale
   /robot/odometry), the obstacles are unknown for longer than the grace, or the operator stopped.
+
+A goal from /move_base_simple/goal (or a scenario with ``planner: {enabled: true}``) goes through
+the path layer (``planning.layer.PathLayer``): the reference is a path around the static
+obstacles, replanned on changes and stalls; no collision-free path refuses the goal. While the
+heading is uncertain and there is a goal to go to, the node makes short straight heading-
+acquisition moves (``heading_acquisition``) when the whole disc it can reach is clear.
 """
 import math
 import re
@@ -39,6 +45,9 @@ from mecanum_nav.msg import ControllerStatus, ObstacleArray
 from mecanum_nav.node_settings import MpcDcbfSettings
 from mecanum_nav.obstacle_tracker import inflation
 from mecanum_nav.obstacles import ObstacleState
+from mecanum_nav.heading_acquisition import AcquisitionSettings, HeadingAcquisition
+from mecanum_nav.planning.layer import STATE_STALLED, PathLayer
+from mecanum_nav.planning.settings import PathLayerSettings
 from mecanum_nav.reference import PathReference, SetpointReference
 from mecanum_nav.ros import marker_msgs
 
@@ -46,7 +55,8 @@ NODE = 'mpc_dcbf'
 MODE_NAMES = {ControllerStatus.MODE_IDLE: 'idle', ControllerStatus.MODE_SETPOINT: 'setpoint',
               ControllerStatus.MODE_TRAJECTORY: 'trajectory',
               ControllerStatus.MODE_GOAL_REACHED: 'goal reached',
-              ControllerStatus.MODE_STOPPED: 'stopped'}
+              ControllerStatus.MODE_STOPPED: 'stopped',
+              ControllerStatus.MODE_STALLED: 'stalled'}
 # Settings that dynamic_reconfigure may change live (never structural ones).
 TUNABLE = ('gamma', 'd_safe', 'v_max', 'omega_max', 'slack_weight')
 WEIGHT_FIELDS = {'Q': ('q_x', 'q_y', 'q_theta'), 'R': ('r_v_long', 'r_v_lat', 'r_omega'),
@@ -174,7 +184,13 @@ class MpcDcbfNode:
         self.goal_tolerance_m = goal_tolerance_m or options.goal_tolerance_m
         self.goal_tolerance_rad = options.goal_tolerance_rad
         self.counts = dict(steps=0, holds=0, fallbacks=0, failures=0, stale_stops=0,
-                           rejected_goals=0, errors=0)
+                           rejected_goals=0, errors=0, acquisition_steps=0, replans=0)
+        self.path_goal = None         # goal pose the path layer plans to (None: no path layer)
+        self.path_layer = None        # the PathLayer of that goal
+        self.acquisition = HeadingAcquisition(AcquisitionSettings(
+            speed_m_s=options.heading_acquisition_speed_m_s,
+            distance_m=options.heading_acquisition_distance_m,
+            attempts=options.heading_acquisition_attempts))
         self.last_result = None
         self.last_status = None
         self.diagnosis = (DiagnosticStatus.WARN, 'starting', '')   # level, message, safety
@@ -201,6 +217,12 @@ class MpcDcbfNode:
         if scenario is not None:
             self.set_reference(scenario.reference(), 'scenario %s' % scenario.name,
                                start_now=False)
+            if scenario.uses_planner:
+                self.path_layer = PathLayer.for_controller(scenario.planner, self.settings)
+                self.path_goal = np.asarray(scenario.reference().final_pose(), dtype=float)
+        elif options.path_layer_settings.enabled:
+            self.path_layer = PathLayer.for_controller(options.path_layer_settings,
+                                                       self.settings)
         if abs(rate_hz * self.settings.Ts - 1.0) > 0.05:
             rospy.logwarn('%s: control_rate_hz %.2f does not match the controller period Ts = '
                           '%.3f s: the prediction assumes one step per Ts', NODE, rate_hz,
@@ -260,14 +282,13 @@ class MpcDcbfNode:
         reason = self.goal_problem(msg.header.frame_id, goal)
         with self.lock:
             if reason:
-                self.counts['rejected_goals'] += 1
-                self.reference = None
-                self.mode = ControllerStatus.MODE_STOPPED
-                self.rejection = 'goal rejected: %s' % reason
-                rospy.logerr('%s: rejected goal (%.2f, %.2f, %.2f rad): %s. Holding position.',
-                             NODE, goal[0], goal[1], goal[2], reason)
+                self.reject_goal(reason, goal)
                 return
             rospy.loginfo('%s: new goal (%.2f, %.2f, %.2f rad)', NODE, *goal)
+            if self.path_layer is not None:
+                self.path_layer.reset()
+                self.path_goal = goal
+                # planned on the next control step, from the robot's pose then
             self.set_reference(SetpointReference(goal), 'goal', start_now=True)
 
     def on_path(self, msg):
@@ -287,6 +308,7 @@ class MpcDcbfNode:
         reference = PathReference.waypoints(np.array(points), self.options.path_speed_m_s,
                                             heading=heading)
         with self.lock:
+            self.path_goal = None
             self.set_reference(reference, 'path of %d points' % len(points), start_now=True)
 
     def goal_problem(self, frame_id, goal, check_obstacles=True):
@@ -307,6 +329,15 @@ class MpcDcbfNode:
                     return 'inside the safety circle of obstacle %d (%.2f m from its centre, ' \
                            'needs %.2f m)' % (obstacle.id, distance, needed)
         return ''
+
+    def reject_goal(self, reason, goal):
+        self.counts['rejected_goals'] += 1
+        self.reference = None
+        self.path_goal = None
+        self.mode = ControllerStatus.MODE_STOPPED
+        self.rejection = 'goal rejected: %s' % reason
+        rospy.logerr('%s: rejected goal (%.2f, %.2f, %.2f rad): %s. Holding position.',
+                     NODE, goal[0], goal[1], goal[2], reason)
 
     def set_reference(self, reference, label, start_now):
         self.reference = reference
@@ -439,10 +470,33 @@ class MpcDcbfNode:
                                            self.options.max_robot_inflation_m)
         obstacles = self.current_obstacles(now)
         reason = self.hold_needed(now, state)
+        if not reason.startswith(HEADING_UNCERTAIN):
+            self.acquisition.reset()
+        elif self.options.heading_acquisition and self.mode in (
+                ControllerStatus.MODE_SETPOINT, ControllerStatus.MODE_TRAJECTORY,
+                ControllerStatus.MODE_STALLED):
+            u = self.acquisition.command(now.to_sec(), state, obstacles,
+                                         self.settings.robot_radius, self.settings.d_safe,
+                                         self.settings.arena)
+            if u is not None:
+                self.acquire_heading(now, state, obstacles, u, reason)
+                return
+            reason = '%s; %s' % (reason, self.acquisition.reason)
         if reason:
             self.hold(now, state, obstacles, reason)
         else:
             self.track(now, state, obstacles)
+
+    def acquire_heading(self, now, state, obstacles, u, reason):
+        """A heading-acquisition move: straight ahead in the body frame, without the controller
+        (whose barrier would use the unknown heading); heading_acquisition.disc_is_clear checked
+        that every pose the move can reach is outside every safety circle."""
+        self.pause_trajectory(now)
+        self.counts['acquisition_steps'] += 1
+        cmd = Twist()
+        cmd.linear.x, cmd.linear.y, cmd.angular.z = u
+        self.publish_step(now, state, obstacles, None, None, cmd, self.mode,
+                          '%s: %s' % (reason, self.acquisition.reason), DiagnosticStatus.WARN)
 
     def pause_trajectory(self, now):
         if self.paused_since is None and self.mission_start is not None and \
@@ -514,6 +568,10 @@ class MpcDcbfNode:
         self.resume_trajectory(now)
         t = (now - self.mission_start).to_sec()
         s = self.settings
+        if self.path_goal is not None and not self.follow_path_layer(max(t, 0.0), state,
+                                                                     obstacles):
+            self.hold(now, state, obstacles, self.rejection)
+            return
         x_ref = self.reference.sample(max(t, 0.0), s.Ts, s.N + 1)
         result = self.controller.step(state, x_ref, obstacles)
         self.counts['steps'] += 1
@@ -528,8 +586,40 @@ class MpcDcbfNode:
                 rospy.loginfo('%s: goal reached (%s) at (%.3f, %.3f, %.3f rad) after %.1f s; '
                               'holding it with the barrier active', NODE, self.reference_label,
                               state[0], state[1], state[2], t)
+        reason, level = '', DiagnosticStatus.OK
+        if self.path_layer is not None and self.path_goal is not None and \
+                self.path_layer.status.state == STATE_STALLED and \
+                self.mode != ControllerStatus.MODE_GOAL_REACHED:
+            self.mode = ControllerStatus.MODE_STALLED
+            reason, level = 'stalled: %s' % self.path_layer.status.reason, DiagnosticStatus.WARN
+        elif self.mode == ControllerStatus.MODE_STALLED:
+            self.mode = ControllerStatus.MODE_TRAJECTORY
         self.publish_step(now, state, obstacles, result, x_ref, self.command(result), self.mode,
-                          '', DiagnosticStatus.OK)
+                          reason, level)
+
+    def follow_path_layer(self, t, state, obstacles):
+        """Update the path layer for this step; the reference becomes its path. False (and the
+        goal refused) when it finds no collision-free path."""
+        statics = [o for o in obstacles if o.is_static]
+        movers = [o for o in obstacles if not o.is_static]
+        replans = self.path_layer.status.replans
+        reference = self.path_layer.update(t, state, statics, self.path_goal, movers)
+        if reference is None:
+            self.reject_goal(self.path_layer.status.reason or 'no collision-free path',
+                             self.path_goal)
+            return False
+        if self.path_layer.status.replans != replans:
+            self.counts['replans'] += 1
+            rospy.loginfo('%s: path layer planned (%s): %.2f m to the goal', NODE,
+                          self.path_layer.status.last_replan_reason,
+                          self.path_layer.status.remaining_m)
+            self.publish_reference_path(reference)
+        if reference is not self.reference:
+            self.reference = reference
+            if self.mode == ControllerStatus.MODE_SETPOINT and \
+                    not math.isinf(reference.duration()):
+                self.mode = ControllerStatus.MODE_TRAJECTORY
+        return True
 
     def command(self, result):
         """The Twist of a step's first input (zero if the controller returned none)."""
