@@ -39,7 +39,7 @@
     <remap from="hedge_pos_ang" to="$(arg driver_ns)/hedge_pos_ang" if="$(eval driver_ns != '')"/>
   </node>
 
-  <node pkg="mecanum_nav" type="mpc_dcbf_node" name="mpc_dcbf" output="$(arg output)"
+  <node pkg="mecanum_nav" type="mpc_dcbf" name="mpc_dcbf" output="$(arg output)"
         required="true">
     <rosparam command="load" file="$(arg mpc_config)"/>
     <param name="controller_config" value="$(arg controller_config)"/>

@@ -1,24 +1,13 @@
 cmake_minimum_required(VERSION 3.12)
 project(marvelmind_bridge)
 
-find_package(catkin REQUIRED)
+find_package(catkin REQUIRED COMPONENTS mecanum_common)
 
 catkin_python_setup()
 
 catkin_package()
 
-# Every executable in nodes/ and scripts/ gets a devel/install wrapper.
-file(GLOB _node_programs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/nodes/*)
-file(GLOB _script_programs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scripts/*)
-list(FILTER _node_programs EXCLUDE REGEX "(\\.pyc|__pycache__|\\.md)$")
-list(FILTER _script_programs EXCLUDE REGEX "(\\.pyc|__pycache__|\\.md)$")
-if(_node_programs OR _script_programs)
-  catkin_install_python(PROGRAMS ${_node_programs} ${_script_programs}
-    DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
-endif()
-
-foreach(_dir config launch)
-  if(EXISTS ${PROJECT_SOURCE_DIR}/${_dir})
-    install(DIRECTORY ${_dir} DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
-  endif()
-endforeach()
+mecanum_install_programs(nodes/hedge_bridge nodes/hedge_serial nodes/sim_hedgehogs
+  scripts/fake_hedgehog)
+mecanum_install_share(config launch)
+mecanum_add_tests()

@@ -1,7 +1,8 @@
 cmake_minimum_required(VERSION 3.12)
 project(marvelmind_nav)
 
-find_package(catkin REQUIRED COMPONENTS message_generation)
+# mecanum_common only for the workspace's test macro: the messages themselves depend on nothing.
+find_package(catkin REQUIRED COMPONENTS message_generation mecanum_common)
 
 add_message_files(
   FILES
@@ -20,3 +21,5 @@ add_message_files(
 generate_messages()
 
 catkin_package(CATKIN_DEPENDS message_runtime)
+
+mecanum_add_tests()

@@ -14,7 +14,9 @@
   <url type="website">https://marvelmind.com</url>
 
   <buildtool_depend>catkin</buildtool_depend>
+  <build_depend>mecanum_common</build_depend>
   <build_depend>message_generation</build_depend>
   <exec_depend>message_runtime</exec_depend>
   <test_depend>rosunit</test_depend>
+  <test_depend>python3-pytest</test_depend>
 </package>

@@ -11,8 +11,8 @@
   <license>BSD</license>
 
   <buildtool_depend>catkin</buildtool_depend>
+  <depend>mecanum_common</depend>
   <exec_depend>rospy</exec_depend>
-  <exec_depend>mecanum_common</exec_depend>
   <exec_depend>diagnostic_updater</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

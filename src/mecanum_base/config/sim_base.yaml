@@ -11,4 +11,7 @@ speed: 1.0                      # real-time factor: 1.0 = real time, 2.0 = twice
 wheel_cmd_timeout_s: 0.5        # s, no /wheel_cmd for this long -> wheels stop (like the board)
 map_frame: map
 base_frame: base_link
-# initial_x, initial_y (m) and initial_yaw (rad) are set by the launch file from the scenario.
+# The start pose; sim.launch sets it from the scenario's start.
+initial_x: 0.0                  # m, start x in map
+initial_y: 0.0                  # m, start y in map
+initial_yaw: 0.0                # rad, start heading in map

@@ -3,7 +3,7 @@
 <launch>
   <arg name="base_config" default="$(find mecanum_base)/config/base.yaml" doc="geometry and base_node parameters"/>
   <arg name="cmd_vel_timeout" default="0.25" doc="s, watchdog timeout"/>
-  <node pkg="mecanum_base" type="base_node" name="base_node" output="screen" required="true">
+  <node pkg="mecanum_base" type="base" name="base_node" output="screen" required="true">
     <rosparam command="load" file="$(arg base_config)"/>
     <param name="cmd_vel_timeout" value="$(arg cmd_vel_timeout)"/>
   </node>

@@ -6,13 +6,21 @@ import unittest
 import rospy
 import rostest
 
+from mecanum_common.settings import PARAMETER_EXIT_CODE
+
+# (executable, node name, parameter, value on the command line, value as printed, accepted)
 CASES = [
-    ('base_node', 'bad_base_a', 'wheel_radius_m', '-0.1', 'accepted range (0, inf)'),
-    ('base_node', 'bad_base_b', 'cmd_vel_timeout', '0.0', 'accepted range (0, 10]'),
-    ('sim_base', 'bad_sim_a', 'speed', '0.0', 'accepted range [0.01, 100]'),
-    ('sim_base', 'bad_sim_b', 'half_track_m', 'wide', 'must be a finite number'),
-    ('motor_driver', 'bad_driver_a', 'wheel_directions', '[1, 2, 1, 1]', 'each +1 or -1'),
-    ('motor_driver', 'bad_driver_b', 'encoder_ticks_per_rev', '0', 'accepted range (0, inf)'),
+    ('base', 'bad_base_a', 'wheel_radius_m', '-0.1', '-0.1', 'a finite number in (0, inf) m'),
+    ('base', 'bad_base_b', 'cmd_vel_timeout', '0.0', '0.0', 'a finite number in (0, 10] s'),
+    ('base', 'bad_base_c', 'cmd_vel_timout', '0.3', '0.3', 'no such parameter'),
+    ('sim_base', 'bad_sim_a', 'speed', '0.0', '0.0', 'a finite number in [0.01, 100]'),
+    ('sim_base', 'bad_sim_b', 'half_track_m', 'wide', "'wide'", 'a finite number in (0, inf) m'),
+    ('motor_driver', 'bad_driver_a', 'wheel_directions', '[1, 2, 1, 1]', '[1, 2, 1, 1]',
+     'a list of four values, each +1 or -1 (order FL, FR, RL, RR)'),
+    ('motor_driver', 'bad_driver_b', 'encoder_ticks_per_rev', '0', '0',
+     'a finite number in (0, inf) ticks/rev'),
+    # The deprecated name runs the same node, and says so.
+    ('base_node', 'bad_old_name', 'rate_hz', '0.5', '0.5', 'a finite number in [1, 1000] Hz'),
 ]
 
 
@@ -22,17 +30,18 @@ class BadParametersTest(unittest.TestCase):
         rospy.init_node('bad_parameters_rostest')
 
     def test_nodes_exit_naming_the_parameter(self):
-        for node, name, param, value, expected in CASES:
-            with self.subTest(node=node, param=param):
+        for executable, name, param, value, printed, accepted in CASES:
+            with self.subTest(node=executable, param=param):
                 proc = subprocess.run(
-                    ['rosrun', 'mecanum_base', node, '__name:=' + name,
+                    ['rosrun', 'mecanum_base', executable, '__name:=' + name,
                      '_%s:=%s' % (param, value)],
                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=20,
                     universal_newlines=True)
-                self.assertNotEqual(proc.returncode, 0, proc.stdout)
-                self.assertIn('/%s/%s' % (name, param), proc.stdout)
-                self.assertIn(expected, proc.stdout)
-
+                self.assertEqual(proc.returncode, PARAMETER_EXIT_CODE, proc.stdout)
+                self.assertIn('parameter /%s/%s = %s is invalid: accepted %s'
+                              % (name, param, printed, accepted), proc.stdout)
+                self.assertEqual('mecanum_base/base_node is deprecated' in proc.stdout,
+                                 executable == 'base_node', proc.stdout)
 
 if __name__ == '__main__':
     rostest.rosrun('mecanum_base', 'bad_parameters_rostest', BadParametersTest)

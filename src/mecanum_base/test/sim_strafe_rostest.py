@@ -49,7 +49,7 @@ class SimStrafeTest(unittest.TestCase):
     def on_diag(cls, msg):
         for status in msg.status:
             with cls.lock:
-                cls.diagnostics[status.name.split(':')[0]] = status
+                cls.diagnostics[status.name] = status
 
     def test_a_clock_runs_at_requested_speed(self):
         self.assertIsNotNone(self.truth, 'no /sim/ground_truth')
@@ -65,13 +65,22 @@ class SimStrafeTest(unittest.TestCase):
         # The other nodes stamp with that clock.
         self.assertAlmostEqual(self.odom.header.stamp.to_sec(), end[1], delta=0.5)
         with self.lock:
-            sim_status = self.diagnostics.get('sim_base')
-            base_status = self.diagnostics.get('base_node')
-        self.assertIsNotNone(sim_status, 'no sim_base diagnostics')
-        self.assertIsNotNone(base_status, 'no base_node diagnostics')
+            sim_status = self.diagnostics.get('sim_base: simulated base')
+            base_status = self.diagnostics.get('base_node: command watchdog and odometry')
+            rate_statuses = [self.diagnostics.get('base_node: /wheel_cmd topic status'),
+                             self.diagnostics.get('sim_base: /wheel_states topic status')]
+        self.assertIsNotNone(sim_status, 'no sim_base diagnostics: %s' % list(self.diagnostics))
+        self.assertIsNotNone(base_status, 'no base_node diagnostics: %s' % list(self.diagnostics))
         values = {kv.key: kv.value for kv in sim_status.values}
         self.assertAlmostEqual(float(values['achieved_speed']), self.speed, delta=0.3 * self.speed)
+        self.assertEqual(sim_status.hardware_id, 'simulation')
         self.assertIn('watchdog_state', {kv.key for kv in base_status.values})
+        self.assertEqual(base_status.hardware_id, 'mecanum_base')
+        # diagnostic_updater's frequency tasks count the publications (2 = no events at all).
+        for status in rate_statuses:
+            self.assertIsNotNone(status, 'missing topic status: %s' % list(self.diagnostics))
+            self.assertLess(status.level, 2, status)
+            self.assertIn('Actual frequency (Hz)', {kv.key for kv in status.values})
 
     def test_b_one_second_strafe_moves_two_decimetres_left(self):
         self.assertIsNotNone(self.odom, 'no /odom')

@@ -1,15 +1,17 @@
-"""Unit tests of the Mecanum kinematics: round trips, sign patterns, saturation, validation."""
-import math
+"""Unit tests of the Mecanum kinematics: round trips, sign patterns, saturation, the wheel-speed
+polytope."""
+import dataclasses
+import itertools
 
 import numpy as np
 import pytest
 
 from mecanum_base.kinematics import (MecanumGeometry, forward_kinematics, from_motor,
-                                     integrate_body_twist, inverse_kinematics, limit_acceleration,
-                                     saturate, to_motor, wrap_angle)
+                                     inverse_kinematics, limit_acceleration, saturate, to_motor,
+                                     wheel_speed_limits_rows, wheel_speed_matrix)
 
 GEOM = MecanumGeometry(wheel_radius_m=0.05, half_wheelbase_m=0.1, half_track_m=0.15,
-                       max_wheel_speed_rad_s=10.0).validate()   # k = 0.25
+                       max_wheel_speed_rad_s=10.0, max_wheel_accel_rad_s2=0.0)   # k = 0.25
 
 
 def test_ik_then_fk_is_identity_on_random_twists():
@@ -78,60 +80,65 @@ def test_acceleration_limit_scales_change_uniformly():
 
 
 def test_motor_polarity_flips_only_marked_wheels():
-    geom = MecanumGeometry(wheel_directions=[1, -1, 1, -1]).validate()
+    geom = dataclasses.replace(GEOM, wheel_directions=(1, -1, 1, -1))
     np.testing.assert_allclose(to_motor(geom, [1, 2, 3, 4]), [1, -2, 3, -4])
     np.testing.assert_allclose(from_motor(geom, to_motor(geom, [1, 2, 3, 4])), [1, 2, 3, 4])
 
 
-@pytest.mark.parametrize('field,value', [
-    ('wheel_radius_m', 0.0), ('wheel_radius_m', -0.04), ('wheel_radius_m', float('nan')),
-    ('half_wheelbase_m', 0.0), ('half_track_m', -1.0), ('max_wheel_speed_rad_s', 0.0),
-    ('max_wheel_accel_rad_s2', -1.0), ('wheel_radius_m', float('inf'))])
-def test_bad_geometry_rejected_by_name(field, value):
-    with pytest.raises(ValueError, match=field):
-        MecanumGeometry(**{field: value}).validate()
+def test_wheel_speed_matrix_is_inverse_kinematics():
+    twist = np.array([0.3, -0.2, 0.7])
+    np.testing.assert_allclose(wheel_speed_matrix(GEOM) @ twist, inverse_kinematics(GEOM, *twist))
 
 
-@pytest.mark.parametrize('dirs', [[1, 1, 1], [1, 0, 1, 1], [1, 2, 1, 1], 'forward', [True, 1, 1, 1]])
-def test_bad_wheel_directions_rejected_by_name(dirs):
-    with pytest.raises(ValueError, match='wheel_directions'):
-        MecanumGeometry(wheel_directions=dirs).validate()
+def _polytope_vertices(rows, bounds):
+    """Every point where three linearly independent faces meet and no face is violated."""
+    vertices = []
+    for trio in itertools.combinations(range(len(rows)), 3):
+        face_rows = rows[list(trio)]
+        if abs(np.linalg.det(face_rows)) < 1e-9:
+            continue
+        point = np.linalg.solve(face_rows, bounds[list(trio)])
+        if np.all(rows @ point <= bounds + 1e-9) and not any(
+                np.allclose(point, v, atol=1e-9) for v in vertices):
+            vertices.append(point)
+    return vertices
 
 
-def test_from_dict_rejects_unknown_and_non_numeric_keys():
-    with pytest.raises(ValueError, match='wheel_radius'):
-        MecanumGeometry.from_dict({'wheel_radius': 0.04})
-    with pytest.raises(ValueError, match='half_track_m'):
-        MecanumGeometry.from_dict({'half_track_m': 'wide'})
-    geom = MecanumGeometry.from_dict({'wheel_radius_m': 0.05, 'wheel_directions': [1, -1, 1, -1]})
-    assert geom.wheel_radius_m == 0.05 and geom.wheel_directions == (1, -1, 1, -1)
+def test_wheel_speed_limits_rows_shape_order_and_bounds():
+    rows, bounds = wheel_speed_limits_rows(GEOM)
+    assert rows.shape == (8, 3) and bounds.shape == (8,)
+    np.testing.assert_array_equal(bounds, np.full(8, 10.0))
+    # Row i is +wheel i, row i + 4 is -wheel i (FL, FR, RL, RR), in rad/s per unit of twist.
+    np.testing.assert_allclose(rows[:4], wheel_speed_matrix(GEOM))
+    np.testing.assert_allclose(rows[4:], -wheel_speed_matrix(GEOM))
+    # FL = (vx - vy - k w) / r with r = 0.05, k = 0.25: row [20, -20, -5].
+    np.testing.assert_allclose(rows[0], [20.0, -20.0, -5.0])
 
 
-def test_defaults_describe_the_paper_platform():
-    geom = MecanumGeometry().validate()
-    # Wheels inside the 340 x 320 mm frame.
-    assert 2 * geom.half_wheelbase_m < 0.34 and 2 * geom.half_track_m < 0.32
-    # The paper's v_max = 0.26 m/s with omega_max = 1.8 rad/s is reachable without saturation.
-    _, factor = saturate(inverse_kinematics(geom, 0.26, 0.0, 1.8), geom.max_wheel_speed_rad_s)
-    assert factor == 1.0
+def test_every_vertex_of_the_wheel_speed_polytope_puts_the_wheels_at_the_limit():
+    rows, bounds = wheel_speed_limits_rows(GEOM)
+    vertices = _polytope_vertices(rows, bounds)
+    # The wheel speeds are tied by w_FL + w_RR = w_FR + w_RL (both 2 vx / r), so the 8 faces
+    # bound an octahedron in twist space: 6 vertices, each with all four wheels at +-w_max.
+    assert len(vertices) == 6
+    for vertex in vertices:
+        speeds = np.abs(inverse_kinematics(GEOM, *vertex))
+        assert np.max(speeds) == pytest.approx(10.0, abs=1e-9)
+        np.testing.assert_allclose(speeds, 10.0, atol=1e-9)
+        _, factor = saturate(inverse_kinematics(GEOM, *vertex), 10.0)
+        assert factor == pytest.approx(1.0, abs=1e-12)
+        _, factor = saturate(inverse_kinematics(GEOM, *(1.01 * vertex)), 10.0)
+        assert factor < 1.0
+    # Hand-computed vertices: full speed ahead r w = 0.5 m/s, strafe 0.5 m/s, spin r w / k = 2 rad/s.
+    for expected in ([0.5, 0, 0], [-0.5, 0, 0], [0, 0.5, 0], [0, -0.5, 0], [0, 0, 2.0],
+                     [0, 0, -2.0]):
+        assert any(np.allclose(v, expected, atol=1e-9) for v in vertices), expected
 
 
-def test_integrate_straight_and_arc_exactly():
-    assert integrate_body_twist(1.0, 2.0, math.pi / 2, 0.2, 0.0, 0.0, 1.0) == pytest.approx(
-        (1.0, 2.2, math.pi / 2))
-    # Strafe left while heading +x: y grows.
-    assert integrate_body_twist(0.0, 0.0, 0.0, 0.0, 0.2, 0.0, 1.0) == pytest.approx((0.0, 0.2, 0.0))
-    # Quarter circle of radius 1: v = 1, w = 1 for pi/2 s from heading 0 ends at (1, 1, pi/2).
-    x, y, th = integrate_body_twist(0.0, 0.0, 0.0, 1.0, 0.0, 1.0, math.pi / 2)
-    assert (x, y, th) == pytest.approx((1.0, 1.0, math.pi / 2))
-    # Many small steps agree with one big one.
-    state = (0.0, 0.0, 0.0)
-    for _ in range(1000):
-        state = integrate_body_twist(*state, 0.3, -0.1, 0.7, 0.003)
-    assert state == pytest.approx(integrate_body_twist(0.0, 0.0, 0.0, 0.3, -0.1, 0.7, 3.0))
-
-
-def test_wrap_angle_range():
-    assert wrap_angle(math.pi) == pytest.approx(math.pi)
-    assert wrap_angle(-math.pi) == pytest.approx(math.pi)
-    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+def test_polytope_membership_is_exactly_no_saturation():
+    rows, bounds = wheel_speed_limits_rows(GEOM)
+    rng = np.random.default_rng(7)
+    for twist in rng.uniform(-1.0, 1.0, (500, 3)) * np.array([0.8, 0.8, 3.0]):
+        inside = bool(np.all(rows @ twist <= bounds))
+        _, factor = saturate(inverse_kinematics(GEOM, *twist), GEOM.max_wheel_speed_rad_s)
+        assert inside == (factor == 1.0)

@@ -8,11 +8,24 @@ from mecanum_base.kinematics import MecanumGeometry, inverse_kinematics
 from mecanum_base.odometry import OdometryNoise, WheelOdometry
 from mecanum_base.sim.wheel_sim import WheelSimSettings, WheelSimulator
 
-GEOM = MecanumGeometry().validate()
+# The paper platform's numbers, written out: the expectations below are computed from them.
+GEOM = MecanumGeometry(wheel_radius_m=0.04, half_wheelbase_m=0.115, half_track_m=0.135,
+                       max_wheel_speed_rad_s=20.0, max_wheel_accel_rad_s2=0.0)
+QUIET = OdometryNoise(position_variance_per_m=0.0, yaw_variance_per_rad=0.0,
+                      yaw_variance_per_m=0.0, linear_velocity_variance=0.0,
+                      angular_velocity_variance=0.0)
+
+
+def wheels(time_constant_s=0.05, max_wheel_speed_rad_s=20.0, process_noise_std_rad_s=0.0,
+           seed=0):
+    return WheelSimSettings(time_constant_s=time_constant_s,
+                            max_wheel_speed_rad_s=max_wheel_speed_rad_s,
+                            process_noise_std_rad_s=process_noise_std_rad_s,
+                            encoder_noise_std_rad_s=0.0, seed=seed)
 
 
 def test_odometry_strafe_from_speeds():
-    odo = WheelOdometry(GEOM)
+    odo = WheelOdometry(GEOM, QUIET)
     wheels = inverse_kinematics(GEOM, 0.0, 0.2, 0.0)
     for _ in range(50):
         odo.update(wheels, 0.02)
@@ -21,7 +34,7 @@ def test_odometry_strafe_from_speeds():
 
 
 def test_odometry_prefers_angle_increments_over_speeds():
-    odo = WheelOdometry(GEOM)
+    odo = WheelOdometry(GEOM, QUIET)
     forward = inverse_kinematics(GEOM, 0.1, 0.0, 0.0)   # 2.5 rad/s per wheel
     odo.update(np.zeros(4), 0.1, wheel_angles=np.zeros(4))
     # The speeds say "standing", the angles say 0.25 rad per wheel in 0.1 s: 0.01 m forward.
@@ -32,7 +45,8 @@ def test_odometry_prefers_angle_increments_over_speeds():
 
 def test_odometry_covariance_grows_with_distance_and_rotation():
     noise = OdometryNoise(position_variance_per_m=0.01, yaw_variance_per_rad=0.1,
-                          yaw_variance_per_m=0.0)
+                          yaw_variance_per_m=0.0, linear_velocity_variance=0.0,
+                          angular_velocity_variance=0.0)
     odo = WheelOdometry(GEOM, noise)
     odo.update(inverse_kinematics(GEOM, 0.5, 0.0, 0.0), 2.0)      # 1 m
     odo.update(inverse_kinematics(GEOM, 0.0, 0.0, 1.0), 0.5)      # 0.5 rad
@@ -41,13 +55,8 @@ def test_odometry_covariance_grows_with_distance_and_rotation():
     assert cov[5, 5] == pytest.approx(0.05)
 
 
-def test_bad_noise_rejected_by_name():
-    with pytest.raises(ValueError, match='yaw_variance_per_rad'):
-        OdometryNoise(yaw_variance_per_rad=-1.0).validate()
-
-
 def test_wheel_lag_is_exact_first_order():
-    sim = WheelSimulator(GEOM, WheelSimSettings(time_constant_s=0.1).validate())
+    sim = WheelSimulator(GEOM, wheels(time_constant_s=0.1))
     sim.set_command([5.0, 5.0, 5.0, 5.0])
     sim.step(0.1)
     assert sim.wheel_speeds[0] == pytest.approx(5.0 * (1 - math.exp(-1.0)))
@@ -56,8 +65,7 @@ def test_wheel_lag_is_exact_first_order():
 
 
 def test_wheel_speed_limit_clips_command():
-    sim = WheelSimulator(GEOM, WheelSimSettings(time_constant_s=0.0,
-                                                max_wheel_speed_rad_s=3.0).validate())
+    sim = WheelSimulator(GEOM, wheels(time_constant_s=0.0, max_wheel_speed_rad_s=3.0))
     sim.set_command([10.0, -10.0, 1.0, 0.0])
     sim.step(0.01)
     np.testing.assert_allclose(sim.wheel_speeds, [3.0, -3.0, 1.0, 0.0])
@@ -65,7 +73,7 @@ def test_wheel_speed_limit_clips_command():
 
 def test_strafe_pulse_moves_exactly_commanded_distance_once_lag_settles():
     # A 1 s pulse through a first-order lag moves as far as the pulse once the wheels stop.
-    sim = WheelSimulator(GEOM, WheelSimSettings(time_constant_s=0.05).validate(),
+    sim = WheelSimulator(GEOM, wheels(time_constant_s=0.05),
                          x0=0.5, y0=0.3, theta0=math.pi / 2)
     sim.set_command(inverse_kinematics(GEOM, 0.0, 0.2, 0.0))
     for _ in range(100):
@@ -80,7 +88,7 @@ def test_strafe_pulse_moves_exactly_commanded_distance_once_lag_settles():
 
 
 def test_rotation_in_place_and_full_turn():
-    sim = WheelSimulator(GEOM, WheelSimSettings(time_constant_s=0.0).validate())
+    sim = WheelSimulator(GEOM, wheels(time_constant_s=0.0))
     sim.set_command(inverse_kinematics(GEOM, 0.0, 0.0, math.pi / 2))
     for _ in range(100):
         sim.step(0.01)
@@ -90,19 +98,10 @@ def test_rotation_in_place_and_full_turn():
 
 def test_seeded_noise_repeats_and_differs_between_seeds():
     def run(seed):
-        sim = WheelSimulator(GEOM, WheelSimSettings(process_noise_std_rad_s=0.5, seed=seed))
+        sim = WheelSimulator(GEOM, wheels(process_noise_std_rad_s=0.5, seed=seed))
         sim.set_command(inverse_kinematics(GEOM, 0.2, 0.0, 0.0))
         for _ in range(50):
             sim.step(0.01)
         return sim.x, sim.y
     assert run(1) == run(1)
     assert run(1) != run(2)
-
-
-@pytest.mark.parametrize('field,value', [('time_constant_s', -0.1),
-                                         ('max_wheel_speed_rad_s', 0.0),
-                                         ('process_noise_std_rad_s', float('nan')),
-                                         ('encoder_noise_std_rad_s', -1.0), ('seed', 1.5)])
-def test_bad_sim_settings_rejected_by_name(field, value):
-    with pytest.raises(ValueError, match=field):
-        WheelSimSettings(**{field: value}).validate()

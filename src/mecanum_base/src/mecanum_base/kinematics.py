@@ -9,6 +9,10 @@ with r the wheel radius, lx the half wheelbase, ly the half track and k = lx + l
 Wheel speeds here are in the *kinematic* convention: positive means the wheel rolls the robot
 forward. Motor polarity (a motor wired or mounted the other way round) is applied only at the
 hardware boundary with ``to_motor`` / ``from_motor``, so topics never carry polarity.
+
+``wheel_speed_limits_rows`` states the same limits as half-spaces of the body twist, for a
+controller that must only ask for what the wheels can do. Angles and the exact integration of a
+body twist live in ``mecanum_common.conversions``.
 """
 import math
 from dataclasses import dataclass, field
@@ -17,73 +21,32 @@ from typing import Sequence, Tuple
 import numpy as np
 
 WHEEL_NAMES = ('front_left_wheel', 'front_right_wheel', 'rear_left_wheel', 'rear_right_wheel')
+IDENTITY_POLARITY = (1, 1, 1, 1)
 
 
 @dataclass
 class MecanumGeometry:
-    """Geometry and limits of the base; defaults describe the paper's 340 x 320 x 230 mm platform."""
+    """Geometry and limits of the base. No defaults here: the nodes build it from their settings
+    (``mecanum_base.settings``, values from config/base.yaml), tests from hand-picked numbers."""
 
-    wheel_radius_m: float = 0.04
-    """Mecanum wheel radius (80 mm wheels), m."""
-    half_wheelbase_m: float = 0.115
-    """lx: distance from the robot centre to the front (or rear) axle, m (230 mm wheelbase)."""
-    half_track_m: float = 0.135
-    """ly: distance from the robot centre to the left (or right) wheel contact line, m (270 mm track)."""
-    max_wheel_speed_rad_s: float = 20.0
-    """Largest wheel speed commanded, rad/s (0.8 m/s at the rim with r = 0.04 m)."""
-    max_wheel_accel_rad_s2: float = 0.0
+    wheel_radius_m: float
+    """Mecanum wheel radius, m."""
+    half_wheelbase_m: float
+    """lx: distance from the robot centre to the front (or rear) axle, m."""
+    half_track_m: float
+    """ly: distance from the robot centre to the left (or right) wheel contact line, m."""
+    max_wheel_speed_rad_s: float
+    """Largest wheel speed commanded, rad/s."""
+    max_wheel_accel_rad_s2: float
     """Largest change of wheel speed per second, rad/s^2; 0 disables the acceleration limit."""
-    wheel_directions: Tuple[int, int, int, int] = field(default=(1, 1, 1, 1))
-    """Motor polarity per wheel (FL, FR, RL, RR): +1 or -1; used only at the motor boundary."""
+    wheel_directions: Tuple[int, int, int, int] = field(default=IDENTITY_POLARITY)
+    """Motor polarity per wheel (FL, FR, RL, RR): +1 or -1; used only at the motor boundary.
+    The identity is the kinematic convention itself, not a tunable: only motor_driver sets it."""
 
     @property
     def k(self) -> float:
         """lx + ly, m."""
         return self.half_wheelbase_m + self.half_track_m
-
-    def validate(self) -> 'MecanumGeometry':
-        """Raise ValueError naming the first bad field, its value and the accepted range."""
-        positive = (('wheel_radius_m', self.wheel_radius_m),
-                    ('half_wheelbase_m', self.half_wheelbase_m),
-                    ('half_track_m', self.half_track_m),
-                    ('max_wheel_speed_rad_s', self.max_wheel_speed_rad_s))
-        for name, value in positive:
-            if not _is_finite_number(value) or value <= 0.0:
-                raise ValueError('%s = %r: must be a finite number > 0' % (name, value))
-        if not _is_finite_number(self.max_wheel_accel_rad_s2) or self.max_wheel_accel_rad_s2 < 0.0:
-            raise ValueError('max_wheel_accel_rad_s2 = %r: must be a finite number >= 0 '
-                             '(0 disables the limit)' % (self.max_wheel_accel_rad_s2,))
-        dirs = tuple(self.wheel_directions) if isinstance(
-            self.wheel_directions, (list, tuple)) else None
-        if dirs is None or len(dirs) != 4 or any(d not in (1, -1) or isinstance(d, bool)
-                                                 for d in dirs):
-            raise ValueError('wheel_directions = %r: must be a list of four values, each +1 or -1 '
-                             '(order FL, FR, RL, RR)' % (self.wheel_directions,))
-        self.wheel_directions = tuple(int(d) for d in dirs)
-        return self
-
-    @classmethod
-    def from_dict(cls, d) -> 'MecanumGeometry':
-        """Build from a parameter dict (unknown keys rejected by name) and validate."""
-        known = {f for f in cls.__dataclass_fields__}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError('unknown geometry parameter(s) %s; accepted: %s'
-                             % (', '.join(unknown), ', '.join(sorted(known))))
-        values = {}
-        for key, value in d.items():
-            if key == 'wheel_directions':
-                values[key] = value
-            else:
-                try:
-                    values[key] = float(value)
-                except (TypeError, ValueError):
-                    raise ValueError('%s = %r: must be a number' % (key, value)) from None
-        return cls(**values).validate()
-
-
-def _is_finite_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def is_finite_twist(vx, vy, wz) -> bool:
@@ -99,6 +62,30 @@ def inverse_kinematics(geometry: MecanumGeometry, vx: float, vy: float, wz: floa
                      vx + vy + k * wz,
                      vx + vy - k * wz,
                      vx - vy + k * wz]) / r
+
+
+def wheel_speed_matrix(geometry: MecanumGeometry) -> np.ndarray:
+    """J (4, 3) with ``J @ [v_long, v_lat, omega] = inverse_kinematics(...)``, rows FL, FR, RL, RR."""
+    k = geometry.k
+    return np.array([[1.0, -1.0, -k],
+                     [1.0, 1.0, k],
+                     [1.0, 1.0, -k],
+                     [1.0, -1.0, k]]) / geometry.wheel_radius_m
+
+
+def wheel_speed_limits_rows(geometry: MecanumGeometry) -> Tuple[np.ndarray, np.ndarray]:
+    """The body twists the base executes unsaturated: the wheel-speed polytope as half-spaces.
+
+    Returns (A, b), A of shape (8, 3) and b of shape (8,), such that
+    ``A @ [v_long, v_lat, omega] <= b`` holds exactly when every wheel speed satisfies
+    ``|w_i| <= max_wheel_speed_rad_s``, i.e. when :func:`saturate` leaves the command unchanged.
+    Rows 0-3 are ``+w_FL, +w_FR, +w_RL, +w_RR <= max``, rows 4-7 the same wheels with ``-w <= max``;
+    every entry of b is ``max_wheel_speed_rad_s``. An MPC whose input set is this polytope never
+    has its command changed by the base's saturation (ARCHITECTURE.md, safety layers).
+    """
+    jacobian = wheel_speed_matrix(geometry)
+    rows = np.vstack([jacobian, -jacobian])
+    return rows, np.full(8, float(geometry.max_wheel_speed_rad_s))
 
 
 def forward_kinematics(geometry: MecanumGeometry, wheel_speeds: Sequence[float]) -> np.ndarray:
@@ -153,33 +140,3 @@ def to_motor(geometry: MecanumGeometry, wheel_speeds: Sequence[float]) -> np.nda
 def from_motor(geometry: MecanumGeometry, motor_values: Sequence[float]) -> np.ndarray:
     """Motor speeds/angles -> kinematic wheel speeds/angles (polarity is its own inverse)."""
     return to_motor(geometry, motor_values)
-
-
-def integrate_body_twist(x: float, y: float, theta: float, vx: float, vy: float, wz: float,
-                         dt: float) -> Tuple[float, float, float]:
-    """Exact pose after holding the body twist (vx, vy, wz) for ``dt`` from (x, y, theta).
-
-    The body velocity rotates with the robot, so the path is an arc; integrating
-    R(theta + wz t) [vx, vy] in closed form avoids the drift of an Euler step.
-    """
-    theta1 = theta + wz * dt
-    if abs(wz * dt) < 1e-9:
-        # Second-order expansion; the closed form divides by wz.
-        mid = theta + 0.5 * wz * dt
-        c, s = math.cos(mid), math.sin(mid)
-        dx = (vx * c - vy * s) * dt
-        dy = (vx * s + vy * c) * dt
-    else:
-        int_cos = (math.sin(theta1) - math.sin(theta)) / wz
-        int_sin = (math.cos(theta) - math.cos(theta1)) / wz
-        dx = vx * int_cos - vy * int_sin
-        dy = vx * int_sin + vy * int_cos
-    return x + dx, y + dy, wrap_angle(theta1)
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap to (-pi, pi]."""
-    wrapped = math.atan2(math.sin(a), math.cos(a))
-    if wrapped <= -math.pi:
-        wrapped += 2.0 * math.pi
-    return wrapped

@@ -15,7 +15,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from mecanum_base.kinematics import MecanumGeometry, forward_kinematics, integrate_body_twist
+from mecanum_base.kinematics import MecanumGeometry, forward_kinematics
+from mecanum_common.conversions import integrate_body_twist
 
 # Variance given to the pose/twist components a planar robot does not estimate (z, roll, pitch).
 UNUSED_VARIANCE = 1e6
@@ -23,33 +24,26 @@ UNUSED_VARIANCE = 1e6
 
 @dataclass
 class OdometryNoise:
-    """Covariance growth model of the wheel odometry."""
+    """Covariance growth model of the wheel odometry (values from base_node's settings)."""
 
-    position_variance_per_m: float = 1e-4
+    position_variance_per_m: float
     """Added to var(x) and var(y) per metre travelled, m^2/m."""
-    yaw_variance_per_rad: float = 4e-4
+    yaw_variance_per_rad: float
     """Added to var(yaw) per radian turned, rad^2/rad."""
-    yaw_variance_per_m: float = 1e-4
+    yaw_variance_per_m: float
     """Added to var(yaw) per metre travelled (slip while strafing), rad^2/m."""
-    linear_velocity_variance: float = 1e-4
+    linear_velocity_variance: float
     """Variance of the reported vx, vy, (m/s)^2."""
-    angular_velocity_variance: float = 4e-4
+    angular_velocity_variance: float
     """Variance of the reported wz, (rad/s)^2."""
-
-    def validate(self) -> 'OdometryNoise':
-        for name in self.__dataclass_fields__:
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0.0:
-                raise ValueError('%s = %r: must be a finite number >= 0' % (name, value))
-        return self
 
 
 class WheelOdometry:
     """Dead-reckoned pose (odom frame) from wheel feedback."""
 
-    def __init__(self, geometry: MecanumGeometry, noise: Optional[OdometryNoise] = None):
+    def __init__(self, geometry: MecanumGeometry, noise: OdometryNoise):
         self.geometry = geometry
-        self.noise = noise or OdometryNoise()
+        self.noise = noise
         self.reset()
 
     def reset(self):

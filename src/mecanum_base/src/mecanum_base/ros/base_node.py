@@ -5,31 +5,33 @@ a fixed rate, so the motors get a steady stream (zeros while the watchdog holds 
 the same node runs on wall time and on the simulator's /clock. Wheel feedback on /wheel_states is
 integrated into /odom and the tf odom -> base_link.
 """
-import math
 import threading
 
+import diagnostic_updater
 import numpy as np
 import rospy
 import tf2_ros
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import TransformStamped, Twist
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from mecanum_base.ros import ros_params
-from mecanum_base.kinematics import (WHEEL_NAMES, MecanumGeometry, inverse_kinematics,
-                                     is_finite_twist, limit_acceleration, saturate)
-from mecanum_base.odometry import OdometryNoise, WheelOdometry
+from mecanum_base.kinematics import (WHEEL_NAMES, inverse_kinematics, is_finite_twist,
+                                     limit_acceleration, saturate)
+from mecanum_base.odometry import WheelOdometry
+from mecanum_base.settings import BaseNodeSettings
+from mecanum_common.conversions import yaw_to_quaternion
+from mecanum_common.ros.node import make_updater, read_settings
 
 WATCHDOG_WAITING = 'waiting for first /cmd_vel'
 WATCHDOG_ACTIVE = 'commands arriving'
 WATCHDOG_TIMEOUT = 'timed out, robot stopped'
 WATCHDOG_REJECTED = 'last command rejected (non-finite), robot stopped'
-
-
-def yaw_to_quaternion(yaw):
-    """(x, y, z, w) of a rotation about z."""
-    return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+WATCHDOG_LEVELS = {WATCHDOG_ACTIVE: DiagnosticStatus.OK, WATCHDOG_WAITING: DiagnosticStatus.OK,
+                   WATCHDOG_REJECTED: DiagnosticStatus.WARN, WATCHDOG_TIMEOUT: DiagnosticStatus.ERROR}
+WATCHDOG_TASK = 'command watchdog and odometry'
+# /wheel_cmd may run this much off rate_hz before its diagnostic warns (timer jitter under load).
+RATE_TOLERANCE = 0.1
 
 
 def wheel_vector(msg: JointState, field: str):
@@ -52,17 +54,15 @@ def wheel_vector(msg: JointState, field: str):
 class BaseNode:
     """Owns the publishers; configured with plain values by main()."""
 
-    def __init__(self, geometry: MecanumGeometry, noise: OdometryNoise, rate_hz: float,
-                 cmd_vel_timeout_s: float, odom_frame: str, base_frame: str, publish_tf: bool,
-                 max_feedback_gap_s: float):
-        self.geometry = geometry
-        self.period_s = 1.0 / rate_hz
-        self.cmd_vel_timeout_s = cmd_vel_timeout_s
-        self.odom_frame = odom_frame
-        self.base_frame = base_frame
-        self.publish_tf = publish_tf
-        self.max_feedback_gap_s = max_feedback_gap_s
-        self.odometry = WheelOdometry(geometry, noise)
+    def __init__(self, settings: BaseNodeSettings):
+        self.geometry = settings.geometry()
+        self.period_s = 1.0 / settings.rate_hz
+        self.cmd_vel_timeout_s = settings.cmd_vel_timeout
+        self.odom_frame = settings.odom_frame
+        self.base_frame = settings.base_frame
+        self.publish_tf = settings.publish_tf
+        self.max_feedback_gap_s = settings.max_feedback_gap_s
+        self.odometry = WheelOdometry(self.geometry, settings.noise())
 
         self._lock = threading.Lock()
         self._target = np.zeros(4)
@@ -79,12 +79,15 @@ class BaseNode:
 
         self.wheel_cmd_pub = rospy.Publisher('/wheel_cmd', JointState, queue_size=10)
         self.odom_pub = rospy.Publisher('/odom', Odometry, queue_size=10)
-        self.diag_pub = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=5)
-        self.tf_broadcaster = tf2_ros.TransformBroadcaster() if publish_tf else None
+        self.tf_broadcaster = tf2_ros.TransformBroadcaster() if self.publish_tf else None
+        self.updater = make_updater('mecanum_base')
+        self.updater.add(WATCHDOG_TASK, self.diagnose_watchdog)
+        self.wheel_cmd_diagnostic = diagnostic_updater.HeaderlessTopicDiagnostic(
+            '/wheel_cmd', self.updater, diagnostic_updater.FrequencyStatusParam(
+                {'min': settings.rate_hz, 'max': settings.rate_hz}, RATE_TOLERANCE, 10))
         rospy.Subscriber('/cmd_vel', Twist, self.on_cmd_vel, queue_size=10)
         rospy.Subscriber('/wheel_states', JointState, self.on_wheel_states, queue_size=20)
         self._timer = rospy.Timer(rospy.Duration(self.period_s), self.on_tick)
-        self._diag_timer = rospy.Timer(rospy.Duration(1.0), self.on_diagnostics)
 
     # ---- commands -------------------------------------------------------------------------
     def on_cmd_vel(self, msg: Twist):
@@ -145,6 +148,9 @@ class BaseNode:
         msg.name = list(WHEEL_NAMES)
         msg.velocity = [float(w) for w in wheels]
         self.wheel_cmd_pub.publish(msg)
+        self.wheel_cmd_diagnostic.tick()
+        # The publication loop drives the updater, which publishes every ~diagnostic_period.
+        self.updater.update()
 
     # ---- odometry -------------------------------------------------------------------------
     def on_wheel_states(self, msg: JointState):
@@ -196,59 +202,30 @@ class BaseNode:
             self.tf_broadcaster.sendTransform(tf)
 
     # ---- diagnostics ----------------------------------------------------------------------
-    def on_diagnostics(self, event):
+    def diagnose_watchdog(self, stat: diagnostic_updater.DiagnosticStatusWrapper):
         with self._lock:
             state = self._watchdog_state
-        status = DiagnosticStatus()
-        status.name = '%s: command watchdog and odometry' % rospy.get_name().lstrip('/')
-        status.hardware_id = 'mecanum_base'
-        if state == WATCHDOG_ACTIVE:
-            status.level, status.message = DiagnosticStatus.OK, state
-        elif state == WATCHDOG_WAITING:
-            status.level, status.message = DiagnosticStatus.OK, state
-        elif state == WATCHDOG_REJECTED:
-            status.level, status.message = DiagnosticStatus.WARN, state
-        else:
-            status.level, status.message = DiagnosticStatus.ERROR, state
-        values = [('watchdog_state', state),
-                  ('cmd_vel_timeout_s', '%g' % self.cmd_vel_timeout_s),
-                  ('watchdog_trips', str(self.watchdog_trips)),
-                  ('saturation_events', str(self.saturation_events)),
-                  ('last_saturation_factor', '%.3f' % self.last_saturation_factor),
-                  ('acceleration_limited_ticks', str(self.accel_limited_ticks)),
-                  ('rejected_cmd_vel', str(self.rejected_twists)),
-                  ('rejected_wheel_states', str(self.rejected_wheel_states)),
-                  ('odom_x_m', '%.3f' % self.odometry.x), ('odom_y_m', '%.3f' % self.odometry.y),
-                  ('odom_yaw_rad', '%.3f' % self.odometry.theta)]
-        status.values = [KeyValue(key=k, value=v) for k, v in values]
-        array = DiagnosticArray()
-        array.header.stamp = rospy.Time.now()
-        array.status = [status]
-        self.diag_pub.publish(array)
-
-
-def read_noise() -> OdometryNoise:
-    d = OdometryNoise()
-    return OdometryNoise(**{name: ros_params.get_float(name, getattr(d, name), 0.0)
-                            for name in d.__dataclass_fields__})
+        stat.summary(WATCHDOG_LEVELS[state], state)
+        stat.add('watchdog_state', state)
+        stat.add('cmd_vel_timeout_s', '%g' % self.cmd_vel_timeout_s)
+        stat.add('watchdog_trips', str(self.watchdog_trips))
+        stat.add('saturation_events', str(self.saturation_events))
+        stat.add('last_saturation_factor', '%.3f' % self.last_saturation_factor)
+        stat.add('acceleration_limited_ticks', str(self.accel_limited_ticks))
+        stat.add('rejected_cmd_vel', str(self.rejected_twists))
+        stat.add('rejected_wheel_states', str(self.rejected_wheel_states))
+        stat.add('odom_x_m', '%.3f' % self.odometry.x)
+        stat.add('odom_y_m', '%.3f' % self.odometry.y)
+        stat.add('odom_yaw_rad', '%.3f' % self.odometry.theta)
+        return stat
 
 
 def main():
     rospy.init_node('base_node')
-    try:
-        geometry = ros_params.get_geometry()
-        noise = read_noise()
-        rate_hz = ros_params.get_float('rate_hz', 50.0, 1.0, 1000.0)
-        timeout = ros_params.get_float('cmd_vel_timeout', 0.25, 0.0, 10.0, low_inclusive=False)
-        odom_frame = ros_params.get_str('odom_frame', 'odom')
-        base_frame = ros_params.get_str('base_frame', 'base_link')
-        publish_tf = ros_params.get_bool('publish_tf', True)
-        max_gap = ros_params.get_float('max_feedback_gap_s', 0.5, 0.0, 10.0, low_inclusive=False)
-    except ros_params.ParameterError as exc:
-        ros_params.fail(exc)
-    BaseNode(geometry, noise, rate_hz, timeout, odom_frame, base_frame, publish_tf, max_gap)
+    settings = read_settings(BaseNodeSettings)
+    BaseNode(settings)
     rospy.loginfo('base_node: r = %.3f m, lx = %.3f m, ly = %.3f m, max wheel speed %.1f rad/s, '
-                  '/wheel_cmd at %.0f Hz, cmd_vel timeout %.2f s.', geometry.wheel_radius_m,
-                  geometry.half_wheelbase_m, geometry.half_track_m,
-                  geometry.max_wheel_speed_rad_s, rate_hz, timeout)
+                  '/wheel_cmd at %.0f Hz, cmd_vel timeout %.2f s.', settings.wheel_radius_m,
+                  settings.half_wheelbase_m, settings.half_track_m,
+                  settings.max_wheel_speed_rad_s, settings.rate_hz, settings.cmd_vel_timeout)
     rospy.spin()

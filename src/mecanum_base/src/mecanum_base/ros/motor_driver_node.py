@@ -8,17 +8,20 @@ On shutdown the driver sends zero speeds before closing the port.
 import threading
 import time
 
+import diagnostic_updater
 import numpy as np
 import rospy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 
-from mecanum_base.ros import ros_params
-from mecanum_base.ros.base_node import wheel_vector
-from mecanum_base.kinematics import WHEEL_NAMES, MecanumGeometry, from_motor, to_motor
 from mecanum_base.driver.motor_link import MotorBoardLink
-from mecanum_base.driver.motor_protocol import (EncoderFrame, EncoderTracker, InfoFrame, ProtocolError,
-                                         describe_flags, encode_speed_command, parse_board_line)
+from mecanum_base.driver.motor_protocol import (EncoderFrame, EncoderTracker, InfoFrame,
+                                                ProtocolError, describe_flags,
+                                                encode_speed_command, parse_board_line)
+from mecanum_base.kinematics import WHEEL_NAMES, MecanumGeometry, from_motor, to_motor
+from mecanum_base.ros.base_node import RATE_TOLERANCE, wheel_vector
+from mecanum_base.settings import MotorDriverSettings
+from mecanum_common.ros.node import make_updater, read_settings
 
 ZERO_FRAMES_ON_SHUTDOWN = 3
 
@@ -44,13 +47,18 @@ class MotorDriverNode:
         self.frames_sent = 0
 
         self.wheel_states_pub = rospy.Publisher('/wheel_states', JointState, queue_size=20)
-        self.diag_pub = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=5)
+        self.updater = make_updater(link.port)
+        self.updater.add('motor board link', self.diagnose_link)
+        # The V frames are the board's heartbeat: too few and the board stops the motors.
+        self.sent_frames_diagnostic = diagnostic_updater.FrequencyStatus(
+            diagnostic_updater.FrequencyStatusParam({'min': send_rate_hz, 'max': send_rate_hz},
+                                                    RATE_TOLERANCE, 10), 'V frames to the board')
+        self.updater.add(self.sent_frames_diagnostic)
         rospy.Subscriber('/wheel_cmd', JointState, self.on_wheel_cmd, queue_size=10)
         self._reader = threading.Thread(target=self.read_loop, name='motor_board_reader',
                                         daemon=True)
         self._reader.start()
         self._send_timer = rospy.Timer(rospy.Duration(1.0 / send_rate_hz), self.on_send)
-        self._diag_timer = rospy.Timer(rospy.Duration(1.0), self.on_diagnostics)
         rospy.on_shutdown(self.shutdown)
 
     def on_wheel_cmd(self, msg: JointState):
@@ -82,6 +90,7 @@ class MotorDriverNode:
         ok = self.link.write(line)
         if ok:
             self.frames_sent += 1
+            self.sent_frames_diagnostic.tick()
         return ok
 
     def on_send(self, event):
@@ -89,6 +98,8 @@ class MotorDriverNode:
             # After shutdown() sent its zeros, a late timer tick must not restart the motors.
             if self.link.connected and not self._stopping:
                 self.send(self.current_command())
+        # The send loop drives the updater, which publishes every ~diagnostic_period.
+        self.updater.update()
 
     def read_loop(self):
         while not rospy.is_shutdown() and not self._stopping:
@@ -143,29 +154,23 @@ class MotorDriverNode:
         msg.velocity = [float(v) for v in from_motor(self.geometry, self.tracker.speeds)]
         self.wheel_states_pub.publish(msg)
 
-    def on_diagnostics(self, event):
-        status = DiagnosticStatus()
-        status.name = '%s: motor board link' % rospy.get_name().lstrip('/')
-        status.hardware_id = self.link.port
+    def diagnose_link(self, stat: diagnostic_updater.DiagnosticStatusWrapper):
         if not self.link.connected:
-            status.level, status.message = DiagnosticStatus.ERROR, 'disconnected'
+            stat.summary(DiagnosticStatus.ERROR, 'disconnected')
         elif self._board_flags:
-            status.level, status.message = DiagnosticStatus.WARN, describe_flags(self._board_flags)
+            stat.summary(DiagnosticStatus.WARN, describe_flags(self._board_flags))
         else:
-            status.level, status.message = DiagnosticStatus.OK, 'connected'
-        values = [('port', self.link.port), ('connects', str(self.link.connect_count)),
-                  ('disconnects', str(self.link.disconnect_count)),
-                  ('last_error', self.link.last_error),
-                  ('frames_received', str(self.frames_received)),
-                  ('corrupt_frames', str(self.corrupt_frames)),
-                  ('overlong_lines', str(self.link.overlong_lines)),
-                  ('frames_sent', str(self.frames_sent)),
-                  ('rejected_wheel_cmd', str(self.rejected_commands))]
-        status.values = [KeyValue(key=k, value=v) for k, v in values]
-        array = DiagnosticArray()
-        array.header.stamp = rospy.Time.now()
-        array.status = [status]
-        self.diag_pub.publish(array)
+            stat.summary(DiagnosticStatus.OK, 'connected')
+        stat.add('port', self.link.port)
+        stat.add('connects', str(self.link.connect_count))
+        stat.add('disconnects', str(self.link.disconnect_count))
+        stat.add('last_error', self.link.last_error)
+        stat.add('frames_received', str(self.frames_received))
+        stat.add('corrupt_frames', str(self.corrupt_frames))
+        stat.add('overlong_lines', str(self.link.overlong_lines))
+        stat.add('frames_sent', str(self.frames_sent))
+        stat.add('rejected_wheel_cmd', str(self.rejected_commands))
+        return stat
 
     def shutdown(self):
         self._send_timer.shutdown()
@@ -181,21 +186,13 @@ class MotorDriverNode:
 
 def main():
     rospy.init_node('motor_driver')
-    try:
-        geometry = ros_params.get_geometry(with_directions=True)
-        port = ros_params.get_str('port', '/dev/mecanum_motor_board')
-        baud = ros_params.get_int('baud', 115200, 1200, 4000000)
-        ticks_per_rev = ros_params.get_float('encoder_ticks_per_rev', 1320.0, 0.0,
-                                             low_inclusive=False)
-        send_rate_hz = ros_params.get_float('send_rate_hz', 20.0, 5.0, 500.0)
-        timeout = ros_params.get_float('wheel_cmd_timeout_s', 0.3, 0.0, 10.0,
-                                       low_inclusive=False)
-        reconnect = ros_params.get_float('reconnect_period_s', 1.0, 0.01, 60.0)
-    except ros_params.ParameterError as exc:
-        ros_params.fail(exc)
-    link = MotorBoardLink(port, baud, reconnect)
-    MotorDriverNode(geometry, link, EncoderTracker(ticks_per_rev), send_rate_hz, timeout)
+    settings = read_settings(MotorDriverSettings)
+    geometry = settings.geometry()
+    link = MotorBoardLink(settings.port, settings.baud, settings.reconnect_period_s)
+    MotorDriverNode(geometry, link, EncoderTracker(settings.encoder_ticks_per_rev),
+                    settings.send_rate_hz, settings.wheel_cmd_timeout_s)
     rospy.loginfo('motor_driver: port %s at %d baud, %.0f ticks/rev, wheel directions %s, '
-                  'commands at %.0f Hz.', port, baud, ticks_per_rev,
-                  list(geometry.wheel_directions), send_rate_hz)
+                  'commands at %.0f Hz.', settings.port, settings.baud,
+                  settings.encoder_ticks_per_rev, list(geometry.wheel_directions),
+                  settings.send_rate_hz)
     rospy.spin()

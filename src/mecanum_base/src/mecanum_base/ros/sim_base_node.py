@@ -12,16 +12,19 @@ Like the motor board it stands for, it stops the wheels when /wheel_cmd goes sil
 import threading
 import time
 
+import diagnostic_updater
 import rospy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from mecanum_base.ros import ros_params
-from mecanum_base.ros.base_node import wheel_vector, yaw_to_quaternion
-from mecanum_base.kinematics import WHEEL_NAMES, wrap_angle
-from mecanum_base.sim.wheel_sim import WheelSimSettings, WheelSimulator
+from mecanum_base.kinematics import WHEEL_NAMES
+from mecanum_base.ros.base_node import RATE_TOLERANCE, wheel_vector
+from mecanum_base.settings import SimBaseSettings
+from mecanum_base.sim.wheel_sim import WheelSimulator
+from mecanum_common.conversions import wrap_angle, yaw_to_quaternion
+from mecanum_common.ros.node import make_updater, read_settings
 
 # When the host falls this far behind the wall-clock schedule, the schedule is reset instead of
 # running a burst of catch-up steps.
@@ -51,11 +54,18 @@ class SimBaseNode:
         self.clock_pub = rospy.Publisher('/clock', Clock, queue_size=10) if publish_clock else None
         self.wheel_states_pub = rospy.Publisher('/wheel_states', JointState, queue_size=10)
         self.truth_pub = rospy.Publisher('/sim/ground_truth', Odometry, queue_size=10)
-        self.diag_pub = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=5)
         self.diag_every = max(1, int(round(physics_rate_hz)))   # once per simulated second
         self._diag_wall = None
         self._diag_sim_ns = None
+        self._achieved_speed = float('nan')
         self.lag_resets = 0
+        self._last_diagnostics_stamp = rospy.Time(0)
+        self.updater = make_updater('simulation')
+        self.updater.add('simulated base', self.diagnose)
+        # Measured on ROS time: in simulated Hz when the others follow this node's /clock.
+        self.wheel_states_diagnostic = diagnostic_updater.HeaderlessTopicDiagnostic(
+            '/wheel_states', self.updater, diagnostic_updater.FrequencyStatusParam(
+                {'min': publish_rate_hz, 'max': publish_rate_hz}, RATE_TOLERANCE, 10))
         rospy.Subscriber('/wheel_cmd', JointState, self.on_wheel_cmd, queue_size=10)
 
     def on_wheel_cmd(self, msg: JointState):
@@ -140,28 +150,29 @@ class SimBaseNode:
             self._publish_diagnostics(now_ns)
 
     def _publish_diagnostics(self, now_ns):
+        """Once per simulated second (this node may own the clock, so no ROS-time period)."""
         wall = time.monotonic()
-        achieved = float('nan')
         if self._diag_wall is not None and wall > self._diag_wall:
-            achieved = (now_ns - self._diag_sim_ns) * 1e-9 / (wall - self._diag_wall)
+            self._achieved_speed = (now_ns - self._diag_sim_ns) * 1e-9 / (wall - self._diag_wall)
         self._diag_wall, self._diag_sim_ns = wall, now_ns
-        status = DiagnosticStatus()
-        status.name = '%s: simulated base' % rospy.get_name().lstrip('/')
-        status.hardware_id = 'simulation'
-        status.level = DiagnosticStatus.OK
-        status.message = 'wheels stopped: no /wheel_cmd' if self._stopped_for_timeout else 'running'
-        values = [('clock_owner', str(self.publish_clock)),
-                  ('requested_speed', '%g' % self.speed if self.publish_clock else 'ROS time'),
-                  ('achieved_speed', '%.2f' % achieved),
-                  ('schedule_resets', str(self.lag_resets)),
-                  ('rejected_wheel_cmd', str(self.rejected_commands)),
-                  ('x_m', '%.3f' % self.sim.x), ('y_m', '%.3f' % self.sim.y),
-                  ('yaw_rad', '%.3f' % self.sim.theta)]
-        status.values = [KeyValue(key=k, value=v) for k, v in values]
-        array = DiagnosticArray()
-        array.header.stamp = rospy.Time(*divmod(now_ns, 1000000000))
-        array.status = [status]
-        self.diag_pub.publish(array)
+        if rospy.Time.now() > self._last_diagnostics_stamp:
+            # The frequency task divides by the ROS time elapsed, which stands still until
+            # this node's first /clock messages come back to it.
+            self._last_diagnostics_stamp = rospy.Time.now()
+            self.updater.force_update()
+
+    def diagnose(self, stat: diagnostic_updater.DiagnosticStatusWrapper):
+        stat.summary(DiagnosticStatus.OK, 'wheels stopped: no /wheel_cmd'
+                     if self._stopped_for_timeout else 'running')
+        stat.add('clock_owner', str(self.publish_clock))
+        stat.add('requested_speed', '%g' % self.speed if self.publish_clock else 'ROS time')
+        stat.add('achieved_speed', '%.2f' % self._achieved_speed)
+        stat.add('schedule_resets', str(self.lag_resets))
+        stat.add('rejected_wheel_cmd', str(self.rejected_commands))
+        stat.add('x_m', '%.3f' % self.sim.x)
+        stat.add('y_m', '%.3f' % self.sim.y)
+        stat.add('yaw_rad', '%.3f' % self.sim.theta)
+        return stat
 
     def _publish_clock(self, now_ns):
         msg = Clock()
@@ -176,6 +187,7 @@ class SimBaseNode:
         states.velocity = [float(w) for w in sim.measured_wheel_speeds()]
         states.position = [float(a) for a in sim.wheel_angles]
         self.wheel_states_pub.publish(states)
+        self.wheel_states_diagnostic.tick()
 
         truth = Odometry()
         truth.header.stamp = stamp
@@ -194,38 +206,18 @@ class SimBaseNode:
 
 def main():
     rospy.init_node('sim_base')
-    try:
-        geometry = ros_params.get_geometry()
-        d = WheelSimSettings()
-        settings = WheelSimSettings(
-            time_constant_s=ros_params.get_float('time_constant_s', d.time_constant_s, 0.0, 10.0),
-            max_wheel_speed_rad_s=geometry.max_wheel_speed_rad_s,
-            process_noise_std_rad_s=ros_params.get_float(
-                'process_noise_std_rad_s', d.process_noise_std_rad_s, 0.0, 100.0),
-            encoder_noise_std_rad_s=ros_params.get_float(
-                'encoder_noise_std_rad_s', d.encoder_noise_std_rad_s, 0.0, 100.0),
-            seed=ros_params.get_int('seed', d.seed, 0)).validate()
-        x0 = ros_params.get_float('initial_x', 0.0)
-        y0 = ros_params.get_float('initial_y', 0.0)
-        yaw0 = ros_params.get_float('initial_yaw', 0.0)
-        physics_rate_hz = ros_params.get_float('physics_rate_hz', 100.0, 10.0, 2000.0)
-        publish_rate_hz = ros_params.get_float('publish_rate_hz', 50.0, 1.0, physics_rate_hz)
-        publish_clock = ros_params.get_bool('publish_clock', True)
-        speed = ros_params.get_float('speed', 1.0, 0.01, 100.0)
-        timeout = ros_params.get_float('wheel_cmd_timeout_s', 0.5, 0.0, 10.0,
-                                       low_inclusive=False)
-        map_frame = ros_params.get_str('map_frame', 'map')
-        base_frame = ros_params.get_str('base_frame', 'base_link')
-    except ros_params.ParameterError as exc:
-        ros_params.fail(exc)
-    if publish_clock and not rospy.get_param('/use_sim_time', False):
+    settings = read_settings(SimBaseSettings)
+    if settings.publish_clock and not rospy.get_param('/use_sim_time', False):
         rospy.logwarn('sim_base publishes /clock but /use_sim_time is not true: the other nodes '
                       'will ignore it and run on wall time.')
-    sim = WheelSimulator(geometry, settings, x0, y0, wrap_angle(yaw0))
-    node = SimBaseNode(sim, physics_rate_hz, publish_rate_hz, publish_clock, speed, timeout,
-                       map_frame, base_frame)
+    sim = WheelSimulator(settings.geometry(), settings.wheel_sim(), settings.initial_x,
+                         settings.initial_y, wrap_angle(settings.initial_yaw))
+    node = SimBaseNode(sim, settings.physics_rate_hz, settings.publish_rate_hz,
+                       settings.publish_clock, settings.speed, settings.wheel_cmd_timeout_s,
+                       settings.map_frame, settings.base_frame)
     rospy.loginfo('sim_base: start pose (%.3f m, %.3f m, %.3f rad), wheel lag %.3f s, '
-                  'physics %.0f Hz, %s.', x0, y0, yaw0, settings.time_constant_s,
-                  physics_rate_hz, 'owning /clock at speed %.2f' % speed if publish_clock
+                  'physics %.0f Hz, %s.', settings.initial_x, settings.initial_y,
+                  settings.initial_yaw, settings.time_constant_s, settings.physics_rate_hz,
+                  'owning /clock at speed %.2f' % settings.speed if settings.publish_clock
                   else 'following ROS time')
     node.run()

@@ -16,37 +16,24 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from mecanum_base.kinematics import MecanumGeometry, forward_kinematics, integrate_body_twist
+from mecanum_base.kinematics import MecanumGeometry, forward_kinematics
+from mecanum_common.conversions import integrate_body_twist
 
 
 @dataclass
 class WheelSimSettings:
-    """Dynamics of the simulated wheels."""
+    """Dynamics of the simulated wheels (values from sim_base's settings)."""
 
-    time_constant_s: float = 0.05
+    time_constant_s: float
     """First-order lag time constant of each wheel, s; 0 makes the wheels follow instantly."""
-    max_wheel_speed_rad_s: float = 20.0
+    max_wheel_speed_rad_s: float
     """Hard speed limit of the simulated motors, rad/s."""
-    process_noise_std_rad_s: float = 0.0
+    process_noise_std_rad_s: float
     """Standard deviation of the noise added to the real wheel speeds each step, rad/s."""
-    encoder_noise_std_rad_s: float = 0.0
+    encoder_noise_std_rad_s: float
     """Standard deviation of the noise added to the reported wheel speeds, rad/s."""
-    seed: int = 0
+    seed: int
     """Seed of the noise generator."""
-
-    def validate(self) -> 'WheelSimSettings':
-        checks = (('time_constant_s', 0.0, False), ('max_wheel_speed_rad_s', 0.0, True),
-                  ('process_noise_std_rad_s', 0.0, False), ('encoder_noise_std_rad_s', 0.0, False))
-        for name, low, strict in checks:
-            value = getattr(self, name)
-            ok = isinstance(value, (int, float)) and math.isfinite(value) and (
-                value > low if strict else value >= low)
-            if not ok:
-                raise ValueError('%s = %r: must be a finite number %s %g'
-                                 % (name, value, '>' if strict else '>=', low))
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
-            raise ValueError('seed = %r: must be an integer' % (self.seed,))
-        return self
 
 
 class WheelSimulator:

@@ -5,8 +5,11 @@
   range (log and stderr) and exit code ``PARAMETER_EXIT_CODE``.
 - :func:`make_updater`: a ``diagnostic_updater.Updater`` with the node's hardware id.
 - :func:`guarded_timer`: a ``rospy.Timer`` whose callback cannot end the timer by raising.
+- :func:`run_renamed_executable`: an executable's old name kept for one release, with a warning.
 """
 import sys
+import threading
+import time
 
 import diagnostic_updater
 import rospy
@@ -46,8 +49,13 @@ def exit_on_parameter_error(error):
 
 def make_updater(hardware_id, period_s=1.0):
     """A diagnostic_updater.Updater for this node, publishing every ``period_s`` [s] from
-    :meth:`Updater.update` calls (the nodes call it from their loop or a timer)."""
-    updater = diagnostic_updater.Updater(period=period_s)
+    :meth:`Updater.update` calls (the nodes call it from their loop or a timer).
+
+    The Python Updater takes no period argument: it starts at ``period_s`` and then follows its
+    own ``~diagnostic_period`` parameter (default 1 s, re-read every 0.25 s) like the C++ one, so
+    a node's settings should list ``diagnostic_period`` in ``IGNORED_KEYS``."""
+    updater = diagnostic_updater.Updater()
+    updater.period = period_s
     updater.setHardwareID(hardware_id)
     return updater
 
@@ -65,5 +73,27 @@ def guarded_timer(period_s, step, name=None):
     return rospy.Timer(rospy.Duration(period_s), on_timer)
 
 
+def run_renamed_executable(package, old_name, new_name, main):
+    """Run ``main`` (the node's entry point) for an executable called by its deprecated name.
+
+    The warning goes to stderr at once and to /rosout as soon as ``main`` has initialised the
+    node, so it shows in the terminal and in the node's log whatever ``output=`` says.
+    """
+    text = ('executable %s/%s is deprecated and will be removed in the next release: use %s/%s '
+            '(same node, parameters and topics; rename type="%s" in your launch files).'
+            % (package, old_name, package, new_name, new_name))
+    sys.stderr.write('[WARN] %s\n' % text)
+
+    def warn_once_initialised():
+        while not rospy.core.is_initialized():
+            if rospy.is_shutdown():
+                return
+            time.sleep(0.05)
+        rospy.logwarn(text)
+    threading.Thread(target=warn_once_initialised, name='deprecation_warning',
+                     daemon=True).start()
+    main()
+
+
 __all__ = ['read_settings', 'exit_on_parameter_error', 'private_parameters', 'make_updater',
-           'guarded_timer']
+           'guarded_timer', 'run_renamed_executable']
