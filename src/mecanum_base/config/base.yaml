@@ -1,7 +1,8 @@
 # Geometry and limits of the paper's platform (aluminium frame 340 x 320 x 230 mm, four 80 mm
 # Mecanum wheels, rollers in X seen from above). The frame size is from the paper; the wheel
 # size and axle positions are this project's choice for such a frame: measure your robot and
-# override them here. Loaded into base_node, sim_base and motor_driver (same names everywhere).
+# override them here. Loaded into base_node, sim_base and motor_driver (same names everywhere);
+# the rest of this file is base_node's, which the other two nodes accept and ignore.
 wheel_radius_m: 0.04            # m, Mecanum wheel radius (80 mm diameter)
 half_wheelbase_m: 0.115         # m, lx: robot centre to front/rear axle (230 mm wheelbase)
 half_track_m: 0.135             # m, ly: robot centre to left/right wheel contact (270 mm track)
