@@ -3,7 +3,8 @@
 from /cmd_vel) starts idle (no goal ever given) while an obstacle drives through its position:
 the robot yields (true clearance >= d_safe - 5 mm) and comes back. The operator stop (~stop)
 commands zero even with an obstacle coming; a large yaw std in the odometry covariance holds the
-robot ("heading uncertain", WARN) and a small one lets it drive."""
+robot ("heading uncertain", WARN) while an obstacle is near, makes straight heading-acquisition
+moves (two, then holds) when the area is clear, and a small yaw std lets it drive."""
 import math
 import threading
 import unittest
@@ -173,24 +174,53 @@ class MpcDcbfHoldTest(unittest.TestCase):
         self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_IDLE, 5,
                       'idle again')
 
-    def test_3_large_yaw_std_holds_small_yaw_std_drives(self):
+    def moved_since(self, start):
         with self.world.lock:
+            return float(np.hypot(*(self.world.state[:2] - start[:2])))
+
+    def test_3_uncertain_heading_holds_when_boxed_in_acquires_when_clear_drives_when_known(self):
+        with self.world.lock:   # an obstacle parked 0.6 m away: no room for an acquisition move
+            self.world.obstacle_velocity = np.zeros(2)
+            self.world.obstacle = self.world.state[:2] + np.array([0.0, 0.6])
             self.world.yaw_variance = 0.5 ** 2
             start = self.world.state.copy()
         self.pub_goal.publish(self.goal(0.5, 0.5))
-        self.wait_for(lambda: 'heading uncertain' in self.statuses[-1].solver_status, 5,
-                      'heading uncertain')
+        self.wait_for(lambda: 'no room for a heading-acquisition move' in
+                      self.statuses[-1].solver_status, 5, 'heading uncertain, no room')
         self.assertEqual(self.statuses[-1].mode, ControllerStatus.MODE_SETPOINT)
         rospy.sleep(1.5)
-        with self.world.lock:
-            moved = np.hypot(*(self.world.state[:2] - start[:2]))
-        self.assertLess(moved, 0.03)   # driving would cover ~0.39 m in 1.5 s
+        self.assertLess(self.moved_since(start), 0.03)   # driving would cover ~0.39 m in 1.5 s
         self.assertTrue(any(s.name == 'mpc_dcbf: controller' and s.level == 1 and
                             'heading uncertain' in s.message
                             for d in self.diagnostics[-10:] for s in d.status))
+        # Room around the robot: straight moves along its (unknown to the node) heading only.
+        with self.world.lock:
+            self.world.obstacle = np.array([2.4, 2.4])
+            start = self.world.state.copy()
+        self.wait_for(lambda: 'heading acquisition move 1' in self.statuses[-1].solver_status,
+                      5, 'first heading-acquisition move')
+        rospy.sleep(1.5)
+        with self.world.lock:
+            u = self.world.u.copy()
+            state = self.world.state.copy()
+        self.assertAlmostEqual(u[0], 0.1, places=6)
+        self.assertEqual((u[1], u[2]), (0.0, 0.0))
+        moved = state[:2] - start[:2]
+        self.assertGreater(np.hypot(*moved), 0.08)
+        heading = np.array([math.cos(start[2]), math.sin(start[2])])
+        self.assertGreater(float(moved @ heading), 0.99 * np.hypot(*moved))   # straight ahead
+        # Two moves of 0.4 m, then it gives up and holds.
+        self.wait_for(lambda: 'no heading after 2 acquisition moves' in
+                      self.statuses[-1].solver_status, 20, 'giving up after two moves')
+        self.assertLess(self.moved_since(start), 0.85)
+        with self.world.lock:
+            start = self.world.state.copy()
+        rospy.sleep(1.0)
+        self.assertLess(self.moved_since(start), 0.03)
+        # A confident heading: tracking to the goal.
         with self.world.lock:
             self.world.yaw_variance = 0.05 ** 2
-        self.wait_for(lambda: np.hypot(*(self.world.state[:2] - start[:2])) > 0.1, 10,
+        self.wait_for(lambda: self.moved_since(start) > 0.1, 10,
                       'driving once the heading is confident')
         self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_GOAL_REACHED, 30,
                       'goal reached')

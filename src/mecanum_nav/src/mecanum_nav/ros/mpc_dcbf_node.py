@@ -285,6 +285,7 @@ class MpcDcbfNode:
                 self.reject_goal(reason, goal)
                 return
             rospy.loginfo('%s: new goal (%.2f, %.2f, %.2f rad)', NODE, *goal)
+            self.acquisition.reset()   # a new goal gets new heading-acquisition attempts
             if self.path_layer is not None:
                 self.path_layer.reset()
                 self.path_goal = goal
