@@ -40,6 +40,68 @@ class ParameterLayout(object):
         return parts
 
 
+class DecisionLayout(object):
+    """Named slices of a back-end's decision vector, in this order:
+    states X (3 (N+1), NLP only) | inputs U (3 N, row-major per step) | slack of the D-CBF rows at
+    k = 0 (M) | slack of the rows at k >= 1 (M) | arena slack (1) | decay rates w (K M, row-major
+    per step, 'decay' only). The applied step has its own slack so that a slack needed later in
+    the horizon never relaxes the step that is executed."""
+
+    def __init__(self, N, K, M, decay, states=False):
+        self.N, self.K, self.M = int(N), int(K), int(M)
+        sizes = [('states', 3 * (self.N + 1) if states else 0), ('inputs', 3 * self.N),
+                 ('slack_now', self.M), ('slack_later', self.M), ('arena_slack', 1),
+                 ('decay', self.K * self.M if decay else 0)]
+        offset = 0
+        for name, size in sizes:
+            setattr(self, name, slice(offset, offset + size))
+            offset += size
+        self.size = offset
+        self.slacks = slice(self.slack_now.start, self.slack_later.stop)
+        self.relaxations = slice(self.slack_now.start, self.size)  # every variable >= 0
+        self.arena_slack_index = self.arena_slack.start
+
+    @property
+    def num_inputs(self):
+        return self.inputs.stop - self.inputs.start
+
+    @property
+    def num_decay(self):
+        return self.decay.stop - self.decay.start
+
+    def input_index(self, k, component):
+        """Index of input component (0 v_long, 1 v_lat, 2 omega) of step k."""
+        return self.inputs.start + 3 * k + component
+
+    def slack_index(self, k, j):
+        """Index of the slack relaxing the D-CBF row of step k and slot j."""
+        return (self.slack_now if k == 0 else self.slack_later).start + j
+
+    def decay_index(self, k, j):
+        """Index of the decay rate w of step k and slot j ('decay' only)."""
+        return self.decay.start + k * self.M + j
+
+
+class ConstraintLayout(object):
+    """Row blocks of the SCP-QP's linear constraints: D-CBF rows (row k M + j for step k < K and
+    slot j), then the arena rows (+x, -x, +y, -y of the centre for each step k = 1..N)."""
+
+    ARENA_SIDES = 4
+
+    def __init__(self, N, K, M):
+        self.N, self.K, self.M = int(N), int(K), int(M)
+        self.dcbf = slice(0, self.K * self.M)
+        self.arena = slice(self.dcbf.stop, self.dcbf.stop + self.ARENA_SIDES * self.N)
+        self.size = self.arena.stop
+
+    def dcbf_row(self, k, j):
+        return self.dcbf.start + k * self.M + j
+
+    def arena_row(self, k, side):
+        """Row of arena side (0 x_min, 1 x_max, 2 y_min, 3 y_max) at step k = 1..N."""
+        return self.arena.start + self.ARENA_SIDES * (k - 1) + side
+
+
 def pack_parameters(layout, x0, x_ref, obstacle_rows, gamma_eff, settings):
     """Numeric parameter vector for the layout (numpy, one allocation)."""
     p = np.empty(layout.size)

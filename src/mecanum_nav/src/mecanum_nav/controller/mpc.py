@@ -2,7 +2,7 @@
 
 Paper eq. 5-9 plus the D-CBF constraint of eq. 15 for every obstacle slot and every step of the CBF
 horizon, with moving obstacles predicted at constant velocity. One MpcController owns one solver
-back-end built once (see solvers_qp.py and solvers_nlp.py); each step() fills the parameter vector,
+back-end built once (controller/qp.py, controller/nlp.py); each step() fills the parameter vector,
 warm-starts from the shifted previous plan, solves, checks the returned plan against the nonlinear
 barrier and returns a StepResult. On solver failure it falls back to the shifted previous plan
 while that still satisfies the barrier, else to a stop that respects it.

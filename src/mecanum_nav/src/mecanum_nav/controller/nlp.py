@@ -11,8 +11,9 @@ import casadi as ca
 import numpy as np
 
 from mecanum_nav.model import rollout
-from mecanum_nav.controller.backend import (BackendBase, BackendSolution, relaxation_cost, symbolic_barrier,
-                      symbolic_step, tracking_cost)
+from mecanum_nav.controller.backend import (BackendBase, BackendSolution, DecisionLayout,
+                                            relaxation_cost, symbolic_barrier, symbolic_step,
+                                            tracking_cost)
 
 
 class NlpBackend(BackendBase):
@@ -26,16 +27,14 @@ class NlpBackend(BackendBase):
         N, M, K, Ts = self.N, self.M, self.K, self.Ts
         p = ca.SX.sym('p', self.layout.size)
         parts = self.layout.split(p)
-        self.n_x = 3 * (N + 1)
-        self.n_u = 3 * N
-        self.n_z = self.n_x + self.n_u + 2 * M + 1 + (K * M if self.decay else 0)
-        z = ca.SX.sym('z', self.n_z)
-        X = [z[3 * k:3 * k + 3] for k in range(N + 1)]
-        U = [z[self.n_x + 3 * k:self.n_x + 3 * k + 3] for k in range(N)]
-        o = self.n_x + self.n_u
-        slack = z[o:o + 2 * M]  # per slot: slack of k = 0, then of k >= 1
-        arena_slack = z[o + 2 * M]
-        decay = z[o + 2 * M + 1:] if self.decay else None
+        z_layout = self.z_layout = DecisionLayout(N, K, M, self.decay, states=True)
+        z = ca.SX.sym('z', z_layout.size)
+        X = [z[z_layout.states.start + 3 * k:z_layout.states.start + 3 * k + 3]
+             for k in range(N + 1)]
+        U = [z[z_layout.input_index(k, 0):z_layout.input_index(k, 0) + 3] for k in range(N)]
+        slack = z[z_layout.slacks]
+        arena_slack = z[z_layout.arena_slack_index]
+        decay = z[z_layout.decay] if self.decay else None
 
         equalities = [X[0] - parts['x0']]
         for k in range(N):
@@ -47,9 +46,9 @@ class NlpBackend(BackendBase):
             h = [symbolic_barrier(X[k][0], X[k][1], obstacle, k, Ts, inflation)
                  for k in range(K + 1)]
             for k in range(K):
-                w = decay[k * M + j] if self.decay else 1
+                w = z[z_layout.decay_index(k, j)] if self.decay else 1
                 inequalities.append(obstacle[5] * (h[k + 1] - w * (1 - gamma) * h[k])
-                                    + slack[j if k == 0 else M + j])
+                                    + z[z_layout.slack_index(k, j)])
         xmin, xmax, ymin, ymax = (parts['arena'][i] for i in range(4))
         for k in range(1, N + 1):
             inequalities += [X[k][0] - xmin + arena_slack, xmax - X[k][0] + arena_slack,
@@ -71,23 +70,25 @@ class NlpBackend(BackendBase):
         self.reset()
 
     def reset(self):
-        self._lam_x = np.zeros(self.n_z)
+        self._lam_x = np.zeros(self.z_layout.size)
         self._lam_g = np.zeros(self.n_g)
 
     def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess):
         N, M, K = self.N, self.M, self.K
-        lbz = np.full(self.n_z, -np.inf)
-        ubz = np.full(self.n_z, np.inf)
+        z_layout = self.z_layout
+        inputs, states = z_layout.inputs, z_layout.states
+        lbz = np.full(z_layout.size, -np.inf)
+        ubz = np.full(z_layout.size, np.inf)
         umax = np.tile([settings.v_max, settings.v_max, settings.omega_max], N)
-        lbz[self.n_x:self.n_x + self.n_u], ubz[self.n_x:self.n_x + self.n_u] = -umax, umax
-        lbz[self.n_x + self.n_u:] = 0.0
+        lbz[inputs], ubz[inputs] = -umax, umax
+        lbz[z_layout.relaxations] = 0.0
         U_guess = np.clip(np.asarray(U_guess, dtype=float).reshape(N, 3), -umax.reshape(N, 3),
                           umax.reshape(N, 3))
-        z0 = np.zeros(self.n_z)
-        z0[:self.n_x] = rollout(x0, U_guess, self.Ts).reshape(-1)
-        z0[self.n_x:self.n_x + self.n_u] = U_guess.reshape(-1)
+        z0 = np.zeros(z_layout.size)
+        z0[states] = rollout(x0, U_guess, self.Ts).reshape(-1)
+        z0[inputs] = U_guess.reshape(-1)
         if self.decay:
-            z0[self.n_x + self.n_u + 2 * M + 1:] = np.maximum(np.asarray(w_guess).reshape(-1), 0.0)
+            z0[z_layout.decay] = np.maximum(np.asarray(w_guess).reshape(-1), 0.0)
         t0 = time.perf_counter()
         sol = self._solver(x0=z0, p=p, lbx=lbz, ubx=ubz, lbg=self._lbg, ubg=self._ubg,
                            lam_x0=self._lam_x, lam_g0=self._lam_g)
@@ -102,10 +103,9 @@ class NlpBackend(BackendBase):
                                    solver_time)
         self._lam_x = np.asarray(sol['lam_x']).reshape(-1)
         self._lam_g = np.asarray(sol['lam_g']).reshape(-1)
-        o = self.n_x + self.n_u
         # IPOPT relaxes bounds by ~1e-8; the applied input must respect them exactly.
-        U = np.clip(z[self.n_x:o], -umax, umax).reshape(N, 3)
-        slack = np.maximum(np.maximum(z[o:o + M], z[o + M:o + 2 * M]), 0.0)
-        decay = z[o + 2 * M + 1:].reshape(K, M) if self.decay else None
-        return BackendSolution(U, slack, decay, max(float(z[o + 2 * M]), 0.0), True, status,
-                               iterations, solver_time)
+        U = np.clip(z[inputs], -umax, umax).reshape(N, 3)
+        slack = np.maximum(np.maximum(z[z_layout.slack_now], z[z_layout.slack_later]), 0.0)
+        decay = z[z_layout.decay].reshape(K, M) if self.decay else None
+        return BackendSolution(U, slack, decay, max(float(z[z_layout.arena_slack_index]), 0.0),
+                               True, status, iterations, solver_time)

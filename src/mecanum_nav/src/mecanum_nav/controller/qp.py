@@ -14,21 +14,25 @@ scp_step_tolerance from the linearisation point) the QP is re-linearised at the 
 max_iterations solves. The first D-CBF step (k = 0) is never optimistic: x_1 is linear in u_0 and
 h is convex, so the linearised constraint implies the nonlinear one there.
 
-Variables z = [U (3N, row-major per step) | slack of k = 0 (M) | slack of k >= 1 (M) |
-arena slack (1) | w (K M, 'decay' only)].
-Rows: D-CBF for k < K and slot j (index k M + j), then the arena, 4 per step k = 1..N.
+Variables z: backend.DecisionLayout (U - U_bar, slack of k = 0, slack of k >= 1, arena slack, w);
+rows: backend.ConstraintLayout (D-CBF rows, then the arena rows).
 """
 import contextlib
 import ctypes
+import functools
 import os
 import sys
 import time
+from dataclasses import dataclass
+from typing import Optional
 
 import casadi as ca
 import numpy as np
 
 from mecanum_nav.model import rollout
-from mecanum_nav.controller.backend import BackendBase, BackendSolution, relaxation_cost, tracking_cost
+from mecanum_nav.controller.backend import (BackendBase, BackendSolution, ConstraintLayout,
+                                            DecisionLayout, ParameterLayout, relaxation_cost,
+                                            tracking_cost)
 
 
 QPOASES_SUCCESS = 'Successful return.'  # qpOASES' message for SUCCESSFUL_RETURN
@@ -54,15 +58,6 @@ def _conic_options(name, settings):
     elif name == 'daqp':
         if limit is not None:
             opts['daqp'] = {'iter_limit': int(limit)}
-    elif name == 'osqp':
-        opts.update({'osqp': {'verbose': False, 'eps_abs': 1e-6, 'eps_rel': 1e-6, 'polish': True,
-                              'max_iter': int(limit) if limit is not None else 20000},
-                     'warm_start_primal': True, 'warm_start_dual': True})
-    elif name == 'proxqp':
-        prox = {'eps_abs': 1e-9}
-        if limit is not None:
-            prox['max_iter'] = int(limit)
-        opts.update({'proxqp': prox, 'warm_start_primal': True, 'warm_start_dual': True})
     return opts
 
 
@@ -96,203 +91,271 @@ def _sx_matrix(n_rows, n_cols, entries):
     return ca.SX(sparsity, ca.vertcat(*[ca.SX(entries[k]) for k in keys]))
 
 
-_DATA_FUNCTIONS = {}
+def _shape_key(N, K, M, Ts, decay_mode):
+    return int(N), int(K), int(M), float(Ts), bool(decay_mode)
 
 
 def qp_data_function(N, K, M, Ts, decay_mode, layout):
     """build_qp_data_function, memoised per problem shape: building the expression graph takes
     ~1 s in Python, and a process (a test session, a parameter change back and forth) often needs
     the same shape again. The Function itself is immutable, so sharing it is safe."""
-    key = (int(N), int(K), int(M), float(Ts), bool(decay_mode))
-    if key not in _DATA_FUNCTIONS:
-        _DATA_FUNCTIONS[key] = build_qp_data_function(N, K, M, Ts, decay_mode, layout)
-    return _DATA_FUNCTIONS[key]
+    return _qp_data_function_cached(*_shape_key(N, K, M, Ts, decay_mode))
+
+
+@functools.lru_cache(maxsize=None)
+def _qp_data_function_cached(N, K, M, Ts, decay_mode):
+    return build_qp_data_function(N, K, M, Ts, decay_mode, ParameterLayout(N, M))
+
+
+class _NominalRollout(object):
+    """Exact rollout of eq. 3 under the linearisation point u_bar, and the closed-form pieces of
+    its Jacobian: dpos_dv[m] = Ts R2(theta_m) is d p_i / d (v_long_m, v_lat_m) for every i > m, and
+    d p_i / d omega_l = lever[i] - lever[l + 1] for l <= i - 2 (omega_l turns every later
+    displacement; lever[i] accumulates Ts^2 dR2/dtheta (v_long, v_lat) up to step i)."""
+
+    def __init__(self, x0, u_bar, N, Ts):
+        self.v_long = [u_bar[3 * m] for m in range(N)]
+        self.v_lat = [u_bar[3 * m + 1] for m in range(N)]
+        self.omega = [u_bar[3 * m + 2] for m in range(N)]
+        self.theta, self.px, self.py = [x0[2]], [x0[0]], [x0[1]]
+        self.cos_theta, self.sin_theta = [], []
+        for m in range(N):
+            c, s = ca.cos(self.theta[m]), ca.sin(self.theta[m])
+            self.cos_theta.append(c)
+            self.sin_theta.append(s)
+            self.px.append(self.px[m] + Ts * (c * self.v_long[m] - s * self.v_lat[m]))
+            self.py.append(self.py[m] + Ts * (s * self.v_long[m] + c * self.v_lat[m]))
+            self.theta.append(self.theta[m] + Ts * self.omega[m])
+        c, s = self.cos_theta, self.sin_theta
+        self.dpos_dv = [[[Ts * c[m], -Ts * s[m]], [Ts * s[m], Ts * c[m]]] for m in range(N)]
+        self.lever = [[0, 0]]
+        for m in range(N):
+            self.lever.append([
+                self.lever[m][0] + Ts * Ts * (-s[m] * self.v_long[m] - c[m] * self.v_lat[m]),
+                self.lever[m][1] + Ts * Ts * (c[m] * self.v_long[m] - s[m] * self.v_lat[m])])
+
+    def position(self, k):
+        return [self.px[k], self.py[k]]
+
+    def position_row(self, k, weights):
+        """Coefficients (dict input index -> expression) of weights . d p_k / d U."""
+        coeff = {}
+        for m in range(k):
+            for a in range(2):
+                coeff[3 * m + a] = sum(weights[d] * self.dpos_dv[m][d][a] for d in range(2))
+        for l in range(k - 1):
+            coeff[3 * l + 2] = sum(weights[d] * (self.lever[k][d] - self.lever[l + 1][d])
+                                   for d in range(2))
+        return coeff
+
+
+class _TrackingSuffixSums(object):
+    """Sums over i >= j (entry N + 1 is the empty sum) of the weighted tracking terms per axis d:
+    weight[j][d] = sum W_i, weight_lever = sum W_i lever_i, weight_error = sum W_i e_i,
+    lever_weight_lever = sum lever_i' W_i lever_i, lever_weight_error = sum lever_i' W_i e_i, and
+    for the heading heading_weight = sum Wt_i, heading_weight_error = sum Wt_i et_i. With them
+    every Hessian entry and gradient component is O(1) (closed-form O(N^2) condensing)."""
+
+    def __init__(self, nominal, parts, N):
+        Q, Qf, x_ref = parts['Q'], parts['Q_terminal'], parts['x_ref']
+        position_weight = [[Q[0], Q[1]] if i < N else [Qf[0], Qf[1]] for i in range(N + 1)]
+        heading_weight = [Q[2] if i < N else Qf[2] for i in range(N + 1)]
+        position_error = [[nominal.px[i] - x_ref[i, 0], nominal.py[i] - x_ref[i, 1]]
+                          for i in range(N + 1)]
+        heading_error = [nominal.theta[i] - x_ref[i, 2] for i in range(N + 1)]
+        lever = nominal.lever
+        zero2 = [0, 0]
+        self.weight = [zero2] * (N + 2)
+        self.weight_lever = [zero2] * (N + 2)
+        self.weight_error = [zero2] * (N + 2)
+        self.lever_weight_lever = [0] * (N + 2)
+        self.lever_weight_error = [0] * (N + 2)
+        self.heading_weight = [0] * (N + 2)
+        self.heading_weight_error = [0] * (N + 2)
+        for i in range(N, -1, -1):
+            w, e = position_weight[i], position_error[i]
+            self.weight[i] = [self.weight[i + 1][d] + w[d] for d in range(2)]
+            self.weight_lever[i] = [self.weight_lever[i + 1][d] + w[d] * lever[i][d]
+                                    for d in range(2)]
+            self.weight_error[i] = [self.weight_error[i + 1][d] + w[d] * e[d] for d in range(2)]
+            self.lever_weight_lever[i] = self.lever_weight_lever[i + 1] + sum(
+                lever[i][d] * w[d] * lever[i][d] for d in range(2))
+            self.lever_weight_error[i] = self.lever_weight_error[i + 1] + sum(
+                lever[i][d] * w[d] * e[d] for d in range(2))
+            self.heading_weight[i] = self.heading_weight[i + 1] + heading_weight[i]
+            self.heading_weight_error[i] = (self.heading_weight_error[i + 1]
+                                            + heading_weight[i] * heading_error[i])
+
+
+def _tracking_hessian_gradient(nominal, sums, N, Ts):
+    """Hessian (dict (row, col) -> expression) and gradient (list) of the condensed tracking cost
+    over delta U = U - U_bar, from the suffix sums."""
+    B, lever = nominal.dpos_dv, nominal.lever
+    hessian = {}
+    gradient = [0] * (3 * N)
+    for m in range(N):
+        for l in range(N):
+            j = max(m, l) + 1
+            if l <= m:  # linear-linear block: symmetric pair computed once
+                for a in range(2):
+                    for b in range(2):
+                        entry = sum(B[m][d][a] * sums.weight[j][d] * B[l][d][b] for d in range(2))
+                        hessian[(3 * m + a, 3 * l + b)] = entry
+                        hessian[(3 * l + b, 3 * m + a)] = entry
+            j = max(m, l + 1) + 1
+            if j <= N:  # linear of step m with omega of step l
+                vec = [sums.weight_lever[j][d] - sums.weight[j][d] * lever[l + 1][d]
+                       for d in range(2)]
+                for a in range(2):
+                    entry = sum(B[m][d][a] * vec[d] for d in range(2))
+                    hessian[(3 * m + a, 3 * l + 2)] = entry
+                    hessian[(3 * l + 2, 3 * m + a)] = entry
+            if l > m:
+                continue
+            # omega-omega: the heading term plus the rotated later displacements.
+            j = max(m, l) + 2
+            entry = Ts * Ts * sums.heading_weight[max(m, l) + 1]
+            if j <= N:
+                lever_l, lever_m = lever[l + 1], lever[m + 1]
+                entry += (sums.lever_weight_lever[j]
+                          - sum(lever_m[d] * sums.weight_lever[j][d] for d in range(2))
+                          - sum(sums.weight_lever[j][d] * lever_l[d] for d in range(2))
+                          + sum(lever_m[d] * sums.weight[j][d] * lever_l[d] for d in range(2)))
+            hessian[(3 * m + 2, 3 * l + 2)] = entry
+            hessian[(3 * l + 2, 3 * m + 2)] = entry
+        for a in range(2):
+            gradient[3 * m + a] = sum(B[m][d][a] * sums.weight_error[m + 1][d] for d in range(2))
+        gradient_omega = Ts * sums.heading_weight_error[m + 1]
+        if m + 2 <= N:
+            gradient_omega += sums.lever_weight_error[m + 2] - sum(
+                lever[m + 1][d] * sums.weight_error[m + 2][d] for d in range(2))
+        gradient[3 * m + 2] = gradient_omega
+    return hessian, gradient
+
+
+def _add_input_and_proximal_terms(hessian, gradient, parts, u_bar, n_u):
+    """Input weights R, then the Levenberg-Marquardt proximal term relative to the diagonal."""
+    R = parts['R']
+    rho_relative, rho_absolute = parts['proximal'][0], parts['proximal'][1]
+    for i in range(n_u):
+        hessian[(i, i)] = hessian[i, i] + R[i % 3]
+        gradient[i] = gradient[i] + R[i % 3] * u_bar[i]
+        hessian[(i, i)] = hessian[i, i] + 2 * (rho_relative * hessian[i, i] + rho_absolute)
+
+
+def _add_relaxation_terms(hessian, gradient, parts, z_layout):
+    """Quadratic and linear penalties of the D-CBF slacks and the arena slack, P_w (w - 1)^2 of the
+    decay rates (gradient at w = 0: the decay rates are absolute variables, not deltas)."""
+    for i in range(z_layout.slacks.start, z_layout.slacks.stop):
+        hessian[(i, i)] = 2 * parts['slack_weight']
+        gradient[i] = parts['slack_linear_weight']
+    i = z_layout.arena_slack_index
+    hessian[(i, i)] = 2 * parts['arena_slack_weight']
+    gradient[i] = parts['arena_slack_weight']
+    for i in range(z_layout.decay.start, z_layout.decay.stop):
+        hessian[(i, i)] = 2 * parts['P_w']
+        gradient[i] = -2 * parts['P_w']
+
+
+def _dcbf_rows(A, lba, nominal, parts, w_bar, z_layout, rows, N, K, M, Ts, decay_mode):
+    """Linearised D-CBF rows: enabled * (h_{k+1} - factor h_k) linearised at the nominal rollout,
+    plus the slack of the row, >= 0 (factor = (1 - gamma) w_bar, or 1 - gamma without 'decay'; with
+    'decay' the row is linear in w around w_bar's h_k)."""
+    one_minus_gamma = 1 - parts['gamma']
+    inflation = parts['inflation']
+    dpos_dv, lever = nominal.dpos_dv, nominal.lever
+    for j in range(M):
+        obstacle = parts['obstacles'][j, :]
+        enabled = obstacle[5]
+        radius = inflation + obstacle[4]
+        h_bar, grad = [], []  # barrier and its position gradient 2 (p_k - o_j(k)) at the nominal
+        for k in range(K + 1):
+            dx = nominal.px[k] - (obstacle[0] + k * Ts * obstacle[2])
+            dy = nominal.py[k] - (obstacle[1] + k * Ts * obstacle[3])
+            h_bar.append(dx * dx + dy * dy - radius * radius)
+            grad.append([2 * dx, 2 * dy])
+        for k in range(K):
+            row = rows.dcbf_row(k, j)
+            if decay_mode:
+                factor = one_minus_gamma * w_bar[k * M + j]
+                A[(row, z_layout.decay_index(k, j))] = -enabled * one_minus_gamma * h_bar[k]
+                constant = h_bar[k + 1]
+            else:
+                factor = one_minus_gamma
+                constant = h_bar[k + 1] - one_minus_gamma * h_bar[k]
+            # Per input column, with the common factors of both steps pulled out: the inputs of
+            # step k reach only p_{k+1} (weights next), earlier ones reach both (weights both).
+            next_weights = [enabled * grad[k + 1][d] for d in range(2)]
+            if k > 0:
+                both_weights = [enabled * (grad[k + 1][d] - factor * grad[k][d]) for d in range(2)]
+                lever_term = enabled * (sum(grad[k + 1][d] * lever[k + 1][d] for d in range(2))
+                                        - factor * sum(grad[k][d] * lever[k][d] for d in range(2)))
+            for m in range(k + 1):
+                weights = next_weights if m == k else both_weights
+                for a in range(2):
+                    A[(row, 3 * m + a)] = (weights[0] * dpos_dv[m][0][a]
+                                           + weights[1] * dpos_dv[m][1][a])
+            for l in range(k):
+                if l == k - 1:
+                    A[(row, 3 * l + 2)] = sum(next_weights[d] * (lever[k + 1][d] - lever[k][d])
+                                              for d in range(2))
+                else:
+                    A[(row, 3 * l + 2)] = lever_term - (both_weights[0] * lever[l + 1][0]
+                                                        + both_weights[1] * lever[l + 1][1])
+            A[(row, z_layout.slack_index(k, j))] = 1
+            lba[row] = -enabled * constant
+
+
+ARENA_SIDES = ((1, 0, 0), (-1, 0, 1), (1, 1, 2), (-1, 1, 3))  # (sign, coordinate, arena index)
+
+
+def _arena_rows(A, lba, nominal, parts, z_layout, rows, N):
+    """sign * p_k(U) + arena slack >= sign * bound for the four sides and k = 1..N."""
+    arena = parts['arena']
+    for k in range(1, N + 1):
+        for side, (sign, coordinate, bound_index) in enumerate(ARENA_SIDES):
+            row = rows.arena_row(k, side)
+            weights = [sign if coordinate == 0 else 0, sign if coordinate == 1 else 0]
+            for column, value in nominal.position_row(k, weights).items():
+                A[(row, column)] = value
+            A[(row, z_layout.arena_slack_index)] = 1
+            lba[row] = sign * arena[bound_index] - sign * nominal.position(k)[coordinate]
 
 
 def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
     """CasADi SX Function (p, u_bar, w_bar) -> (H, g, A, lba) of the condensed SCP-QP in the
-    variables z = [U - U_bar | slacks | w], written with the closed-form O(N^2) condensing (suffix
-    sums) instead of generic AD, so that one call evaluates in ~0.1 ms and the matrices stay CasADi
-    DMs on their way to the conic solver."""
+    variables z = [U - U_bar | slacks | w] (DecisionLayout), written with the closed-form O(N^2)
+    condensing (suffix sums) instead of generic AD, so that one call evaluates in ~0.1 ms and the
+    matrices stay CasADi DMs on their way to the conic solver."""
     p = ca.SX.sym('p', layout.size)
     u_bar = ca.SX.sym('u_bar', 3 * N)
     w_bar = ca.SX.sym('w_bar', K * M if decay_mode else 0)
     parts = layout.split(p)
-    n_u = 3 * N
-    n_z = n_u + 2 * M + 1 + (K * M if decay_mode else 0)
-    n_rows = K * M + 4 * N
-    x0, x_ref = parts['x0'], parts['x_ref']
-    Q, R, Qf = parts['Q'], parts['R'], parts['Q_terminal']
-    v1 = [u_bar[3 * m] for m in range(N)]
-    v2 = [u_bar[3 * m + 1] for m in range(N)]
-    om = [u_bar[3 * m + 2] for m in range(N)]
-    # Nominal rollout.
-    theta = [x0[2]]
-    px, py = [x0[0]], [x0[1]]
-    cs, sn = [], []
-    for m in range(N):
-        c, s = ca.cos(theta[m]), ca.sin(theta[m])
-        cs.append(c)
-        sn.append(s)
-        px.append(px[m] + Ts * (c * v1[m] - s * v2[m]))
-        py.append(py[m] + Ts * (s * v1[m] + c * v2[m]))
-        theta.append(theta[m] + Ts * om[m])
-    # B_m = Ts R2(theta_m): dp/dv_m; C_i: dp_i/domega_l = C_i - C_{l+1} for l <= i - 2.
-    B = [[[Ts * cs[m], -Ts * sn[m]], [Ts * sn[m], Ts * cs[m]]] for m in range(N)]
-    C = [[0, 0]]
-    for m in range(N):
-        C.append([C[m][0] + Ts * Ts * (-sn[m] * v1[m] - cs[m] * v2[m]),
-                  C[m][1] + Ts * Ts * (cs[m] * v1[m] - sn[m] * v2[m])])
-    Qp = [[Q[0], Q[1]] if i < N else [Qf[0], Qf[1]] for i in range(N + 1)]
-    Qt = [Q[2] if i < N else Qf[2] for i in range(N + 1)]
-    e = [[px[i] - x_ref[i, 0], py[i] - x_ref[i, 1]] for i in range(N + 1)]
-    et = [theta[i] - x_ref[i, 2] for i in range(N + 1)]
-    # Suffix sums over i >= j (index N + 1 = empty sum).
-    zero2 = [0, 0]
-    Qs, QCs, Qes = [zero2] * (N + 2), [zero2] * (N + 2), [zero2] * (N + 2)
-    CQCs, CQes, Qts, Qtes = [0] * (N + 2), [0] * (N + 2), [0] * (N + 2), [0] * (N + 2)
-    for i in range(N, -1, -1):
-        Qs[i] = [Qs[i + 1][d] + Qp[i][d] for d in range(2)]
-        QCs[i] = [QCs[i + 1][d] + Qp[i][d] * C[i][d] for d in range(2)]
-        Qes[i] = [Qes[i + 1][d] + Qp[i][d] * e[i][d] for d in range(2)]
-        CQCs[i] = CQCs[i + 1] + sum(C[i][d] * Qp[i][d] * C[i][d] for d in range(2))
-        CQes[i] = CQes[i + 1] + sum(C[i][d] * Qp[i][d] * e[i][d] for d in range(2))
-        Qts[i] = Qts[i + 1] + Qt[i]
-        Qtes[i] = Qtes[i + 1] + Qt[i] * et[i]
-
-    H = {}  # (row, col) -> expression; assembled once at the end (SX element insertion is slow)
-    g_delta = [0] * n_u
-    for m in range(N):
-        for l in range(N):
-            j = max(m, l) + 1
-            if l <= m:  # symmetric block pair: compute once
-                for a in range(2):
-                    for b in range(2):
-                        entry = sum(B[m][d][a] * Qs[j][d] * B[l][d][b] for d in range(2))
-                        H[(3 * m + a, 3 * l + b)] = entry
-                        H[(3 * l + b, 3 * m + a)] = entry
-            j = max(m, l + 1) + 1
-            if j <= N:
-                vec = [QCs[j][d] - Qs[j][d] * C[l + 1][d] for d in range(2)]
-                for a in range(2):
-                    entry = sum(B[m][d][a] * vec[d] for d in range(2))
-                    H[(3 * m + a, 3 * l + 2)] = entry
-                    H[(3 * l + 2, 3 * m + a)] = entry
-            if l > m:
-                continue
-            jw = max(m, l) + 2
-            entry = Ts * Ts * Qts[max(m, l) + 1]
-            if jw <= N:
-                cl, cm = C[l + 1], C[m + 1]
-                entry += (CQCs[jw] - sum(cm[d] * QCs[jw][d] for d in range(2))
-                          - sum(QCs[jw][d] * cl[d] for d in range(2))
-                          + sum(cm[d] * Qs[jw][d] * cl[d] for d in range(2)))
-            H[(3 * m + 2, 3 * l + 2)] = entry
-            H[(3 * l + 2, 3 * m + 2)] = entry
-        for a in range(2):
-            g_delta[3 * m + a] = sum(B[m][d][a] * Qes[m + 1][d] for d in range(2))
-        gw = Ts * Qtes[m + 1]
-        if m + 2 <= N:
-            gw += CQes[m + 2] - sum(C[m + 1][d] * Qes[m + 2][d] for d in range(2))
-        g_delta[3 * m + 2] = gw
-    # Input weights, then the Levenberg-Marquardt proximal term (relative to the diagonal).
-    rho_rel, rho_abs = parts['proximal'][0], parts['proximal'][1]
-    for i in range(n_u):
-        r_i = R[i % 3]
-        H[(i, i)] = H[i, i] + r_i
-        g_delta[i] = g_delta[i] + r_i * u_bar[i]
-        H[(i, i)] = H[i, i] + 2 * (rho_rel * H[i, i] + rho_abs)
-    g = [0] * n_z
-    for i in range(n_u):
-        g[i] = g_delta[i]
-    for j in range(2 * M):
-        H[(n_u + j, n_u + j)] = 2 * parts['slack_weight']
-        g[n_u + j] = parts['slack_linear_weight']
-    H[(n_u + 2 * M, n_u + 2 * M)] = 2 * parts['arena_slack_weight']
-    g[n_u + 2 * M] = parts['arena_slack_weight']
-    if decay_mode:
-        for i in range(K * M):
-            H[(n_u + 2 * M + 1 + i, n_u + 2 * M + 1 + i)] = 2 * parts['P_w']
-            g[n_u + 2 * M + 1 + i] = -2 * parts['P_w']
-
-    def position_row(k, weights):
-        """Coefficients (dict column -> expr) of weights . delta p_k over delta U."""
-        coeff = {}
-        for m in range(k):
-            for a in range(2):
-                coeff[3 * m + a] = sum(weights[d] * B[m][d][a] for d in range(2))
-        for l in range(k - 1):
-            coeff[3 * l + 2] = sum(weights[d] * (C[k][d] - C[l + 1][d]) for d in range(2))
-        return coeff
-
-    A = {}
-    lba = [0] * n_rows
-    one_minus_gamma = 1 - parts['gamma']
-    inflation = parts['inflation']
-    for j in range(M):
-        ob = parts['obstacles'][j, :]
-        enabled = ob[5]
-        radius = inflation + ob[4]
-        h_bar, grad = [], []  # barrier and its position gradient 2 (p_k - o_j(k)) at X_bar
-        for k in range(K + 1):
-            ox, oy = ob[0] + k * Ts * ob[2], ob[1] + k * Ts * ob[3]
-            dx, dy = px[k] - ox, py[k] - oy
-            h_bar.append(dx * dx + dy * dy - radius * radius)
-            grad.append([2 * dx, 2 * dy])
-        for k in range(K):
-            row = k * M + j
-            if decay_mode:
-                wb = w_bar[k * M + j]
-                factor = one_minus_gamma * wb
-                A[(row, n_u + 2 * M + 1 + k * M + j)] = -enabled * one_minus_gamma * h_bar[k]
-                const = h_bar[k + 1]
-            else:
-                factor = one_minus_gamma
-                const = h_bar[k + 1] - one_minus_gamma * h_bar[k]
-            # Row = enabled * (grad_{k+1} . dp_{k+1}/dU - factor * grad_k . dp_k/dU), written per
-            # column with the common factors pulled out (position_row of both steps, combined):
-            # inputs of step k reach only p_{k+1}; earlier ones reach both.
-            g1 = [enabled * grad[k + 1][d] for d in range(2)]
-            if k > 0:
-                e = [enabled * (grad[k + 1][d] - factor * grad[k][d]) for d in range(2)]
-                shift = enabled * (sum(grad[k + 1][d] * C[k + 1][d] for d in range(2))
-                                   - factor * sum(grad[k][d] * C[k][d] for d in range(2)))
-            for m in range(k + 1):
-                w = g1 if m == k else e
-                for a in range(2):
-                    A[(row, 3 * m + a)] = w[0] * B[m][0][a] + w[1] * B[m][1][a]
-            for l in range(k):
-                if l == k - 1:
-                    A[(row, 3 * l + 2)] = sum(g1[d] * (C[k + 1][d] - C[k][d]) for d in range(2))
-                else:
-                    A[(row, 3 * l + 2)] = shift - (e[0] * C[l + 1][0] + e[1] * C[l + 1][1])
-            A[(row, n_u + (j if k == 0 else M + j))] = 1
-            lba[row] = -enabled * const
-    arena = parts['arena']
-    for k in range(1, N + 1):
-        for q, (sign, coord, bound) in enumerate(((1, 0, arena[0]), (-1, 0, arena[1]),
-                                                  (1, 1, arena[2]), (-1, 1, arena[3]))):
-            row = K * M + 4 * (k - 1) + q
-            weights = [sign if coord == 0 else 0, sign if coord == 1 else 0]
-            for col, val in position_row(k, weights).items():
-                A[(row, col)] = val
-            A[(row, n_u + 2 * M)] = 1
-            lba[row] = sign * bound - sign * (px[k] if coord == 0 else py[k])
+    z_layout = DecisionLayout(N, K, M, decay_mode)
+    rows = ConstraintLayout(N, K, M)
+    nominal = _NominalRollout(parts['x0'], u_bar, N, Ts)
+    sums = _TrackingSuffixSums(nominal, parts, N)
+    hessian, input_gradient = _tracking_hessian_gradient(nominal, sums, N, Ts)
+    _add_input_and_proximal_terms(hessian, input_gradient, parts, u_bar, z_layout.num_inputs)
+    gradient = input_gradient + [0] * (z_layout.size - z_layout.num_inputs)
+    _add_relaxation_terms(hessian, gradient, parts, z_layout)
+    A, lba = {}, [0] * rows.size
+    _dcbf_rows(A, lba, nominal, parts, w_bar, z_layout, rows, N, K, M, Ts, decay_mode)
+    _arena_rows(A, lba, nominal, parts, z_layout, rows, N)
     return ca.Function('mpc_dcbf_qp_data', [p, u_bar, w_bar],
-                       [_sx_matrix(n_z, n_z, H), ca.vertcat(*g), _sx_matrix(n_rows, n_z, A),
-                        ca.vertcat(*lba)],
+                       [_sx_matrix(z_layout.size, z_layout.size, hessian), ca.vertcat(*gradient),
+                        _sx_matrix(rows.size, z_layout.size, A), ca.vertcat(*lba)],
                        ['p', 'u_bar', 'w_bar'], ['h', 'g', 'a', 'lba'])
 
 
-_POST_FUNCTIONS = {}
-
-
 def post_function(N, K, M, Ts, decay_mode, layout):
-    """post_function_build, memoised per problem shape like qp_data_function."""
-    key = (int(N), int(K), int(M), float(Ts), bool(decay_mode))
-    if key not in _POST_FUNCTIONS:
-        _POST_FUNCTIONS[key] = build_post_function(N, K, M, Ts, decay_mode, layout)
-    return _POST_FUNCTIONS[key]
+    """build_post_function, memoised per problem shape like qp_data_function."""
+    return _post_function_cached(*_shape_key(N, K, M, Ts, decay_mode))
+
+
+@functools.lru_cache(maxsize=None)
+def _post_function_cached(N, K, M, Ts, decay_mode):
+    return build_post_function(N, K, M, Ts, decay_mode, ParameterLayout(N, M))
 
 
 def build_post_function(N, K, M, Ts, decay_mode, layout):
@@ -301,20 +364,20 @@ def build_post_function(N, K, M, Ts, decay_mode, layout):
     the nonlinear D-CBF residuals r (+inf for switched-off slots) and barrier values h, the
     violation max(-r - slack), the largest input change, the true cost of the plan and its
     tracking part (the same quantities as model.rollout, barrier.barrier_along,
-    solvers.slot_residuals and solvers.numeric_cost, which the tests compare against) and z itself
+    backend.slot_residuals and backend.numeric_cost, which the tests compare against) and z itself
     (to detect a non-finite solution, which fmin/fmax would hide). Evaluating them inside the
     CasADi call saves the numpy work and conversions of a Python post-processing (~0.2 ms per QP)."""
     p = ca.SX.sym('p', layout.size)
     u_bar = ca.SX.sym('u_bar', 3 * N)
-    n_w = K * M if decay_mode else 0
-    n_u = 3 * N
-    z = ca.SX.sym('z', n_u + 2 * M + 1 + n_w)
-    umax = ca.SX.sym('umax', n_u)
+    z_layout = DecisionLayout(N, K, M, decay_mode)
+    z = ca.SX.sym('z', z_layout.size)
+    umax = ca.SX.sym('umax', z_layout.num_inputs)
     parts = layout.split(p)
-    U = ca.fmin(ca.fmax(u_bar + z[:n_u], -umax), umax)
-    slack = ca.fmax(ca.fmax(z[n_u:n_u + M], z[n_u + M:n_u + 2 * M]), 0)
-    arena_slack = ca.fmax(z[n_u + 2 * M], 0)
-    decay = ca.fmax(z[n_u + 2 * M + 1:], 0)
+    U = ca.fmin(ca.fmax(u_bar + z[z_layout.inputs], -umax), umax)
+    # One slack per slot: the larger of its applied-step and later-step slacks.
+    slack = ca.fmax(ca.fmax(z[z_layout.slack_now], z[z_layout.slack_later]), 0)
+    arena_slack = ca.fmax(z[z_layout.arena_slack_index], 0)
+    decay = ca.fmax(z[z_layout.decay], 0)
     x0 = parts['x0']
     X = [x0]
     for k in range(N):
@@ -359,9 +422,10 @@ class PostLayout(object):
     """Slices of the flat output vector of build_post_function."""
 
     def __init__(self, N, K, M, n_w):
+        z_size = DecisionLayout(N, K, M, n_w > 0).size
         sizes = [('U', 3 * N), ('slack', M), ('arena_slack', 1), ('decay', n_w),
                  ('X', 3 * (N + 1)), ('r', K * M), ('h', (N + 1) * M), ('violation', 1),
-                 ('step', 1), ('merit', 1), ('tracking', 1), ('z', 3 * N + 2 * M + 1 + n_w)]
+                 ('step', 1), ('merit', 1), ('tracking', 1), ('z', z_size)]
         offset = 0
         for name, size in sizes:
             setattr(self, name, slice(offset, offset + size))
@@ -369,14 +433,14 @@ class PostLayout(object):
         self.size = offset
 
 
-def build_scp_iteration(data, post, conic, n_u, n_z, n_w, N):
+def build_scp_iteration(data, post, conic, z_layout, N):
     """One MX Function of one flat input [p | u_bar | w_bar | bounds] to the flat output of the
     post Function: QP data, trust-region bounds, the conic solve and the post-processing in one
     call, bounds = (v_max, omega_max, trust_region_v, trust_region_omega). QpBackend evaluates it
     through Function.buffer() on preallocated numpy arrays: no numpy <-> CasADi conversion at all
     (a normal call converts every argument and result, ~10 us each); the conic's stats stay
     readable through the buffer."""
-    n_p = data.size1_in(0)
+    n_p, n_u, n_w, n_z = data.size1_in(0), z_layout.num_inputs, z_layout.num_decay, z_layout.size
     inp = ca.MX.sym('in', n_p + n_u + n_w + 4)
     p, u_bar, w_bar, bounds = ca.vertsplit(inp, [0, n_p, n_p + n_u, n_p + n_u + n_w,
                                                  n_p + n_u + n_w + 4])
@@ -386,9 +450,9 @@ def build_scp_iteration(data, post, conic, n_u, n_z, n_w, N):
     w_bar = ca.fmax(w_bar, 0)
     H, g, A, lba = data(p, u_bar, w_bar)
     radius = ca.repmat(ca.vertcat(bounds[2], bounds[2], bounds[3]), N, 1)
-    n_rest = n_z - n_u
-    lbz = ca.vertcat(ca.fmax(-umax, u_bar - radius) - u_bar, ca.DM.zeros(n_rest))
-    ubz = ca.vertcat(ca.fmin(umax, u_bar + radius) - u_bar, ca.DM.inf(n_rest))
+    n_relaxations = n_z - n_u
+    lbz = ca.vertcat(ca.fmax(-umax, u_bar - radius) - u_bar, ca.DM.zeros(n_relaxations))
+    ubz = ca.vertcat(ca.fmin(umax, u_bar + radius) - u_bar, ca.DM.inf(n_relaxations))
     z_guess = ca.vertcat(ca.DM.zeros(n_z - n_w), w_bar)
     sol = conic(h=H, g=g, a=A, lba=lba, uba=ca.DM.inf(lba.shape[0]), lbx=lbz, ubx=ubz,
                 x0=z_guess)
@@ -427,30 +491,58 @@ def _c_stdout_silenced():
         os.close(devnull)
 
 
+@dataclass
+class ScpIterate:
+    """One SCP iterate read from the fused iteration's output: the clipped plan, its relaxations,
+    exact rollout, nonlinear D-CBF residuals r (K, M) and barrier h (N+1, M), the violation beyond
+    its slack, the largest input change from the linearisation point, the true cost (merit) and
+    its tracking part."""
+    U: np.ndarray
+    slack: np.ndarray
+    decay: Optional[np.ndarray]
+    arena_slack: float
+    X: np.ndarray
+    residual: np.ndarray
+    barrier: np.ndarray
+    violation: float
+    step: float
+    merit: float
+    tracking_cost: float
+    tolerance: float
+
+    @property
+    def feasible(self):
+        """The plan satisfies the nonlinear D-CBF up to its slack."""
+        return self.violation <= self.tolerance
+
+    def ranking(self):
+        """Sort key of the iterate to keep: feasible first (else the smallest violation), then
+        the lowest true cost."""
+        return (0.0 if self.feasible else self.violation, self.merit)
+
+
 class QpBackend(BackendBase):
     """Condensed SCP-QP of the MPC-DCBF problem for fixed N, Ts, slots and relaxation."""
 
     def __init__(self, settings, num_slots):
         BackendBase.__init__(self, settings, num_slots)
         N, M, K = self.N, self.M, self.K
-        self.n_u = 3 * N
-        self.n_w = K * M if self.decay else 0
-        self.n_z = self.n_u + 2 * M + 1 + self.n_w
-        self.n_rows = K * M + 4 * N
+        self.z_layout = DecisionLayout(N, K, M, self.decay)
+        self.rows = ConstraintLayout(N, K, M)
         self._data = qp_data_function(N, K, M, self.Ts, self.decay, self.layout)
         with _c_stdout_silenced():   # qpOASES' banner (see _c_stdout_silenced)
             self._solver = ca.conic('mpc_dcbf_qp', self.name,
                                     {'h': self._data.sparsity_out('h'),
                                      'a': self._data.sparsity_out('a')},
                                     _conic_options(self.name, settings))
-        self._post_layout = PostLayout(N, K, M, self.n_w)
+        self._post_layout = PostLayout(N, K, M, self.z_layout.num_decay)
         self._iteration = build_scp_iteration(
             self._data, post_function(N, K, M, self.Ts, self.decay, self.layout), self._solver,
-            self.n_u, self.n_z, self.n_w, N)
-        n_p = self.layout.size
-        self._in = np.zeros(n_p + self.n_u + self.n_w + 4)
-        self._in_u = self._in[n_p:n_p + self.n_u]
-        self._in_w = self._in[n_p + self.n_u:n_p + self.n_u + self.n_w]
+            self.z_layout, N)
+        n_p, n_u, n_w = self.layout.size, self.z_layout.num_inputs, self.z_layout.num_decay
+        self._in = np.zeros(n_p + n_u + n_w + 4)
+        self._in_u = self._in[n_p:n_p + n_u]
+        self._in_w = self._in[n_p + n_u:n_p + n_u + n_w]
         self._out = np.zeros(self._post_layout.size)
         # The buffer keeps raw pointers into these two arrays: they are written in place only,
         # never rebound, and live as long as the buffer (both are attributes of this object).
@@ -482,38 +574,39 @@ class QpBackend(BackendBase):
         """Dense H, g, A, lba of the QP linearised around U_bar (and w_bar for 'decay'), in
         plain numpy: the readable reference the CasADi data Function is tested against (numpy to
         CasADi conversion of these dense matrices would cost more than the solve itself)."""
-        N, M, K, Ts, n_u = self.N, self.M, self.K, self.Ts, self.n_u
+        N, M, K, Ts = self.N, self.M, self.K, self.Ts
+        z, rows_layout = self.z_layout, self.rows
+        n_u = z.num_inputs
         X_bar, S4 = condensed_jacobian(x0, U_bar.reshape(N, 3), Ts)
         S = S4.reshape(3 * (N + 1), n_u)
         u_bar = U_bar.reshape(-1)
-        H = np.zeros((self.n_z, self.n_z))
-        g = np.zeros(self.n_z)
+        H = np.zeros((z.size, z.size))
+        g = np.zeros(z.size)
         # Tracking: e = X_lin - x_ref = c + S U with c = X_bar - x_ref - S U_bar.
         weights = np.concatenate([np.tile(settings.Q, N), settings.Q_terminal])
         x_ref = self._x_ref
         c = (X_bar - x_ref).reshape(-1) - S @ u_bar
         WS = S * weights[:, None]
-        H[:n_u, :n_u] = S.T @ WS
+        H[z.inputs, z.inputs] = S.T @ WS
         # Levenberg-Marquardt style proximal term sum_i rho_i (U_i - U_bar_i)^2 with rho_i a
         # fraction of the Hessian diagonal: keeps each iterate where the linearisation is good
         # (a trust region, scale-free) and vanishes at the SCP fixed point.
-        diag = np.arange(n_u)
+        diag = np.arange(z.inputs.start, z.inputs.stop)
         H[diag, diag] += np.tile(settings.R, N)
         rho = settings.scp_proximal_weight * H[diag, diag] + settings.scp_proximal_floor
         H[diag, diag] += 2.0 * rho
-        g[:n_u] = WS.T @ c - 2.0 * rho * u_bar
-        idx = np.arange(n_u, n_u + 2 * M)
+        g[z.inputs] = WS.T @ c - 2.0 * rho * u_bar
+        idx = np.arange(z.slacks.start, z.slacks.stop)
         H[idx, idx] = 2.0 * settings.slack_weight
         g[idx] = settings.slack_linear_weight
-        H[n_u + 2 * M, n_u + 2 * M] = 2.0 * settings.arena_slack_weight
-        g[n_u + 2 * M] = settings.arena_slack_weight
-        if self.decay:
-            idx = np.arange(n_u + 2 * M + 1, self.n_z)
-            H[idx, idx] = 2.0 * settings.P_w
-            g[idx] = -2.0 * settings.P_w
+        H[z.arena_slack_index, z.arena_slack_index] = 2.0 * settings.arena_slack_weight
+        g[z.arena_slack_index] = settings.arena_slack_weight
+        idx = np.arange(z.decay.start, z.decay.stop)
+        H[idx, idx] = 2.0 * settings.P_w
+        g[idx] = -2.0 * settings.P_w
 
-        A = np.zeros((self.n_rows, self.n_z))
-        lba = np.zeros(self.n_rows)
+        A = np.zeros((rows_layout.size, z.size))
+        lba = np.zeros(rows_layout.size)
         if M:
             rows = obstacle_rows
             k = np.arange(K + 1, dtype=float)[:, None]
@@ -528,41 +621,72 @@ class QpBackend(BackendBase):
             b = h_bar - a @ u_bar                                          # hlin_k = a_k U + b_k
             enabled = rows[None, :, 5]
             one_minus_gamma = 1.0 - gamma_eff
+            dcbf = np.arange(rows_layout.dcbf.start, rows_layout.dcbf.stop)
             if self.decay:
                 wb = w_bar.reshape(K, M)
                 coef = a[1:] - (one_minus_gamma * wb)[:, :, None] * a[:-1]
                 const = b[1:] - one_minus_gamma * wb * b[:-1] + one_minus_gamma * wb * h_bar[:-1]
-                wcol = n_u + 2 * M + 1 + np.arange(K * M)
-                A[np.arange(K * M), wcol] = -(one_minus_gamma * h_bar[:-1] * enabled).reshape(-1)
+                decay_columns = [z.decay_index(kk, j) for kk in range(K) for j in range(M)]
+                A[dcbf, decay_columns] = -(one_minus_gamma * h_bar[:-1] * enabled).reshape(-1)
             else:
                 coef = a[1:] - one_minus_gamma * a[:-1]
                 const = b[1:] - one_minus_gamma * b[:-1]
-            A[:K * M, :n_u] = (coef * enabled[:, :, None]).reshape(K * M, n_u)
-            # k = 0 has its own slack: a slack needed later in the horizon must not relax the
-            # step that is applied.
-            slack_col = n_u + np.tile(np.arange(M), K) + np.repeat(np.where(np.arange(K) == 0, 0, M), M)
-            A[np.arange(K * M), slack_col] = 1.0
-            lba[:K * M] = -(const * enabled).reshape(-1)
+            A[dcbf, z.inputs.start:z.inputs.stop] = (coef * enabled[:, :, None]).reshape(K * M, n_u)
+            slack_columns = [z.slack_index(kk, j) for kk in range(K) for j in range(M)]
+            A[dcbf, slack_columns] = 1.0
+            lba[dcbf] = -(const * enabled).reshape(-1)
         # Arena: sign * x_lin + arena_slack >= sign * bound.
         arena = settings.arena
         bound = np.array([arena[0], -arena[1], arena[2], -arena[3]])
-        rows_a = K * M + np.arange(4 * N)
+        rows_a = np.arange(rows_layout.arena.start, rows_layout.arena.stop)
         lin_rows = 3 * self._arena_step + self._arena_coord
         S_rows = S[lin_rows]
         x_lin0 = X_bar.reshape(-1)[lin_rows] - S_rows @ u_bar
-        A[rows_a, :n_u] = self._arena_sign[:, None] * S_rows
-        A[rows_a, n_u + 2 * M] = 1.0
+        A[rows_a, z.inputs.start:z.inputs.stop] = self._arena_sign[:, None] * S_rows
+        A[rows_a, z.arena_slack_index] = 1.0
         lba[rows_a] = np.tile(bound, N) - self._arena_sign * x_lin0
         return H, g, A, lba
 
+    def _evaluate_iteration(self, u_bar, w_bar):
+        """One fused SCP iteration at the linearisation point; returns (success, status)."""
+        self._in_u[:] = u_bar
+        if self.decay:
+            self._in_w[:] = w_bar
+        if self._first_evaluation:
+            with _c_stdout_silenced():
+                self._evaluate()
+            self._first_evaluation = False
+        else:
+            self._evaluate()
+        if self.name == 'qpoases' and self._buffer.ret() == 0:
+            # CasADi's qpOASES interface returns non-zero exactly when qpOASES did not return
+            # SUCCESSFUL_RETURN (tested); reading the stats dictionary after an evaluation costs
+            # ~40 us, so it is read only when something went wrong.
+            return True, QPOASES_SUCCESS
+        stats = self._buffer.stats()
+        status = stats.get('return_status', 'unknown')
+        if self.name == 'daqp':
+            status = DAQP_EXIT_FLAGS.get(status, status)
+        return bool(stats.get('success', False)), str(status)
+
+    def _read_iterate(self, out, tolerance):
+        """The ScpIterate in a copy of the iteration's output vector."""
+        N, M, K, lay = self.N, self.M, self.K, self._post_layout
+        violation, step, merit, tracking = out[lay.violation.start:lay.tracking.stop]
+        return ScpIterate(
+            U=out[lay.U].reshape(N, 3), slack=out[lay.slack],
+            decay=out[lay.decay].reshape(K, M) if self.decay else None,
+            arena_slack=float(out[lay.arena_slack][0]), X=out[lay.X].reshape(N + 1, 3),
+            residual=out[lay.r].reshape(K, M), barrier=out[lay.h].reshape(N + 1, M),
+            violation=float(violation), step=float(step), merit=float(merit),
+            tracking_cost=float(tracking), tolerance=tolerance)
+
     def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess):
-        N, M, K = self.N, self.M, self.K
         self._bounds(settings)
         self._in[:self.layout.size] = p
-        out_layout = self._post_layout
         u_bar = np.asarray(U_guess, dtype=float).reshape(-1)  # clipped inside the iteration
         w_bar = np.asarray(w_guess, dtype=float).reshape(-1) if self.decay else None
-        status, solver_time, candidates = 'not solved', 0.0, []
+        status, solver_time, iterates = 'not solved', 0.0, []
         # Without a warm start (after reset) the linearisation point is the controller's heuristic
         # guess; one more iteration there is cheap insurance (the first QPs are the slowest:
         # qpOASES starts from an empty active set).
@@ -571,62 +695,30 @@ class QpBackend(BackendBase):
         max_iterations = max(settings.max_iterations, 2) if cold else settings.max_iterations
         # A plan that violates the nonlinear D-CBF gets up to as many extra iterations again.
         for iterations in range(1, 2 * max_iterations + 1):
-            t0 = time.perf_counter()
             # QP data, trust region around the linearisation point (the kinematics are far from
             # linear in the heading, so a Gauss-Newton step in omega alone would swing
             # bang-bang), the QP and the exact rollout / nonlinear D-CBF check of its inputs.
-            self._in_u[:] = u_bar
-            if self.decay:
-                self._in_w[:] = w_bar
-            if self._first_evaluation:
-                with _c_stdout_silenced():
-                    self._evaluate()
-                self._first_evaluation = False
-            else:
-                self._evaluate()
+            t0 = time.perf_counter()
+            success, status = self._evaluate_iteration(u_bar, w_bar)
             solver_time += time.perf_counter() - t0
             out = self._out.copy()  # the buffer is overwritten by the next iteration
-            if self.name == 'qpoases' and self._buffer.ret() == 0:
-                # CasADi's qpOASES interface returns non-zero exactly when qpOASES did not
-                # return SUCCESSFUL_RETURN (tested); reading the stats dictionary after an
-                # evaluation costs ~40 us, so it is read only when something went wrong.
-                success, status = True, QPOASES_SUCCESS
-            else:
-                stats = self._buffer.stats()
-                success = stats.get('success', False)
-                status = stats.get('return_status', 'unknown')
-                if self.name == 'daqp':
-                    status = DAQP_EXIT_FLAGS.get(status, status)
-                status = str(status)
-            if not success or not np.all(np.isfinite(out[out_layout.z])):
+            if not success or not np.all(np.isfinite(out[self._post_layout.z])):
                 self.reset()
                 return BackendSolution(None, None, None, 0.0, False,
                                        'QP %s: %s' % (self.name, status), iterations, solver_time)
-            U = out[out_layout.U].reshape(N, 3)
-            slack = out[out_layout.slack]
-            arena_slack = float(out[out_layout.arena_slack][0])
-            decay = out[out_layout.decay].reshape(K, M) if self.decay else None
-            X = out[out_layout.X].reshape(N + 1, 3)
-            r = out[out_layout.r].reshape(K, M)
-            h = out[out_layout.h].reshape(N + 1, M)
-            violation, step, merit, tracking = out[out_layout.violation.start:
-                                                   out_layout.tracking.stop]
-            feasible = violation <= settings.cbf_tolerance
-            candidates.append((feasible, violation, merit, U, slack, decay, arena_slack, X, r, h,
-                               tracking))
-            if feasible and (step <= settings.scp_step_tolerance or iterations >= max_iterations):
+            iterate = self._read_iterate(out, settings.cbf_tolerance)
+            iterates.append(iterate)
+            if iterate.feasible and (iterate.step <= settings.scp_step_tolerance
+                                     or iterations >= max_iterations):
                 break
-            u_bar = out[out_layout.U]
+            u_bar = out[self._post_layout.U]
             if self.decay:
-                w_bar = out[out_layout.decay]
-        best = candidates[-1]
-        if len(candidates) > 1:
-            # Keep the iterate that satisfies the nonlinear D-CBF (up to its slack) at the lowest
-            # true cost; if none does, the one with the smallest violation.
-            best = min(candidates, key=lambda cand: (0.0 if cand[0] else cand[1], cand[2]))
-        _, _, _, U, slack, decay, arena_slack, X, r, h, tracking = best
-        solution = BackendSolution(U, slack, decay, arena_slack, True, status, iterations,
-                                   solver_time)
-        solution.X, solution.residual, solution.barrier = X, r, h
-        solution.tracking_cost = float(tracking)
+                w_bar = out[self._post_layout.decay]
+        # Keep the iterate that satisfies the nonlinear D-CBF (up to its slack) at the lowest
+        # true cost; if none does, the one with the smallest violation.
+        best = min(iterates, key=ScpIterate.ranking) if len(iterates) > 1 else iterates[-1]
+        solution = BackendSolution(best.U, best.slack, best.decay, best.arena_slack, True, status,
+                                   iterations, solver_time)
+        solution.X, solution.residual, solution.barrier = best.X, best.residual, best.barrier
+        solution.tracking_cost = best.tracking_cost
         return solution
