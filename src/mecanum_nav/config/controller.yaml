@@ -9,6 +9,15 @@ d_safe: 0.03               # [m] safety distance (paper)
 robot_radius: 0.235        # [m] half diagonal of the 340 x 320 mm frame
 v_max: 0.26                # [m/s] bound on |v_long| and |v_lat| (paper)
 omega_max: 1.8             # [rad/s] bound on |omega| (paper)
+input_set: both            # box (paper: |v_long|, |v_lat| <= v_max, |omega| <= omega_max) | wheels
+                           #   (Mecanum wheel-speed polytope: |v_long| + |v_lat| + (lx + ly)|omega|
+                           #   <= wheel_radius * max_wheel_speed) | both (intersection)
+wheel_radius: 0.04         # [m] wheel radius r (mecanum_base config/base.yaml wheel_radius_m)
+half_wheelbase: 0.115      # [m] lx, centre to front/rear axle (base.yaml half_wheelbase_m)
+half_track: 0.135          # [m] ly, centre to left/right wheel contact (base.yaml half_track_m)
+max_wheel_speed: 20.0      # [rad/s] fastest wheel executed unscaled (base.yaml max_wheel_speed_rad_s)
+max_velocity_inflation: 0.10  # [m] cap of the radius growth r + min(velocity_std k Ts, this) over
+                           #   the horizon (velocity_std: std of the obstacle's velocity estimate)
 Q: [1000.0, 900.0, 10.0]   # [1/m^2, 1/m^2, 1/rad^2] pose error weights x, y, theta (paper Q_tr)
 R: [0.20, 0.20, 0.15]      # [s^2/m^2, s^2/m^2, s^2/rad^2] input weights v_long, v_lat, omega
                            #   (paper R_tr: 0.20 linear velocity, 0.15 angular; see README)

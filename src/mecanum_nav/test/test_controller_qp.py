@@ -33,15 +33,15 @@ def test_qp_data_function_matches_numpy_reference(relaxation):
     backend = MpcController(s)._backend
     rng = np.random.default_rng(2)
     rows = np.column_stack([rng.uniform(0, 2, (M, 2)), rng.normal(0, 0.1, (M, 2)),
-                            rng.uniform(0.05, 0.1, M), [1.0, 0.0, 1.0]])
+                            rng.uniform(0.05, 0.1, M), [1.0, 0.0, 1.0], [0.0, 0.3, 1.5]])
     x0, x_ref = np.array([0.3, 0.2, 0.5]), rng.normal(size=(N + 1, 3))
     u_bar = rng.normal(0, 0.2, 3 * N)
     w_bar = rng.uniform(0.5, 1.5, K * M) if relaxation == 'decay' else np.zeros(0)
     p = pack_parameters(backend.layout, x0, x_ref, rows, 0.1, s)
     backend._x_ref = x_ref
-    H, g, A, lba = backend.qp_matrices(x0, rows, 0.1, s, u_bar, w_bar)
-    f = build_qp_data_function(N, K, M, s.Ts, relaxation == 'decay', backend.layout)
-    Hs, gs, As, lbas = (np.array(ca.densify(v)) for v in f(p, u_bar, w_bar))
+    H, g, A, lba, uba = backend.qp_matrices(x0, rows, 0.1, s, u_bar, w_bar)
+    f = build_qp_data_function(N, K, M, s.Ts, relaxation == 'decay', backend.layout, wheels=True)
+    Hs, gs, As, lbas, ubas = (np.array(ca.densify(v)) for v in f(p, u_bar, w_bar))
     # The Function works in delta = U - U_bar; the numpy reference in U.
     n_u = 3 * N
     np.testing.assert_allclose(Hs, H, rtol=1e-12, atol=1e-9)
@@ -49,6 +49,8 @@ def test_qp_data_function_matches_numpy_reference(relaxation):
     np.testing.assert_allclose(gs.reshape(-1)[:n_u] - H[:n_u, :n_u] @ u_bar, g[:n_u], atol=1e-8)
     np.testing.assert_allclose(gs.reshape(-1)[n_u:], g[n_u:], atol=1e-8)
     np.testing.assert_allclose(lbas.reshape(-1) + A[:, :n_u] @ u_bar, lba, atol=1e-10)
+    np.testing.assert_allclose(ubas.reshape(-1) + A[:, :n_u] @ u_bar, uba, atol=1e-10)
+    assert np.sum(np.isfinite(uba)) == 4 * N  # the wheel rows are the only two-sided ones
 
 
 def test_first_dcbf_step_never_optimistic():
@@ -72,7 +74,7 @@ def test_post_function_matches_numpy_references(relaxation):
     layout = MpcController(s)._backend.layout
     rng = np.random.default_rng(5)
     rows = np.column_stack([rng.uniform(0, 1, (M, 2)), rng.normal(0, 0.1, (M, 2)),
-                            rng.uniform(0.05, 0.1, M), [1.0, 0.0, 1.0]])
+                            rng.uniform(0.05, 0.1, M), [1.0, 0.0, 1.0], [0.0, 0.4, 2.0]])
     x0, x_ref = np.array([0.3, 0.2, 0.5]), rng.normal(size=(N + 1, 3))
     gamma, inflation = 0.2, s.robot_radius + s.d_safe
     p = pack_parameters(layout, x0, x_ref, rows, gamma, s)
@@ -87,9 +89,10 @@ def test_post_function_matches_numpy_references(relaxation):
     lay = PostLayout(N, K, M, n_w)
     U = np.clip(u_bar + z[:3 * N], -umax, umax).reshape(N, 3)
     slack = np.maximum(np.maximum(z[3 * N:3 * N + M], z[3 * N + M:3 * N + 2 * M]), 0.0)
-    decay = np.maximum(z[3 * N + 2 * M + 1:], 0.0).reshape(K, M) if n_w else None
+    decay = np.clip(z[3 * N + 2 * M + 1:], 0.0, 1.0).reshape(K, M) if n_w else None
     X = rollout(x0, U, Ts)
-    r, h = slot_residuals(X, rows, inflation, gamma, Ts, K, decay, return_barrier=True)
+    r, h = slot_residuals(X, rows, inflation, gamma, Ts, K, decay, return_barrier=True,
+                          max_inflation=s.max_velocity_inflation)
     np.testing.assert_allclose(out[lay.U], U.reshape(-1), atol=1e-15)
     np.testing.assert_allclose(out[lay.slack], slack, atol=1e-15)
     assert out[lay.arena_slack][0] == pytest.approx(0.004)

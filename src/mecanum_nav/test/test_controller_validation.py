@@ -115,15 +115,15 @@ def test_solver_failure_uses_shifted_plan_then_stop(solver):
 
 def test_failure_stop_respects_barrier_when_obstacle_closes_in():
     # Obstacle moving at the robot: standing still would violate h(x1) >= (1 - gamma) h(x0), so the
-    # fallback "stop" moves away instead.
+    # fallback search escapes instead (labelled 'escape', not 'stop').
     obstacle = ObstacleState(0.40, 0.0, vx=-0.3, radius=0.05, is_static=False)
     c = MpcController(ControllerSettings(solver='ipopt', solver_max_iter=1))
     res = c.step([0, 0, 0], REF, [obstacle])
-    assert not res.success and res.fallback == 'stop'
+    assert not res.success and res.fallback == 'escape' and res.safety == 'fallback-stop'
     h0 = barrier([0, 0], [0.40, 0.0], 0.235 + 0.03 + 0.05)
     h1 = barrier(res.X[1], [0.40 - 0.03, 0.0], 0.235 + 0.03 + 0.05)
     assert h1 >= 0.9 * h0 - 1e-9
-    assert res.u[0] < 0 and np.linalg.norm(res.u[:2]) == pytest.approx(0.26)
+    assert res.u[0] < 0
 
 
 def test_shifted_plan_rejected_when_it_would_hit_a_new_obstacle():
@@ -132,5 +132,7 @@ def test_shifted_plan_rejected_when_it_would_hit_a_new_obstacle():
     c.update_settings(solver_max_iter=1)
     blocker = ObstacleState(*first.X[5, :2], radius=0.05)
     res = c.step(first.X[1], REF, [blocker])
-    assert res.fallback == 'stop' and not res.success
+    # The robot is inside the blocker's safety circle: standing still violates the D-CBF there.
+    assert res.fallback == 'escape' and not res.success
+    assert res.dcbf_residual[0, 0] >= -1e-4
     assert math.isfinite(res.min_barrier)

@@ -4,16 +4,17 @@ kinematics and barrier, and the registry of back-ends.
 
 Parameter vector p (one CasADi symbol, filled by pack_parameters):
     x0 (3) | x_ref (N+1, 3) row-major, heading already unwrapped | per obstacle slot j:
-    (o_x, o_y, v_x, v_y, r_obs, enabled) (6 M) | gamma_eff | robot_radius + d_safe |
+    (o_x, o_y, v_x, v_y, r_obs, enabled, velocity_std) (7 M) | gamma_eff | robot_radius + d_safe |
     Q (3) | R (3) | Q_terminal (3) | slack_weight | slack_linear_weight | arena_slack_weight |
-    arena (x_min, x_max, y_min, y_max) | P_w | SCP proximal weight and floor
+    arena (x_min, x_max, y_min, y_max) | P_w | SCP proximal weight and floor |
+    max_velocity_inflation | wheel rim-speed limit and lever lx + ly
 """
 import casadi as ca
 import numpy as np
 
 from mecanum_nav.controller.settings import NLP_SOLVERS, QP_SOLVERS
 
-OBSTACLE_FIELDS = 6  # o_x, o_y, v_x, v_y, r_obs, enabled
+OBSTACLE_FIELDS = 7  # o_x, o_y, v_x, v_y, r_obs, enabled, velocity_std
 
 
 class ParameterLayout(object):
@@ -24,7 +25,8 @@ class ParameterLayout(object):
         sizes = [('x0', 3), ('x_ref', 3 * (self.N + 1)), ('obstacles', OBSTACLE_FIELDS * self.M),
                  ('gamma', 1), ('inflation', 1), ('Q', 3), ('R', 3), ('Q_terminal', 3),
                  ('slack_weight', 1), ('slack_linear_weight', 1), ('arena_slack_weight', 1),
-                 ('arena', 4), ('P_w', 1), ('proximal', 2)]
+                 ('arena', 4), ('P_w', 1), ('proximal', 2), ('max_inflation', 1),
+                 ('wheels', 2)]
         self.slices = {}
         offset = 0
         for name, size in sizes:
@@ -33,7 +35,7 @@ class ParameterLayout(object):
         self.size = offset
 
     def split(self, p):
-        """Dictionary of the symbolic blocks of p (x_ref as (N+1) x 3, obstacles as M x 6)."""
+        """Dictionary of the symbolic blocks of p (x_ref as (N+1) x 3, obstacles as M x 7)."""
         parts = {name: p[s] for name, s in self.slices.items()}
         parts['x_ref'] = ca.reshape(parts['x_ref'], 3, self.N + 1).T
         parts['obstacles'] = ca.reshape(parts['obstacles'], OBSTACLE_FIELDS, self.M).T
@@ -84,15 +86,22 @@ class DecisionLayout(object):
 
 class ConstraintLayout(object):
     """Row blocks of the SCP-QP's linear constraints: D-CBF rows (row k M + j for step k < K and
-    slot j), then the arena rows (+x, -x, +y, -y of the centre for each step k = 1..N)."""
+    slot j), the arena rows (+x, -x, +y, -y of the centre for each step k = 1..N), then with the
+    wheel polytope four two-sided wheel rows (FL, FR, RL, RR) per step k = 0..N-1."""
 
     ARENA_SIDES = 4
+    WHEELS = 4
 
-    def __init__(self, N, K, M):
+    def __init__(self, N, K, M, wheels=False):
         self.N, self.K, self.M = int(N), int(K), int(M)
         self.dcbf = slice(0, self.K * self.M)
         self.arena = slice(self.dcbf.stop, self.dcbf.stop + self.ARENA_SIDES * self.N)
-        self.size = self.arena.stop
+        self.wheels = slice(self.arena.stop,
+                            self.arena.stop + (self.WHEELS * self.N if wheels else 0))
+        self.size = self.wheels.stop
+
+    def wheel_row(self, k, wheel):
+        return self.wheels.start + self.WHEELS * k + wheel
 
     def dcbf_row(self, k, j):
         return self.dcbf.start + k * self.M + j
@@ -120,6 +129,8 @@ def pack_parameters(layout, x0, x_ref, obstacle_rows, gamma_eff, settings):
     p[sl['arena']] = settings.arena
     p[sl['P_w']] = settings.P_w
     p[sl['proximal']] = (settings.scp_proximal_weight, settings.scp_proximal_floor)
+    p[sl['max_inflation']] = settings.max_velocity_inflation
+    p[sl['wheels']] = (settings.rim_speed_limit, settings.wheel_lever)
     return p
 
 
@@ -131,11 +142,18 @@ def symbolic_step(x, u, Ts):
                       x[2] + Ts * u[2])
 
 
-def symbolic_barrier(px, py, obstacle, k, Ts, inflation):
-    """h of the obstacle row (o_x, o_y, v_x, v_y, r_obs, enabled) at prediction step k."""
+def symbolic_radius(obstacle, k, Ts, inflation, max_inflation):
+    """Safety radius of the obstacle row at prediction step k: robot radius + d_safe + r_obs,
+    grown by min(velocity_std k Ts, max_inflation) (barrier.predicted_safety_radii)."""
+    growth = obstacle[6] * (k * Ts)
+    return inflation + obstacle[4] + (ca.fmin(growth, max_inflation) if k else 0)
+
+
+def symbolic_barrier(px, py, obstacle, k, Ts, inflation, max_inflation):
+    """h of the obstacle row (o_x, o_y, v_x, v_y, r_obs, enabled, velocity_std) at step k."""
     ox = obstacle[0] + k * Ts * obstacle[2]
     oy = obstacle[1] + k * Ts * obstacle[3]
-    radius = inflation + obstacle[4]
+    radius = symbolic_radius(obstacle, k, Ts, inflation, max_inflation)
     return (px - ox) ** 2 + (py - oy) ** 2 - radius ** 2
 
 
@@ -234,16 +252,18 @@ def make_backend(settings, num_slots):
 
 
 def slot_residuals(X, obstacle_rows, inflation, gamma_eff, Ts, horizon, decay=None,
-                   return_barrier=False):
+                   return_barrier=False, max_inflation=0.0):
     """Nonlinear D-CBF residuals r[k, j] = h_j(x_{k+1}) - w (1 - gamma) h_j(x_k), k < horizon,
     of the plan X (N+1, 3) for every obstacle slot row; +inf for switched-off slots. With
     return_barrier also h (N+1, M) along the plan."""
-    from mecanum_nav.barrier import barrier_along, dcbf_residual
+    from mecanum_nav.barrier import barrier_along, dcbf_residual, predicted_safety_radii
     rows = np.asarray(obstacle_rows, dtype=float).reshape(-1, OBSTACLE_FIELDS)
     if rows.shape[0] == 0:
         r, h = np.zeros((horizon, 0)), np.zeros((X.shape[0], 0))
     else:
-        h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], Ts)
+        radii = predicted_safety_radii(inflation + rows[:, 4], rows[:, 6], Ts, X.shape[0],
+                                       max_inflation)
+        h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], radii, Ts)
         r = dcbf_residual(h, gamma_eff, decay=decay, horizon=horizon)
         r = np.where(rows[None, :, 5] > 0.5, r, np.inf)
     return (r, h) if return_barrier else r

@@ -5,7 +5,8 @@ horizon, with moving obstacles predicted at constant velocity. One MpcController
 back-end built once (controller/qp.py, controller/nlp.py); each step() fills the parameter vector,
 warm-starts from the shifted previous plan, solves, checks the returned plan against the nonlinear
 barrier and returns a StepResult. On solver failure it falls back to the shifted previous plan
-while that still satisfies the barrier, else to a stop that respects it.
+while that still satisfies the barrier, else to the best input of a small exhaustive search
+(fallback_search: stop, escape, or 'unsafe' when no candidate satisfies the barrier).
 
 Variants (ControllerSettings.controller): 'mpc-dcbf' (the paper), 'mpc-dc' (distance constraint
 h(x_k) >= 0 on the horizon, i.e. gamma = 1) and 'mpc' (no safety constraint, Table III baseline).
@@ -19,7 +20,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from mecanum_nav.barrier import barrier, barrier_along
+from mecanum_nav.barrier import barrier, barrier_along, predicted_safety_radii
 from mecanum_nav.model import rollout, unwrap_relative, wrap_angle
 from mecanum_nav.controller.backend import (OBSTACLE_FIELDS, make_backend, numeric_cost,
                                             pack_parameters, relaxation_penalty, slot_residuals)
@@ -59,13 +60,16 @@ class StepResult:
     cpu_time: float = 0.0
     """CPU time of this process during step() [s] (robust to other load on the machine)."""
     fallback: Optional[str] = None
-    """None, 'shifted-plan' or 'stop'."""
+    """None, 'shifted-plan', or the fallback search's outcome: 'stop' (standing still satisfies the
+    barrier), 'escape' (another candidate input does) or 'unsafe' (none does; the least-violating
+    one is applied)."""
     safety: str = 'none'
     """Which safety mechanism acted on the applied step (ControllerStatus.safety): 'none',
     'slack-later', 'slack-now', 'fallback-plan', 'fallback-stop' or 'unsafe'."""
     solver: str = ''
     iterations: int = 0
-    """Solver iterations (QP solves for the SCP back-ends, IPOPT iterations for ipopt)."""
+    """Solver iterations (QP solves for the SCP back-ends, including the re-centred ones a slack
+    on the applied step triggers; IPOPT iterations for ipopt)."""
     solver_time: float = 0.0
     """Time spent inside the CasADi calls [s]."""
     decay: Optional[np.ndarray] = None
@@ -156,8 +160,8 @@ class MpcController(object):
         # Something is wrong with an obstacle: find it and name it.
         rows = np.zeros((len(obstacles), OBSTACLE_FIELDS))
         for i, ob in enumerate(obstacles):
-            for name in ('x', 'y', 'vx', 'vy', 'radius'):
-                value = getattr(ob, name, None)
+            for name in ('x', 'y', 'vx', 'vy', 'radius', 'velocity_std'):
+                value = getattr(ob, name, 0.0 if name == 'velocity_std' else None)
                 if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
                                                                       np.floating)) \
                         or not math.isfinite(value):
@@ -165,15 +169,21 @@ class MpcController(object):
                         i, name, value))
             if ob.radius < 0:
                 raise ValueError('obstacles[%d].radius must be >= 0, got %r' % (i, ob.radius))
-            rows[i] = (ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0)
+            velocity_std = getattr(ob, 'velocity_std', 0.0)
+            if velocity_std < 0:
+                raise ValueError('obstacles[%d].velocity_std must be >= 0, got %r'
+                                 % (i, velocity_std))
+            rows[i] = (ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0, velocity_std)
         return state, x_ref, rows
 
     @staticmethod
     def _obstacle_rows(obstacles):
-        """Rows (x, y, vx, vy, radius, 1) of valid obstacles in one pass, or None if any field is
-        not a finite number (bools included) or a radius is negative (then _check_inputs names it)."""
+        """Rows (x, y, vx, vy, radius, 1, velocity_std) of valid obstacles in one pass, or None if
+        any field is not a finite number (bools included) or a radius or velocity_std is negative
+        (then _check_inputs names it)."""
         try:
-            values = [(ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0) for ob in obstacles]
+            values = [(ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0, getattr(ob, 'velocity_std', 0.0))
+                      for ob in obstacles]
         except AttributeError:
             return None
         if bool in {type(v) for row in values for v in row}:
@@ -182,7 +192,7 @@ class MpcController(object):
             rows = np.array(values, dtype=float).reshape(len(values), OBSTACLE_FIELDS)
         except (TypeError, ValueError):
             return None
-        if not np.all(np.isfinite(rows)) or np.any(rows[:, 4] < 0):
+        if not np.all(np.isfinite(rows)) or np.any(rows[:, 4] < 0) or np.any(rows[:, 6] < 0):
             return None
         return rows
 
@@ -250,7 +260,8 @@ class MpcController(object):
                 X, r_slots, h_slots = sol.X, sol.residual, sol.barrier
             else:
                 X = rollout(state, U, s.Ts)
-                r_slots = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K, decay)
+                r_slots = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K, decay,
+                                         max_inflation=s.max_velocity_inflation)
             status = sol.status
             self._prev_U, self._prev_decay = U.copy(), (None if decay is None else decay.copy())
             self._fallback_shifts = 0
@@ -269,7 +280,9 @@ class MpcController(object):
         elif h_slots is not None and np.all(slotted):
             h = h_slots[:, slot_of]
         elif n_obs:
-            h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], s.Ts)
+            radii = predicted_safety_radii(inflation + rows[:, 4], rows[:, 6], s.Ts, N + 1,
+                                           s.max_velocity_inflation)
+            h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], radii, s.Ts)
         else:
             h = np.zeros((N + 1, 0))
         if in_order and n_obs and s.controller != 'mpc' and np.all(np.isfinite(r_slots[:, :n_obs])):
@@ -302,7 +315,9 @@ class MpcController(object):
             for i in range(n_obs):
                 if slot_of[i] >= 0:
                     decay_out[:, i] = decay[:, slot_of[i]]
-        if fallback is not None:
+        if fallback == 'unsafe':
+            safety = 'unsafe'
+        elif fallback is not None:
             safety = 'fallback-plan' if fallback == 'shifted-plan' else 'fallback-stop'
         elif residual.size and np.any(-residual[0] > s.cbf_tolerance):
             safety = 'slack-now'
@@ -333,16 +348,17 @@ class MpcController(object):
             c, sn = math.cos(x[2]), math.sin(x[2])
             vx, vy = gain * err[0], gain * err[1]
             u = np.array([c * vx + sn * vy, -sn * vx + c * vy, gain * err[2]])
-            u[:2] = np.clip(u[:2], -s.v_max, s.v_max)
-            u[2] = np.clip(u[2], -s.omega_max, s.omega_max)
+            bounds = s.input_bounds
+            u = np.clip(u, [-b for b in bounds], bounds)
+            if s.uses_wheel_polytope:
+                u = s.fit_input(u)
             U[k] = u
             x = x + s.Ts * np.array([c * u[0] - sn * u[1], sn * u[0] + c * u[1], u[2]])
         return U
 
     def _fallback(self, state, slot_rows, gamma_eff):
         """Shifted previous plan while it satisfies the nonlinear D-CBF and the arena from the
-        current state; else a stop, or, where standing still would violate the barrier (an obstacle
-        closing in, or already inside the safety circle), the one-step input that best restores it."""
+        current state; else the input fallback_search picks, held for its short horizon."""
         s = self._settings
         N, K = s.N, s.horizon_cbf
         inflation = s.robot_radius + s.d_safe
@@ -350,40 +366,84 @@ class MpcController(object):
         if self._prev_U is not None and self._fallback_shifts < N - 1:
             U = np.vstack([self._prev_U[1:], np.zeros((1, 3))])
             X = rollout(state, U, s.Ts)
-            r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K)
-            xmin, xmax, ymin, ymax = s.arena
-            in_arena = np.all((X[1:, 0] >= xmin - 1e-9) & (X[1:, 0] <= xmax + 1e-9) &
-                              (X[1:, 1] >= ymin - 1e-9) & (X[1:, 1] <= ymax + 1e-9))
-            if np.all(r >= -tol) and in_arena:
+            r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K,
+                               max_inflation=s.max_velocity_inflation)
+            if np.all(r >= -tol) and arena_violation(X[1:], s.arena) == 0.0:
                 self._prev_U = U
                 self._fallback_shifts += 1
                 return U, X, r, 'shifted-plan'
         self._prev_U, self._prev_decay, self._fallback_shifts = None, None, 0
         self._backend.reset()
-        candidates = [np.zeros(3)]
-        enabled = slot_rows[:, 5] > 0.5
-        for row in slot_rows[enabled]:
-            away = state[:2] - row[:2]
-            norm = np.linalg.norm(away)
-            if norm > 1e-9:
-                world = away / norm * s.v_max
-                c, sn = math.cos(state[2]), math.sin(state[2])
-                candidates.append(np.array([c * world[0] + sn * world[1],
-                                            -sn * world[0] + c * world[1], 0.0]))
-        best_U, best_X, best_r, best_score = None, None, None, -math.inf
-        for u in candidates:
-            U = np.zeros((N, 3))
-            U[0] = np.clip(u, -s.v_max, s.v_max)
-            X = rollout(state, U, s.Ts)
-            r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K)
-            score = float(np.min(r[0])) if r.size else math.inf
-            if score >= -tol:
-                return U, X, r, 'stop'  # the zero input comes first: stop whenever it is safe
-            if score > best_score:
-                best_U, best_X, best_r, best_score = U, X, r, score
-        return best_U, best_X, best_r, 'stop'
+        u, kind, _ = fallback_search(state, slot_rows, s, gamma_eff)
+        U = np.zeros((N, 3))
+        U[:FALLBACK_HORIZON] = u
+        X = rollout(state, U, s.Ts)
+        r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K,
+                           max_inflation=s.max_velocity_inflation)
+        return U, X, r, kind
 
 
+FALLBACK_HORIZON = 5
+"""Steps each fallback candidate is held and checked [steps]."""
+
+
+def arena_violation(X, arena):
+    """How far the worst state of X lies outside the arena (x_min, x_max, y_min, y_max) [m]."""
+    x_min, x_max, y_min, y_max = arena
+    X = np.asarray(X, dtype=float)
+    outside = np.concatenate([x_min - X[:, 0], X[:, 0] - x_max, y_min - X[:, 1], X[:, 1] - y_max])
+    return float(max(np.max(outside, initial=0.0) - 1e-9, 0.0))
+
+
+def fallback_candidates(state, slot_rows, settings):
+    """The fixed candidate set (body frame, each scaled into the input set): zero; the eight body
+    and diagonal directions at full and half speed; per enabled obstacle straight away from it
+    and along its tangent both ways, at full speed."""
+    speed = min(settings.input_bounds[0], settings.input_bounds[1])
+    candidates = [np.zeros(3)]
+    for angle in np.arange(8) * (math.pi / 4):
+        for fraction in (1.0, 0.5):
+            candidates.append(np.array([math.cos(angle), math.sin(angle), 0.0]) * speed * fraction)
+    c, sn = math.cos(state[2]), math.sin(state[2])
+    for row in slot_rows[slot_rows[:, 5] > 0.5]:
+        away = state[:2] - row[:2]
+        norm = float(np.hypot(away[0], away[1]))
+        if norm <= 1e-9:
+            continue
+        away = away / norm
+        for world in (away, np.array([-away[1], away[0]]), np.array([away[1], -away[0]])):
+            # World direction to body frame (R(theta)^T).
+            candidates.append(np.array([c * world[0] + sn * world[1],
+                                        -sn * world[0] + c * world[1], 0.0]) * speed)
+    return [settings.fit_input(np.clip(u, [-b for b in settings.input_bounds],
+                                       settings.input_bounds)) for u in candidates]
+
+
+def fallback_search(state, slot_rows, settings, gamma_eff):
+    """The best input of fallback_candidates, each held for FALLBACK_HORIZON steps and checked
+    against every enabled obstacle's exact D-CBF condition (grown radii) and the arena. Best =
+    least violation (D-CBF [m^2] plus arena [m]), then smallest speed (zero first whenever it is
+    safe). Returns (u, kind, violation): kind 'stop' (zero input satisfies everything), 'escape'
+    (another candidate does) or 'unsafe' (none does: the least-violating one)."""
+    s = settings
+    state = np.asarray(state, dtype=float)
+    inflation = s.robot_radius + s.d_safe
+    best_key, best_u = None, None
+    for u in fallback_candidates(state, slot_rows, s):
+        X = rollout(state, np.tile(u, (FALLBACK_HORIZON, 1)), s.Ts)
+        r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, FALLBACK_HORIZON,
+                           max_inflation=s.max_velocity_inflation)
+        dcbf = float(np.max(np.where(np.isfinite(r), -r, 0.0), initial=0.0))
+        violation = (dcbf if dcbf > s.cbf_tolerance else 0.0) + arena_violation(X[1:], s.arena)
+        key = (violation, float(np.linalg.norm(u)))
+        if best_key is None or key < best_key:
+            best_key, best_u = key, u
+    violation = best_key[0]
+    if violation > 0.0:
+        kind = 'unsafe'
+    else:
+        kind = 'stop' if not np.any(best_u) else 'escape'
+    return best_u.copy(), kind, violation
 
 
 def _wrap_scalar(angle):
@@ -392,4 +452,5 @@ def _wrap_scalar(angle):
     return wrapped + 2.0 * math.pi if wrapped <= -math.pi else wrapped
 
 
-__all__ = ['StepResult', 'MpcController']
+__all__ = ['StepResult', 'MpcController', 'fallback_search', 'fallback_candidates',
+           'arena_violation', 'FALLBACK_HORIZON']

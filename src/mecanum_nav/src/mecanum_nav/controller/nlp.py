@@ -43,8 +43,8 @@ class NlpBackend(BackendBase):
         gamma, inflation = parts['gamma'], parts['inflation']
         for j in range(M):
             obstacle = parts['obstacles'][j, :]
-            h = [symbolic_barrier(X[k][0], X[k][1], obstacle, k, Ts, inflation)
-                 for k in range(K + 1)]
+            h = [symbolic_barrier(X[k][0], X[k][1], obstacle, k, Ts, inflation,
+                                  parts['max_inflation']) for k in range(K + 1)]
             for k in range(K):
                 w = z[z_layout.decay_index(k, j)] if self.decay else 1
                 inequalities.append(obstacle[5] * (h[k + 1] - w * (1 - gamma) * h[k])
@@ -53,9 +53,19 @@ class NlpBackend(BackendBase):
         for k in range(1, N + 1):
             inequalities += [X[k][0] - xmin + arena_slack, xmax - X[k][0] + arena_slack,
                              X[k][1] - ymin + arena_slack, ymax - X[k][1] + arena_slack]
-        g = ca.vertcat(*(equalities + inequalities))
+        n_inequalities = len(inequalities)
+        # Wheel polytope: |W u_k| <= r w_max, two-sided rows whose bounds are set per solve.
+        wheels = []
+        if settings.uses_wheel_polytope:
+            lever = parts['wheels'][1]
+            for k in range(N):
+                u = U[k]
+                wheels += [u[0] - u[1] - lever * u[2], u[0] + u[1] + lever * u[2],
+                           u[0] + u[1] - lever * u[2], u[0] - u[1] + lever * u[2]]
+        g = ca.vertcat(*(equalities + inequalities + wheels))
         self.n_eq = 3 * (N + 1)
         self.n_g = g.shape[0]
+        self._wheel_rows = slice(self.n_eq + n_inequalities, self.n_g)
         f = tracking_cost(X, U, parts, N) + relaxation_cost(slack, arena_slack, decay, parts)
         ipopt = {'print_level': 0, 'sb': 'yes', 'tol': 1e-8, 'constr_viol_tol': 1e-8,
                  'max_iter': int(settings.solver_max_iter) if settings.solver_max_iter else 500,
@@ -79,16 +89,19 @@ class NlpBackend(BackendBase):
         inputs, states = z_layout.inputs, z_layout.states
         lbz = np.full(z_layout.size, -np.inf)
         ubz = np.full(z_layout.size, np.inf)
-        umax = np.tile([settings.v_max, settings.v_max, settings.omega_max], N)
+        umax = np.tile(settings.input_bounds, N)
         lbz[inputs], ubz[inputs] = -umax, umax
         lbz[z_layout.relaxations] = 0.0
+        ubz[z_layout.decay] = 1.0  # w > 1 would relax the row where h(x_k) < 0
+        self._lbg[self._wheel_rows] = -settings.rim_speed_limit
+        self._ubg[self._wheel_rows] = settings.rim_speed_limit
         U_guess = np.clip(np.asarray(U_guess, dtype=float).reshape(N, 3), -umax.reshape(N, 3),
                           umax.reshape(N, 3))
         z0 = np.zeros(z_layout.size)
         z0[states] = rollout(x0, U_guess, self.Ts).reshape(-1)
         z0[inputs] = U_guess.reshape(-1)
         if self.decay:
-            z0[z_layout.decay] = np.maximum(np.asarray(w_guess).reshape(-1), 0.0)
+            z0[z_layout.decay] = np.clip(np.asarray(w_guess).reshape(-1), 0.0, 1.0)
         t0 = time.perf_counter()
         sol = self._solver(x0=z0, p=p, lbx=lbz, ubx=ubz, lbg=self._lbg, ubg=self._ubg,
                            lam_x0=self._lam_x, lam_g0=self._lam_g)
@@ -105,7 +118,9 @@ class NlpBackend(BackendBase):
         self._lam_g = np.asarray(sol['lam_g']).reshape(-1)
         # IPOPT relaxes bounds by ~1e-8; the applied input must respect them exactly.
         U = np.clip(z[inputs], -umax, umax).reshape(N, 3)
+        if settings.uses_wheel_polytope:
+            U = np.array([settings.fit_input(u) for u in U])
         slack = np.maximum(np.maximum(z[z_layout.slack_now], z[z_layout.slack_later]), 0.0)
-        decay = z[z_layout.decay].reshape(K, M) if self.decay else None
+        decay = np.clip(z[z_layout.decay], 0.0, 1.0).reshape(K, M) if self.decay else None
         return BackendSolution(U, slack, decay, max(float(z[z_layout.arena_slack_index]), 0.0),
                                True, status, iterations, solver_time)

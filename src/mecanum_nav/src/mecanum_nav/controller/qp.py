@@ -29,13 +29,16 @@ from typing import Optional
 import casadi as ca
 import numpy as np
 
+from mecanum_nav.barrier import predicted_safety_radii
 from mecanum_nav.model import rollout
 from mecanum_nav.controller.backend import (BackendBase, BackendSolution, ConstraintLayout,
                                             DecisionLayout, ParameterLayout, relaxation_cost,
-                                            tracking_cost)
+                                            symbolic_radius, tracking_cost)
 
 
 QPOASES_SUCCESS = 'Successful return.'  # qpOASES' message for SUCCESSFUL_RETURN
+RECENTRED_ITERATIONS = 2
+"""Extra SCP iterations allowed while the plan needs slack on the applied step (k = 0)."""
 DAQP_EXIT_FLAGS = {1: 'optimal', 2: 'soft optimal', -1: 'infeasible', -2: 'cycling',
                    -3: 'unbounded', -4: 'iteration limit', -5: 'nonconvex',
                    -6: 'overdetermined initial active set'}
@@ -95,16 +98,16 @@ def _shape_key(N, K, M, Ts, decay_mode):
     return int(N), int(K), int(M), float(Ts), bool(decay_mode)
 
 
-def qp_data_function(N, K, M, Ts, decay_mode, layout):
+def qp_data_function(N, K, M, Ts, decay_mode, layout, wheels=False):
     """build_qp_data_function, memoised per problem shape: building the expression graph takes
     ~1 s in Python, and a process (a test session, a parameter change back and forth) often needs
     the same shape again. The Function itself is immutable, so sharing it is safe."""
-    return _qp_data_function_cached(*_shape_key(N, K, M, Ts, decay_mode))
+    return _qp_data_function_cached(*_shape_key(N, K, M, Ts, decay_mode), bool(wheels))
 
 
 @functools.lru_cache(maxsize=None)
-def _qp_data_function_cached(N, K, M, Ts, decay_mode):
-    return build_qp_data_function(N, K, M, Ts, decay_mode, ParameterLayout(N, M))
+def _qp_data_function_cached(N, K, M, Ts, decay_mode, wheels):
+    return build_qp_data_function(N, K, M, Ts, decay_mode, ParameterLayout(N, M), wheels)
 
 
 class _NominalRollout(object):
@@ -262,14 +265,14 @@ def _dcbf_rows(A, lba, nominal, parts, w_bar, z_layout, rows, N, K, M, Ts, decay
     plus the slack of the row, >= 0 (factor = (1 - gamma) w_bar, or 1 - gamma without 'decay'; with
     'decay' the row is linear in w around w_bar's h_k)."""
     one_minus_gamma = 1 - parts['gamma']
-    inflation = parts['inflation']
+    inflation, max_inflation = parts['inflation'], parts['max_inflation']
     dpos_dv, lever = nominal.dpos_dv, nominal.lever
     for j in range(M):
         obstacle = parts['obstacles'][j, :]
         enabled = obstacle[5]
-        radius = inflation + obstacle[4]
         h_bar, grad = [], []  # barrier and its position gradient 2 (p_k - o_j(k)) at the nominal
         for k in range(K + 1):
+            radius = symbolic_radius(obstacle, k, Ts, inflation, max_inflation)
             dx = nominal.px[k] - (obstacle[0] + k * Ts * obstacle[2])
             dy = nominal.py[k] - (obstacle[1] + k * Ts * obstacle[3])
             h_bar.append(dx * dx + dy * dy - radius * radius)
@@ -322,30 +325,51 @@ def _arena_rows(A, lba, nominal, parts, z_layout, rows, N):
             lba[row] = sign * arena[bound_index] - sign * nominal.position(k)[coordinate]
 
 
-def build_qp_data_function(N, K, M, Ts, decay_mode, layout):
-    """CasADi SX Function (p, u_bar, w_bar) -> (H, g, A, lba) of the condensed SCP-QP in the
+def _wheel_rows(A, lba, uba, parts, u_bar, rows, N):
+    """-limit <= W u_k <= limit per wheel and step (W: inverse kinematics times r, rows
+    (1, -1, -k), (1, 1, k), (1, 1, -k), (1, -1, k) with k = lx + ly), in delta = u - u_bar."""
+    limit, k_lever = parts['wheels'][0], parts['wheels'][1]
+    signs = ((1, -1, -1), (1, 1, 1), (1, 1, -1), (1, -1, 1))
+    for k in range(N):
+        for wheel, (s_long, s_lat, s_omega) in enumerate(signs):
+            row = rows.wheel_row(k, wheel)
+            coefficients = (s_long, s_lat, s_omega * k_lever)
+            nominal_speed = 0
+            for component in range(3):
+                A[(row, 3 * k + component)] = coefficients[component]
+                nominal_speed += coefficients[component] * u_bar[3 * k + component]
+            lba[row] = -limit - nominal_speed
+            uba[row] = limit - nominal_speed
+
+
+def build_qp_data_function(N, K, M, Ts, decay_mode, layout, wheels=False):
+    """CasADi SX Function (p, u_bar, w_bar) -> (H, g, A, lba, uba) of the condensed SCP-QP in the
     variables z = [U - U_bar | slacks | w] (DecisionLayout), written with the closed-form O(N^2)
     condensing (suffix sums) instead of generic AD, so that one call evaluates in ~0.1 ms and the
-    matrices stay CasADi DMs on their way to the conic solver."""
+    matrices stay CasADi DMs on their way to the conic solver. With wheels the rows include the
+    wheel-speed polytope (ConstraintLayout)."""
     p = ca.SX.sym('p', layout.size)
     u_bar = ca.SX.sym('u_bar', 3 * N)
     w_bar = ca.SX.sym('w_bar', K * M if decay_mode else 0)
     parts = layout.split(p)
     z_layout = DecisionLayout(N, K, M, decay_mode)
-    rows = ConstraintLayout(N, K, M)
+    rows = ConstraintLayout(N, K, M, wheels)
     nominal = _NominalRollout(parts['x0'], u_bar, N, Ts)
     sums = _TrackingSuffixSums(nominal, parts, N)
     hessian, input_gradient = _tracking_hessian_gradient(nominal, sums, N, Ts)
     _add_input_and_proximal_terms(hessian, input_gradient, parts, u_bar, z_layout.num_inputs)
     gradient = input_gradient + [0] * (z_layout.size - z_layout.num_inputs)
     _add_relaxation_terms(hessian, gradient, parts, z_layout)
-    A, lba = {}, [0] * rows.size
+    A, lba, uba = {}, [0] * rows.size, [ca.inf] * rows.size
     _dcbf_rows(A, lba, nominal, parts, w_bar, z_layout, rows, N, K, M, Ts, decay_mode)
     _arena_rows(A, lba, nominal, parts, z_layout, rows, N)
+    if wheels:
+        _wheel_rows(A, lba, uba, parts, u_bar, rows, N)
     return ca.Function('mpc_dcbf_qp_data', [p, u_bar, w_bar],
                        [_sx_matrix(z_layout.size, z_layout.size, hessian), ca.vertcat(*gradient),
-                        _sx_matrix(rows.size, z_layout.size, A), ca.vertcat(*lba)],
-                       ['p', 'u_bar', 'w_bar'], ['h', 'g', 'a', 'lba'])
+                        _sx_matrix(rows.size, z_layout.size, A), ca.vertcat(*lba),
+                        ca.vertcat(*uba)],
+                       ['p', 'u_bar', 'w_bar'], ['h', 'g', 'a', 'lba', 'uba'])
 
 
 def post_function(N, K, M, Ts, decay_mode, layout):
@@ -377,7 +401,7 @@ def build_post_function(N, K, M, Ts, decay_mode, layout):
     # One slack per slot: the larger of its applied-step and later-step slacks.
     slack = ca.fmax(ca.fmax(z[z_layout.slack_now], z[z_layout.slack_later]), 0)
     arena_slack = ca.fmax(z[z_layout.arena_slack_index], 0)
-    decay = ca.fmax(z[z_layout.decay], 0)
+    decay = ca.fmin(ca.fmax(z[z_layout.decay], 0), 1)
     x0 = parts['x0']
     X = [x0]
     for k in range(N):
@@ -393,8 +417,8 @@ def build_post_function(N, K, M, Ts, decay_mode, layout):
     true_slack = []
     for j in range(M):
         ob = parts['obstacles'][j, :]
-        radius = parts['inflation'] + ob[4]
         for k in range(N + 1):
+            radius = symbolic_radius(ob, k, Ts, parts['inflation'], parts['max_inflation'])
             dx = X[k][0] - (ob[0] + k * Ts * ob[2])
             dy = X[k][1] - (ob[1] + k * Ts * ob[3])
             h[k][j] = dx * dx + dy * dy - radius * radius
@@ -445,17 +469,18 @@ def build_scp_iteration(data, post, conic, z_layout, N):
     p, u_bar, w_bar, bounds = ca.vertsplit(inp, [0, n_p, n_p + n_u, n_p + n_u + n_w,
                                                  n_p + n_u + n_w + 4])
     umax = ca.repmat(ca.vertcat(bounds[0], bounds[0], bounds[1]), N, 1)
-    # The linearisation point: the guess clipped to the input bounds, decay rates to w >= 0.
+    # The linearisation point: the guess clipped to the input bounds, decay rates to [0, 1].
     u_bar = ca.fmin(ca.fmax(u_bar, -umax), umax)
-    w_bar = ca.fmax(w_bar, 0)
-    H, g, A, lba = data(p, u_bar, w_bar)
+    w_bar = ca.fmin(ca.fmax(w_bar, 0), 1)
+    H, g, A, lba, uba = data(p, u_bar, w_bar)
     radius = ca.repmat(ca.vertcat(bounds[2], bounds[2], bounds[3]), N, 1)
     n_relaxations = n_z - n_u
+    # Slacks >= 0; decay rates in [0, 1]: w > 1 would relax the row where h(x_k) < 0.
     lbz = ca.vertcat(ca.fmax(-umax, u_bar - radius) - u_bar, ca.DM.zeros(n_relaxations))
-    ubz = ca.vertcat(ca.fmin(umax, u_bar + radius) - u_bar, ca.DM.inf(n_relaxations))
+    ubz = ca.vertcat(ca.fmin(umax, u_bar + radius) - u_bar, ca.DM.inf(n_relaxations - n_w),
+                     ca.DM.ones(n_w))
     z_guess = ca.vertcat(ca.DM.zeros(n_z - n_w), w_bar)
-    sol = conic(h=H, g=g, a=A, lba=lba, uba=ca.DM.inf(lba.shape[0]), lbx=lbz, ubx=ubz,
-                x0=z_guess)
+    sol = conic(h=H, g=g, a=A, lba=lba, uba=uba, lbx=lbz, ubx=ubz, x0=z_guess)
     out = post(p, u_bar, sol['x'], umax)
     return ca.Function('mpc_dcbf_scp_iteration', [inp], [out], ['in'], ['out'],
                        {'error_on_fail': False})
@@ -515,10 +540,16 @@ class ScpIterate:
         """The plan satisfies the nonlinear D-CBF up to its slack."""
         return self.violation <= self.tolerance
 
+    @property
+    def slack_now(self):
+        """Relaxation the applied step (k = 0) needs beyond the tolerance [m^2] (0 if none)."""
+        needed = float(np.max(-self.residual[0], initial=0.0)) if self.residual.size else 0.0
+        return needed if needed > self.tolerance else 0.0
+
     def ranking(self):
         """Sort key of the iterate to keep: feasible first (else the smallest violation), then
-        the lowest true cost."""
-        return (0.0 if self.feasible else self.violation, self.merit)
+        the least slack on the applied step, then the lowest true cost."""
+        return (0.0 if self.feasible else self.violation, self.slack_now, self.merit)
 
 
 class QpBackend(BackendBase):
@@ -528,8 +559,9 @@ class QpBackend(BackendBase):
         BackendBase.__init__(self, settings, num_slots)
         N, M, K = self.N, self.M, self.K
         self.z_layout = DecisionLayout(N, K, M, self.decay)
-        self.rows = ConstraintLayout(N, K, M)
-        self._data = qp_data_function(N, K, M, self.Ts, self.decay, self.layout)
+        wheels = settings.uses_wheel_polytope
+        self.rows = ConstraintLayout(N, K, M, wheels)
+        self._data = qp_data_function(N, K, M, self.Ts, self.decay, self.layout, wheels)
         with _c_stdout_silenced():   # qpOASES' banner (see _c_stdout_silenced)
             self._solver = ca.conic('mpc_dcbf_qp', self.name,
                                     {'h': self._data.sparsity_out('h'),
@@ -559,10 +591,10 @@ class QpBackend(BackendBase):
         self.reset()
 
     def _bounds(self, settings):
-        """Input bounds and trust region (v_max, omega_max, trust_region_v, trust_region_omega)
-        into the iteration's input vector when they changed."""
-        key = (settings.v_max, settings.omega_max, settings.scp_trust_region_v,
-               settings.scp_trust_region_omega)
+        """Input bounds (the input set's bounding box: linear, omega) and trust region
+        (trust_region_v, trust_region_omega) into the iteration's input vector when changed."""
+        v_bound, _, omega_bound = settings.input_bounds
+        key = (v_bound, omega_bound, settings.scp_trust_region_v, settings.scp_trust_region_omega)
         if key != self._bounds_key:
             self._in[-4:] = key
             self._bounds_key = key
@@ -571,7 +603,7 @@ class QpBackend(BackendBase):
         self._warm = False
 
     def qp_matrices(self, x0, obstacle_rows, gamma_eff, settings, U_bar, w_bar):
-        """Dense H, g, A, lba of the QP linearised around U_bar (and w_bar for 'decay'), in
+        """Dense H, g, A, lba, uba of the QP linearised around U_bar (and w_bar for 'decay'), in
         plain numpy: the readable reference the CasADi data Function is tested against (numpy to
         CasADi conversion of these dense matrices would cost more than the solve itself)."""
         N, M, K, Ts = self.N, self.M, self.K, self.Ts
@@ -607,6 +639,7 @@ class QpBackend(BackendBase):
 
         A = np.zeros((rows_layout.size, z.size))
         lba = np.zeros(rows_layout.size)
+        uba = np.full(rows_layout.size, np.inf)
         if M:
             rows = obstacle_rows
             k = np.arange(K + 1, dtype=float)[:, None]
@@ -614,7 +647,8 @@ class QpBackend(BackendBase):
             oy = rows[None, :, 1] + k * Ts * rows[None, :, 3]
             dx = X_bar[:K + 1, 0:1] - ox
             dy = X_bar[:K + 1, 1:2] - oy
-            radius = settings.robot_radius + settings.d_safe + rows[None, :, 4]
+            radius = predicted_safety_radii(settings.robot_radius + settings.d_safe + rows[:, 4],
+                                            rows[:, 6], Ts, K + 1, settings.max_velocity_inflation)
             h_bar = dx * dx + dy * dy - radius * radius                  # (K+1, M)
             S_pos = S4[:K + 1, 0:2].reshape(K + 1, 2, n_u)
             a = 2.0 * (dx[:, :, None] * S_pos[:, None, 0, :] + dy[:, :, None] * S_pos[:, None, 1, :])
@@ -645,7 +679,15 @@ class QpBackend(BackendBase):
         A[rows_a, z.inputs.start:z.inputs.stop] = self._arena_sign[:, None] * S_rows
         A[rows_a, z.arena_slack_index] = 1.0
         lba[rows_a] = np.tile(bound, N) - self._arena_sign * x_lin0
-        return H, g, A, lba
+        # Wheel polytope: |W u_k| <= r w_max per wheel, W from the inverse kinematics.
+        if rows_layout.wheels.stop > rows_layout.wheels.start:
+            W = settings.wheel_rows()
+            for k in range(N):
+                wheel_rows = [rows_layout.wheel_row(k, i) for i in range(4)]
+                A[wheel_rows, z.input_index(k, 0):z.input_index(k, 0) + 3] = W
+                lba[wheel_rows] = -settings.rim_speed_limit
+                uba[wheel_rows] = settings.rim_speed_limit
+        return H, g, A, lba, uba
 
     def _evaluate_iteration(self, u_bar, w_bar):
         """One fused SCP iteration at the linearisation point; returns (success, status)."""
@@ -693,8 +735,12 @@ class QpBackend(BackendBase):
         cold = not self._warm
         self._warm = True
         max_iterations = max(settings.max_iterations, 2) if cold else settings.max_iterations
-        # A plan that violates the nonlinear D-CBF gets up to as many extra iterations again.
-        for iterations in range(1, 2 * max_iterations + 1):
+        # A plan that violates the nonlinear D-CBF gets up to as many extra iterations again; one
+        # that needs slack on the applied step gets RECENTRED_ITERATIONS more, each re-linearised
+        # at the previous iterate (the trust region moves with it: from a full-speed plan one
+        # iteration can only stop, the next one can reverse).
+        limit = 2 * max_iterations + RECENTRED_ITERATIONS
+        for iterations in range(1, limit + 1):
             # QP data, trust region around the linearisation point (the kinematics are far from
             # linear in the heading, so a Gauss-Newton step in omega alone would swing
             # bang-bang), the QP and the exact rollout / nonlinear D-CBF check of its inputs.
@@ -703,13 +749,20 @@ class QpBackend(BackendBase):
             solver_time += time.perf_counter() - t0
             out = self._out.copy()  # the buffer is overwritten by the next iteration
             if not success or not np.all(np.isfinite(out[self._post_layout.z])):
+                if iterates:
+                    # A later QP failed: an earlier iterate is still a valid plan.
+                    status = 'QP %s failed at iteration %d (%s); earlier iterate kept' % (
+                        self.name, iterations, status)
+                    iterations -= 1
+                    break
                 self.reset()
                 return BackendSolution(None, None, None, 0.0, False,
                                        'QP %s: %s' % (self.name, status), iterations, solver_time)
             iterate = self._read_iterate(out, settings.cbf_tolerance)
             iterates.append(iterate)
-            if iterate.feasible and (iterate.step <= settings.scp_step_tolerance
-                                     or iterations >= max_iterations):
+            converged = iterate.step <= settings.scp_step_tolerance
+            done = iterate.feasible and (converged or iterations >= max_iterations)
+            if iterate.slack_now == 0.0 and (done or iterations >= 2 * max_iterations):
                 break
             u_bar = out[self._post_layout.U]
             if self.decay:

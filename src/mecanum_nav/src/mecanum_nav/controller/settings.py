@@ -10,13 +10,14 @@ import numpy as np
 
 CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
 RELAXATIONS = ('slack', 'decay')
+INPUT_SETS = ('box', 'wheels', 'both')
 DEFAULT_SOLVER = 'qpoases'
 QP_SOLVERS = ('qpoases', 'daqp')   # SCP-QP back-end (controller/qp.py)
 NLP_SOLVERS = ('ipopt',)          # NLP reference back-end (controller/nlp.py)
 SOLVERS = QP_SOLVERS + NLP_SOLVERS
 # Fields whose change needs a new CasADi problem; every other field is a parameter of the built one.
 STRUCTURAL_FIELDS = ('Ts', 'N', 'cbf_horizon', 'max_obstacles', 'solver', 'relaxation',
-                     'solver_max_iter', 'solver_time_limit')
+                     'solver_max_iter', 'solver_time_limit', 'input_set')
 
 def _as_vector(value, n, name, positive=False, nonnegative=False):
     arr = np.asarray(value, dtype=float).reshape(-1) if np.ndim(value) else None
@@ -65,6 +66,22 @@ class ControllerSettings:
     """Bound on |v_long| and |v_lat| [m/s]."""
     omega_max: float = 1.8
     """Bound on |omega| [rad/s]."""
+    input_set: str = 'both'
+    """Inputs the MPC may command: 'box' (the paper: |v_long|, |v_lat| <= v_max, |omega| <=
+    omega_max), 'wheels' (the Mecanum wheel-speed polytope |v_long| + |v_lat| + (lx + ly) |omega|
+    <= wheel_radius * max_wheel_speed, i.e. every wheel within its limit, so the base never
+    rescales a command) or 'both' (their intersection)."""
+    wheel_radius: float = 0.04
+    """Mecanum wheel radius r (mecanum_base config/base.yaml wheel_radius_m) [m]."""
+    half_wheelbase: float = 0.115
+    """lx, robot centre to the front/rear axle (base.yaml half_wheelbase_m) [m]."""
+    half_track: float = 0.135
+    """ly, robot centre to the left/right wheel contact line (base.yaml half_track_m) [m]."""
+    max_wheel_speed: float = 20.0
+    """Fastest wheel speed the base executes unscaled (base.yaml max_wheel_speed_rad_s) [rad/s]."""
+    max_velocity_inflation: float = 0.10
+    """Cap of the growth of an obstacle's radius over the horizon: at prediction step k the
+    controller uses r + min(velocity_std * k * Ts, max_velocity_inflation) [m]."""
     Q: Tuple[float, float, float] = (1000.0, 900.0, 10.0)
     """Stage weights on the pose error (x [1/m^2], y [1/m^2], theta [1/rad^2]) (paper Q_tr)."""
     R: Tuple[float, float, float] = (0.20, 0.20, 0.15)
@@ -133,6 +150,11 @@ class ControllerSettings:
         _check_number('robot_radius', self.robot_radius, 0.0)
         _check_number('v_max', self.v_max, 0.0, low_open=True)
         _check_number('omega_max', self.omega_max, 0.0, low_open=True)
+        if self.input_set not in INPUT_SETS:
+            raise ValueError('input_set must be one of %s, got %r' % (INPUT_SETS, self.input_set))
+        for name in ('wheel_radius', 'half_wheelbase', 'half_track', 'max_wheel_speed'):
+            _check_number(name, getattr(self, name), 0.0, low_open=True)
+        _check_number('max_velocity_inflation', self.max_velocity_inflation, 0.0)
         self.Q = _as_vector(self.Q, 3, 'Q', nonnegative=True)
         self.R = _as_vector(self.R, 3, 'R', positive=True)
         self.Q_terminal = _as_vector(self.Q_terminal, 3, 'Q_terminal', nonnegative=True)
@@ -170,6 +192,52 @@ class ControllerSettings:
         """The CBF horizon with None resolved to N [steps]."""
         return self.N if self.cbf_horizon is None else int(self.cbf_horizon)
 
+    @property
+    def wheel_lever(self):
+        """lx + ly: how much omega adds to a wheel's rim speed [m]."""
+        return self.half_wheelbase + self.half_track
+
+    @property
+    def rim_speed_limit(self):
+        """wheel_radius * max_wheel_speed: the bound of each wheel's |v_long +- v_lat +- (lx + ly)
+        omega| [m/s]."""
+        return self.wheel_radius * self.max_wheel_speed
+
+    @property
+    def input_bounds(self):
+        """Per-component bounds (v_long, v_lat, omega) of the input set's bounding box: the box,
+        the polytope's own box (rim limit, rim limit, rim limit / (lx + ly)), or the smaller."""
+        box = (self.v_max, self.v_max, self.omega_max)
+        rim = self.rim_speed_limit
+        wheels = (rim, rim, rim / self.wheel_lever)
+        if self.input_set == 'box':
+            return box
+        if self.input_set == 'wheels':
+            return wheels
+        return tuple(min(a, b) for a, b in zip(box, wheels))
+
+    @property
+    def uses_wheel_polytope(self):
+        return self.input_set in ('wheels', 'both')
+
+    def wheel_rows(self):
+        """The polytope as four two-sided rows: |W u| <= rim_speed_limit, with W (4, 3) the
+        inverse kinematics of mecanum_base times r (wheels FL, FR, RL, RR)."""
+        k = self.wheel_lever
+        return np.array([[1.0, -1.0, -k], [1.0, 1.0, k], [1.0, 1.0, -k], [1.0, -1.0, k]])
+
+    def fit_input(self, u):
+        """u scaled by one factor in (0, 1] (direction kept) into the input set."""
+        u = np.asarray(u, dtype=float)
+        bounds = np.asarray(self.input_bounds)
+        with np.errstate(divide='ignore'):
+            factor = float(np.min(np.where(np.abs(u) > 0, bounds / np.abs(u), np.inf)))
+            if self.uses_wheel_polytope:
+                rim = np.abs(self.wheel_rows() @ u)
+                factor = min(factor, float(np.min(np.where(rim > 0, self.rim_speed_limit / rim,
+                                                           np.inf))))
+        return u * min(1.0, factor)
+
     @classmethod
     def from_dict(cls, d):
         """Settings from a mapping (e.g. YAML); unknown keys raise ValueError naming them."""
@@ -200,5 +268,5 @@ class ControllerSettings:
         return dataclasses.replace(self, **changes).validate()
 
 
-__all__ = ['ControllerSettings', 'CONTROLLERS', 'RELAXATIONS', 'DEFAULT_SOLVER', 'QP_SOLVERS',
+__all__ = ['ControllerSettings', 'CONTROLLERS', 'RELAXATIONS', 'INPUT_SETS', 'DEFAULT_SOLVER', 'QP_SOLVERS',
            'NLP_SOLVERS', 'SOLVERS', 'STRUCTURAL_FIELDS']
