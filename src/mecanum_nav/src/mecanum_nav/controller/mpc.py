@@ -24,7 +24,7 @@ from mecanum_nav.barrier import barrier, barrier_along, predicted_safety_radii
 from mecanum_nav.model import rollout, unwrap_relative, wrap_angle
 from mecanum_nav.controller.backend import (OBSTACLE_FIELDS, make_backend, numeric_cost,
                                             pack_parameters, relaxation_penalty, slot_residuals)
-from mecanum_nav.controller.settings import STRUCTURAL_FIELDS, ControllerSettings
+from mecanum_nav.controller.settings import QP_SOLVERS, STRUCTURAL_FIELDS, ControllerSettings
 from mecanum_nav.obstacles import ObstacleState  # noqa: F401  (the type step() takes)
 
 LOG = logging.getLogger('rosout')
@@ -89,6 +89,8 @@ class MpcController(object):
         self._settings = dataclasses.replace(settings).validate()
         self._backend = make_backend(self._settings, self._settings.max_obstacles)
         self._obstacles_warned = False
+        # The SCP back-ends linearise: a symmetric encounter gives them no lateral gradient.
+        self._side_rule_applies = self._settings.solver in QP_SOLVERS
         self._template_settings = None
         self.reset()
 
@@ -113,6 +115,7 @@ class MpcController(object):
             same_shape = (new.N, new.horizon_cbf, new.max_obstacles) == (
                 self._settings.N, self._settings.horizon_cbf, self._settings.max_obstacles)
             self._settings, self._backend = new, backend
+            self._side_rule_applies = new.solver in QP_SOLVERS
             if same_shape:
                 self._prev_decay = None  # the previous plan still warm-starts the new back-end
             else:
@@ -246,6 +249,8 @@ class MpcController(object):
             U_guess = np.concatenate([self._prev_U[1:], self._prev_U[-1:]])
         else:
             U_guess = self._cold_guess(state, x_ref)
+        if self._side_rule_applies:
+            U_guess = side_rule_guess(state, x_ref, slot_rows, U_guess, s)
         if self._prev_decay is not None:
             w_guess = self._prev_decay
         else:
@@ -383,6 +388,68 @@ class MpcController(object):
         return U, X, r, kind
 
 
+SIDE_RULE_OFFSET = 0.02
+"""An encounter counts as symmetric when the line of the robot's motion relative to an obstacle it
+approaches passes within this of the obstacle's centre [m]."""
+SIDE_RULE_SPEED_FRACTION = 0.5
+"""Sideways velocity added to the linearisation point of a symmetric encounter, as a fraction of
+the linear input bound [-]."""
+
+
+def side_rule_guess(state, x_ref, slot_rows, U_guess, settings):
+    """The linearisation point with symmetric encounters broken deterministically ("pass on the
+    right", like road traffic). When the robot's planned motion relative to an enabled obstacle
+    (or, with a plan standing still relative to it, the way to the end of the reference) heads at
+    the obstacle within SIDE_RULE_OFFSET of its centre, the linearised barrier has no lateral
+    gradient and the SCP can only brake; then every step of the guess gets a sideways velocity
+    to the side the robot already passes on, or to its right when it is dead centre. Only the
+    nearest such obstacle counts. Returns U_guess itself when nothing is symmetric."""
+    s = settings
+    N, Ts = s.N, s.Ts
+    enabled = slot_rows[:, 5] > 0.5
+    if not np.any(enabled):
+        return U_guess
+    X = rollout(state, U_guess, Ts)
+    reach = 2.0 * max(s.input_bounds[0], s.input_bounds[1]) * N * Ts
+    best = None
+    for row in slot_rows[enabled]:
+        obstacle_path = row[None, 0:2] + np.arange(N + 1)[:, None] * Ts * row[None, 2:4]
+        relative = X[:, :2] - obstacle_path
+        motion = relative[-1] - relative[0]
+        if np.hypot(motion[0], motion[1]) < 1e-3:
+            motion = (x_ref[-1, :2] - state[:2]) - (obstacle_path[-1] - obstacle_path[0])
+        length = float(np.hypot(motion[0], motion[1]))
+        distance = float(np.hypot(relative[0, 0], relative[0, 1]))
+        radius = s.robot_radius + s.d_safe + row[4]
+        if length < 1e-6 or distance > radius + reach:
+            continue
+        direction = motion / length
+        if np.dot(relative[0], direction) >= 0.0:
+            continue  # moving away from it
+        # Signed offset of the obstacle's centre from the line of relative motion (> 0: left).
+        offset = direction[0] * (-relative[0, 1]) - direction[1] * (-relative[0, 0])
+        if abs(offset) >= SIDE_RULE_OFFSET:
+            continue
+        if best is None or distance < best[0]:
+            best = (distance, direction, offset)
+    if best is None:
+        return U_guess
+    _, direction, offset = best
+    side = 1.0 if offset >= -1e-9 else -1.0   # obstacle on the left (or dead centre): go right
+    sideways = side * np.array([direction[1], -direction[0]]) * (
+        SIDE_RULE_SPEED_FRACTION * min(s.input_bounds[0], s.input_bounds[1]))
+    theta = X[:-1, 2]
+    c, sn = np.cos(theta), np.sin(theta)
+    U = np.array(U_guess, dtype=float, copy=True)
+    U[:, 0] += c * sideways[0] + sn * sideways[1]
+    U[:, 1] += -sn * sideways[0] + c * sideways[1]
+    bounds = np.asarray(s.input_bounds)
+    U = np.clip(U, -bounds, bounds)
+    if s.uses_wheel_polytope:
+        U = np.array([s.fit_input(u) for u in U])
+    return U
+
+
 FALLBACK_HORIZON = 5
 """Steps each fallback candidate is held and checked [steps]."""
 
@@ -453,4 +520,5 @@ def _wrap_scalar(angle):
 
 
 __all__ = ['StepResult', 'MpcController', 'fallback_search', 'fallback_candidates',
-           'arena_violation', 'FALLBACK_HORIZON']
+           'arena_violation', 'side_rule_guess', 'FALLBACK_HORIZON', 'SIDE_RULE_OFFSET',
+           'SIDE_RULE_SPEED_FRACTION']

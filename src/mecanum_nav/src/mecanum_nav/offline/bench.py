@@ -8,7 +8,10 @@ minimum physical clearance (centre distance minus both radii) and whether the go
 (position error <= 2 cm, heading error <= 2 deg). Prints a table and writes a JSON list with
 fields solver, N, M, mean_ms, p50_ms, p95_ms, max_ms, deadline_misses, min_clearance_m, reached
 (plus the same percentiles in process CPU time, cpu_p50_ms, cpu_p95_ms, cpu_max_ms, which other
-load on the machine inflates less; steps, fallbacks, mean_iterations, time_to_goal_s).
+load on the machine inflates less; steps, fallbacks, mean_iterations, max_iterations (most QP
+solves in one step: the re-centred iterations a slack on the applied step triggers show here),
+extra_iterations (QP solves beyond the settings' max_iterations, summed over the run),
+slack_now_steps (steps whose applied input still needed slack), time_to_goal_s).
 """
 import argparse
 import gc
@@ -84,7 +87,7 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
     controller = MpcController(settings)
     all_obstacles = bench_obstacles(seed)[:M]
     x = START.copy()
-    times, cpu_times, iterations, fallbacks = [], [], [], 0
+    times, cpu_times, iterations, fallbacks, slack_now = [], [], [], 0, 0
     min_clearance = math.inf
     time_to_goal = None
     gc.collect()
@@ -100,6 +103,7 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
         cpu_times.append(res.cpu_time)
         iterations.append(res.iterations)
         fallbacks += res.fallback is not None
+        slack_now += res.safety == 'slack-now'
         x = step_kinematics(x, res.u, settings.Ts)
         at_goal = (np.linalg.norm(x[:2] - GOAL[:2]) <= GOAL_TOLERANCE_M and
                    abs(angle_difference(x[2], GOAL[2])) <= GOAL_TOLERANCE_RAD)
@@ -123,19 +127,27 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
             'cpu_max_ms': round(float(np.max(1e3 * np.asarray(cpu_times))), 4),
             'steps': len(times), 'fallbacks': int(fallbacks),
             'mean_iterations': round(float(np.mean(iterations)), 3),
+            'max_iterations': int(np.max(iterations)),
+            'extra_iterations': int(np.sum(np.maximum(np.asarray(iterations)
+                                                      - settings.max_iterations, 0)))
+            if solver != 'ipopt' else 0,
+            'slack_now_steps': int(slack_now),
             'time_to_goal_s': time_to_goal}
 
 
 def format_table(rows):
     head = ('solver', 'N', 'M', 'mean_ms', 'p50_ms', 'p95_ms', 'max_ms', 'misses', 'clear_m',
-            'reached', 'cpu_p50', 'cpu_p95', 'cpu_max', 'steps', 'fallb', 'iters')
-    lines = ['%-8s %3s %2s %8s %8s %8s %8s %6s %8s %7s %8s %8s %8s %5s %5s %6s' % head]
+            'reached', 'cpu_p50', 'cpu_p95', 'cpu_max', 'steps', 'fallb', 'iters', 'maxit',
+            'extra', 'slk0')
+    lines = ['%-8s %3s %2s %8s %8s %8s %8s %6s %8s %7s %8s %8s %8s %5s %5s %6s %5s %5s %4s' % head]
     for r in rows:
-        lines.append('%-8s %3d %2d %8.3f %8.3f %8.3f %8.3f %6d %8.4f %7s %8.3f %8.3f %8.3f %5d %5d %6.2f'
+        lines.append('%-8s %3d %2d %8.3f %8.3f %8.3f %8.3f %6d %8.4f %7s %8.3f %8.3f %8.3f %5d %5d '
+                     '%6.2f %5d %5d %4d'
                      % (r['solver'], r['N'], r['M'], r['mean_ms'], r['p50_ms'], r['p95_ms'],
                         r['max_ms'], r['deadline_misses'], r['min_clearance_m'],
                         'yes' if r['reached'] else 'no', r['cpu_p50_ms'], r['cpu_p95_ms'],
-                        r['cpu_max_ms'], r['steps'], r['fallbacks'], r['mean_iterations']))
+                        r['cpu_max_ms'], r['steps'], r['fallbacks'], r['mean_iterations'],
+                        r['max_iterations'], r['extra_iterations'], r['slack_now_steps']))
     return '\n'.join(lines)
 
 
