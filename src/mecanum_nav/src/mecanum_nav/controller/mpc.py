@@ -403,7 +403,7 @@ def side_rule_guess(state, x_ref, slot_rows, U_guess, settings):
     the obstacle within SIDE_RULE_OFFSET of its centre, the linearised barrier has no lateral
     gradient and the SCP can only brake; then every step of the guess gets a sideways velocity
     to the side the robot already passes on, or to its right when it is dead centre. Only the
-    nearest such obstacle counts. Returns U_guess itself when nothing is symmetric."""
+    nearest such obstacle counts; none whose safety circle holds the end of the reference. Returns U_guess itself when nothing is symmetric."""
     s = settings
     N, Ts = s.N, s.Ts
     enabled = slot_rows[:, 5] > 0.5
@@ -421,8 +421,10 @@ def side_rule_guess(state, x_ref, slot_rows, U_guess, settings):
         length = float(np.hypot(motion[0], motion[1]))
         distance = float(np.hypot(relative[0, 0], relative[0, 1]))
         radius = s.robot_radius + s.d_safe + row[4]
-        if length < 1e-6 or distance > radius + reach:
-            continue
+        goal_offset = x_ref[-1, :2] - obstacle_path[-1]
+        if length < 1e-6 or distance > radius + reach or \
+                np.hypot(goal_offset[0], goal_offset[1]) <= radius:
+            continue  # far away, or the reference ends inside its circle: nothing to pass
         direction = motion / length
         if np.dot(relative[0], direction) >= 0.0:
             continue  # moving away from it
