@@ -2,10 +2,11 @@
 
 Paper eq. 5-9 plus the D-CBF constraint of eq. 15 for every obstacle slot and every step of the CBF
 horizon, with moving obstacles predicted at constant velocity. One MpcController owns one solver
-back-end built once (see solvers_qp.py and solvers_nlp.py); each step() fills the parameter vector,
+back-end built once (controller/qp.py, controller/nlp.py); each step() fills the parameter vector,
 warm-starts from the shifted previous plan, solves, checks the returned plan against the nonlinear
 barrier and returns a StepResult. On solver failure it falls back to the shifted previous plan
-while that still satisfies the barrier, else to a stop that respects it.
+while that still satisfies the barrier, else to the best input of a small exhaustive search
+(fallback_search: stop, escape, or 'unsafe' when no candidate satisfies the barrier).
 
 Variants (ControllerSettings.controller): 'mpc-dcbf' (the paper), 'mpc-dc' (distance constraint
 h(x_k) >= 0 on the horizon, i.e. gamma = 1) and 'mpc' (no safety constraint, Table III baseline).
@@ -19,11 +20,11 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from mecanum_nav.barrier import barrier, barrier_along
+from mecanum_nav.barrier import barrier, barrier_along, predicted_safety_radii
 from mecanum_nav.model import rollout, unwrap_relative, wrap_angle
 from mecanum_nav.controller.backend import (OBSTACLE_FIELDS, make_backend, numeric_cost,
                                             pack_parameters, relaxation_penalty, slot_residuals)
-from mecanum_nav.controller.settings import STRUCTURAL_FIELDS, ControllerSettings
+from mecanum_nav.controller.settings import QP_SOLVERS, STRUCTURAL_FIELDS, ControllerSettings
 from mecanum_nav.obstacles import ObstacleState  # noqa: F401  (the type step() takes)
 
 LOG = logging.getLogger('rosout')
@@ -59,13 +60,16 @@ class StepResult:
     cpu_time: float = 0.0
     """CPU time of this process during step() [s] (robust to other load on the machine)."""
     fallback: Optional[str] = None
-    """None, 'shifted-plan' or 'stop'."""
+    """None, 'shifted-plan', or the fallback search's outcome: 'stop' (standing still satisfies the
+    barrier), 'escape' (another candidate input does) or 'unsafe' (none does; the least-violating
+    one is applied)."""
     safety: str = 'none'
     """Which safety mechanism acted on the applied step (ControllerStatus.safety): 'none',
     'slack-later', 'slack-now', 'fallback-plan', 'fallback-stop' or 'unsafe'."""
     solver: str = ''
     iterations: int = 0
-    """Solver iterations (QP solves for the SCP back-ends, IPOPT iterations for ipopt)."""
+    """Solver iterations (QP solves for the SCP back-ends, including the re-centred ones a slack
+    on the applied step triggers; IPOPT iterations for ipopt)."""
     solver_time: float = 0.0
     """Time spent inside the CasADi calls [s]."""
     decay: Optional[np.ndarray] = None
@@ -85,6 +89,8 @@ class MpcController(object):
         self._settings = dataclasses.replace(settings).validate()
         self._backend = make_backend(self._settings, self._settings.max_obstacles)
         self._obstacles_warned = False
+        # The SCP back-ends linearise: a symmetric encounter gives them no lateral gradient.
+        self._side_rule_applies = self._settings.solver in QP_SOLVERS
         self._template_settings = None
         self.reset()
 
@@ -109,6 +115,7 @@ class MpcController(object):
             same_shape = (new.N, new.horizon_cbf, new.max_obstacles) == (
                 self._settings.N, self._settings.horizon_cbf, self._settings.max_obstacles)
             self._settings, self._backend = new, backend
+            self._side_rule_applies = new.solver in QP_SOLVERS
             if same_shape:
                 self._prev_decay = None  # the previous plan still warm-starts the new back-end
             else:
@@ -156,8 +163,8 @@ class MpcController(object):
         # Something is wrong with an obstacle: find it and name it.
         rows = np.zeros((len(obstacles), OBSTACLE_FIELDS))
         for i, ob in enumerate(obstacles):
-            for name in ('x', 'y', 'vx', 'vy', 'radius'):
-                value = getattr(ob, name, None)
+            for name in ('x', 'y', 'vx', 'vy', 'radius', 'velocity_std'):
+                value = getattr(ob, name, 0.0 if name == 'velocity_std' else None)
                 if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
                                                                       np.floating)) \
                         or not math.isfinite(value):
@@ -165,15 +172,21 @@ class MpcController(object):
                         i, name, value))
             if ob.radius < 0:
                 raise ValueError('obstacles[%d].radius must be >= 0, got %r' % (i, ob.radius))
-            rows[i] = (ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0)
+            velocity_std = getattr(ob, 'velocity_std', 0.0)
+            if velocity_std < 0:
+                raise ValueError('obstacles[%d].velocity_std must be >= 0, got %r'
+                                 % (i, velocity_std))
+            rows[i] = (ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0, velocity_std)
         return state, x_ref, rows
 
     @staticmethod
     def _obstacle_rows(obstacles):
-        """Rows (x, y, vx, vy, radius, 1) of valid obstacles in one pass, or None if any field is
-        not a finite number (bools included) or a radius is negative (then _check_inputs names it)."""
+        """Rows (x, y, vx, vy, radius, 1, velocity_std) of valid obstacles in one pass, or None if
+        any field is not a finite number (bools included) or a radius or velocity_std is negative
+        (then _check_inputs names it)."""
         try:
-            values = [(ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0) for ob in obstacles]
+            values = [(ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0, getattr(ob, 'velocity_std', 0.0))
+                      for ob in obstacles]
         except AttributeError:
             return None
         if bool in {type(v) for row in values for v in row}:
@@ -182,7 +195,7 @@ class MpcController(object):
             rows = np.array(values, dtype=float).reshape(len(values), OBSTACLE_FIELDS)
         except (TypeError, ValueError):
             return None
-        if not np.all(np.isfinite(rows)) or np.any(rows[:, 4] < 0):
+        if not np.all(np.isfinite(rows)) or np.any(rows[:, 4] < 0) or np.any(rows[:, 6] < 0):
             return None
         return rows
 
@@ -236,6 +249,8 @@ class MpcController(object):
             U_guess = np.concatenate([self._prev_U[1:], self._prev_U[-1:]])
         else:
             U_guess = self._cold_guess(state, x_ref)
+        if self._side_rule_applies:
+            U_guess = side_rule_guess(state, x_ref, slot_rows, U_guess, s)
         if self._prev_decay is not None:
             w_guess = self._prev_decay
         else:
@@ -250,7 +265,8 @@ class MpcController(object):
                 X, r_slots, h_slots = sol.X, sol.residual, sol.barrier
             else:
                 X = rollout(state, U, s.Ts)
-                r_slots = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K, decay)
+                r_slots = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K, decay,
+                                         max_inflation=s.max_velocity_inflation)
             status = sol.status
             self._prev_U, self._prev_decay = U.copy(), (None if decay is None else decay.copy())
             self._fallback_shifts = 0
@@ -269,7 +285,9 @@ class MpcController(object):
         elif h_slots is not None and np.all(slotted):
             h = h_slots[:, slot_of]
         elif n_obs:
-            h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], inflation + rows[:, 4], s.Ts)
+            radii = predicted_safety_radii(inflation + rows[:, 4], rows[:, 6], s.Ts, N + 1,
+                                           s.max_velocity_inflation)
+            h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], radii, s.Ts)
         else:
             h = np.zeros((N + 1, 0))
         if in_order and n_obs and s.controller != 'mpc' and np.all(np.isfinite(r_slots[:, :n_obs])):
@@ -302,7 +320,9 @@ class MpcController(object):
             for i in range(n_obs):
                 if slot_of[i] >= 0:
                     decay_out[:, i] = decay[:, slot_of[i]]
-        if fallback is not None:
+        if fallback == 'unsafe':
+            safety = 'unsafe'
+        elif fallback is not None:
             safety = 'fallback-plan' if fallback == 'shifted-plan' else 'fallback-stop'
         elif residual.size and np.any(-residual[0] > s.cbf_tolerance):
             safety = 'slack-now'
@@ -333,16 +353,17 @@ class MpcController(object):
             c, sn = math.cos(x[2]), math.sin(x[2])
             vx, vy = gain * err[0], gain * err[1]
             u = np.array([c * vx + sn * vy, -sn * vx + c * vy, gain * err[2]])
-            u[:2] = np.clip(u[:2], -s.v_max, s.v_max)
-            u[2] = np.clip(u[2], -s.omega_max, s.omega_max)
+            bounds = s.input_bounds
+            u = np.clip(u, [-b for b in bounds], bounds)
+            if s.uses_wheel_polytope:
+                u = s.fit_input(u)
             U[k] = u
             x = x + s.Ts * np.array([c * u[0] - sn * u[1], sn * u[0] + c * u[1], u[2]])
         return U
 
     def _fallback(self, state, slot_rows, gamma_eff):
         """Shifted previous plan while it satisfies the nonlinear D-CBF and the arena from the
-        current state; else a stop, or, where standing still would violate the barrier (an obstacle
-        closing in, or already inside the safety circle), the one-step input that best restores it."""
+        current state; else the input fallback_search picks, held for its short horizon."""
         s = self._settings
         N, K = s.N, s.horizon_cbf
         inflation = s.robot_radius + s.d_safe
@@ -350,40 +371,148 @@ class MpcController(object):
         if self._prev_U is not None and self._fallback_shifts < N - 1:
             U = np.vstack([self._prev_U[1:], np.zeros((1, 3))])
             X = rollout(state, U, s.Ts)
-            r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K)
-            xmin, xmax, ymin, ymax = s.arena
-            in_arena = np.all((X[1:, 0] >= xmin - 1e-9) & (X[1:, 0] <= xmax + 1e-9) &
-                              (X[1:, 1] >= ymin - 1e-9) & (X[1:, 1] <= ymax + 1e-9))
-            if np.all(r >= -tol) and in_arena:
+            r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K,
+                               max_inflation=s.max_velocity_inflation)
+            if np.all(r >= -tol) and arena_violation(X[1:], s.arena) == 0.0:
                 self._prev_U = U
                 self._fallback_shifts += 1
                 return U, X, r, 'shifted-plan'
         self._prev_U, self._prev_decay, self._fallback_shifts = None, None, 0
         self._backend.reset()
-        candidates = [np.zeros(3)]
-        enabled = slot_rows[:, 5] > 0.5
-        for row in slot_rows[enabled]:
-            away = state[:2] - row[:2]
-            norm = np.linalg.norm(away)
-            if norm > 1e-9:
-                world = away / norm * s.v_max
-                c, sn = math.cos(state[2]), math.sin(state[2])
-                candidates.append(np.array([c * world[0] + sn * world[1],
-                                            -sn * world[0] + c * world[1], 0.0]))
-        best_U, best_X, best_r, best_score = None, None, None, -math.inf
-        for u in candidates:
-            U = np.zeros((N, 3))
-            U[0] = np.clip(u, -s.v_max, s.v_max)
-            X = rollout(state, U, s.Ts)
-            r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K)
-            score = float(np.min(r[0])) if r.size else math.inf
-            if score >= -tol:
-                return U, X, r, 'stop'  # the zero input comes first: stop whenever it is safe
-            if score > best_score:
-                best_U, best_X, best_r, best_score = U, X, r, score
-        return best_U, best_X, best_r, 'stop'
+        u, kind, _ = fallback_search(state, slot_rows, s, gamma_eff)
+        U = np.zeros((N, 3))
+        U[:FALLBACK_HORIZON] = u
+        X = rollout(state, U, s.Ts)
+        r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K,
+                           max_inflation=s.max_velocity_inflation)
+        return U, X, r, kind
 
 
+SIDE_RULE_OFFSET = 0.02
+"""An encounter counts as symmetric when the line of the robot's motion relative to an obstacle it
+approaches passes within this of the obstacle's centre [m]."""
+SIDE_RULE_SPEED_FRACTION = 0.5
+"""Sideways velocity added to the linearisation point of a symmetric encounter, as a fraction of
+the linear input bound [-]."""
+
+
+def side_rule_guess(state, x_ref, slot_rows, U_guess, settings):
+    """The linearisation point with symmetric encounters broken deterministically ("pass on the
+    right", like road traffic). When the robot's planned motion relative to an enabled obstacle
+    (or, with a plan standing still relative to it, the way to the end of the reference) heads at
+    the obstacle within SIDE_RULE_OFFSET of its centre, the linearised barrier has no lateral
+    gradient and the SCP can only brake; then every step of the guess gets a sideways velocity
+    to the side the robot already passes on, or to its right when it is dead centre. Only the
+    nearest such obstacle counts; none whose safety circle holds the end of the reference. Returns U_guess itself when nothing is symmetric."""
+    s = settings
+    N, Ts = s.N, s.Ts
+    enabled = slot_rows[:, 5] > 0.5
+    if not np.any(enabled):
+        return U_guess
+    X = rollout(state, U_guess, Ts)
+    reach = 2.0 * max(s.input_bounds[0], s.input_bounds[1]) * N * Ts
+    best = None
+    for row in slot_rows[enabled]:
+        obstacle_path = row[None, 0:2] + np.arange(N + 1)[:, None] * Ts * row[None, 2:4]
+        relative = X[:, :2] - obstacle_path
+        motion = relative[-1] - relative[0]
+        if np.hypot(motion[0], motion[1]) < 1e-3:
+            motion = (x_ref[-1, :2] - state[:2]) - (obstacle_path[-1] - obstacle_path[0])
+        length = float(np.hypot(motion[0], motion[1]))
+        distance = float(np.hypot(relative[0, 0], relative[0, 1]))
+        radius = s.robot_radius + s.d_safe + row[4]
+        goal_offset = x_ref[-1, :2] - obstacle_path[-1]
+        if length < 1e-6 or distance > radius + reach or \
+                np.hypot(goal_offset[0], goal_offset[1]) <= radius:
+            continue  # far away, or the reference ends inside its circle: nothing to pass
+        direction = motion / length
+        if np.dot(relative[0], direction) >= 0.0:
+            continue  # moving away from it
+        # Signed offset of the obstacle's centre from the line of relative motion (> 0: left).
+        offset = direction[0] * (-relative[0, 1]) - direction[1] * (-relative[0, 0])
+        if abs(offset) >= SIDE_RULE_OFFSET:
+            continue
+        if best is None or distance < best[0]:
+            best = (distance, direction, offset)
+    if best is None:
+        return U_guess
+    _, direction, offset = best
+    side = 1.0 if offset >= -1e-9 else -1.0   # obstacle on the left (or dead centre): go right
+    sideways = side * np.array([direction[1], -direction[0]]) * (
+        SIDE_RULE_SPEED_FRACTION * min(s.input_bounds[0], s.input_bounds[1]))
+    theta = X[:-1, 2]
+    c, sn = np.cos(theta), np.sin(theta)
+    U = np.array(U_guess, dtype=float, copy=True)
+    U[:, 0] += c * sideways[0] + sn * sideways[1]
+    U[:, 1] += -sn * sideways[0] + c * sideways[1]
+    bounds = np.asarray(s.input_bounds)
+    U = np.clip(U, -bounds, bounds)
+    if s.uses_wheel_polytope:
+        U = np.array([s.fit_input(u) for u in U])
+    return U
+
+
+FALLBACK_HORIZON = 5
+"""Steps each fallback candidate is held and checked [steps]."""
+
+
+def arena_violation(X, arena):
+    """How far the worst state of X lies outside the arena (x_min, x_max, y_min, y_max) [m]."""
+    x_min, x_max, y_min, y_max = arena
+    X = np.asarray(X, dtype=float)
+    outside = np.concatenate([x_min - X[:, 0], X[:, 0] - x_max, y_min - X[:, 1], X[:, 1] - y_max])
+    return float(max(np.max(outside, initial=0.0) - 1e-9, 0.0))
+
+
+def fallback_candidates(state, slot_rows, settings):
+    """The fixed candidate set (body frame, each scaled into the input set): zero; the eight body
+    and diagonal directions at full and half speed; per enabled obstacle straight away from it
+    and along its tangent both ways, at full speed."""
+    speed = min(settings.input_bounds[0], settings.input_bounds[1])
+    candidates = [np.zeros(3)]
+    for angle in np.arange(8) * (math.pi / 4):
+        for fraction in (1.0, 0.5):
+            candidates.append(np.array([math.cos(angle), math.sin(angle), 0.0]) * speed * fraction)
+    c, sn = math.cos(state[2]), math.sin(state[2])
+    for row in slot_rows[slot_rows[:, 5] > 0.5]:
+        away = state[:2] - row[:2]
+        norm = float(np.hypot(away[0], away[1]))
+        if norm <= 1e-9:
+            continue
+        away = away / norm
+        for world in (away, np.array([-away[1], away[0]]), np.array([away[1], -away[0]])):
+            # World direction to body frame (R(theta)^T).
+            candidates.append(np.array([c * world[0] + sn * world[1],
+                                        -sn * world[0] + c * world[1], 0.0]) * speed)
+    return [settings.fit_input(np.clip(u, [-b for b in settings.input_bounds],
+                                       settings.input_bounds)) for u in candidates]
+
+
+def fallback_search(state, slot_rows, settings, gamma_eff):
+    """The best input of fallback_candidates, each held for FALLBACK_HORIZON steps and checked
+    against every enabled obstacle's exact D-CBF condition (grown radii) and the arena. Best =
+    least violation (D-CBF [m^2] plus arena [m]), then smallest speed (zero first whenever it is
+    safe). Returns (u, kind, violation): kind 'stop' (zero input satisfies everything), 'escape'
+    (another candidate does) or 'unsafe' (none does: the least-violating one)."""
+    s = settings
+    state = np.asarray(state, dtype=float)
+    inflation = s.robot_radius + s.d_safe
+    best_key, best_u = None, None
+    for u in fallback_candidates(state, slot_rows, s):
+        X = rollout(state, np.tile(u, (FALLBACK_HORIZON, 1)), s.Ts)
+        r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, FALLBACK_HORIZON,
+                           max_inflation=s.max_velocity_inflation)
+        dcbf = float(np.max(np.where(np.isfinite(r), -r, 0.0), initial=0.0))
+        violation = (dcbf if dcbf > s.cbf_tolerance else 0.0) + arena_violation(X[1:], s.arena)
+        key = (violation, float(np.linalg.norm(u)))
+        if best_key is None or key < best_key:
+            best_key, best_u = key, u
+    violation = best_key[0]
+    if violation > 0.0:
+        kind = 'unsafe'
+    else:
+        kind = 'stop' if not np.any(best_u) else 'escape'
+    return best_u.copy(), kind, violation
 
 
 def _wrap_scalar(angle):
@@ -392,4 +521,6 @@ def _wrap_scalar(angle):
     return wrapped + 2.0 * math.pi if wrapped <= -math.pi else wrapped
 
 
-__all__ = ['StepResult', 'MpcController']
+__all__ = ['StepResult', 'MpcController', 'fallback_search', 'fallback_candidates',
+           'arena_violation', 'side_rule_guess', 'FALLBACK_HORIZON', 'SIDE_RULE_OFFSET',
+           'SIDE_RULE_SPEED_FRACTION']
