@@ -8,6 +8,7 @@ use_device_timestamps: true      # de-jitter receipt stamps with the device cloc
 clock_sync_window_s: 5.0         # s, window of receipt - device time
 clock_sync_max_delay_s: 0.15     # s, 3 samples in a row this much later than usual: device clock restarted
 clock_sync_quantile: 0.2         # low quantile of receipt - device time taken as offset (0 = minimum)
+clock_jump_confirmations: 3      # consecutive samples of one new consistent device clock that re-synchronise the address
 heading_source: motion           # motion | pair_angle | imu_fusion
 pair_angle_offset_deg: 0.0       # hedge_pos_ang.angle (deg) reported when base_link yaw is 0
 imu_yaw_offset_rad: 0.0          # added to the hedge_imu_fusion yaw
@@ -19,12 +20,13 @@ heading_reset_confirmations: 2   # consecutive fixes that must show that disagre
 heading_reset_std_rad: 0.15      # rad, heading uncertainty after a reset
 motion_window_s: 4.0             # s, window of fixes compared with dead-reckoned odometry
 motion_min_distance_m: 0.3       # m, driven chord needed for a motion heading
+motion_max_odometry_age_s: 0.5   # s, a fix enters the motion heading only with a twist this recent (odometry confirms the motion)
 position_std_m: 0.02             # fix noise per axis, m
 heading_std_rad: 0.05            # paired-angle / IMU heading noise, rad
 accel_std_m_s2: 0.5              # EKF white linear acceleration noise, m/s^2
 angular_accel_std_rad_s2: 1.5    # EKF white angular acceleration noise, rad/s^2
 pose_process_std: [0.005, 0.005, 0.005]  # extra pose random walk (x m, y m, yaw rad per sqrt(s))
-gate_chi2: 13.8                  # Mahalanobis^2 gate of a fix (chi-square 2 dof, 99.9 %)
+gate_chi2: 13.8155               # Mahalanobis^2 gate of a fix (chi-square 2 dof, 99.9 %)
 history_s: 1.0                   # replay buffer for latency compensation, s (> latency_s)
 reinit_after_rejections: 5       # consistent gated-out fixes that re-initialise the estimate
 reinit_consistency_m: 0.15       # how close successive rejected fixes must be (plus max_speed_m_s * dt)
@@ -45,7 +47,7 @@ warn_throttle_s: 5.0             # at most one warning per rejection reason per 
 track_other_hedgehogs: true      # constant-velocity tracks for every other address
 track_accel_std_m_s2: 0.1        # CV white acceleration noise, m/s^2
 track_position_std_m: 0.02       # m
-track_gate_chi2: 13.8
+track_gate_chi2: 13.8155          # Mahalanobis^2 gate of a track fix (chi-square 2 dof, 99.9 %)
 track_reinit_after_rejections: 4
 track_max_speed_m_s: 1.5         # m/s
 track_timeout_s: 2.0             # silent track dropped after this, s

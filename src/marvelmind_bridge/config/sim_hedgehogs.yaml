@@ -13,6 +13,8 @@ outlier_min_m: 0.3
 outlier_max_m: 1.0
 seed: 0                          # random generator seed (runs are reproducible)
 device_clock_start_ms: 5000      # device clock at the first slot (ms since wake-up, not ROS time)
+reboot_at_s: 0.0                 # s after the first slot: the robot hedgehogs' device clock restarts (reboot); 0 = never
+reboot_clock_start_ms: 300       # device clock right after that reboot, ms
 hedgehog_height_m: 0.25          # z reported, m
 pair_angle_enabled: false        # fill hedge_pos_ang.angle (deg) with the robot heading
 pair_angle_offset_deg: 0.0       # angle reported when the robot's yaw is 0, deg

@@ -64,7 +64,8 @@ class HedgeSerialOnPty(unittest.TestCase):
     @classmethod
     def _store_diagnostics(cls, msg):
         for status in msg.status:
-            if status.name.startswith('hedge_serial'):
+            # diagnostic_updater names it '<node name without the leading slash>: serial port'.
+            if status.name.endswith('hedge_serial: serial port'):
                 with cls.lock:
                     cls.diagnostics.append(status)
 

@@ -26,9 +26,11 @@ class MotionHeadingSettings:
     points_per_end: int = 3        # fixes averaged at each end of the chord
     length_tolerance_m: float = 0.1
     length_tolerance_ratio: float = 0.2
+    max_odometry_age_s: float = 0.5   # a fix counts only when a twist this recent confirms motion
 
     def validate(self) -> None:
-        for name in ('window_s', 'min_distance_m', 'length_tolerance_m', 'length_tolerance_ratio'):
+        for name in ('window_s', 'min_distance_m', 'length_tolerance_m', 'length_tolerance_ratio',
+                     'max_odometry_age_s'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError('%s must be a finite number > 0, got %r' % (name, value))

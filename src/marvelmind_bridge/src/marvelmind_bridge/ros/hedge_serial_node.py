@@ -12,90 +12,22 @@ import time
 
 import rospy
 import serial
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from marvelmind_nav.msg import (beacon_distance, beacon_pos_a, hedge_imu_fusion, hedge_imu_raw,
                                 hedge_pos, hedge_pos_a, hedge_pos_ang, hedge_quality,
                                 hedge_telemetry, marvelmind_waypoint)
 
-from marvelmind_bridge.driver import protocol
+from mecanum_common.ros.node import guarded_timer, make_updater, read_settings
 
-ACCEPTED_BAUD_RATES = (4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000,
-                       921600, 1000000, 1152000, 1500000, 2000000)
+from marvelmind_bridge.driver import protocol
+from marvelmind_bridge.settings import HedgeSerialSettings
+
 READ_TIMEOUT_S = 0.05
 PUBLISHER_QUEUE_SIZE = 100
 WARN_THROTTLE_S = 10.0
-
-
-class HedgeSerialSettings:
-    """Validated node parameters (see README: hedge_serial)."""
-
-    def __init__(self, port, baud, publish_latency, reconnect_interval_s, diagnostics_period_s,
-                 stale_timeout_s, ack_waypoints):
-        self.port = port
-        self.baud = baud
-        self.publish_latency = publish_latency
-        self.reconnect_interval_s = reconnect_interval_s
-        self.diagnostics_period_s = diagnostics_period_s
-        self.stale_timeout_s = stale_timeout_s
-        self.ack_waypoints = ack_waypoints
-
-
-PARAMETER_DEFAULTS = {
-    'port': '/dev/ttyACM0',
-    'baud': 500000,
-    'publish_latency': False,
-    'reconnect_interval_s': 1.0,
-    'diagnostics_period_s': 1.0,
-    'stale_timeout_s': 2.0,
-    'ack_waypoints': True,
-}
-
-
-def _param_error(name, value, accepted):
-    return ValueError('parameter ~%s = %r is invalid; accepted: %s' % (name, value, accepted))
-
-
-def validate_settings(params: dict) -> HedgeSerialSettings:
-    """Settings from the private parameters given (defaults for the rest); ValueError if bad."""
-    unknown = sorted(set(params) - set(PARAMETER_DEFAULTS))
-    if unknown:
-        raise _param_error(unknown[0], params[unknown[0]],
-                           'only the parameters %s' % ', '.join(sorted(PARAMETER_DEFAULTS)))
-    values = dict(PARAMETER_DEFAULTS, **params)
-
-    def number(name, low, high):
-        value = values[name]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                or not low <= value <= high:
-            raise _param_error(name, value, 'a number in [%g, %g]' % (low, high))
-        return float(value)
-
-    def boolean(name):
-        if not isinstance(values[name], bool):
-            raise _param_error(name, values[name], 'true or false')
-        return values[name]
-
-    port = values['port']
-    if not isinstance(port, str) or not port:
-        raise _param_error('port', port, 'a non-empty device path, e.g. /dev/ttyACM0')
-    baud = values['baud']
-    if isinstance(baud, bool) or baud not in ACCEPTED_BAUD_RATES:
-        raise _param_error('baud', baud, 'one of %s' % (ACCEPTED_BAUD_RATES,))
-    return HedgeSerialSettings(
-        port=port, baud=int(baud),
-        publish_latency=boolean('publish_latency'),
-        reconnect_interval_s=number('reconnect_interval_s', 0.05, 60.0),
-        diagnostics_period_s=number('diagnostics_period_s', 0.1, 60.0),
-        stale_timeout_s=number('stale_timeout_s', 0.1, 600.0),
-        ack_waypoints=boolean('ack_waypoints'))
-
-
-def read_settings() -> HedgeSerialSettings:
-    # All private parameters, so a misspelt name (e.g. ~baudrate) stops the node instead of
-    # silently leaving the default in place.
-    return validate_settings(dict(rospy.get_param('~', {})))
+DIAGNOSTIC_NAME = 'serial port'
 
 
 class HedgeSerialDriver:
@@ -125,7 +57,8 @@ class HedgeSerialDriver:
         self.pub_waypoint = advertise('marvelmind_waypoint', marvelmind_waypoint)
         self.pub_latency = (advertise('hedge_latency', Float64MultiArray)
                             if settings.publish_latency else None)
-        self.pub_diagnostics = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=10)
+        self.updater = make_updater(settings.port, settings.diagnostics_period_s)
+        self.updater.add(DIAGNOSTIC_NAME, self._diagnose)
         self._handlers = {
             protocol.HedgePosition: self._on_position,
             protocol.StationaryBeacons: self._on_beacons,
@@ -255,6 +188,9 @@ class HedgeSerialDriver:
     # --- diagnostics -----------------------------------------------------------------------
 
     def publish_diagnostics(self, _event=None):
+        self.updater.force_update()
+
+    def _diagnose(self, status):
         c = self.parser.counters
         errors = c.crc_errors + c.length_errors + c.decode_errors
         if errors > self._last_reported_errors:
@@ -265,45 +201,36 @@ class HedgeSerialDriver:
             self._last_reported_errors = errors
         age_s = (None if self.last_frame_wall_s is None
                  else time.monotonic() - self.last_frame_wall_s)
-        status = DiagnosticStatus(name='hedge_serial: %s' % rospy.get_name(),
-                                  hardware_id=self.settings.port)
         if self.port is None:
-            status.level, status.message = DiagnosticStatus.ERROR, 'port not open, reconnecting'
+            status.summary(DiagnosticStatus.ERROR, 'port not open, reconnecting')
         elif age_s is None or age_s > self.settings.stale_timeout_s:
-            status.level = DiagnosticStatus.WARN
-            status.message = 'port open, no valid frame for %.1f s' % self.settings.stale_timeout_s
+            status.summary(DiagnosticStatus.WARN, 'port open, no valid frame for %.1f s'
+                           % self.settings.stale_timeout_s)
         else:
-            status.level, status.message = DiagnosticStatus.OK, 'streaming'
-        values = [
-            ('port', self.settings.port),
-            ('port_open', str(self.port is not None)),
-            ('frames_ok', c.frames_ok),
-            ('crc_errors', c.crc_errors),
-            ('length_errors', c.length_errors),
-            ('decode_errors', c.decode_errors),
-            ('unknown_packets', c.unknown_packets),
-            ('resyncs', c.resyncs),
-            ('bytes_discarded', c.bytes_discarded),
-            ('reconnects', max(0, self.opens - 1)),
-            ('disconnects', self.disconnects),
-            ('positions_published', self.positions_published),
-            ('last_frame_age_s', 'never' if age_s is None else '%.3f' % age_s),
-        ]
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = rospy.Time.now()
-        self.pub_diagnostics.publish(array)
+            status.summary(DiagnosticStatus.OK, 'streaming')
+        for key, value in (
+                ('port', self.settings.port),
+                ('port_open', str(self.port is not None)),
+                ('frames_ok', c.frames_ok),
+                ('crc_errors', c.crc_errors),
+                ('length_errors', c.length_errors),
+                ('decode_errors', c.decode_errors),
+                ('unknown_packets', c.unknown_packets),
+                ('resyncs', c.resyncs),
+                ('bytes_discarded', c.bytes_discarded),
+                ('reconnects', max(0, self.opens - 1)),
+                ('disconnects', self.disconnects),
+                ('positions_published', self.positions_published),
+                ('last_frame_age_s', 'never' if age_s is None else '%.3f' % age_s)):
+            status.add(key, value)
+        return status
 
 
 def main():
     rospy.init_node('hedge_serial')
-    try:
-        settings = read_settings()
-    except ValueError as exc:
-        rospy.logfatal('hedge_serial: %s', exc)
-        raise SystemExit(2)
+    settings = read_settings(HedgeSerialSettings)
     if not os.path.exists(settings.port):
         rospy.logwarn('hedge_serial: %s does not exist yet; waiting for it', settings.port)
     driver = HedgeSerialDriver(settings)
-    rospy.Timer(rospy.Duration(settings.diagnostics_period_s), driver.publish_diagnostics)
+    guarded_timer(settings.diagnostics_period_s, driver.publish_diagnostics, 'hedge_serial')
     driver.spin()

@@ -13,37 +13,38 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 
 import math
-import sys
 
 import rospy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 
 from marvelmind_nav.msg import hedge_pos, hedge_pos_a, hedge_pos_ang
 
-from marvelmind_bridge.ros import bridge_params as P
-from marvelmind_bridge.sim.hedge_sim import HedgehogSimulator, SimConfig
+from mecanum_common.conversions import quaternion_to_yaw
+from mecanum_common.ros.node import guarded_timer, make_updater, read_settings
+
+from marvelmind_bridge.settings import SimHedgehogsSettings
+from marvelmind_bridge.sim.hedge_sim import HedgehogSimulator
 
 OBSTACLE_FRAME_PREFIX = 'obstacle_'
-
-
-def yaw_from_quaternion(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+DIAGNOSTIC_NAME = 'simulated Marvelmind'
 
 
 class SimHedgehogsNode:
-    def __init__(self, config: SimConfig, tick_rate_hz: float, ground_truth_topic: str,
-                 obstacle_topic: str):
-        self.sim = HedgehogSimulator(config)
+    def __init__(self, settings: SimHedgehogsSettings):
+        self.sim = HedgehogSimulator(settings.sim_config())
         self.bad_obstacle_messages = 0
         self.pub_ang = rospy.Publisher('hedge_pos_ang', hedge_pos_ang, queue_size=100)
         self.pub_a = rospy.Publisher('hedge_pos_a', hedge_pos_a, queue_size=100)
         self.pub_pos = rospy.Publisher('hedge_pos', hedge_pos, queue_size=100)
-        self.pub_diag = rospy.Publisher('/diagnostics', DiagnosticArray, queue_size=5)
-        rospy.Subscriber(ground_truth_topic, Odometry, self._on_ground_truth, queue_size=20)
-        rospy.Subscriber(obstacle_topic, Odometry, self._on_obstacle, queue_size=50)
-        self._timer = rospy.Timer(rospy.Duration(1.0 / tick_rate_hz), self._on_tick)
-        self._diag_timer = rospy.Timer(rospy.Duration(1.0), self._on_diagnostics)
+        self.updater = make_updater('sim_hedgehogs')
+        self.updater.add(DIAGNOSTIC_NAME, self._diagnose)
+        rospy.Subscriber(settings.ground_truth_topic, Odometry, self._on_ground_truth,
+                         queue_size=20)
+        rospy.Subscriber(settings.obstacle_topic, Odometry, self._on_obstacle, queue_size=50)
+        self._timer = guarded_timer(1.0 / settings.tick_rate_hz, self._on_tick, 'sim_hedgehogs')
+        self._diag_timer = guarded_timer(1.0, lambda _e: self.updater.force_update(),
+                                         "sim_hedgehogs")
 
     def _on_ground_truth(self, msg: Odometry) -> None:
         p, q, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
@@ -51,7 +52,7 @@ class SimHedgehogsNode:
         if not all(math.isfinite(v) for v in values):
             rospy.logwarn_throttle(5.0, 'sim_hedgehogs: non-finite ground truth ignored')
             return
-        yaw = yaw_from_quaternion(q)
+        yaw = quaternion_to_yaw(q.x, q.y, q.z, q.w)
         c, s = math.cos(yaw), math.sin(yaw)
         # Ground-truth twist is in base_link (child frame); the simulator wants map velocities.
         vx = c * tw.linear.x - s * tw.linear.y
@@ -82,12 +83,6 @@ class SimHedgehogsNode:
         self.sim.update_obstacle(address, stamp, p.x, p.y, v.x, v.y)
 
     def _on_tick(self, _event) -> None:
-        try:
-            self._emit_due()
-        except Exception as exc:   # a rospy.Timer thread ends on an exception: keep ticking
-            rospy.logwarn_throttle(5.0, 'sim_hedgehogs: tick failed: %r' % (exc,))
-
-    def _emit_due(self) -> None:
         for s in self.sim.step(rospy.Time.now().to_sec()):
             self.pub_ang.publish(hedge_pos_ang(address=s.address, timestamp_ms=s.timestamp_ms,
                                                x_m=s.x_m, y_m=s.y_m, z_m=s.z_m, flags=s.flags,
@@ -97,62 +92,26 @@ class SimHedgehogsNode:
             self.pub_pos.publish(hedge_pos(timestamp_ms=s.timestamp_ms, x_m=s.x_m, y_m=s.y_m,
                                            z_m=s.z_m, flags=s.flags))
 
-    def _on_diagnostics(self, _event) -> None:
-        now = rospy.Time.now()
-        present = self.sim.present_addresses(now.to_sec())
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.OK if present else DiagnosticStatus.WARN,
-            name='sim_hedgehogs: simulated Marvelmind', hardware_id='sim_hedgehogs',
-            message=('%d hedgehogs' % len(present)) if present else 'no ground truth received')
-        values = dict(self.sim.counts)
-        values['present_addresses'] = ' '.join(str(a) for a in present)
-        values['bad_obstacle_messages'] = self.bad_obstacle_messages
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        self.pub_diag.publish(DiagnosticArray(header=rospy.Header(stamp=now), status=[status]))
-
-
-def read_config() -> SimConfig:
-    default_robot = [{'address': 5, 'offset_x_m': 0.0, 'offset_y_m': 0.0}]
-    config = SimConfig(
-        robot_hedgehogs=P.get_robot_hedgehogs('robot_hedgehogs', default_robot),
-        total_rate_hz=P.get_float('total_rate_hz', 16.0, 0.05, 200.0),
-        latency_s=P.get_float('latency_s', 0.05, 0.0, 5.0),
-        noise_enabled=P.get_bool('noise_enabled', True),
-        noise_std_m=P.get_float('noise_std_m', 0.02, 0.0, 1.0),
-        dropouts_enabled=P.get_bool('dropouts_enabled', True),
-        dropout_probability=P.get_float('dropout_probability', 0.02, 0.0, 1.0),
-        outliers_enabled=P.get_bool('outliers_enabled', True),
-        outlier_probability=P.get_float('outlier_probability', 0.005, 0.0, 1.0),
-        outlier_min_m=P.get_float('outlier_min_m', 0.3, 0.0, 100.0),
-        outlier_max_m=P.get_float('outlier_max_m', 1.0, 0.0, 100.0),
-        seed=P.get_int('seed', 0, 0, 2 ** 31 - 1),
-        device_clock_start_ms=P.get_int('device_clock_start_ms', 5000, 0, 2 ** 31 - 1),
-        hedgehog_height_m=P.get_float('hedgehog_height_m', 0.25, -10.0, 10.0),
-        pair_angle_enabled=P.get_bool('pair_angle_enabled', False),
-        pair_angle_offset_deg=P.get_float('pair_angle_offset_deg', 0.0, -360.0, 360.0),
-        mark_other_hedgehogs=P.get_bool('mark_other_hedgehogs', True),
-        ground_truth_timeout_s=P.get_float('ground_truth_timeout_s', 1.0, 0.0, 60.0,
-                                           low_open=True))
-    try:
-        config.validate()
-    except ValueError as exc:
-        raise P.ParameterError('parameter ~%s' % exc)
-    return config
+    def _diagnose(self, status):
+        present = self.sim.present_addresses(rospy.Time.now().to_sec())
+        if present:
+            status.summary(DiagnosticStatus.OK, '%d hedgehogs' % len(present))
+        else:
+            status.summary(DiagnosticStatus.WARN, 'no ground truth received')
+        for key, value in self.sim.counts.items():
+            status.add(key, value)
+        status.add('present_addresses', ' '.join(str(a) for a in present))
+        status.add('bad_obstacle_messages', self.bad_obstacle_messages)
+        return status
 
 
 def main():
     rospy.init_node('sim_hedgehogs')
-    try:
-        config = read_config()
-        tick_rate_hz = P.get_float('tick_rate_hz', 200.0, 1.0, 2000.0)
-        ground_truth_topic = P.get_str('ground_truth_topic', '/sim/ground_truth')
-        obstacle_topic = P.get_str('obstacle_topic', '/sim/obstacle_odometry')
-    except P.ParameterError as exc:
-        rospy.logfatal('sim_hedgehogs: %s' % exc)
-        sys.exit(2)
-    SimHedgehogsNode(config, tick_rate_hz, ground_truth_topic, obstacle_topic)
-    rospy.loginfo('sim_hedgehogs: robot hedgehogs %s, %.1f Hz total, noise %s, latency %.3f s'
-                  % ([h.address for h in config.robot_hedgehogs], config.total_rate_hz,
-                     ('%.3f m' % config.noise_std_m) if config.noise_enabled else 'off',
-                     config.latency_s))
+    settings = read_settings(SimHedgehogsSettings)
+    SimHedgehogsNode(settings)
+    rospy.loginfo('sim_hedgehogs: robot hedgehogs %s, %.1f Hz total, noise %s, latency %.3f s%s'
+                  % ([h['address'] for h in settings.robot_hedgehogs], settings.total_rate_hz,
+                     ('%.3f m' % settings.noise_std_m) if settings.noise_enabled else 'off',
+                     settings.latency_s, (', robot hedgehogs reboot at %.1f s'
+                                          % settings.reboot_at_s) if settings.reboot_at_s else ''))
     rospy.spin()

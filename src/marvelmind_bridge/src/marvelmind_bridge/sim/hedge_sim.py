@@ -38,6 +38,9 @@ class SimConfig:
     outlier_max_m: float = 1.0
     seed: int = 0
     device_clock_start_ms: int = 5000    # device clock reading at the first slot
+    reboot_at_s: float = 0.0             # robot hedgehogs reboot this long after the first slot
+                                         # (device clock restarts); 0 = never
+    reboot_clock_start_ms: int = 300     # device clock reading right after the reboot
     hedgehog_height_m: float = 0.25      # z reported for every hedgehog
     pair_angle_enabled: bool = False     # fill hedge_pos_ang.angle from the robot's heading
     pair_angle_offset_deg: float = 0.0   # angle reported when the robot's heading is 0
@@ -64,6 +67,9 @@ class SimConfig:
               and self.outlier_max_m >= self.outlier_min_m, '>= outlier_min_m')
         check('ground_truth_timeout_s', self.ground_truth_timeout_s > 0.0, '> 0 s')
         check('device_clock_start_ms', 0 <= self.device_clock_start_ms < 2 ** 62, '0 .. 2^62')
+        check('reboot_at_s', math.isfinite(self.reboot_at_s) and self.reboot_at_s >= 0.0,
+              '>= 0 s (0 = never)')
+        check('reboot_clock_start_ms', 0 <= self.reboot_clock_start_ms < 2 ** 62, '0 .. 2^62')
         addresses = [h.address for h in self.robot_hedgehogs]
         check('robot_hedgehogs', len(addresses) >= 1 and len(set(addresses)) == len(addresses)
               and all(1 <= a <= 255 for a in addresses),
@@ -109,7 +115,8 @@ class HedgehogSimulator:
         self._slot_index = 0
         self._pending: List[SimSample] = []
         self._last_reported: Dict[int, Tuple[float, float]] = {}
-        self.counts = {'samples': 0, 'dropouts': 0, 'outliers': 0}
+        self.counts = {'samples': 0, 'dropouts': 0, 'outliers': 0, 'reboots': 0}
+        self.rebooted = False
 
     def update_robot(self, t: float, x: float, y: float, yaw: float,
                      vx: float, vy: float, omega: float) -> None:
@@ -168,6 +175,19 @@ class HedgehogSimulator:
         dt = self._clamped_dt(t, tr)
         return tr.x + tr.vx * dt, tr.y + tr.vy * dt, 0.0
 
+    def _device_clock_ms(self, t: float, is_robot: bool) -> int:
+        """Device timestamp of a slot at t: ms since the first slot from device_clock_start_ms,
+        or, for the robot's hedgehogs after their reboot, from reboot_clock_start_ms again."""
+        cfg = self.config
+        since_start_s = t - self._first_slot_s
+        if is_robot and cfg.reboot_at_s > 0.0 and since_start_s >= cfg.reboot_at_s:
+            if not self.rebooted:
+                self.rebooted = True
+                self.counts['reboots'] += 1
+            return cfg.reboot_clock_start_ms + int(round((since_start_s - cfg.reboot_at_s)
+                                                         * 1000.0))
+        return cfg.device_clock_start_ms + int(round(since_start_s * 1000.0))
+
     def _measure_slot(self, t: float) -> None:
         present = self.present_addresses(t)
         if not present:
@@ -204,7 +224,7 @@ class HedgehogSimulator:
         angle = 0.0
         if is_robot and cfg.pair_angle_enabled:
             angle = round((math.degrees(yaw) + cfg.pair_angle_offset_deg) % 360.0, 1)
-        stamp_ms = cfg.device_clock_start_ms + int(round((t - self._first_slot_s) * 1000.0))
+        stamp_ms = self._device_clock_ms(t, is_robot)
         self._pending.append(SimSample(address, stamp_ms, x, y, z, flags, angle,
                                        t + cfg.latency_s, t))
         self.counts['samples'] += 1

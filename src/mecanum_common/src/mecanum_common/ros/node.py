@@ -46,8 +46,17 @@ def exit_on_parameter_error(error):
 
 def make_updater(hardware_id, period_s=1.0):
     """A diagnostic_updater.Updater for this node, publishing every ``period_s`` [s] from
-    :meth:`Updater.update` calls (the nodes call it from their loop or a timer)."""
-    updater = diagnostic_updater.Updater(period=period_s)
+    :meth:`Updater.update` calls (the nodes call it from their loop or a timer).
+
+    The Updater of ROS 1 (Debian's diagnostic_updater) takes no period argument and re-reads its
+    period from ``~diagnostic_period`` (default 1 s); a node that needs another rate calls
+    ``force_update()`` from a timer of its own period instead.
+    """
+    try:
+        updater = diagnostic_updater.Updater(period=period_s)
+    except TypeError:
+        updater = diagnostic_updater.Updater()
+        updater.period = period_s
     updater.setHardwareID(hardware_id)
     return updater
 
