@@ -4,7 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from marvelmind_bridge.estimation.ekf import EkfSettings, RobotEkf, wrap_angle, IX, IY, ITH, IVL, IVT, IW
+from mecanum_common.conversions import wrap_angle
+
+from marvelmind_bridge.estimation.ekf import EkfSettings, RobotEkf, IX, IY, ITH, IVL, IVT, IW
 from marvelmind_bridge.estimation.validation import REASON_OUTLIER, REASON_TOO_OLD
 
 
@@ -51,13 +53,6 @@ def run(ekf, twist, start, duration, fix_rate=8.0, odom_rate=50.0, noise=0.02, o
             hx, hy = hx + rng.normal(0, noise), hy + rng.normal(0, noise)
             ekf.add_position(t_meas if compensate else t_rx, hx, hy, offset)
     return np.array(errors)
-
-
-def test_wrap_angle():
-    assert wrap_angle(math.pi) == pytest.approx(math.pi)
-    assert wrap_angle(-math.pi) == pytest.approx(math.pi)
-    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
-    assert wrap_angle(0.1 - 4 * math.pi) == pytest.approx(0.1)
 
 
 def test_prediction_follows_constant_twist_exactly_without_noise():

@@ -3,13 +3,18 @@ publish_rate_hz: 10.0          # /obstacles publication rate [Hz]
 frame_id: map                  # frame of /obstacles and of the accepted hedgehog estimates
 track_timeout_s: 1.0           # a hedgehog track older than this is dropped [s]
 inflation_sigmas: 2.0          # effective_radius = radius + min(k * sigma_max, max_inflation_m) [-]
-max_inflation_m: 0.05          # cap of the uncertainty inflation [m]
+max_inflation_m: 0.15          # cap of the inflation [m]: only guards a diverged covariance; above
+                               # what consistent tracks reach in the scenarios (~6 cm), so it is not hit
 robot_radius_m: 0.235          # robot radius for the reach rule (half diagonal of 340 x 320 mm) [m]
 reach_m: 0.0                   # leave out obstacles whose clearance exceeds this [m]; 0 = keep all
 reach_horizon_s: 2.0           # an obstacle's speed times this is added to reach_m [s]
 max_obstacles: 8               # keep only the nearest N (the controller's obstacle slots); 0 = all
 use_robot_position: true       # order / filter by distance from /robot/odometry
 robot_timeout_s: 0.5           # robot position older than this is not used for ordering [s]
+show_raw_fixes: true           # draw the raw hedge_pos_ang fixes in ~markers
+raw_fix_window_s: 2.0          # raw fixes drawn for this long [s]
+robot_address: 5               # the robot's hedgehog address (its raw fixes are drawn differently)
+scenario: ''                   # scenario name or file whose obstacles are added ('' = none)
 # Moving obstacles: hedgehog addresses and their physical radii [m] (parallel lists). A scenario
 # (~scenario) adds its moving obstacles' addresses and radii and its static obstacles.
 obstacle_addresses: []

@@ -8,8 +8,10 @@ import rospy
 import rostest
 
 CASES = [
-    ('obstacle_tracker', ['_track_timeout_s:=-1.0'], 'track_timeout_s = -1.0'),
-    ('obstacle_tracker', ['_obstacle_addresses:=[11, 300]'], 'obstacle_addresses[1] = 300'),
+    ('obstacle_tracker', ['_track_timeout_s:=-1.0'],
+     '/track_timeout_s = -1.0 is invalid: accepted a finite number in (0, inf) s'),
+    ('obstacle_tracker', ['_obstacle_addresses:=[11, 300]'],
+     '/obstacle_addresses = [11, 300] is invalid: accepted'),
     ('obstacle_tracker', ['_static_obstacles:=[{x: 1.0, y: 0.5, radius: 0}]'],
      'static_obstacles[0].radius'),
     ('mpc_dcbf_node', ['_odometry_timeout_s:=0.0'], 'odometry_timeout_s = 0.0'),

@@ -7,10 +7,19 @@ Rules (documented in the package README, section "Nodes / obstacle_tracker"):
   (removed from the output and forgotten) and counted in ``stale_drops``.
 * Prediction to the output time: a track's position is extrapolated at its constant velocity from
   its last update to the publication time (at most ``track_timeout_s`` ahead), so the controller
-  sees where the obstacle is now, not where it was when the last fix arrived.
+  sees where the obstacle is now, not where it was when the last fix arrived; its position
+  covariance grows with that extrapolation, ``P_pos + dt^2 P_vel`` (the velocity error is what
+  the extrapolation multiplies).
 * Inflation: ``effective_radius = radius + min(inflation_sigmas * sigma_max, max_inflation_m)``
   where ``sigma_max`` is the square root of the largest eigenvalue of the 2 x 2 position
-  covariance. Static obstacles carry their configured covariance (normally zero).
+  covariance (at the output time). The cap only guards against a diverged covariance: it sits
+  above what consistent tracks reach in the shipped scenarios (0.15 m against ~6 cm), so the
+  inflation follows the covariance. Static obstacles carry their configured covariance
+  (normally zero).
+* Velocity covariance: a track's 2 x 2 velocity covariance is published unchanged
+  (``Obstacle.velocity_covariance``), so the controller can grow the predicted radius with it.
+* Tracking error (:func:`tracking_errors`): RMS and max position and velocity errors of paired
+  (estimate, ground truth) samples, for the mission report.
 * Reach: with a known robot position and ``reach_m > 0``, an obstacle is left out when its
   clearance from the robot, ``||p_obs - p_robot|| - effective_radius - robot_radius``, exceeds
   ``reach_m + speed_obs * reach_horizon_s`` (the obstacle may move towards the robot during the
@@ -23,6 +32,8 @@ from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+
+from mecanum_common.settings import NodeSettings, ParameterError, setting
 
 LOG = logging.getLogger('rosout')
 
@@ -40,6 +51,7 @@ class TrackedObstacle:
     radius: float = 0.05         # physical radius [m]
     effective_radius: float = 0.05   # radius + inflation [m]
     covariance: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # xx, xy, yx, yy [m^2]
+    velocity_covariance: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # [m^2/s^2]
     is_static: bool = True
     stamp: float = 0.0           # time of the last measurement [s]
 
@@ -55,7 +67,7 @@ class TrackerConfig:
     radius_by_address: Dict[int, float] = field(default_factory=dict)  # m, per hedgehog address
     track_timeout_s: float = 1.0
     inflation_sigmas: float = 2.0    # multiples of the position standard deviation [-]
-    max_inflation_m: float = 0.10
+    max_inflation_m: float = 0.15
     robot_radius_m: float = 0.235
     reach_m: float = 0.0             # 0 disables the reach rule
     reach_horizon_s: float = 2.0
@@ -177,6 +189,75 @@ def inflation(covariance, sigmas, cap) -> float:
     return float(min(sigmas * sigma, cap))
 
 
+@dataclass
+class ObstacleTrackerSettings(NodeSettings):
+    """Private parameters of the obstacle_tracker node (README "obstacle_tracker"); defaults in
+    config/obstacle_tracker.yaml. :meth:`tracker_config` builds the :class:`TrackerConfig`."""
+    DEFAULTS = (('mecanum_nav', 'config/obstacle_tracker.yaml'),)
+
+    publish_rate_hz: float = setting('Hz', '/obstacles publication rate', low=0.0, high=200.0,
+                                     low_open=True)
+    frame_id: str = setting(doc='frame of /obstacles and of the accepted hedgehog estimates',
+                            check=bool, accepted='a non-empty frame name')
+    track_timeout_s: float = setting('s', 'a hedgehog track older than this is dropped',
+                                     low=0.0, low_open=True)
+    inflation_sigmas: float = setting('-', 'inflation = k * sigma_max of the position '
+                                      'covariance', low=0.0)
+    max_inflation_m: float = setting('m', 'cap of the inflation (guards a diverged covariance)',
+                                     low=0.0)
+    robot_radius_m: float = setting('m', 'robot radius for the reach rule', low=0.0)
+    reach_m: float = setting('m', 'leave out obstacles whose clearance exceeds this; 0 = keep '
+                             'all', low=0.0)
+    reach_horizon_s: float = setting('s', "an obstacle's speed times this is added to reach_m",
+                                     low=0.0)
+    max_obstacles: int = setting('-', 'keep only the nearest N; 0 = all', low=0)
+    use_robot_position: bool = setting(doc='order / filter by distance from /robot/odometry')
+    robot_timeout_s: float = setting('s', 'robot position older than this is not used',
+                                     low=0.0, low_open=True)
+    show_raw_fixes: bool = setting(doc='draw the raw hedge_pos_ang fixes in the markers')
+    raw_fix_window_s: float = setting('s', 'raw fixes drawn for this long', low=0.0,
+                                      low_open=True)
+    robot_address: int = setting('-', "the robot's hedgehog address (drawn differently)",
+                                 low=1, high=254)
+    obstacle_addresses: List[int] = setting('-', 'hedgehog addresses of moving obstacles',
+                                            low=1, high=254)
+    obstacle_radii_m: List[float] = setting('m', 'their radii (parallel list, may be shorter)',
+                                            low=0.0, low_open=True)
+    obstacle_radius_default_m: float = setting('m', 'radius of addresses without one', low=0.0,
+                                               low_open=True)
+    static_obstacles: list = setting('m', 'static obstacles {x, y, radius[, id]}',
+                                     accepted='a list of {x, y, radius} (m, radius > 0)')
+    scenario: str = setting(doc="scenario name or file whose obstacles are added ('' = none)")
+
+    def check(self, namespace=''):
+        try:
+            parse_static_obstacles(self.static_obstacles)
+        except ValueError as error:
+            raise ParameterError('static_obstacles', self.static_obstacles,
+                                 'a list of {x, y, radius} (m, radius > 0): %s' % error,
+                                 namespace)
+        try:
+            parse_radius_by_address(self.obstacle_addresses, self.obstacle_radii_m,
+                                    self.obstacle_radius_default_m)
+        except ValueError as error:
+            raise ParameterError('obstacle_addresses', self.obstacle_addresses,
+                                 'distinct addresses 1..254 with at most as many radii: %s'
+                                 % error, namespace)
+
+    def tracker_config(self, extra_static=(), extra_radii=None) -> TrackerConfig:
+        """The tracker's configuration, plus a scenario's static obstacles and radii."""
+        radii = parse_radius_by_address(self.obstacle_addresses, self.obstacle_radii_m,
+                                        self.obstacle_radius_default_m)
+        for address, radius in (extra_radii or {}).items():
+            radii.setdefault(address, radius)
+        return TrackerConfig(
+            static_obstacles=parse_static_obstacles(self.static_obstacles) + list(extra_static),
+            radius_by_address=radii, track_timeout_s=self.track_timeout_s,
+            inflation_sigmas=self.inflation_sigmas, max_inflation_m=self.max_inflation_m,
+            robot_radius_m=self.robot_radius_m, reach_m=self.reach_m,
+            reach_horizon_s=self.reach_horizon_s, max_obstacles=self.max_obstacles).validate()
+
+
 class ObstacleTracker:
     """Holds the tracks; fed with hedgehog estimates, asked for the obstacle list at a time."""
 
@@ -194,13 +275,15 @@ class ObstacleTracker:
     def track_ages(self, now) -> Dict[int, float]:
         return {a: now - t.stamp for a, t in self._tracks.items()}
 
-    def update(self, address, stamp, x, y, vx=0.0, vy=0.0, covariance=(0.0, 0.0, 0.0, 0.0)):
+    def update(self, address, stamp, x, y, vx=0.0, vy=0.0, covariance=(0.0, 0.0, 0.0, 0.0),
+               velocity_covariance=(0.0, 0.0, 0.0, 0.0)):
         """Take one position estimate of hedgehog ``address``; returns False when refused."""
         if address not in self.config.radius_by_address:
             self.rejected += 1
             return False
-        values = (stamp, x, y, vx, vy) + tuple(covariance)
-        if len(covariance) != 4 or not all(_finite(v) for v in values):
+        values = (stamp, x, y, vx, vy) + tuple(covariance) + tuple(velocity_covariance)
+        if len(covariance) != 4 or len(velocity_covariance) != 4 or \
+                not all(_finite(v) for v in values):
             self.rejected += 1
             LOG.warning('obstacle_tracker: refused non-finite estimate for hedgehog %d', address)
             return False
@@ -213,7 +296,9 @@ class ObstacleTracker:
             id=int(address), x=float(x), y=float(y), vx=float(vx), vy=float(vy), radius=radius,
             effective_radius=radius + inflation(covariance, self.config.inflation_sigmas,
                                                 self.config.max_inflation_m),
-            covariance=tuple(float(c) for c in covariance), is_static=False, stamp=float(stamp))
+            covariance=tuple(float(c) for c in covariance),
+            velocity_covariance=tuple(float(c) for c in velocity_covariance), is_static=False,
+            stamp=float(stamp))
         return True
 
     def drop_stale(self, now):
@@ -240,8 +325,13 @@ class ObstacleTracker:
         for address in sorted(self._tracks):
             track = self._tracks[address]
             dt = min(max(now - track.stamp, 0.0), self.config.track_timeout_s)
-            result.append(TrackedObstacle(**{**track.__dict__, 'x': track.x + track.vx * dt,
-                                             'y': track.y + track.vy * dt}))
+            covariance = tuple(p + dt * dt * v for p, v in zip(track.covariance,
+                                                                track.velocity_covariance))
+            result.append(TrackedObstacle(**{
+                **track.__dict__, 'x': track.x + track.vx * dt, 'y': track.y + track.vy * dt,
+                'covariance': covariance,
+                'effective_radius': track.radius + inflation(
+                    covariance, self.config.inflation_sigmas, self.config.max_inflation_m)}))
         total = len(result)
         if robot_xy is not None and all(_finite(v) for v in robot_xy):
             rx, ry = float(robot_xy[0]), float(robot_xy[1])
@@ -258,3 +348,35 @@ class ObstacleTracker:
             result = result[:self.config.max_obstacles]
         self.left_out = total - len(result)
         return result
+
+
+@dataclass
+class TrackingErrors:
+    """Error statistics of obstacle tracks against ground truth (SI units); NaN when empty."""
+    samples: int
+    position_rms_m: float
+    position_max_m: float
+    velocity_rms_m_s: float
+    velocity_max_m_s: float
+
+
+def tracking_errors(pairs) -> TrackingErrors:
+    """RMS and max position and velocity errors of paired samples.
+
+    ``pairs``: iterable of ``(estimate, truth)``, each ``(x, y, vx, vy)`` in m and m/s, the two
+    taken at the same time (e.g. an /obstacles entry and the obstacle's ground truth predicted
+    to the array's stamp). Non-finite pairs are skipped.
+    """
+    position, velocity = [], []
+    for estimate, truth in pairs:
+        values = tuple(estimate) + tuple(truth)
+        if len(values) != 8 or not all(_finite(v) for v in values):
+            continue
+        position.append(math.hypot(estimate[0] - truth[0], estimate[1] - truth[1]))
+        velocity.append(math.hypot(estimate[2] - truth[2], estimate[3] - truth[3]))
+    if not position:
+        return TrackingErrors(0, math.nan, math.nan, math.nan, math.nan)
+    position, velocity = np.array(position), np.array(velocity)
+    return TrackingErrors(len(position), float(np.sqrt(np.mean(position ** 2))),
+                          float(position.max()), float(np.sqrt(np.mean(velocity ** 2))),
+                          float(velocity.max()))

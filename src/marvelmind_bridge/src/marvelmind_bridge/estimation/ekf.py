@@ -23,6 +23,8 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from mecanum_common.conversions import wrap_angle
+
 from marvelmind_bridge.estimation.validation import REASON_OUTLIER, REASON_TOO_OLD
 
 N_STATE = 6
@@ -34,14 +36,6 @@ KIND_HEADING = 'heading'
 
 CHI2_2DOF_999 = 13.8155   # 99.9 % quantile of chi-square with 2 degrees of freedom
 CHI2_1DOF_999 = 10.8276
-
-
-def wrap_angle(a: float) -> float:
-    """Wraps to (-pi, pi]."""
-    a = math.fmod(a + math.pi, 2.0 * math.pi)
-    if a <= 0.0:
-        a += 2.0 * math.pi
-    return a - math.pi
 
 
 @dataclass

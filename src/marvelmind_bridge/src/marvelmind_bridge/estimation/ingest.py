@@ -26,7 +26,9 @@ import numpy as np
 
 from marvelmind_bridge.estimation.clock_sync import ClockSync, ClockSyncSettings
 from marvelmind_bridge.estimation.cv_filter import CvSettings, TrackManager
-from marvelmind_bridge.estimation.ekf import EkfSettings, RobotEkf, ITH, wrap_angle
+from mecanum_common.conversions import wrap_angle
+
+from marvelmind_bridge.estimation.ekf import EkfSettings, RobotEkf, ITH
 from marvelmind_bridge.hedgehogs import RobotHedgehog
 from marvelmind_bridge.estimation.motion_heading import MotionHeading, MotionHeadingSettings
 from marvelmind_bridge.estimation.validation import (HedgeSample, ReinitMonitor, SampleValidator, REASON_OUTLIER,
