@@ -9,6 +9,7 @@ clock_sync_window_s: 5.0         # s, window of receipt - device time
 clock_sync_max_delay_s: 0.15     # s, 3 samples in a row this much later than usual: device clock restarted
 clock_sync_quantile: 0.2         # low quantile of receipt - device time taken as offset (0 = minimum)
 clock_jump_confirmations: 3      # consecutive samples of one new consistent device clock that re-synchronise the address
+clock_confirm_s: 0.15            # s, ... spanning at least this long, with no sample of the old clock meanwhile
 heading_source: motion           # motion | pair_angle | imu_fusion
 pair_angle_offset_deg: 0.0       # hedge_pos_ang.angle (deg) reported when base_link yaw is 0
 imu_yaw_offset_rad: 0.0          # added to the hedge_imu_fusion yaw

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from marvelmind_bridge.estimation.clock_sync import ClockSync, ClockSyncSettings
+from marvelmind_bridge.estimation.clock_sync import (CLOCK_FOREIGN, CLOCK_OK, CLOCK_RESET,
+                                                     ClockSync, ClockSyncSettings)
 
 
 def test_one_sample_stamped_too_early_does_not_shift_the_others():
@@ -40,26 +41,74 @@ def test_addresses_have_separate_clocks():
 
 
 def test_device_clock_restart_detected_after_confirmations():
-    sync = ClockSync(ClockSyncSettings(jump_threshold_s=0.15, jump_confirmations=3))
+    sync = ClockSync(ClockSyncSettings(jump_threshold_s=0.15, jump_confirmations=3,
+                                       confirm_s=0.15))
     for k in range(10):
         sync.receipt_time(5, 500.0 + 0.1 * k, 100.0 + 0.1 * k)
-    # wake-up: device clock restarts at 0 while ROS time goes on; the first misfits keep the old
-    # offset (-400 s: far in the past, the filters drop them as too old) ...
-    assert sync.receipt_time(5, 0.0, 101.0) == pytest.approx(-400.0)
-    assert sync.receipt_time(5, 0.1, 101.1) == pytest.approx(-399.9)
-    assert sync.receipt_time(5, 0.2, 101.2) == 101.2       # ... the third one starts over
-    assert sync.resets == 1
+    # wake-up: the device clock restarts at 0 while ROS time goes on; the first samples of the
+    # new clock are held out (no fix at a wrong time reaches a filter) ...
+    assert sync.classify(5, 0.0, 101.0).status == CLOCK_FOREIGN
+    assert sync.receipt_time(5, 0.1, 101.1) is None
+    # ... the third, 0.2 s after the first, re-synchronises
+    verdict = sync.classify(5, 0.2, 101.2)
+    assert (verdict.status, verdict.receipt_time_s) == (CLOCK_RESET, pytest.approx(101.2))
+    assert (sync.resets, sync.foreign_clocks) == (1, 0)
     assert sync.receipt_time(5, 0.3, 101.35) == pytest.approx(101.3)
+    # and the old clock is gone for good: nothing else is flagged
+    for k in range(1, 50):
+        assert sync.classify(5, 0.3 + 0.1 * k, 101.3 + 0.1 * k + 0.01 * (k % 3)).status == \
+            CLOCK_OK
+    assert sync.resets == 1
+
+
+def test_interleaved_second_clock_is_foreign_and_the_current_clock_stays():
+    sync = ClockSync(ClockSyncSettings(jump_threshold_s=0.15, jump_confirmations=3,
+                                       confirm_s=0.15))
+    for k in range(20):
+        sync.receipt_time(5, 500.0 + 0.0625 * k, 100.0 + 0.0625 * k)
+    # 500 messages per second of another clock (started 0.2 s ago) between the real 16 Hz ones
+    foreign_held, real_times = 0, []
+    for k in range(20, 52):
+        t = 100.0 + 0.0625 * k
+        for j in range(31):
+            receipt = t + 0.002 * (j + 1)
+            verdict = sync.classify(5, 0.2 + (receipt - 101.25), receipt)
+            foreign_held += verdict.status == CLOCK_FOREIGN
+            assert verdict.status != CLOCK_RESET
+        verdict = sync.classify(5, 500.0 + 0.0625 * (k + 1), t + 0.0625)
+        assert verdict.status == CLOCK_OK
+        real_times.append(verdict.receipt_time_s - (t + 0.0625))
+    assert foreign_held == 32 * 31
+    assert sync.resets == 0 and sync.foreign_clocks >= 1
+    assert max(abs(e) for e in real_times) < 1e-9
+
+
+def test_wrap_of_the_device_counter_and_jitter_are_not_flagged():
+    rng = np.random.default_rng(1)
+    sync = ClockSync(ClockSyncSettings(jump_threshold_s=0.15))
+    wrap_s = 2 ** 32 * 0.001
+    for k in range(400):
+        receipt = 1000.0 + 0.0625 * k + abs(rng.normal(0.0, 0.02))
+        device = (wrap_s - 10.0 + 0.0625 * k) % wrap_s      # wraps after 160 samples
+        verdict = sync.classify(5, device, receipt, wrap_s)
+        assert verdict.status == CLOCK_OK, k
+        assert abs(verdict.receipt_time_s - (1000.0 + 0.0625 * k)) < 0.06
+    assert (sync.resets, sync.foreign_clocks) == (0, 0)
 
 
 def test_rate_mismatch_error_stays_bounded():
     sync = ClockSync(ClockSyncSettings(jump_threshold_s=0.15))
-    worst = 0.0
+    worst, used = 0.0, 0
     for k in range(200):
         receipt = 100.0 + 0.1 * k
         device = 0.05 * k          # a bag played at twice the recorded speed
-        worst = max(worst, receipt - sync.receipt_time(5, device, receipt))
-    assert worst <= 0.15 + 3 * 0.05 + 1e-9    # threshold + drift over the confirmations
+        out = sync.receipt_time(5, device, receipt)
+        if out is not None:
+            used += 1
+            worst = max(worst, abs(receipt - out))
+    # what is used is off by at most the threshold plus one sample's drift (a late sample)
+    assert worst <= 0.15 + 0.05 + 1e-9
+    assert used >= 100              # and most samples are used
 
 
 def test_single_delayed_sample_gets_the_undelayed_time():

@@ -65,6 +65,8 @@ class HedgeBridgeSettings(NodeSettings):
     clock_jump_confirmations: int = setting(
         '-', 'consecutive samples of one new consistent clock that re-synchronise the address',
         low=1, high=1000)
+    clock_confirm_s: float = setting(
+        's', '... spanning at least this long (receipt time)', low=0.0, high=60.0)
     heading_source: str = setting(doc='where the heading comes from', choices=HEADING_SOURCES)
     pair_angle_offset_deg: float = setting('deg', 'hedge_pos_ang.angle reported at yaw 0',
                                            low=-360.0, high=360.0)
@@ -198,7 +200,8 @@ class HedgeBridgeSettings(NodeSettings):
         return ClockSyncSettings(window_s=self.clock_sync_window_s,
                                  jump_threshold_s=self.clock_sync_max_delay_s,
                                  quantile=self.clock_sync_quantile,
-                                 jump_confirmations=self.clock_jump_confirmations)
+                                 jump_confirmations=self.clock_jump_confirmations,
+                                 confirm_s=self.clock_confirm_s)
 
     def validator(self) -> SampleValidator:
         return SampleValidator(self.arena, self.arena_margin_m, self.timestamp_reset_after)

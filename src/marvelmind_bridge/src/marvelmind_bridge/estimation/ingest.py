@@ -24,15 +24,17 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from marvelmind_bridge.estimation.clock_sync import ClockSync, ClockSyncSettings
+from marvelmind_bridge.estimation.clock_sync import (CLOCK_FOREIGN, CLOCK_RESET, ClockSync,
+                                                     ClockSyncSettings)
 from marvelmind_bridge.estimation.cv_filter import CvSettings, TrackManager
 from mecanum_common.conversions import wrap_angle
 
 from marvelmind_bridge.estimation.ekf import EkfSettings, RobotEkf, ITH
 from marvelmind_bridge.hedgehogs import RobotHedgehog
 from marvelmind_bridge.estimation.motion_heading import MotionHeading, MotionHeadingSettings
-from marvelmind_bridge.estimation.validation import (HedgeSample, ReinitMonitor, SampleValidator, REASON_OUTLIER,
-                         REJECTION_REASONS)
+from marvelmind_bridge.estimation.validation import (HedgeSample, ReinitMonitor, SampleValidator,
+                                                     REASON_FOREIGN_CLOCK, REASON_OUTLIER,
+                                                     REJECTION_REASONS)
 
 LOG = logging.getLogger('rosout')
 
@@ -46,6 +48,7 @@ OUTCOME_TRACK = 'track_fix'
 OUTCOME_INITIALISED = 'robot_initialised'
 OUTCOME_REINITIALISED = 'robot_reinitialised'
 OUTCOME_IGNORED_ADDRESS = 'ignored_address'
+DEVICE_COUNTER_WRAP = 2 ** 32   # the device timestamp is a 32-bit counter on the wire
 
 
 @dataclass
@@ -128,11 +131,20 @@ class HedgeIngest:
         if not is_robot and not self.settings.track_other_hedgehogs:
             self.counts[OUTCOME_IGNORED_ADDRESS] += 1
             return OUTCOME_IGNORED_ADDRESS
-        reason = self.validator.check(sample)
+        reason = self.validator.check_content(sample)
         if reason is not None:
             counts[reason] += 1
             return reason
-        t_meas = self._receipt_time(sample) - self.settings.latency_s
+        receipt, stamp_ms = self._receipt_time(sample)
+        if receipt is None:
+            # Not this address's clock (yet): held out of every filter and the motion heading.
+            counts[REASON_FOREIGN_CLOCK] += 1
+            return REASON_FOREIGN_CLOCK
+        reason = self.validator.check_order(sample.address, stamp_ms)
+        if reason is not None:
+            counts[reason] += 1
+            return reason
+        t_meas = receipt - self.settings.latency_s
         if not is_robot:
             result = self.tracks.add_fix(sample.address, t_meas, sample.x_m, sample.y_m)
             if not result.accepted:
@@ -143,9 +155,12 @@ class HedgeIngest:
         return self._robot_fix(sample, t_meas)
 
     def add_twist(self, t: float, v_long: float, v_lat: float, omega: float,
-                  std: Sequence[float]) -> bool:
-        """Body twist (odometry or command); ignored until the first fix initialised the EKF."""
-        self.motion.add_twist(t, v_long, v_lat, omega)
+                  std: Sequence[float], measured: bool = True) -> bool:
+        """Body twist (odometry, or ``measured=False`` for a command); ignored until the first
+        fix initialised the EKF. Only measured twists feed the motion heading: a displacement
+        counts there only when the wheels confirm it."""
+        if measured:
+            self.motion.add_twist(t, v_long, v_lat, omega)
         if not self.ekf.initialized:
             return False
         if self.ekf.add_twist(t, v_long, v_lat, omega, std):
@@ -190,11 +205,22 @@ class HedgeIngest:
         return self.ekf.state_at(t)
 
     # ---------------------------------------------------------------- internals
-    def _receipt_time(self, sample: HedgeSample) -> float:
+    def _receipt_time(self, sample: HedgeSample) -> Tuple[Optional[float], int]:
+        """(de-jittered receipt time or None when the clock sync holds the sample out,
+        device timestamp with counter wraps removed, in the sample's units)."""
         if not self.settings.use_device_timestamps:
-            return sample.receipt_time_s
-        device_time_s = sample.timestamp_ms * sample.timestamp_unit_s
-        return self.clock.receipt_time(sample.address, device_time_s, sample.receipt_time_s)
+            return sample.receipt_time_s, int(sample.timestamp_ms)
+        unit = sample.timestamp_unit_s
+        verdict = self.clock.classify(sample.address, sample.timestamp_ms * unit,
+                                      sample.receipt_time_s, DEVICE_COUNTER_WRAP * unit)
+        if verdict.status == CLOCK_FOREIGN:
+            return None, int(sample.timestamp_ms)
+        if verdict.status == CLOCK_RESET:
+            # A new device clock: its timestamps start over, so does their order check.
+            self.validator.forget(sample.address)
+            LOG.warning('hedge_bridge: device clock of hedgehog %d restarted: re-synchronised '
+                        '(estimate kept)', sample.address)
+        return verdict.receipt_time_s, int(round(verdict.device_time_s / unit))
 
     def _pair_heading(self, sample: HedgeSample) -> Optional[float]:
         if self.settings.heading_source != HEADING_PAIR_ANGLE or sample.angle_deg is None:

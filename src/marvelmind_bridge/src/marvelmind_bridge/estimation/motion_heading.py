@@ -87,6 +87,11 @@ class MotionHeading:
         return self._history[i - 1][1:]
 
     def add_fix(self, t: float, hx: float, hy: float, offset: Sequence[float]) -> None:
+        """Stores a fix, unless no odometry twist within ``max_odometry_age_s`` confirms the
+        dead-reckoned pose at its time (then its displacement would not be the wheels')."""
+        if self._pose is None or abs(t - self._pose[0]) > self.settings.max_odometry_age_s \
+                and t > self._pose[0]:
+            return
         pose = self._dr_pose_before(t)
         if pose is None:
             return

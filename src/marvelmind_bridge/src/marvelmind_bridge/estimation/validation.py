@@ -13,6 +13,9 @@ Every rule returns a named rejection reason so that the node can count each one 
 - ``outlier``: a jump the motion cannot explain (Mahalanobis distance against the filter, decided
   by the filter; :class:`ReinitMonitor` handles the recovery when the filter is the one lost).
 - ``too_old``: a fix older than the filter's replay buffer.
+- ``foreign_clock``: the device timestamp does not fit the address's clock sync (another clock on
+  the address, or the first samples after a device-clock reset until the sync is re-established;
+  see :mod:`~marvelmind_bridge.estimation.clock_sync`).
 """
 import math
 from dataclasses import dataclass
@@ -29,10 +32,12 @@ REASON_REPEATED_TIMESTAMP = 'repeated_timestamp'
 REASON_BACKWARDS_TIMESTAMP = 'backwards_timestamp'
 REASON_OUTLIER = 'outlier'
 REASON_TOO_OLD = 'too_old'
+REASON_FOREIGN_CLOCK = 'foreign_clock'
 
 REJECTION_REASONS = (
     REASON_COORDINATES_UNAVAILABLE, REASON_NOT_FINITE, REASON_OUTSIDE_ARENA,
-    REASON_REPEATED_TIMESTAMP, REASON_BACKWARDS_TIMESTAMP, REASON_OUTLIER, REASON_TOO_OLD)
+    REASON_REPEATED_TIMESTAMP, REASON_BACKWARDS_TIMESTAMP, REASON_OUTLIER, REASON_TOO_OLD,
+    REASON_FOREIGN_CLOCK)
 
 
 @dataclass
@@ -73,6 +78,11 @@ class SampleValidator:
         Only accepted samples advance the per-address timestamp, so a rejected sample never
         makes a later good one look repeated.
         """
+        return self.check_content(sample) or self.check_order(sample.address,
+                                                              int(sample.timestamp_ms))
+
+    def check_content(self, sample: HedgeSample) -> Optional[str]:
+        """Flags, finiteness and arena; None when the coordinates may be used."""
         if sample.flags & FLAG_COORDINATES_UNAVAILABLE:
             return REASON_COORDINATES_UNAVAILABLE
         if not all(math.isfinite(v) for v in (sample.x_m, sample.y_m, sample.z_m)):
@@ -81,7 +91,11 @@ class SampleValidator:
             return REASON_NOT_FINITE
         if not self.inside_arena(sample.x_m, sample.y_m):
             return REASON_OUTSIDE_ARENA
-        return self._check_timestamp(sample.address, int(sample.timestamp_ms))
+        return None
+
+    def check_order(self, address: int, stamp_ms: int) -> Optional[str]:
+        """Device-timestamp order of one address; None when the stamp is new."""
+        return self._check_timestamp(address, int(stamp_ms))
 
     def inside_arena(self, x: float, y: float) -> bool:
         x_min, x_max, y_min, y_max = self.arena

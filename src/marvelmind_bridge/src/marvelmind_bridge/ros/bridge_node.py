@@ -152,7 +152,7 @@ class HedgeBridgeNode:
         if self._odometry_alive(now):
             return
         with self.lock:
-            self.ingest.add_twist(now, *values, self.opts.cmd_vel_velocity_std)
+            self.ingest.add_twist(now, *values, self.opts.cmd_vel_velocity_std, measured=False)
 
     def _on_imu(self, msg):
         q = np.array([msg.qx, msg.qy, msg.qz, msg.qw])
@@ -255,6 +255,7 @@ class HedgeBridgeNode:
             est = ing.robot_estimate(now)
             counts = dict(ing.counts)
             clock_resets = ing.clock.resets
+            foreign_clocks = ing.clock.foreign_clocks
         if est is None:
             waited = (stamp - self.start_time).to_sec()
             status.summary(DiagnosticStatus.ERROR if waited > ing.settings.stale_timeout_s
@@ -277,6 +278,7 @@ class HedgeBridgeNode:
                        ('yaw_std_rad', '%.4f' % math.sqrt(max(Pm[ITH, ITH], 0.0)))]
         values += sorted(counts.items())
         values.append(('device_clock_resets', clock_resets))
+        values.append(('foreign_clocks_detected', foreign_clocks))
         values += [('bad_%s' % k, v) for k, v in sorted(self.bad_input.items())]
         for key, value in values:
             status.add(key, value)
