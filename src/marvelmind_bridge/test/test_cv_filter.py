@@ -6,6 +6,7 @@ import pytest
 
 from marvelmind_bridge.estimation.cv_filter import CvSettings, CvTrack, TrackManager
 from marvelmind_bridge.estimation.validation import REASON_OUTLIER, REASON_TOO_OLD
+from marvelmind_bridge.sim.hedge_sim import HedgehogSimulator, SimConfig
 
 
 def feed(track, v, start=(0.5, 1.5), rate=5.0, duration=10.0, noise=0.02, seed=3, t0=0.0):
@@ -93,3 +94,64 @@ def test_manager_creates_and_drops_tracks():
 def test_bad_settings_raise(field):
     with pytest.raises(ValueError, match=field):
         TrackManager(CvSettings(**{field: 0.0}))
+
+
+# ---------------------------------------------------------------- consistency (NEES)
+def obstacle_truth(address, t):
+    """(x, y, vx, vy) of three obstacles as the scenarios move them: constant velocity between
+    a start and a stop time, reflected off the walls of [0, 2] x [0, 2] (bounces turn them)."""
+    specs = {11: ((0.3, 0.8), (0.15, -0.1), 0.0, 18.0), 12: ((1.8, 1.1), (-0.15, 0.02), 1.0, 20.0),
+             13: ((1.6, 1.9), (0.05, -0.12), 2.0, 22.0)}
+    (x0, y0), (vx, vy), t_start, t_stop = specs[address]
+    tau = min(max(t - t_start, 0.0), t_stop - t_start)
+    moving = t_start < t < t_stop
+    def fold(p, v, lo, hi):
+        span = hi - lo
+        q = (p - lo + v * tau) % (2 * span)
+        if q <= span:
+            return lo + q, (v if moving else 0.0)
+        return hi - (q - span), (-v if moving else 0.0)
+    x, vxx = fold(x0, vx, 0.0, 2.0)
+    y, vyy = fold(y0, vy, 0.0, 2.0)
+    return x, y, vxx, vyy
+
+def run_tracks(seed, duration=30.0, dt=0.005, rate=10.0):
+    """Three obstacle hedgehogs and the robot's share the 16 Hz cycle (4 Hz each, 2 cm noise,
+    dropouts, 50 ms latency); tracks as hedge_bridge runs them (default CvSettings), read at the
+    10 Hz publication times. Returns (NEES, position error, velocity error) arrays."""
+    sim = HedgehogSimulator(SimConfig(seed=seed, outliers_enabled=False, latency_s=0.05))
+    tracks = TrackManager(CvSettings())
+    nees, pos_err, vel_err = [], [], []
+    next_pub = 0.0
+    for k in range(int(duration / dt)):
+        t = k * dt
+        sim.update_robot(t, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+        for a in (11, 12, 13):
+            x, y, vx, vy = obstacle_truth(a, t)
+            sim.update_obstacle(a, t, x, y, vx, vy)
+        for s in sim.step(t):
+            if s.address in (11, 12, 13) and not s.flags & 1:
+                tracks.add_fix(s.address, s.emit_time_s - 0.05, s.x_m, s.y_m)
+        if t >= next_pub:
+            next_pub += 1.0 / rate
+            for a, tr in tracks.tracks.items():
+                if tr.updates < 3: continue
+                xe, P = tr.predict_to(t)
+                x, y, vx, vy = obstacle_truth(a, t)
+                e = np.array([xe[0] - x, xe[1] - y])
+                nees.append(float(e @ np.linalg.solve(P[:2, :2], e)))
+                pos_err.append(math.hypot(*e)); vel_err.append(math.hypot(xe[2] - vx, xe[3] - vy))
+    return np.array(nees), np.array(pos_err), np.array(vel_err)
+
+
+
+def test_track_covariance_is_consistent_with_its_real_error():
+    """The 95 % ellipse of the published position covariance holds ~95 % of the true positions
+    (NEES of 2 dof below the chi-square 95 % quantile 5.991), bounces included."""
+    nees, position_error, velocity_error = run_tracks(seed=1)
+    assert len(nees) > 500
+    inside = float(np.mean(nees <= 5.991))
+    assert 0.90 <= inside <= 0.99, inside
+    # and the errors are the ones the sim shows (2 cm noise at 4 Hz): cm, not dm
+    assert float(np.sqrt(np.mean(position_error ** 2))) < 0.05
+    assert float(np.sqrt(np.mean(velocity_error ** 2))) < 0.12
