@@ -1,10 +1,14 @@
-"""Unit tests of the ROS-free obstacle tracker: parsing, staleness, inflation, reach rule."""
+"""Unit tests of the ROS-free obstacle tracker: parsing, staleness, inflation, reach rule, node
+settings, velocity covariance and the tracking-error statistics."""
 import math
 
 import pytest
 
-from mecanum_nav.obstacle_tracker import (ObstacleTracker, TrackerConfig, inflation,
-                                          parse_radius_by_address, parse_static_obstacles)
+from mecanum_common.settings import ParameterError
+
+from mecanum_nav.obstacle_tracker import (ObstacleTracker, ObstacleTrackerSettings, TrackerConfig,
+                                          inflation, parse_radius_by_address,
+                                          parse_static_obstacles, tracking_errors)
 
 
 def make_tracker(**kw):
@@ -125,3 +129,65 @@ def test_config_validation_names_setting():
         TrackerConfig(max_obstacles=-1).validate()
     with pytest.raises(ValueError, match='radius of obstacle 11'):
         TrackerConfig(radius_by_address={11: 0.0}).validate()
+
+
+def test_extrapolation_grows_the_covariance_and_the_inflation_follows_it():
+    tracker = make_tracker(max_inflation_m=0.15)
+    # position variance 1e-4 m^2 (1 cm), velocity variance 0.01 m^2/s^2 (0.1 m/s)
+    assert tracker.update(11, 10.0, 1.0, 1.0, 0.2, 0.0, (1e-4, 0, 0, 1e-4), (0.01, 0, 0, 0.01))
+    at_fix = [o for o in tracker.obstacles(10.0) if o.id == 11][0]
+    assert at_fix.effective_radius == pytest.approx(0.1 + 2 * 0.01)
+    later = [o for o in tracker.obstacles(10.5) if o.id == 11][0]
+    # 1e-4 + 0.5^2 * 0.01 = 0.0026 m^2 -> sigma 0.051 m -> 2 sigma = 0.102 m (under the cap)
+    assert later.covariance[0] == pytest.approx(0.0026)
+    assert later.effective_radius == pytest.approx(0.1 + 2 * math.sqrt(0.0026))
+    assert later.velocity_covariance == (0.01, 0.0, 0.0, 0.01)
+    assert later.x == pytest.approx(1.1)
+
+
+def test_velocity_covariance_must_be_finite():
+    tracker = make_tracker()
+    assert not tracker.update(11, 1.0, 1.0, 1.0, 0.0, 0.0, (1e-4, 0, 0, 1e-4),
+                              (float('nan'), 0, 0, 0.01))
+    assert tracker.rejected == 1
+
+
+def test_tracking_errors_by_hand():
+    pairs = [((1.0, 1.0, 0.1, 0.0), (1.03, 1.04, 0.1, 0.0)),      # 5 cm, 0 m/s
+             ((2.0, 0.0, 0.0, 0.2), (2.0, 0.0, 0.0, 0.0)),        # 0 cm, 0.2 m/s
+             ((float('nan'), 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))]  # skipped
+    errors = tracking_errors(pairs)
+    assert errors.samples == 2
+    assert errors.position_rms_m == pytest.approx(math.sqrt(0.05 ** 2 / 2))
+    assert errors.position_max_m == pytest.approx(0.05)
+    assert errors.velocity_rms_m_s == pytest.approx(math.sqrt(0.2 ** 2 / 2))
+    assert errors.velocity_max_m_s == pytest.approx(0.2)
+    assert math.isnan(tracking_errors([]).position_rms_m)
+
+
+def test_node_settings_defaults_from_the_yaml_build_the_config():
+    settings = ObstacleTrackerSettings.from_dict({'obstacle_addresses': [11, 12],
+                                                  'obstacle_radii_m': [0.2]})
+    config = settings.tracker_config()
+    assert config.radius_by_address == {11: 0.2, 12: 0.10}
+    assert (config.max_inflation_m, config.inflation_sigmas, config.track_timeout_s) == \
+        (0.15, 2.0, 1.0)
+    defaults = TrackerConfig()
+    built = ObstacleTrackerSettings.from_dict({}).tracker_config()
+    for name in ('track_timeout_s', 'inflation_sigmas', 'max_inflation_m', 'robot_radius_m',
+                 'reach_m', 'reach_horizon_s'):
+        assert getattr(built, name) == getattr(defaults, name), name
+
+
+@pytest.mark.parametrize('params, named', [
+    ({'track_timeout_s': -1.0}, 'track_timeout_s'),
+    ({'obstacle_addresses': [11, 300]}, 'obstacle_addresses'),
+    ({'obstacle_addresses': [11, 11]}, 'obstacle_addresses'),
+    ({'static_obstacles': [{'x': 1.0, 'y': 0.5, 'radius': 0}]}, 'static_obstacles'),
+    ({'max_inflation': 0.1}, 'max_inflation'),
+])
+def test_node_settings_reject_bad_values_with_the_unified_message(params, named):
+    with pytest.raises(ParameterError) as info:
+        ObstacleTrackerSettings.from_dict(params, namespace='/obstacle_tracker/')
+    assert str(info.value).startswith('parameter /obstacle_tracker/%s = %r is invalid: accepted'
+                                      % (named, params[named]))
