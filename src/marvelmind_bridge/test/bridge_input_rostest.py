@@ -141,7 +141,10 @@ class BridgeInputTest(unittest.TestCase):
         for _ in range(5):
             self.send(2.0, 0.0, stamp_ms=last)               # repeated timestamp
         for k in range(4):
-            self.send(0.0, 2.0, stamp_ms=last - 1000 + k)    # backwards timestamps
+            self.send(0.0, 2.0, stamp_ms=last - 10 + k)      # backwards timestamps (same clock)
+        for k in range(4):
+            # 1 s back: does not fit the clock sync (another clock on the address): held out
+            self.send(0.0, 2.0, stamp_ms=last - 1000 + k)
         for x, y in ((2.0, 2.0), (0.0, 0.0), (2.0, 0.0), (0.0, 2.0)):
             self.send(x, y)                                  # inconsistent 1.4 m jumps
             rospy.sleep(0.05)
@@ -157,7 +160,8 @@ class BridgeInputTest(unittest.TestCase):
         self.assertEqual(status.level, 0, status.message)
         counts = {kv.key: int(kv.value) for kv in status.values if kv.value.lstrip('-').isdigit()}
         expected = {'coordinates_unavailable': 10, 'not_finite': 20, 'outside_arena': 10,
-                    'repeated_timestamp': 5, 'backwards_timestamp': 4, 'outlier': 4}
+                    'repeated_timestamp': 5, 'backwards_timestamp': 4, 'foreign_clock': 4,
+                    'outlier': 4}
         for reason, n in expected.items():
             self.assertEqual(counts[reason] - counts_before.get(reason, 0), n, reason)
         self.assertEqual(counts['robot_reinitialised'], 0)
