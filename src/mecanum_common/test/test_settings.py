@@ -113,3 +113,8 @@ def test_later_yaml_files_win(tmp_path):
 
 def test_exit_code_is_the_stacks_one():
     assert PARAMETER_EXIT_CODE == 2
+
+
+def test_diagnostic_period_is_never_an_unknown_key():
+    """make_updater writes ~diagnostic_period; a respawned node must still start."""
+    assert DemoSettings.from_dict({'diagnostic_period': 2.0}).retries == 3

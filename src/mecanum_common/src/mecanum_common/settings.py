@@ -26,7 +26,9 @@ import yaml
 PARAMETER_EXIT_CODE = 2
 """Exit code of every node of the stack that stops on a bad parameter."""
 
-_REQUIRED = object()
+LIBRARY_KEYS = ('diagnostic_period',)
+"""Private parameters every node has that a library reads itself (diagnostic_updater's period):
+never rejected as unknown."""
 
 
 class ParameterError(ValueError):
@@ -217,7 +219,7 @@ class NodeSettings:
         """
         values = dict(values or {})
         known = {f.name for f in cls.fields()}
-        unknown = sorted(set(values) - known - set(cls.IGNORED_KEYS))
+        unknown = sorted(set(values) - known - set(cls.IGNORED_KEYS) - set(LIBRARY_KEYS))
         if unknown:
             raise ParameterError(unknown[0], values[unknown[0]],
                                  'no such parameter (known: %s)' % ', '.join(sorted(known)),
@@ -265,5 +267,5 @@ class NodeSettings:
         return rows
 
 
-__all__ = ['NodeSettings', 'ParameterError', 'PARAMETER_EXIT_CODE', 'setting', 'convert',
+__all__ = ['NodeSettings', 'ParameterError', 'PARAMETER_EXIT_CODE', 'LIBRARY_KEYS', 'setting', 'convert',
            'describe_range', 'load_defaults', 'package_file']

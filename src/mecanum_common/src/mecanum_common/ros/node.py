@@ -51,7 +51,7 @@ def make_updater(hardware_id, period_s=1.0):
     """A diagnostic_updater.Updater for this node, publishing every ``period_s`` [s] from
     :meth:`Updater.update` calls (the nodes call it from their loop or a timer).
 
-    A node's settings list ``diagnostic_period`` in ``IGNORED_KEYS``."""
+    ``diagnostic_period`` is in ``mecanum_common.settings.LIBRARY_KEYS``: never an unknown key."""
     # Updater() takes no period: it re-reads ~diagnostic_period (default 1 s) every 0.25 s, so the
     # period is set there unless the user already set one.
     updater = diagnostic_updater.Updater()
