@@ -1,0 +1,429 @@
+"""Scenario families for Monte-Carlo campaigns: seeded random scenarios in the scenario schema.
+
+A family turns (parameters, seed, index) into one scenario mapping, exactly what a scenario YAML
+file holds (schema: package README, section "Scenarios"), validated with
+``mecanum_nav.scenario.scenario_from_dict``. The same (seed, family, index) always gives the same
+mapping, whatever else the campaign contains, because each scenario draws from its own generator
+seeded with (campaign seed, CRC-32 of the family name, index).
+
+Every generated scenario is valid by construction (``validity_problems`` returns nothing): the
+start is clear of every obstacle's safety circle (robot_radius + radius + d_safe, plus
+``CLEAR_MARGIN_M``) at t = 0, the goal (or the path's final pose) is clear of every static safety
+circle, and obstacles do not start on the robot. Positions are drawn again until that holds.
+
+Parameters are either one value or ``[low, high]`` (drawn uniformly; integers for the obstacle
+counts); ``FAMILY_PARAMETERS`` lists each family's keys and defaults (README, section
+"Campaigns"). Plain data: numpy and the scenario module only, no CasADi.
+"""
+import math
+import zlib
+from typing import Any, Dict, List
+
+import numpy as np
+
+from mecanum_nav.controller.settings import ControllerSettings
+from mecanum_nav.scenario import (DEFAULT_ARENA, Scenario, build_path_reference,
+                                  scenario_from_dict)
+
+CLEAR_MARGIN_M = 0.05  # extra distance beyond the safety circle at t = 0 (the D-CBF needs h > 0)
+MAX_DRAWS = 2000  # rejection-sampling attempts per placed item before the family gives up
+FIRST_MOVING_ADDRESS = 11  # hedgehog addresses of the simulated moving obstacles: 11, 12, ...
+DIGITS = 4  # values in the written YAML are rounded to 0.1 mm / 0.1 mrad
+PLANT_RANGE_KEYS = ('actuator_time_constant_s', 'position_noise_std_m', 'heading_noise_std_rad',
+                    'obstacle_position_noise_std_m')
+PLANT_FIXED_KEYS = ('substeps', 'integration')
+
+# Keys every family takes, with their defaults.
+COMMON_PARAMETERS = {
+    'count': 0,                           # scenarios of this family [-]
+    'duration_s': 15.0,                   # simulated time of each scenario [s]
+    'travel_m': [0.8, 2.2],               # start -> goal distance (set-point families) [m]
+    'static_obstacles': 0,                # number of static obstacles [-]
+    'moving_obstacles': 0,                # number of moving obstacles [-]
+    'static_radius_m': [0.05, 0.15],      # [m]
+    'moving_radius_m': [0.08, 0.12],      # [m]
+    'obstacle_speed_m_s': [0.05, 0.15],   # moving obstacle speed [m/s]
+    'arrival_jitter_s': [-1.0, 1.0],      # crossing time minus the robot's nominal arrival [s]
+    'goal_tolerance_m': 0.05,             # [m] (the paper's 2 cm is too tight under noise)
+    'goal_tolerance_deg': 5.0,            # [deg]
+    'plant': {},                          # PlantSettings fields: a value or [low, high]
+    'controller': {},                     # ControllerSettings overrides for this family
+}
+# Family -> its own keys and defaults (on top of COMMON_PARAMETERS).
+FAMILY_PARAMETERS = {
+    'random_setpoint': {'static_obstacles': [0, 3], 'moving_obstacles': [0, 2]},
+    'head_on': {'moving_obstacles': 1, 'lateral_offset_m': [-0.1, 0.1],
+                'obstacle_speed_m_s': [0.05, 0.2]},
+    'overtaking': {'moving_obstacles': 1, 'lead_fraction': [0.15, 0.35],
+                   'obstacle_speed_m_s': [0.02, 0.08], 'lateral_offset_m': [-0.05, 0.05],
+                   'travel_m': [1.6, 2.4]},
+    'pincer': {'moving_obstacles': 2, 'meet_fraction': [0.35, 0.65],
+               'approach_angle_deg': [30.0, 90.0]},
+    'dense_clutter': {'static_obstacles': [4, 7], 'moving_obstacles': [0, 1],
+                      'static_radius_m': [0.04, 0.1]},
+    'tracking_crossers': {'moving_obstacles': [1, 2], 'path_speed_m_s': [0.1, 0.2],
+                          'corner': [True, False]},
+    'noisy_lag': {'static_obstacles': [0, 2], 'moving_obstacles': [0, 2],
+                  'plant': {'position_noise_std_m': [0.005, 0.03],
+                            'heading_noise_std_rad': [0.0, 0.03],
+                            'obstacle_position_noise_std_m': [0.0, 0.02],
+                            'actuator_time_constant_s': [0.02, 0.15]}},
+}
+FAMILIES = tuple(FAMILY_PARAMETERS)
+INTEGER_KEYS = ('count', 'static_obstacles', 'moving_obstacles')
+
+
+class FamilyError(ValueError):
+    """A campaign spec's family entry is malformed; the message starts with its path."""
+
+
+# ------------------------------------------------------------------------------------ parameters
+
+def family_parameters(family: str, overrides: Dict[str, Any], where: str = '') -> Dict[str, Any]:
+    """The family's parameters: defaults, then ``overrides``; unknown keys raise ``FamilyError``."""
+    where = where or 'families.%s' % family
+    if family not in FAMILY_PARAMETERS:
+        raise FamilyError('%s: unknown family (known: %s)' % (where, ', '.join(FAMILIES)))
+    params = dict(COMMON_PARAMETERS)
+    params.update(FAMILY_PARAMETERS[family])
+    if not isinstance(overrides, dict):
+        raise FamilyError('%s: expected a mapping, got %r' % (where, overrides))
+    for key in overrides:
+        if key not in params:
+            raise FamilyError('%s.%s: unknown key (allowed: %s)' % (where, key, ', '.join(params)))
+    params.update(overrides)
+    params['plant'] = dict(FAMILY_PARAMETERS[family].get('plant', {}), **(overrides.get('plant') or {}))
+    for key, value in params.items():
+        if key in ('plant', 'controller', 'corner'):
+            continue
+        _check_range(value, '%s.%s' % (where, key), integer=key in INTEGER_KEYS)
+    count = params['count']
+    if not isinstance(count, int) or isinstance(count, bool) or count < 0:
+        raise FamilyError('%s.count: expected an integer >= 0, got %r' % (where, count))
+    for key, value in params['plant'].items():
+        if key in PLANT_RANGE_KEYS:
+            _check_range(value, '%s.plant.%s' % (where, key))
+        elif key not in PLANT_FIXED_KEYS:
+            raise FamilyError('%s.plant.%s: unknown key (allowed: %s)'
+                              % (where, key, ', '.join(PLANT_RANGE_KEYS + PLANT_FIXED_KEYS)))
+    if not isinstance(params['controller'], dict):
+        raise FamilyError('%s.controller: expected a mapping of ControllerSettings fields' % where)
+    return params
+
+
+def _check_range(value, where, integer=False):
+    kind = (int,) if integer else (int, float)
+    values = value if isinstance(value, list) else [value]
+    ok = (len(values) in (1, 2) and all(isinstance(v, kind) and not isinstance(v, bool)
+                                        and math.isfinite(v) for v in values))
+    if not ok or (len(values) == 2 and values[0] > values[1]):
+        raise FamilyError('%s: expected %s or [low, high] with low <= high, got %r'
+                          % (where, 'an integer' if integer else 'a number', value))
+
+
+def _draw(rng, value, integer=False):
+    """One value of a parameter: the value itself, or uniform in [low, high]."""
+    if not isinstance(value, list):
+        return value
+    low, high = value
+    if integer:
+        return int(rng.integers(low, high + 1))
+    return float(rng.uniform(low, high))
+
+
+def _round(value):
+    return round(float(value), DIGITS)
+
+
+def _unit(angle):
+    return np.array([math.cos(angle), math.sin(angle)])
+
+
+# ------------------------------------------------------------------------------------ generation
+
+class _Builder(object):
+    """Draws one scenario: start, goal or path, obstacles, plant; checks clearances as it goes."""
+
+    def __init__(self, family, index, params, controller: ControllerSettings, arena, seed):
+        self.family, self.index, self.params = family, index, params
+        self.settings, self.arena = controller, tuple(arena)
+        self.rng = np.random.default_rng([int(seed), zlib.crc32(family.encode()), int(index)])
+        self.static: List[dict] = []
+        self.moving: List[dict] = []
+        self.start = self.goal = None
+        self.path = None
+
+    def value(self, key, integer=False):
+        return _draw(self.rng, self.params[key], integer or key in INTEGER_KEYS)
+
+    def safety_distance(self, radius):
+        return self.settings.robot_radius + radius + self.settings.d_safe + CLEAR_MARGIN_M
+
+    def uniform_point(self, inset=0.0):
+        x_min, x_max, y_min, y_max = self.arena
+        return np.array([self.rng.uniform(x_min + inset, x_max - inset),
+                         self.rng.uniform(y_min + inset, y_max - inset)])
+
+    def nominal_speed(self):
+        # The holonomic robot drives both linear axes at v_max: along a diagonal that is
+        # sqrt(2) v_max, along an axis v_max; the mean is a fair guess of when it gets somewhere.
+        return self.settings.v_max * (1.0 + math.sqrt(2.0)) / 2.0
+
+    def draw_start_goal(self):
+        for _ in range(MAX_DRAWS):
+            start = self.uniform_point(inset=0.1)
+            travel = self.value('travel_m')
+            goal = start + travel * _unit(self.rng.uniform(-math.pi, math.pi))
+            if self.inside(goal, 0.1):
+                self.start = np.array([start[0], start[1], self.rng.uniform(-math.pi, math.pi)])
+                self.goal = np.array([goal[0], goal[1], self.rng.uniform(-math.pi, math.pi)])
+                self.start = np.array([_round(v) for v in self.start])
+                self.goal = np.array([_round(v) for v in self.goal])
+                return
+        raise FamilyError('%s: no start/goal pair %r m apart fits the arena %r'
+                          % (self.family, self.params['travel_m'], self.arena))
+
+    def draw_path(self):
+        """A straight line or an L (one corner) from the start, driven at path_speed_m_s."""
+        speed = _round(self.value('path_speed_m_s'))
+        length = max(speed * (self.params['duration_s'] - 5.0), 0.3)
+        corner = self.params['corner']
+        corner = bool(self.rng.integers(0, 2)) if isinstance(corner, list) else bool(corner)
+        for _ in range(MAX_DRAWS):
+            start = self.uniform_point(inset=0.1)
+            heading = self.rng.uniform(-math.pi, math.pi)
+            if corner:
+                first = length * self.rng.uniform(0.3, 0.7)
+                turn = math.copysign(math.pi / 2.0, self.rng.uniform(-1.0, 1.0))
+                middle = start + first * _unit(heading)
+                end = middle + (length - first) * _unit(heading + turn)
+                points = [start, middle, end]
+            else:
+                end = start + length * _unit(heading)
+                points = [start, end]
+            if all(self.inside(p, 0.1) for p in points):
+                points = [[_round(p[0]), _round(p[1])] for p in points]
+                if corner:
+                    self.path = {'type': 'waypoints', 'points': points, 'speed': speed,
+                                 'heading': 'tangent'}
+                else:
+                    self.path = {'type': 'line', 'start': points[0], 'end': points[1],
+                                 'speed': speed, 'heading': 'tangent'}
+                reference = build_path_reference(dict(self.path, t_start=0.0, closed=False))
+                self.start = np.array([_round(v) for v in reference.pose_at(0.0)])
+                self.goal = np.asarray(reference.final_pose(), dtype=float)
+                self.path_reference = reference
+                return
+        raise FamilyError('%s: no path of %.2f m fits the arena %r' % (self.family, length,
+                                                                        self.arena))
+
+    def inside(self, point, inset=0.0):
+        x_min, x_max, y_min, y_max = self.arena
+        return (x_min + inset <= point[0] <= x_max - inset
+                and y_min + inset <= point[1] <= y_max - inset)
+
+    def robot_position_at(self, fraction):
+        """Point at ``fraction`` of the way along the straight line or path, and the direction."""
+        if self.path is not None:
+            reference = self.path_reference
+            t = fraction * reference.duration()
+            pose = reference.pose_at(t)
+            return pose[:2], _unit(pose[2]), t
+        delta = self.goal[:2] - self.start[:2]
+        distance = float(np.hypot(*delta))
+        return (self.start[:2] + fraction * delta, delta / distance,
+                fraction * distance / self.nominal_speed())
+
+    def clear_of_start(self, position, radius):
+        return float(np.hypot(*(position - self.start[:2]))) >= self.safety_distance(radius)
+
+    def add_static(self, position, radius):
+        position = np.array([_round(position[0]), _round(position[1])])
+        radius = _round(radius)
+        if not (self.inside(position) and self.clear_of_start(position, radius)
+                and float(np.hypot(*(position - self.goal[:2]))) >= self.safety_distance(radius)):
+            return False
+        self.static.append({'position': position.tolist(), 'radius': radius})
+        return True
+
+    def add_moving(self, position, velocity, radius):
+        position = np.array([_round(position[0]), _round(position[1])])
+        velocity = np.array([_round(velocity[0]), _round(velocity[1])])
+        radius = _round(radius)
+        if not self.clear_of_start(position, radius):
+            return False
+        for other in self.moving:  # two movers that start overlapping are not a scenario
+            if float(np.hypot(*(position - np.array(other['start'])))) < radius + other['radius']:
+                return False
+        entry = {'address': FIRST_MOVING_ADDRESS + len(self.moving), 'radius': radius,
+                 'start': position.tolist(), 'velocity': velocity.tolist()}
+        self.moving.append(entry)
+        return True
+
+    def repeat(self, what, attempt):
+        for _ in range(MAX_DRAWS):
+            if attempt():
+                return
+        raise FamilyError('%s #%d: could not place %s clear of the start and goal in %d draws'
+                          % (self.family, self.index, what, MAX_DRAWS))
+
+    # -- obstacle patterns ------------------------------------------------------------------------
+
+    def static_near_route(self):
+        """A static obstacle near the straight route (the ones that matter)."""
+        def attempt():
+            point, direction, _ = self.robot_position_at(self.rng.uniform(0.15, 0.85))
+            normal = np.array([-direction[1], direction[0]])
+            return self.add_static(point + self.rng.uniform(-0.4, 0.4) * normal,
+                                   self.value('static_radius_m'))
+        self.repeat('a static obstacle', attempt)
+
+    def static_anywhere(self):
+        self.repeat('a static obstacle', lambda: self.add_static(
+            self.uniform_point(), self.value('static_radius_m')))
+
+    def crosser(self):
+        """Crosses the route at a random point when the robot would nominally be there."""
+        def attempt():
+            point, direction, t_cross = self.robot_position_at(self.rng.uniform(0.2, 0.8))
+            t_cross = max(t_cross + self.value('arrival_jitter_s'), 0.5)
+            side = 1.0 if self.rng.uniform() < 0.5 else -1.0
+            angle = math.atan2(direction[1], direction[0]) + side * math.radians(
+                self.rng.uniform(60.0, 120.0))
+            velocity = self.value('obstacle_speed_m_s') * _unit(angle)
+            return self.add_moving(point - t_cross * velocity, velocity,
+                                   self.value('moving_radius_m'))
+        self.repeat('a crossing obstacle', attempt)
+
+    def head_on(self):
+        """Starts beyond the goal side of the route and walks along it towards the start."""
+        def attempt():
+            point, direction, t_meet = self.robot_position_at(self.rng.uniform(0.4, 0.7))
+            speed = self.value('obstacle_speed_m_s')
+            normal = np.array([-direction[1], direction[0]])
+            # Meet at ``point``: the obstacle covers speed * t_meet against the robot's direction.
+            start = point + speed * t_meet * direction + self.value('lateral_offset_m') * normal
+            return self.add_moving(start, -speed * direction, self.value('moving_radius_m'))
+        self.repeat('a head-on obstacle', attempt)
+
+    def overtaken(self):
+        """A slow obstacle ahead on the route, going the same way: the robot must pass it."""
+        def attempt():
+            point, direction, _ = self.robot_position_at(self.value('lead_fraction'))
+            normal = np.array([-direction[1], direction[0]])
+            speed = self.value('obstacle_speed_m_s')
+            return self.add_moving(point + self.value('lateral_offset_m') * normal,
+                                   speed * direction, self.value('moving_radius_m'))
+        self.repeat('an obstacle to overtake', attempt)
+
+    def pincer_pair(self):
+        """Two obstacles from either side of the route converging on one point of it."""
+        def attempt():
+            self.moving = []
+            point, direction, t_meet = self.robot_position_at(self.value('meet_fraction'))
+            t_meet = max(t_meet + self.value('arrival_jitter_s'), 0.5)
+            heading = math.atan2(direction[1], direction[0])
+            placed = True
+            for side in (1.0, -1.0):
+                # Coming from ahead-left and ahead-right at approach_angle to the route.
+                angle = heading + math.pi - side * math.radians(self.value('approach_angle_deg'))
+                velocity = -self.value('obstacle_speed_m_s') * _unit(angle)
+                placed = placed and self.add_moving(point - t_meet * velocity, velocity,
+                                                    self.value('moving_radius_m'))
+            return placed
+        self.repeat('a pincer pair', attempt)
+
+
+def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int,
+                      controller: Dict[str, Any] = None, arena=DEFAULT_ARENA) -> Dict[str, Any]:
+    """Scenario mapping number ``index`` of ``family`` (params from ``family_parameters``).
+
+    ``controller`` holds campaign-wide ControllerSettings overrides (the family's own
+    ``controller`` parameters win). The returned mapping has passed ``scenario_from_dict`` and
+    ``validity_problems``; it carries the full controller settings, so the YAML replays the same
+    run even if the code defaults change.
+    """
+    overrides = dict(controller or {})
+    overrides.update(params.get('controller') or {})
+    overrides.pop('arena', None)
+    settings = ControllerSettings.from_dict(dict(ControllerSettings().to_dict(), **overrides,
+                                                 arena=list(arena)))
+    builder = _Builder(family, index, params, settings, arena, seed)
+    if family == 'tracking_crossers':
+        builder.draw_path()
+    else:
+        builder.draw_start_goal()
+    for _ in range(builder.value('static_obstacles')):
+        if family == 'dense_clutter':
+            builder.static_anywhere()
+        else:
+            builder.static_near_route()
+    movers = builder.value('moving_obstacles')
+    pattern = {'head_on': builder.head_on, 'overtaking': builder.overtaken}.get(
+        family, builder.crosser)
+    if family == 'pincer':
+        if movers:
+            builder.pincer_pair()
+    else:
+        for _ in range(movers):
+            pattern()
+    plant = {}
+    for key, value in sorted(params['plant'].items()):
+        plant[key] = value if key in PLANT_FIXED_KEYS else _round(_draw(builder.rng, value))
+    plant['seed'] = int(builder.rng.integers(0, 2 ** 31 - 1))
+    name = case_name(family, index)
+    data = {
+        'name': name,
+        'description': '%s #%d of the campaign generator (seed %d)' % (family, index, seed),
+        'start': builder.start.tolist(),
+        'arena': [float(v) for v in arena],
+        'duration': float(params['duration_s']),
+        'goal_tolerance_m': float(params['goal_tolerance_m']),
+        'goal_tolerance_deg': float(params['goal_tolerance_deg']),
+    }
+    if builder.path is not None:
+        data['path'] = builder.path
+    else:
+        data['goal'] = builder.goal.tolist()
+    data['static_obstacles'] = builder.static
+    data['moving_obstacles'] = builder.moving
+    data['plant'] = plant
+    controller_section = settings.to_dict()
+    controller_section.pop('arena')  # the scenario's top-level arena is the one used
+    data['controller'] = controller_section
+    scenario = scenario_from_dict(data, default_name=name)
+    problems = validity_problems(scenario)
+    if problems:  # a bug in a family, never a bad draw: the builder checks as it places
+        raise AssertionError('%s: generated an invalid scenario: %s' % (name, '; '.join(problems)))
+    return data
+
+
+def case_name(family: str, index: int) -> str:
+    """``<family>_<index>`` with the index zero-padded to 4 digits (file names sort)."""
+    return '%s_%04d' % (family, index)
+
+
+def validity_problems(scenario: Scenario) -> List[str]:
+    """What makes a scenario unfit for a campaign (empty list: fit): the start inside an
+    obstacle's safety circle at t = 0, the final pose inside a static one, the start or the
+    final pose outside the arena."""
+    settings = scenario.controller
+    problems = []
+    final = scenario.final_pose()
+    for obstacle in scenario.obstacles_at(0.0):
+        needed = settings.robot_radius + obstacle.radius + settings.d_safe
+        distance = math.hypot(scenario.start[0] - obstacle.x, scenario.start[1] - obstacle.y)
+        if distance < needed:
+            problems.append('start %.3f m from obstacle %d, inside its safety circle (%.3f m)'
+                            % (distance, obstacle.id, needed))
+        if obstacle.is_static:
+            distance = math.hypot(final[0] - obstacle.x, final[1] - obstacle.y)
+            if distance < needed:
+                problems.append('final pose %.3f m from static obstacle %d, inside its safety '
+                                'circle (%.3f m)' % (distance, obstacle.id, needed))
+    x_min, x_max, y_min, y_max = scenario.arena
+    for label, point in (('start', scenario.start), ('final pose', final)):
+        if not (x_min <= point[0] <= x_max and y_min <= point[1] <= y_max):
+            problems.append('%s (%.3f, %.3f) outside the arena' % (label, point[0], point[1]))
+    return problems
+
