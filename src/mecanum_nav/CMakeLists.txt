@@ -30,7 +30,7 @@ if(_node_programs OR _script_programs)
     DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 endif()
 
-foreach(_dir config scenarios launch)
+foreach(_dir config scenarios campaigns launch)
   if(EXISTS ${PROJECT_SOURCE_DIR}/${_dir})
     install(DIRECTORY ${_dir} DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
   endif()

@@ -50,7 +50,8 @@ class Progress(object):
     def __init__(self, label, stream=None, quiet=False):
         self.label, self.quiet = label, quiet
         self.stream = sys.stderr if stream is None else stream
-        self.tty = hasattr(stream, 'isatty') and stream.isatty()
+        # self.stream, not the argument: with stream None (stderr) the argument has no isatty.
+        self.tty = hasattr(self.stream, 'isatty') and self.stream.isatty()
         self.next_fraction = 0.0
         self.min_clearance = math.inf
         self.last_print = 0.0

@@ -98,16 +98,30 @@ class ClosedLoopSimulator:
     ``settings_overrides`` are applied with ``ControllerSettings.replace`` before the controller
     is built once (for example ``controller='mpc'`` or ``solver='ipopt'``). ``progress`` is called
     once per step with (t, t_end, step result, true pose).
+
+    ``prebuilt_controller``: an ``MpcController`` built earlier with exactly these settings, to
+    reuse (a campaign runs thousands of scenarios with one configuration and builds the problem
+    once); ``run()`` resets it first, so the run is the same as with a fresh controller.
     """
 
     def __init__(self, scenario: Scenario, plant_settings: Optional[PlantSettings] = None,
-                 progress: Optional[Callable] = None, **settings_overrides):
+                 progress: Optional[Callable] = None,
+                 prebuilt_controller: Optional[MpcController] = None, **settings_overrides):
         self.scenario = scenario
         self.settings = scenario.controller.replace(**settings_overrides) if settings_overrides \
             else scenario.controller
         self.plant_settings = plant_settings or scenario.plant
         self.progress = progress
-        self.controller = MpcController(self.settings)
+        if prebuilt_controller is None:
+            self.controller = MpcController(self.settings)
+        else:
+            built = prebuilt_controller.settings.to_dict()
+            differing = sorted(key for key, value in self.settings.to_dict().items()
+                               if built.get(key) != value)
+            if differing:
+                raise ValueError('prebuilt_controller: built with other settings than the '
+                                 'scenario\'s (%s differ)' % ', '.join(differing))
+            self.controller = prebuilt_controller
 
     def run(self):
         scenario, settings = self.scenario, self.settings

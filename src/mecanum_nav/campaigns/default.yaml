@@ -1,0 +1,37 @@
+# Default Monte-Carlo safety campaign (make campaign): 245 short scenarios over every family.
+# Schema: README section "Campaigns". A parameter is one value or [low, high] (uniform).
+name: default
+seed: 1                          # campaign seed: same seed -> identical scenario files
+arena: [-0.5, 2.5, -0.5, 2.5]    # [m] robot-centre bounds of every scenario (the paper's arena)
+controller:                      # ControllerSettings overrides for every scenario (paper values)
+  v_max: 0.26                    # [m/s]
+  omega_max: 1.8                 # [rad/s]
+  d_safe: 0.03                   # [m]
+  gamma: 0.1                     # [-]
+  solver: qpoases
+plant:                           # plant imperfections of every family (a family's own win)
+  integration: exact             # closed-form arcs: model error as on a robot
+defaults:                        # family parameters every family starts from
+  duration_s: 15.0               # [s] simulated time of each scenario
+  goal_tolerance_m: 0.05         # [m]
+  goal_tolerance_deg: 5.0        # [deg]
+families:
+  random_setpoint:               # 0-3 static obstacles near the route, 0-2 crossing obstacles
+    count: 60
+  head_on:                       # one obstacle walking down the route towards the robot
+    count: 30
+  overtaking:                    # one slow obstacle ahead on the route, same direction
+    count: 30
+  pincer:                        # two obstacles converging on one point of the route
+    count: 30
+  dense_clutter:                 # 4-7 small static obstacles anywhere, 0-1 crossing
+    count: 30
+  tracking_crossers:             # line or L-shaped path at 0.1-0.2 m/s, 1-2 crossing obstacles
+    count: 30
+  noisy_lag:                     # random set-point tasks with Marvelmind-like noise and lag
+    count: 35
+    plant:
+      position_noise_std_m: [0.005, 0.03]         # [m]
+      heading_noise_std_rad: [0.0, 0.03]          # [rad]
+      obstacle_position_noise_std_m: [0.0, 0.02]  # [m]
+      actuator_time_constant_s: [0.02, 0.15]      # [s]

@@ -1,0 +1,608 @@
+"""The ``campaign`` tool: many randomised scenarios through the offline closed loop, locally or on Dask.
+
+    rosrun mecanum_nav campaign SPEC.yaml [--count N] [--workers W] [--scheduler ADDRESS]
+                                [--out DIR] [--seed S] [--compare] [--bench-scaling]
+
+A campaign spec (YAML, README section "Campaigns") names scenario families
+(``mecanum_nav.families``), their counts and parameter ranges, controller settings and plant
+imperfections. Every scenario is written to ``<out>/scenarios/<case>.yaml`` (replay one with
+``rosrun mecanum_nav simulate FILE``), run by ``ClosedLoopSimulator``, and its result written to
+``<out>/results/<case>.json`` as soon as it arrives, so an interrupted campaign keeps what finished
+and a re-run with the same ``--out`` skips those cases (a result counts only if its scenario file
+and controller are byte-identical: its ``case_sha`` matches). At the end (also after Ctrl-C)
+``campaign_report`` writes ``summary.json``, ``report.md`` and the figures.
+
+Execution: a local pool of W processes (``ProcessPoolExecutor``, spawn context: CasADi is never
+forked), or with ``--scheduler tcp://host:8786`` an existing Dask distributed cluster. Each worker
+process (or thread) builds one controller per settings and reuses it for every case.
+"""
+import argparse
+import concurrent.futures
+import hashlib
+import json
+import math
+import multiprocessing
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from typing import Dict, List, Optional
+
+import numpy as np
+import yaml
+
+CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
+SPEC_KEYS = ('name', 'description', 'seed', 'arena', 'controller', 'plant', 'defaults',
+             'families')
+MAX_CACHED_CONTROLLERS = 8  # per worker thread; a campaign uses one per --compare controller
+MARGIN_VIOLATION_TOLERANCE_M = 0.005  # clearance < d_safe - this counts as a margin violation
+INTERRUPTED_EXIT_CODE = 130
+
+
+class SpecError(ValueError):
+    """A campaign spec is malformed; the message starts with the offending field."""
+
+
+@dataclass
+class Case:
+    """One run: a generated scenario (its YAML text) with one controller formulation."""
+
+    case_id: str
+    scenario_name: str
+    family: str
+    index: int
+    controller: str
+    scenario_yaml: str
+
+    @property
+    def sha(self) -> str:
+        text = '%s\n%s\n%s' % (self.case_id, self.controller, self.scenario_yaml)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def task(self) -> dict:
+        """What a worker needs (plain data, cheap to pickle to a remote Dask worker)."""
+        return {'case_id': self.case_id, 'scenario_name': self.scenario_name,
+                'family': self.family, 'index': self.index, 'controller': self.controller,
+                'scenario_yaml': self.scenario_yaml, 'case_sha': self.sha}
+
+
+# ------------------------------------------------------------------------------------------ spec
+
+def load_spec(path: str) -> dict:
+    """Read a campaign spec file; ``SpecError`` names the first bad field."""
+    try:
+        with open(path) as stream:
+            spec = yaml.safe_load(stream)
+    except (OSError, yaml.YAMLError) as error:
+        raise SpecError('%s: %s' % (path, error)) from None
+    return check_spec(spec, default_name=os.path.splitext(os.path.basename(path))[0])
+
+
+def check_spec(spec, default_name='campaign') -> dict:
+    """Validate a spec mapping and fill in name and seed; returns a new mapping."""
+    from mecanum_nav.families import family_parameters
+    from mecanum_nav.scenario import DEFAULT_ARENA
+    if not isinstance(spec, dict):
+        raise SpecError('spec: expected a mapping at the top level, got %r' % (spec,))
+    for key in spec:
+        if key not in SPEC_KEYS:
+            raise SpecError('%s: unknown key (allowed: %s)' % (key, ', '.join(SPEC_KEYS)))
+    spec = dict(spec)
+    spec.setdefault('name', default_name)
+    spec.setdefault('seed', 0)
+    if not isinstance(spec['seed'], int) or isinstance(spec['seed'], bool) or spec['seed'] < 0:
+        raise SpecError('seed: expected an integer >= 0, got %r' % (spec['seed'],))
+    spec['arena'] = list(spec.get('arena') or DEFAULT_ARENA)
+    for key in ('controller', 'plant', 'defaults'):
+        spec[key] = spec.get(key) or {}
+        if not isinstance(spec[key], dict):
+            raise SpecError('%s: expected a mapping, got %r' % (key, spec[key]))
+    families = spec.get('families')
+    if not isinstance(families, dict) or not families:
+        raise SpecError('families: expected a mapping of family name -> parameters')
+    for family, overrides in families.items():
+        family_parameters(family, _family_overrides(spec, overrides or {}))
+    return spec
+
+
+def _family_overrides(spec, overrides):
+    merged = dict(spec['defaults'])
+    merged.update(overrides)
+    merged['plant'] = dict(spec['plant'], **(spec['defaults'].get('plant') or {}),
+                           **(overrides.get('plant') or {}))
+    return merged
+
+
+def scaled_counts(counts: Dict[str, int], total: int) -> Dict[str, int]:
+    """Family counts scaled to ``total`` in proportion (largest remainder; ties by order)."""
+    spec_total = sum(counts.values())
+    if spec_total == 0:
+        return {name: 0 for name in counts}
+    exact = {name: total * count / spec_total for name, count in counts.items()}
+    scaled = {name: int(math.floor(value)) for name, value in exact.items()}
+    order = sorted(counts, key=lambda name: -(exact[name] - scaled[name]))
+    for name in order[:total - sum(scaled.values())]:
+        scaled[name] += 1
+    return scaled
+
+
+def build_cases(spec: dict, count: Optional[int] = None, compare: bool = False) -> List[Case]:
+    """Every (scenario, controller) case of the campaign, scenarios generated from the seed."""
+    from mecanum_nav.families import case_name, family_parameters, generate_scenario
+    params = {family: family_parameters(family, _family_overrides(spec, overrides or {}))
+              for family, overrides in spec['families'].items()}
+    counts = {family: p['count'] for family, p in params.items()}
+    if count is not None:
+        counts = scaled_counts(counts, count)
+    controllers = CONTROLLERS if compare else (None,)
+    cases = []
+    for family, p in params.items():
+        for index in range(counts[family]):
+            data = generate_scenario(family, index, p, spec['seed'], controller=spec['controller'],
+                                     arena=spec['arena'])
+            text = scenario_yaml(data)
+            for controller in controllers:
+                name = case_name(family, index)
+                chosen = controller or data['controller']['controller']
+                case_id = name if controller is None else '%s__%s' % (name, controller)
+                cases.append(Case(case_id=case_id, scenario_name=name, family=family, index=index,
+                                  controller=chosen, scenario_yaml=text))
+    return cases
+
+
+def scenario_yaml(data: dict) -> str:
+    """The scenario file text: a comment line, then the mapping in its generated key order."""
+    return ('# Generated by the mecanum_nav campaign tool; replay: rosrun mecanum_nav simulate '
+            'THIS_FILE\n' + yaml.safe_dump(data, sort_keys=False, default_flow_style=None,
+                                           width=100))
+
+
+# -------------------------------------------------------------------------------------- a worker
+
+_WORKER_STATE = threading.local()
+
+
+def _controller_for(settings):
+    """This thread's controller for ``settings``, built on first use (CasADi build once)."""
+    from mecanum_nav.controller.mpc import MpcController
+    cache = getattr(_WORKER_STATE, 'controllers', None)
+    if cache is None:
+        cache = _WORKER_STATE.controllers = {}
+    key = json.dumps(settings.to_dict(), sort_keys=True)
+    if key not in cache:
+        if len(cache) >= MAX_CACHED_CONTROLLERS:
+            cache.pop(next(iter(cache)))
+        cache[key] = MpcController(settings)
+    return cache[key]
+
+
+def run_case(task: dict) -> dict:
+    """Run one case (a ``Case.task()``) and return its result record (plain JSON data).
+
+    Never raises for a failing scenario: the exception text goes into ``error``, so one bad case
+    does not end a campaign of thousands.
+    """
+    started = time.perf_counter()
+    record = {key: task[key] for key in ('case_id', 'scenario_name', 'family', 'index',
+                                         'controller', 'case_sha')}
+    record.update(host=socket.gethostname(), pid=os.getpid(), error=None)
+    try:
+        record.update(_simulate_case(task))
+    except Exception as error:  # recorded and reported, never silently dropped
+        record['error'] = '%s: %s' % (type(error).__name__, error)
+    record['wall_time_s'] = round(time.perf_counter() - started, 4)
+    return record
+
+
+def _simulate_case(task):
+    from mecanum_nav.offline.simulator import ClosedLoopSimulator
+    from mecanum_nav.scenario import scenario_from_dict
+    scenario = scenario_from_dict(yaml.safe_load(task['scenario_yaml']),
+                                  default_name=task['scenario_name'])
+    settings = scenario.controller.replace(controller=task['controller'])
+    safety_counts = {}
+
+    def count_safety(t, t_end, result, pose):
+        safety = getattr(result, 'safety', 'none') or 'none'
+        safety_counts[safety] = safety_counts.get(safety, 0) + 1
+
+    simulator = ClosedLoopSimulator(scenario, progress=count_safety,
+                                    prebuilt_controller=_controller_for(settings),
+                                    controller=task['controller'])
+    log = simulator.run()
+    return case_metrics(log, scenario, safety_counts)
+
+
+def case_metrics(log, scenario, safety_counts=None) -> dict:
+    """The campaign's per-case record: ``compute_metrics`` plus the paper's Table I/II velocity
+    means, margin violation, start/goal and the per-step solve times."""
+    from mecanum_nav.offline.report import compute_metrics
+    metrics = compute_metrics(log, scenario)
+    control = log.control_step
+    u = log.u[control]
+    d_safe = log.d_safe
+    min_clearance = metrics['min_clearance_m']
+    solve_ms = log.solve_time[control] * 1e3
+    final = scenario.final_pose()
+    keep = ('reached', 'time_to_goal_s', 'final_position_error_m', 'final_heading_error_deg',
+            'rms_tracking_error_m', 'min_clearance_m', 'min_margin_to_d_safe_m', 'collisions',
+            'collision_steps', 'slack_active_steps', 'max_slack', 'infeasible_steps',
+            'fallback_steps', 'solve_time_p50_ms', 'solve_time_p95_ms', 'solve_time_max_ms',
+            'control_steps', 'simulated_time_s', 'solver', 'd_safe_m')
+    record = {key: metrics[key] for key in keep}
+    record.update(
+        margin_violation=bool(min_clearance is not None
+                              and min_clearance < d_safe - MARGIN_VIOLATION_TOLERANCE_M),
+        mean_abs_linear_velocity_m_s=round(float(np.mean(np.hypot(u[:, 0], u[:, 1]))), 6)
+        if u.size else 0.0,
+        mean_abs_angular_velocity_rad_s=round(float(np.mean(np.abs(u[:, 2]))), 6)
+        if u.size else 0.0,
+        start=[round(float(v), 4) for v in scenario.start],
+        goal=[round(float(v), 4) for v in final],
+        num_static=len(scenario.static_obstacles), num_moving=len(scenario.moving_obstacles),
+        safety_counts=dict(sorted((safety_counts or {}).items())),
+        solve_times_ms=[round(float(v), 3) for v in solve_ms if math.isfinite(v)])
+    return record
+
+
+def _ignore_sigint():
+    # Ctrl-C in a terminal reaches the whole process group: the parent alone decides what stops,
+    # so a worker in the middle of a case does not die with a half-written traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# ------------------------------------------------------------------------------------- executors
+
+class LocalPool(object):
+    """W worker processes on this machine (spawn: a fresh interpreter, CasADi never forked)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.executor = concurrent.futures.ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context('spawn'),
+            initializer=_ignore_sigint)
+
+    def run(self, tasks):
+        """Yields result records as they finish."""
+        futures = [self.executor.submit(run_case, task) for task in tasks]
+        for future in concurrent.futures.as_completed(futures):
+            yield future.result()
+
+    def describe(self):
+        return 'local pool of %d process%s' % (self.workers, '' if self.workers == 1 else 'es')
+
+    def close(self, interrupted=False):
+        if interrupted:
+            self.executor.shutdown(wait=False, cancel_futures=True)
+            # The running cases would finish first otherwise; nothing of theirs is kept anyway.
+            for process in list(getattr(self.executor, '_processes', {}).values()):
+                process.terminate()
+        self.executor.shutdown(wait=True)
+
+
+class DaskCluster(object):
+    """An existing Dask distributed scheduler (``tcp://host:8786``) and its workers."""
+
+    def __init__(self, address: str, timeout_s: float = 30.0):
+        from distributed import Client
+        self.address = address
+        self.client = Client(address, timeout=timeout_s)
+        self.futures = []
+
+    def run(self, tasks):
+        from distributed import as_completed
+        # pure=False: the same case re-submitted (a re-run) is computed again, not looked up.
+        self.futures = [self.client.submit(run_case, task, pure=False,
+                                           key='campaign-%s-%s' % (task['case_id'],
+                                                                    task['case_sha']))
+                        for task in tasks]
+        for future in as_completed(self.futures):
+            yield future.result()
+
+    def describe(self):
+        workers = self.client.scheduler_info().get('workers', {})
+        threads = sum(w.get('nthreads', 0) for w in workers.values())
+        return 'Dask scheduler %s (%d workers, %d threads)' % (self.address, len(workers), threads)
+
+    def close(self, interrupted=False):
+        if interrupted and self.futures:
+            self.client.cancel(self.futures)
+        self.client.close()
+
+
+def start_local_dask_cluster(workers: int, directory: str, timeout_s: float = 60.0):
+    """A real Dask scheduler and ``workers`` single-threaded worker processes on 127.0.0.1, started
+    with the same commands as on a cluster (``dask-scheduler``, ``dask-worker``); returns
+    (address, processes). Stop it with ``stop_processes(processes)``."""
+    scheduler_file = os.path.join(directory, 'scheduler.json')
+    if os.path.exists(scheduler_file):
+        os.remove(scheduler_file)
+    log = open(os.path.join(directory, 'dask.log'), 'ab')
+    common = {'stdout': log, 'stderr': subprocess.STDOUT, 'start_new_session': True}
+    processes = [subprocess.Popen(
+        [_dask_command('dask-scheduler'), '--host', '127.0.0.1', '--port', '0', '--no-dashboard',
+         '--scheduler-file', scheduler_file], **common)]
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not os.path.exists(scheduler_file):
+            if time.monotonic() > deadline or processes[0].poll() is not None:
+                raise RuntimeError('dask-scheduler did not start (see %s)' % log.name)
+            time.sleep(0.1)
+        time.sleep(0.2)  # the file is written in one go, but let the writer close it
+        with open(scheduler_file) as stream:
+            address = json.load(stream)['address']
+        processes.append(subprocess.Popen(
+            [_dask_command('dask-worker'), address, '--nworkers', str(workers), '--nthreads', '1',
+             '--no-dashboard', '--host', '127.0.0.1', '--local-directory', directory], **common))
+        from distributed import Client
+        with Client(address, timeout=timeout_s) as client:
+            client.wait_for_workers(workers, timeout=timeout_s)
+    except BaseException:
+        stop_processes(processes)
+        raise
+    return address, processes
+
+
+def _dask_command(name):
+    # Next to this interpreter first: the workers must run the Python that has the workspace.
+    candidate = os.path.join(os.path.dirname(sys.executable), name)
+    return candidate if os.path.exists(candidate) else (shutil.which(name) or name)
+
+
+def stop_processes(processes, timeout_s=10.0):
+    """SIGTERM each process (and its session: dask-worker's nannies), then SIGKILL stragglers."""
+    for process in processes:
+        if process.poll() is None:
+            try:
+                os.killpg(process.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+    for process in processes:
+        try:
+            process.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+
+
+# ------------------------------------------------------------------------------------ a campaign
+
+def result_path(out_dir, case_id):
+    return os.path.join(out_dir, 'results', case_id + '.json')
+
+
+def read_finished(out_dir, cases: List[Case]) -> Dict[str, dict]:
+    """Results already in ``<out>/results`` for exactly these cases (same ``case_sha``, no error)."""
+    finished = {}
+    for case in cases:
+        try:
+            with open(result_path(out_dir, case.case_id)) as stream:
+                record = json.load(stream)
+        except (OSError, ValueError):
+            continue
+        if record.get('case_sha') == case.sha and not record.get('error'):
+            finished[case.case_id] = record
+    return finished
+
+
+def _write_json(path, data):
+    # Write then rename, so a Ctrl-C mid-write never leaves a half result that reads as finished.
+    temporary = path + '.tmp'
+    with open(temporary, 'w') as stream:
+        json.dump(data, stream, indent=1)
+        stream.write('\n')
+    os.replace(temporary, path)
+
+
+def write_scenarios(out_dir, cases: List[Case]):
+    directory = os.path.join(out_dir, 'scenarios')
+    os.makedirs(directory, exist_ok=True)
+    for case in cases:
+        path = os.path.join(directory, case.scenario_name + '.yaml')
+        if not os.path.exists(path) or open(path).read() != case.scenario_yaml:
+            with open(path, 'w') as stream:
+                stream.write(case.scenario_yaml)
+
+
+def run_campaign(spec: dict, out_dir: str, count=None, workers=1, scheduler=None, compare=False,
+                 progress=True, report=True) -> dict:
+    """Generate, run (skipping finished cases), write results and the report; returns a dict
+    with ``results`` (every finished record), ``ran``, ``skipped``, ``interrupted``,
+    ``wall_time_s`` and ``executor``."""
+    cases = build_cases(spec, count=count, compare=compare)
+    os.makedirs(os.path.join(out_dir, 'results'), exist_ok=True)
+    write_scenarios(out_dir, cases)
+    with open(os.path.join(out_dir, 'spec.yaml'), 'w') as stream:
+        yaml.safe_dump(dict(spec, count=count, compare=compare), stream, sort_keys=False)
+    finished = read_finished(out_dir, cases)
+    todo = [case for case in cases if case.case_id not in finished]
+    results = dict(finished)
+    collisions = sum(1 for r in results.values() if r.get('collisions'))
+    errors = 0
+    started = time.perf_counter()
+    executor = None
+    executor_label = 'none (every case had finished before)'
+    interrupted = False
+    bar = None
+    try:
+        if todo:
+            executor = DaskCluster(scheduler) if scheduler else LocalPool(max(1, int(workers)))
+            executor_label = executor.describe()
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=len(cases), initial=len(finished), unit='case', dynamic_ncols=True,
+                       desc=spec['name'], file=sys.stderr)
+            bar.set_postfix(collisions=collisions, refresh=False)
+        if executor is not None:
+            if bar is not None:
+                bar.write('campaign %s: %d cases, %d already finished, running %d on %s'
+                          % (spec['name'], len(cases), len(finished), len(todo),
+                             executor_label), file=sys.stderr)
+            for record in executor.run([case.task() for case in todo]):
+                _write_json(result_path(out_dir, record['case_id']), record)
+                if record.get('error'):
+                    errors += 1
+                    if bar is not None:
+                        bar.write('%s: %s' % (record['case_id'], record['error']), file=sys.stderr)
+                results[record['case_id']] = record
+                collisions += 1 if record.get('collisions') else 0
+                if bar is not None:
+                    bar.set_postfix(collisions=collisions, errors=errors, refresh=False)
+                    bar.update(1)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+        if executor is not None:
+            executor.close(interrupted=interrupted)
+    wall_time = time.perf_counter() - started
+    outcome = {'results': [results[c.case_id] for c in cases if c.case_id in results],
+               'cases': len(cases), 'ran': len(results) - len(finished), 'skipped': len(finished),
+               'interrupted': interrupted, 'wall_time_s': wall_time, 'executor': executor_label}
+    if report:
+        from mecanum_nav.offline.campaign_report import write_campaign_report
+        outcome['summary'] = write_campaign_report(outcome['results'], out_dir, spec,
+                                                   expected_cases=len(cases),
+                                                   interrupted=interrupted)
+    return outcome
+
+
+# ------------------------------------------------------------------------------ scaling benchmark
+
+def bench_scaling(spec, out_dir, count, worker_counts=(1, 2), dask_workers=2):
+    """Wall time of the same campaign with each local worker count and through a local Dask
+    scheduler with ``dask_workers`` worker processes, one after the other in one run; returns
+    the rows and writes ``<out>/scaling.md`` and ``scaling.json``."""
+    rows = []
+    os.makedirs(out_dir, exist_ok=True)
+
+    def measure(label, **kwargs):
+        target = tempfile.mkdtemp(prefix='scaling_', dir=out_dir)
+        load_before = os.getloadavg()[0]
+        outcome = run_campaign(spec, target, count=count, progress=True, report=False, **kwargs)
+        ok = sum(1 for r in outcome['results'] if not r.get('error'))
+        rows.append({'executor': label, 'cases': outcome['cases'], 'ok': ok,
+                     'wall_time_s': round(outcome['wall_time_s'], 2),
+                     'cases_per_s': round(outcome['cases'] / outcome['wall_time_s'], 2),
+                     'load_1min_before': round(load_before, 2),
+                     'load_1min_after': round(os.getloadavg()[0], 2)})
+        shutil.rmtree(target, ignore_errors=True)
+
+    for workers in worker_counts:
+        measure('local pool, %d worker%s' % (workers, '' if workers == 1 else 's'),
+                workers=workers)
+    directory = tempfile.mkdtemp(prefix='dask_', dir=out_dir)
+    address, processes = start_local_dask_cluster(dask_workers, directory)
+    try:
+        measure('Dask scheduler on 127.0.0.1, %d worker processes x 1 thread' % dask_workers,
+                scheduler=address)
+    finally:
+        stop_processes(processes)
+        shutil.rmtree(directory, ignore_errors=True)
+    lines = ['| Executor | Cases | Wall time [s] | Cases/s | Speed-up | Load (1 min) before / after |',
+             '|---|---|---|---|---|---|']
+    base = rows[0]['wall_time_s']
+    for row in rows:
+        lines.append('| %s | %d | %.1f | %.2f | %.2f | %.2f / %.2f |' % (
+            row['executor'], row['cases'], row['wall_time_s'], row['cases_per_s'],
+            base / row['wall_time_s'], row['load_1min_before'], row['load_1min_after']))
+    table = '\n'.join(lines) + '\n'
+    with open(os.path.join(out_dir, 'scaling.md'), 'w') as stream:
+        stream.write(table)
+    with open(os.path.join(out_dir, 'scaling.json'), 'w') as stream:
+        json.dump({'rows': rows, 'cpu_count': os.cpu_count(), 'host': socket.gethostname()},
+                  stream, indent=2)
+    return rows, table
+
+
+# ------------------------------------------------------------------------------------------- CLI
+
+def _parse_args(argv):
+    parser = argparse.ArgumentParser(
+        prog='campaign', description='Monte-Carlo safety campaign: randomised scenarios through '
+                                     'the offline closed loop, with a collision-rate report.')
+    parser.add_argument('spec', help='campaign spec YAML (shipped: mecanum_nav/campaigns/)')
+    parser.add_argument('--count', type=int, help='total scenarios, spread over the families in '
+                                                  'proportion to the spec counts (default: spec)')
+    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1,
+                        help='local worker processes (default: the number of CPUs)')
+    parser.add_argument('--scheduler', help='address of a running Dask scheduler, '
+                                            'e.g. tcp://10.0.0.5:8786 (instead of local workers)')
+    parser.add_argument('--out', help='output directory (default: campaign_results/<spec name>)')
+    parser.add_argument('--seed', type=int, help='campaign seed (default: the spec seed)')
+    parser.add_argument('--compare', action='store_true',
+                        help='run every scenario with mpc-dcbf, mpc-dc and mpc')
+    parser.add_argument('--bench-scaling', action='store_true', dest='bench_scaling',
+                        help='time the campaign with 1 and 2 local workers and a local Dask '
+                             'scheduler with 2 workers, side by side; writes scaling.md')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    args = parser.parse_args(argv)
+    if args.count is not None and args.count < 0:
+        parser.error('--count: expected an integer >= 0')
+    if args.workers < 1:
+        parser.error('--workers: expected an integer >= 1')
+    if args.seed is not None and args.seed < 0:
+        parser.error('--seed: expected an integer >= 0')
+    if args.bench_scaling and args.scheduler:
+        parser.error('--bench-scaling starts its own local scheduler; drop --scheduler')
+    return args
+
+
+def run(argv) -> int:
+    args = _parse_args(argv)
+    try:
+        spec = load_spec(args.spec)
+        if args.seed is not None:
+            spec['seed'] = args.seed
+        build_cases(spec, count=args.count, compare=args.compare)  # fail here, not in a worker
+    except ValueError as error:
+        sys.stderr.write('campaign: %s\n' % error)
+        return 2
+    out_dir = args.out or os.path.join('campaign_results', spec['name'])
+    if args.bench_scaling:
+        _, table = bench_scaling(spec, out_dir, args.count)
+        sys.stdout.write(table)
+        print('wrote %s' % os.path.join(out_dir, 'scaling.md'))
+        return 0
+    outcome = run_campaign(spec, out_dir, count=args.count, workers=args.workers,
+                           scheduler=args.scheduler, compare=args.compare,
+                           progress=not args.quiet)
+    overall = outcome['summary']['overall']
+    print('%s: %d of %d cases finished (%d run now, %d from earlier) in %.1f s on %s'
+          % (spec['name'], len(outcome['results']), outcome['cases'], outcome['ran'],
+             outcome['skipped'], outcome['wall_time_s'], outcome['executor']))
+    for label, group in sorted(overall.items()):
+        print('  %s: %s' % (label, _one_line(group)))
+    print('wrote %s' % os.path.join(out_dir, 'report.md'))
+    if outcome['interrupted']:
+        print('interrupted: re-run the same command to finish the remaining %d cases'
+              % (outcome['cases'] - len(outcome['results'])))
+        return INTERRUPTED_EXIT_CODE
+    return 0
+
+
+def _one_line(group):
+    rate = group['collision_rate']
+    return ('%d runs, collisions %d (%.1f %%, 95 %% CI %.1f-%.1f %%), reached %.1f %%'
+            % (group['runs'], group['collision_runs'], 100 * rate['value'], 100 * rate['low'],
+               100 * rate['high'], 100 * group['reached_rate']['value'])) if group['runs'] else \
+        'no runs'
+
+
+def main(argv=None):
+    """Entry point; with argv None (the executable) it exits with the status, else returns it."""
+    status = run(sys.argv[1:] if argv is None else list(argv))
+    if argv is None:
+        sys.exit(status)
+    return status
+
+
+if __name__ == '__main__':
+    main()
