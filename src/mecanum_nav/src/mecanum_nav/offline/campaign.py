@@ -279,9 +279,11 @@ class LocalPool(object):
 
     def close(self, interrupted=False):
         if interrupted:
+            # The running cases would finish first otherwise, and nothing of theirs is kept.
+            # (_processes is the executor's own table of its workers; shutdown empties it.)
+            workers = list((getattr(self.executor, '_processes', None) or {}).values())
             self.executor.shutdown(wait=False, cancel_futures=True)
-            # The running cases would finish first otherwise; nothing of theirs is kept anyway.
-            for process in list(getattr(self.executor, '_processes', {}).values()):
+            for process in workers:
                 process.terminate()
         self.executor.shutdown(wait=True)
 

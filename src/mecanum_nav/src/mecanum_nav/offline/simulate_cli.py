@@ -52,7 +52,7 @@ class Progress(object):
         self.stream = sys.stderr if stream is None else stream
         # self.stream, not the argument: with stream None (stderr) the argument has no isatty.
         self.tty = hasattr(self.stream, 'isatty') and self.stream.isatty()
-        self.next_fraction = 0.0
+        self.next_decile = 0  # off a terminal: print when the run reaches this many tenths
         self.min_clearance = math.inf
         self.last_print = 0.0
 
@@ -63,9 +63,11 @@ class Progress(object):
         now = time.monotonic()
         if self.tty and now - self.last_print < 0.1 and fraction < 1.0:
             return
-        if not self.tty and fraction < self.next_fraction:
+        # Whole tenths (with a rounding allowance): adding 0.1 to the last fraction would drift.
+        decile = int(math.floor(fraction * 10.0 + 1e-9))
+        if not self.tty and decile < self.next_decile:
             return
-        self.next_fraction = fraction + 0.1
+        self.next_decile = decile + 1
         self.last_print = now
         line = ('%s %3.0f%%  t = %5.1f / %.1f s  pose (%.2f, %.2f, %.2f)  solve %.1f ms%s'
                 % (self.label, 100.0 * fraction, t, t_end, pose[0], pose[1], pose[2],

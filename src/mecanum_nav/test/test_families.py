@@ -1,0 +1,144 @@
+"""Scenario families: every generated scenario is valid, reproducible from its seed, in the schema,
+and has the geometry its family promises (head-on, overtaking, pincer, clutter, noise ranges)."""
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from mecanum_nav.families import (FAMILIES, FamilyError, family_parameters, generate_scenario,
+                                  validity_problems)
+from mecanum_nav.offline.campaign import scenario_yaml
+from mecanum_nav.scenario import load_scenario, scenario_from_dict
+
+PER_FAMILY = 25
+
+
+def _generate(family, index, seed=3, **overrides):
+    return generate_scenario(family, index, family_parameters(family, dict(count=1, **overrides)),
+                             seed)
+
+
+def _route_direction(data):
+    start, goal = np.array(data['start'][:2]), np.array(data['goal'][:2])
+    return (goal - start) / np.linalg.norm(goal - start)
+
+
+@pytest.mark.parametrize('family', FAMILIES)
+def test_every_generated_scenario_is_valid_and_clear_at_the_start(family):
+    for index in range(PER_FAMILY):
+        data = _generate(family, index)
+        scenario = scenario_from_dict(yaml.safe_load(scenario_yaml(data)))
+        assert validity_problems(scenario) == []
+        settings = scenario.controller
+        for obstacle in scenario.obstacles_at(0.0):
+            distance = math.hypot(scenario.start[0] - obstacle.x, scenario.start[1] - obstacle.y)
+            assert distance >= settings.robot_radius + obstacle.radius + settings.d_safe
+        final = scenario.final_pose()
+        for obstacle in scenario.static_obstacles:
+            distance = math.hypot(final[0] - obstacle.x, final[1] - obstacle.y)
+            assert distance >= settings.robot_radius + obstacle.radius + settings.d_safe
+
+
+def test_same_seed_gives_identical_yaml_and_other_seeds_differ():
+    for family in FAMILIES:
+        first = scenario_yaml(_generate(family, 4, seed=11))
+        assert scenario_yaml(_generate(family, 4, seed=11)) == first
+        assert scenario_yaml(_generate(family, 4, seed=12)) != first
+        assert scenario_yaml(_generate(family, 5, seed=11)) != first
+
+
+def test_a_case_does_not_depend_on_the_count_of_its_family():
+    small = generate_scenario('random_setpoint', 2, family_parameters('random_setpoint',
+                                                                      {'count': 3}), 5)
+    large = generate_scenario('random_setpoint', 2, family_parameters('random_setpoint',
+                                                                      {'count': 300}), 5)
+    assert small == large
+
+
+def test_validity_problems_names_a_start_inside_a_safety_circle():
+    scenario = scenario_from_dict({
+        'start': [0.0, 0.0, 0.0], 'goal': [2.0, 2.0, 0.0], 'duration': 5.0,
+        # 0.3 m from the start; robot 0.235 + obstacle 0.1 + d_safe 0.03 = 0.365 m needed.
+        'static_obstacles': [{'position': [0.3, 0.0], 'radius': 0.1}],
+        'moving_obstacles': [{'address': 11, 'radius': 0.1, 'start': [2.0, 2.0],
+                              'velocity': [0.0, 0.0]}]})
+    problems = validity_problems(scenario)
+    assert len(problems) == 1 and 'start 0.300 m from obstacle 1000' in problems[0]
+
+
+def test_head_on_obstacle_walks_down_the_route_towards_the_robot():
+    for index in range(10):
+        data = _generate('head_on', index, lateral_offset_m=0.0)
+        direction = _route_direction(data)
+        (mover,) = data['moving_obstacles']
+        velocity = np.array(mover['velocity'])
+        assert np.dot(velocity, direction) == pytest.approx(-np.linalg.norm(velocity), rel=1e-3)
+        # It starts on the route line (offset 0), ahead of the robot.
+        relative = np.array(mover['start']) - np.array(data['start'][:2])
+        assert abs(np.cross(direction, relative)) < 1e-3
+        assert np.dot(direction, relative) > 0.0
+
+
+def test_overtaking_obstacle_is_ahead_and_goes_the_same_way_slower_than_the_robot():
+    for index in range(10):
+        data = _generate('overtaking', index)
+        direction = _route_direction(data)
+        (mover,) = data['moving_obstacles']
+        velocity = np.array(mover['velocity'])
+        assert np.dot(velocity, direction) == pytest.approx(np.linalg.norm(velocity), rel=1e-3)
+        assert 0.02 - 1e-4 <= np.linalg.norm(velocity) <= 0.08 + 1e-4
+        assert np.dot(direction, np.array(mover['start']) - np.array(data['start'][:2])) > 0.0
+
+
+def test_pincer_obstacles_come_from_both_sides_and_converge():
+    for index in range(10):
+        data = _generate('pincer', index)
+        scenario = scenario_from_dict(data)
+        first, second = scenario.moving_obstacles
+        direction = _route_direction(data)
+        start = np.array(data['start'][:2])
+        sides = [np.cross(direction, m.start - start) for m in (first, second)]
+        assert sides[0] * sides[1] < 0.0  # one left of the route, one right
+        gap = [np.linalg.norm(first.position_velocity_at(t)[0] - second.position_velocity_at(t)[0])
+               for t in (0.0, 1.0)]
+        assert gap[1] < gap[0]
+
+
+def test_dense_clutter_and_noise_ranges_are_respected():
+    for index in range(10):
+        clutter = _generate('dense_clutter', index)
+        assert 4 <= len(clutter['static_obstacles']) <= 7
+        assert all(0.04 <= s['radius'] <= 0.1 for s in clutter['static_obstacles'])
+        plant = _generate('noisy_lag', index)['plant']
+        assert 0.005 <= plant['position_noise_std_m'] <= 0.03
+        assert 0.02 <= plant['actuator_time_constant_s'] <= 0.15
+        assert plant['seed'] >= 0
+
+
+def test_tracking_family_starts_on_its_path():
+    for index in range(10):
+        data = _generate('tracking_crossers', index)
+        scenario = scenario_from_dict(data)
+        assert scenario.goal is None
+        reference_start = scenario.reference().pose_at(0.0)
+        assert np.allclose(scenario.start[:2], reference_start[:2], atol=1e-4)
+        assert len(scenario.moving_obstacles) in (1, 2)
+
+
+def test_bad_family_parameters_are_rejected_with_their_path():
+    with pytest.raises(FamilyError, match='families.wandering: unknown family'):
+        family_parameters('wandering', {})
+    with pytest.raises(FamilyError, match=r'families.head_on.speed: unknown key'):
+        family_parameters('head_on', {'speed': 1.0})
+    with pytest.raises(FamilyError, match=r'families.pincer.obstacle_speed_m_s: expected'):
+        family_parameters('pincer', {'obstacle_speed_m_s': [0.2, 0.1]})
+    with pytest.raises(FamilyError, match=r'families.noisy_lag.plant.noise: unknown key'):
+        family_parameters('noisy_lag', {'plant': {'noise': 0.1}})
+
+
+def test_written_yaml_loads_from_a_file_path(tmp_path):
+    path = tmp_path / 'head_on_0000.yaml'
+    path.write_text(scenario_yaml(_generate('head_on', 0)))
+    scenario = load_scenario(str(path))
+    assert scenario.name == 'head_on_0000' and len(scenario.moving_obstacles) == 1
