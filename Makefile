@@ -3,9 +3,10 @@
 #   make test   install what is missing, build, run every unit and integration test
 # and:
 #   make bench  benchmark the controller's solver back-ends
+#   make campaign  Monte-Carlo safety campaign (CAMPAIGN_ARGS="SPEC --count N --workers W ...")
 #   make setup  only install and build
 SHELL := /bin/bash
-.PHONY: setup test sim bench clean
+.PHONY: setup test sim bench campaign clean
 
 setup:
 	@bash scripts/setup.sh
@@ -18,6 +19,9 @@ sim: setup
 
 bench: setup
 	@bash scripts/bench.sh
+
+campaign: setup
+	@bash scripts/campaign.sh $(CAMPAIGN_ARGS)
 
 clean:
 	rm -rf build devel install build_catkin.log

@@ -96,6 +96,7 @@ def test_compare_makes_one_case_per_controller_on_the_same_scenario():
 def test_the_shipped_default_spec_has_at_least_200_valid_scenarios():
     here = os.path.dirname(os.path.abspath(__file__))
     from mecanum_nav.offline.campaign import load_spec
+    assert load_spec('default')['name'] == 'default'  # a shipped spec by name
     cases = build_cases(load_spec(os.path.join(here, '..', 'campaigns', 'default.yaml')))
     assert len(cases) >= 200
     assert len({c.family for c in cases}) == 7

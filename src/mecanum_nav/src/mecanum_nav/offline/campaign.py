@@ -74,8 +74,28 @@ class Case:
 
 # ------------------------------------------------------------------------------------------ spec
 
-def load_spec(path: str) -> dict:
-    """Read a campaign spec file; ``SpecError`` names the first bad field."""
+def campaign_dir() -> str:
+    """Directory of the shipped campaign specs (``mecanum_nav/campaigns/``)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    return os.path.normpath(os.path.join(here, '..', '..', '..', 'campaigns'))
+
+
+def spec_path(name: str) -> str:
+    """A spec given by path, or by the name of a shipped spec (``default``)."""
+    if os.path.isfile(name):
+        return name
+    candidate = os.path.join(campaign_dir(), name if name.endswith('.yaml') else name + '.yaml')
+    if os.path.isfile(candidate):
+        return candidate
+    shipped = sorted(n[:-5] for n in os.listdir(campaign_dir()) if n.endswith('.yaml')) \
+        if os.path.isdir(campaign_dir()) else []
+    raise SpecError('%s: no such file and no shipped campaign of that name (shipped: %s)'
+                    % (name, ', '.join(shipped) or 'none'))
+
+
+def load_spec(name_or_path: str) -> dict:
+    """Read a campaign spec file (or shipped spec name); ``SpecError`` names the first bad field."""
+    path = spec_path(name_or_path)
     try:
         with open(path) as stream:
             spec = yaml.safe_load(stream)
@@ -530,7 +550,8 @@ def _parse_args(argv):
     parser = argparse.ArgumentParser(
         prog='campaign', description='Monte-Carlo safety campaign: randomised scenarios through '
                                      'the offline closed loop, with a collision-rate report.')
-    parser.add_argument('spec', help='campaign spec YAML (shipped: mecanum_nav/campaigns/)')
+    parser.add_argument('spec', help='campaign spec YAML, or the name of a shipped one '
+                                     '(mecanum_nav/campaigns/: default)')
     parser.add_argument('--count', type=int, help='total scenarios, spread over the families in '
                                                   'proportion to the spec counts (default: spec)')
     parser.add_argument('--workers', type=int, default=os.cpu_count() or 1,
