@@ -112,6 +112,7 @@ def summarise_group(records: Sequence[dict]) -> dict:
 
 def replay_command(out_dir, record) -> str:
     """The command that re-runs one case with its figures."""
+    out_dir = os.path.abspath(out_dir)  # the command works from any directory
     scenario = os.path.join(out_dir, 'scenarios', record['scenario_name'] + '.yaml')
     return 'rosrun mecanum_nav simulate %s --controller %s --out %s' % (
         scenario, record['controller'], os.path.join(out_dir, 'replay', record['case_id']))
