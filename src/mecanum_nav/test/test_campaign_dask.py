@@ -3,6 +3,8 @@
 path of the ``campaign`` command; the results must equal those of the local pool."""
 import json
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -25,7 +27,12 @@ def test_scheduler_path_runs_the_campaign_on_two_worker_processes(scheduler, tmp
     spec_path = tmp_path / 'spec.yaml'
     spec_path.write_text(yaml.safe_dump(SPEC))
     out = tmp_path / 'dask_out'
-    assert run([str(spec_path), '--scheduler', scheduler, '--out', str(out), '--quiet']) == 0
+    # As make campaign runs it: the module as __main__, so the task must go by reference.
+    done = subprocess.run([sys.executable, '-m', 'mecanum_nav.offline.campaign', str(spec_path),
+                           '--scheduler', scheduler, '--out', str(out), '--quiet'],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert 'on Dask scheduler %s (2 workers, 2 threads)' % scheduler in done.stdout
     records = [json.load(open(out / 'results' / name))
                for name in sorted(os.listdir(out / 'results'))]
     assert len(records) == 4 and all(r['error'] is None for r in records)
@@ -46,3 +53,7 @@ def test_scheduler_path_runs_the_campaign_on_two_worker_processes(scheduler, tmp
     rerun = run_campaign(check_spec(SPEC), str(out), scheduler=scheduler, progress=False,
                          report=False)
     assert rerun['ran'] == 0 and rerun['skipped'] == 4
+    # The in-process entry point takes the same path.
+    assert run([str(spec_path), '--scheduler', scheduler, '--out', str(tmp_path / 'again'),
+                '--quiet', '--count', '2']) == 0
+    assert len(os.listdir(tmp_path / 'again' / 'results')) == 2

@@ -92,7 +92,8 @@ def family_parameters(family: str, overrides: Dict[str, Any], where: str = '') -
         if key not in params:
             raise FamilyError('%s.%s: unknown key (allowed: %s)' % (where, key, ', '.join(params)))
     params.update(overrides)
-    params['plant'] = dict(FAMILY_PARAMETERS[family].get('plant', {}), **(overrides.get('plant') or {}))
+    params['plant'] = dict(FAMILY_PARAMETERS[family].get('plant', {}),
+                           **(overrides.get('plant') or {}))
     for key, value in params.items():
         if key in ('plant', 'controller', 'corner'):
             continue

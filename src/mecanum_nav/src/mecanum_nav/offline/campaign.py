@@ -1,4 +1,5 @@
-"""The ``campaign`` tool: many randomised scenarios through the offline closed loop, locally or on Dask.
+"""The ``campaign`` tool: many randomised scenarios through the offline closed loop, locally or on
+Dask.
 
     rosrun mecanum_nav campaign SPEC.yaml [--count N] [--workers W] [--scheduler ADDRESS]
                                 [--out DIR] [--seed S] [--compare] [--bench-scaling]
@@ -271,6 +272,14 @@ def case_metrics(log, scenario, safety_counts=None) -> dict:
     return record
 
 
+def _task_function():
+    """``run_case`` from the imported module, also when this file runs as ``__main__``
+    (``python3 -m``): pickle then sends a reference that the workers import, not the function
+    by value (with this module's thread-local state, which cannot be pickled)."""
+    from mecanum_nav.offline import campaign
+    return campaign.run_case
+
+
 def _ignore_sigint():
     # Ctrl-C in a terminal reaches the whole process group: the parent alone decides what stops,
     # so a worker in the middle of a case does not die with a half-written traceback.
@@ -290,7 +299,8 @@ class LocalPool(object):
 
     def run(self, tasks):
         """Yields result records as they finish."""
-        futures = [self.executor.submit(run_case, task) for task in tasks]
+        function = _task_function()
+        futures = [self.executor.submit(function, task) for task in tasks]
         for future in concurrent.futures.as_completed(futures):
             yield future.result()
 
@@ -320,7 +330,8 @@ class DaskCluster(object):
     def run(self, tasks):
         from distributed import as_completed
         # pure=False: the same case re-submitted (a re-run) is computed again, not looked up.
-        self.futures = [self.client.submit(run_case, task, pure=False,
+        function = _task_function()
+        self.futures = [self.client.submit(function, task, pure=False,
                                            key='campaign-%s-%s' % (task['case_id'],
                                                                     task['case_sha']))
                         for task in tasks]
@@ -400,7 +411,7 @@ def result_path(out_dir, case_id):
 
 
 def read_finished(out_dir, cases: List[Case]) -> Dict[str, dict]:
-    """Results already in ``<out>/results`` for exactly these cases (same ``case_sha``, no error)."""
+    """Results in ``<out>/results`` for exactly these cases (same ``case_sha``, no error)."""
     finished = {}
     for case in cases:
         try:
@@ -528,7 +539,8 @@ def bench_scaling(spec, out_dir, count, worker_counts=(1, 2), dask_workers=2):
     finally:
         stop_processes(processes)
         shutil.rmtree(directory, ignore_errors=True)
-    lines = ['| Executor | Cases | Wall time [s] | Cases/s | Speed-up | Load (1 min) before / after |',
+    lines = ['| Executor | Cases | Wall time [s] | Cases/s | Speed-up '
+             '| Load (1 min) before / after |',
              '|---|---|---|---|---|---|']
     base = rows[0]['wall_time_s']
     for row in rows:

@@ -100,7 +100,8 @@ def summarise_group(records: Sequence[dict]) -> dict:
         'infeasible_steps': sum(r['infeasible_steps'] for r in records),
         'safety_steps': dict(sorted(safety.items())),
         'table_i_ii': {
-            'positional_error_at_goal_mean_m': _mean([r['final_position_error_m'] for r in records]),
+            'positional_error_at_goal_mean_m': _mean([r['final_position_error_m']
+                                                      for r in records]),
             'mean_abs_linear_velocity_m_s': _mean([r['mean_abs_linear_velocity_m_s']
                                                    for r in records]),
             'mean_abs_angular_velocity_rad_s': _mean([r['mean_abs_angular_velocity_rad_s']
@@ -258,7 +259,8 @@ def write_figures(records: Sequence[dict], out_dir: str, arena=None):
     for controller in controllers:
         values = [r['time_to_goal_s'] for r in ok if r['controller'] == controller and r['reached']]
         if values:
-            axis.hist(values, bins=40, alpha=0.5, label='%s (%d reached)' % (controller, len(values)))
+            axis.hist(values, bins=40, alpha=0.5,
+                      label='%s (%d reached)' % (controller, len(values)))
     axis.set_xlabel('time to goal [s]')
     axis.set_ylabel('runs')
     axis.set_title('Time to goal (runs that reached it)')
