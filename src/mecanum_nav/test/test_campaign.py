@@ -197,3 +197,17 @@ def test_ctrl_c_keeps_finished_results_and_the_rerun_finishes_the_rest(tmp_path)
     assert done.returncode == 0, done.stderr
     assert '(%d run now, %d from earlier)' % (total - kept, kept) in done.stdout
     assert len(list(results.glob('*.json'))) == total
+
+
+def test_a_prebuilt_controller_with_other_settings_is_refused():
+    from mecanum_nav.controller.mpc import MpcController
+    scenario = load_scenario('setpoint_free')
+    other = MpcController(scenario.controller.replace(gamma=0.3, v_max=0.2))
+    with pytest.raises(ValueError, match=r'prebuilt_controller: .*\(gamma, v_max differ\)'):
+        ClosedLoopSimulator(scenario, prebuilt_controller=other)
+
+
+def test_an_unknown_spec_name_lists_the_shipped_ones():
+    from mecanum_nav.offline.campaign import load_spec
+    with pytest.raises(SpecError, match=r'nonesuch: no such file .*shipped: .*default'):
+        load_spec('nonesuch')
