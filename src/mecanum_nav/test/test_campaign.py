@@ -211,3 +211,21 @@ def test_an_unknown_spec_name_lists_the_shipped_ones():
     from mecanum_nav.offline.campaign import load_spec
     with pytest.raises(SpecError, match=r'nonesuch: no such file .*shipped: .*default'):
         load_spec('nonesuch')
+
+
+def test_a_failing_case_or_worker_becomes_an_error_record_and_is_retried_later(tmp_path):
+    import concurrent.futures
+    from mecanum_nav.offline.campaign import _result_or_error, read_finished
+    case = build_cases(spec())[0]
+    broken = dict(case.task(), scenario_yaml='start: [0.0, 0.0]\n')
+    record = run_case(broken)
+    assert record['error'].startswith('ValueError: start: expected 3 numbers')
+    crashed = concurrent.futures.Future()
+    crashed.set_exception(RuntimeError('worker process died'))
+    lost = _result_or_error(crashed, case.task())
+    assert lost['case_id'] == case.case_id
+    assert lost['error'] == 'worker failed: RuntimeError: worker process died'
+    os.makedirs(tmp_path / 'results')
+    with open(tmp_path / 'results' / (case.case_id + '.json'), 'w') as stream:
+        json.dump(dict(lost, case_sha=case.sha), stream)
+    assert read_finished(str(tmp_path), [case]) == {}  # an error is not a finished case

@@ -6,7 +6,9 @@ import os
 import sys
 from types import SimpleNamespace
 
-from mecanum_nav.offline.simulate_cli import Progress
+from mecanum_nav.families import family_parameters, generate_scenario
+from mecanum_nav.offline.campaign import scenario_yaml
+from mecanum_nav.offline.simulate_cli import Progress, run
 
 RESULT = SimpleNamespace(solve_time=0.001, success=True, status='ok')
 POSE = (0.0, 0.0, 0.0)
@@ -51,3 +53,13 @@ def test_progress_prints_a_line_every_ten_percent_when_not_a_terminal():
         progress(step / 10.0, 10.0, RESULT, POSE)
     lines = stream.getvalue().splitlines()
     assert len(lines) == 11 and '\r' not in stream.getvalue()
+
+
+def test_simulate_replays_a_generated_campaign_file_given_by_path(tmp_path, capsys):
+    path = tmp_path / 'pincer_0000.yaml'
+    path.write_text(scenario_yaml(generate_scenario(
+        'pincer', 0, family_parameters('pincer', {'count': 1, 'duration_s': 8.0}), 1)))
+    out = tmp_path / 'replay'
+    assert run([str(path), '--controller', 'mpc-dcbf', '--out', str(out), '--quiet']) == 0
+    assert '"reached": true' in capsys.readouterr().out
+    assert (out / 'metrics.json').exists() and (out / 'path.png').exists()

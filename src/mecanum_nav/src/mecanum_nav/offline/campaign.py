@@ -272,6 +272,19 @@ def case_metrics(log, scenario, safety_counts=None) -> dict:
     return record
 
 
+def _result_or_error(future, task):
+    """The worker's record, or an error record when the worker itself failed (a crashed process,
+    a lost Dask worker): run_case never raises, so this is the executor's failure."""
+    try:
+        return future.result()
+    except Exception as error:  # recorded per case; the campaign goes on with the others
+        record = {key: task[key] for key in ('case_id', 'scenario_name', 'family', 'index',
+                                             'controller', 'case_sha')}
+        record.update(host=None, pid=None, wall_time_s=None,
+                      error='worker failed: %s: %s' % (type(error).__name__, error))
+        return record
+
+
 def _task_function():
     """``run_case`` from the imported module, also when this file runs as ``__main__``
     (``python3 -m``): pickle then sends a reference that the workers import, not the function
@@ -300,9 +313,9 @@ class LocalPool(object):
     def run(self, tasks):
         """Yields result records as they finish."""
         function = _task_function()
-        futures = [self.executor.submit(function, task) for task in tasks]
+        futures = {self.executor.submit(function, task): task for task in tasks}
         for future in concurrent.futures.as_completed(futures):
-            yield future.result()
+            yield _result_or_error(future, futures[future])
 
     def describe(self):
         return 'local pool of %d process%s' % (self.workers, '' if self.workers == 1 else 'es')
@@ -329,14 +342,13 @@ class DaskCluster(object):
 
     def run(self, tasks):
         from distributed import as_completed
-        # pure=False: the same case re-submitted (a re-run) is computed again, not looked up.
+        # One key per case and scenario text: the scheduler never mixes up two cases.
         function = _task_function()
-        self.futures = [self.client.submit(function, task, pure=False,
-                                           key='campaign-%s-%s' % (task['case_id'],
-                                                                    task['case_sha']))
-                        for task in tasks]
+        by_key = {'campaign-%s-%s' % (task['case_id'], task['case_sha']): task for task in tasks}
+        self.futures = [self.client.submit(function, task, pure=False, key=key)
+                        for key, task in by_key.items()]
         for future in as_completed(self.futures):
-            yield future.result()
+            yield _result_or_error(future, by_key[future.key])
 
     def describe(self):
         workers = self.client.scheduler_info().get('workers', {})
@@ -452,7 +464,10 @@ def run_campaign(spec: dict, out_dir: str, count=None, workers=1, scheduler=None
     os.makedirs(os.path.join(out_dir, 'results'), exist_ok=True)
     write_scenarios(out_dir, cases)
     with open(os.path.join(out_dir, 'spec.yaml'), 'w') as stream:
-        yaml.safe_dump(dict(spec, count=count, compare=compare), stream, sort_keys=False)
+        # The effective spec (a valid spec file itself); the options that are no spec keys as a
+        # comment.
+        stream.write('# campaign options: --count %s%s\n' % (count, ' --compare' if compare else ''))
+        yaml.safe_dump(spec, stream, sort_keys=False)
     finished = read_finished(out_dir, cases)
     todo = [case for case in cases if case.case_id not in finished]
     results = dict(finished)
