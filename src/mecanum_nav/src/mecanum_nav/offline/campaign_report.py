@@ -237,12 +237,18 @@ def write_figures(records: Sequence[dict], out_dir: str, arena=None):
     ok = [r for r in records if not r.get('error')]
     controllers = sorted({r['controller'] for r in ok})
     d_safe = next((r['d_safe_m'] for r in ok), None)
+    def shared_bins(values):
+        # One set of bin edges for every controller, so their bars compare.
+        return np.histogram_bin_edges(values, bins=40) if values else 40
+
     figure, axis = plt.subplots(figsize=(8, 4))
+    bins = shared_bins([r['min_clearance_m'] for r in ok if r['min_clearance_m'] is not None])
     for controller in controllers:
         values = [r['min_clearance_m'] for r in ok
                   if r['controller'] == controller and r['min_clearance_m'] is not None]
         if values:
-            axis.hist(values, bins=40, alpha=0.5, label='%s (%d runs)' % (controller, len(values)))
+            axis.hist(values, bins=bins, alpha=0.5,
+                      label='%s (%d runs)' % (controller, len(values)))
     axis.axvline(0.0, color='red', lw=1, label='contact (clearance 0)')
     if d_safe is not None:
         axis.axvline(d_safe, color='orange', ls='--', lw=1, label='d_safe')
@@ -256,10 +262,11 @@ def write_figures(records: Sequence[dict], out_dir: str, arena=None):
     plt.close(figure)
 
     figure, axis = plt.subplots(figsize=(8, 4))
+    bins = shared_bins([r['time_to_goal_s'] for r in ok if r['reached']])
     for controller in controllers:
         values = [r['time_to_goal_s'] for r in ok if r['controller'] == controller and r['reached']]
         if values:
-            axis.hist(values, bins=40, alpha=0.5,
+            axis.hist(values, bins=bins, alpha=0.5,
                       label='%s (%d reached)' % (controller, len(values)))
     axis.set_xlabel('time to goal [s]')
     axis.set_ylabel('runs')
