@@ -1,6 +1,15 @@
 """The rostest items of conftest.py judge rostest by its JUnit XML: these tests feed hand-written
 result files (in rostest's own layout) to the reader and check what it concludes."""
-import conftest
+import importlib.util
+import os
+
+# The workspace's root conftest.py, by path: other test folders (firmware/) have a conftest of
+# their own, and a plain ``import conftest`` would find whichever pytest loaded first.
+_SPEC = importlib.util.spec_from_file_location(
+    'workspace_conftest', os.path.join(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__))), 'conftest.py'))
+conftest = importlib.util.module_from_spec(_SPEC)
+_SPEC.loader.exec_module(conftest)
 
 SUMMARY = ('<?xml version="1.0" encoding="utf-8"?><testsuite errors="0" failures="%d" '
            'name="unittest.suite.TestSuite" tests="1"><testcase classname="rostest.runner.RosTest" '

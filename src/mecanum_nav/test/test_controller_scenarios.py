@@ -71,6 +71,8 @@ def _wheel_speeds(u, r=0.04, lx=0.115, ly=0.135):
 @pytest.mark.parametrize('path', sorted(glob.glob(os.path.join(SCENARIOS, '*.yaml'))),
                          ids=os.path.basename)
 def test_paper_scenario_commands_never_rescaled_by_the_base(path):
+    """Every shipped scenario, path-layer ones included: no command the base would rescale, and
+    the goal reached."""
     scenario = load_scenario(path)
     assert scenario.controller.input_set == 'both'
     log, metrics = run(scenario)

@@ -41,7 +41,7 @@ def test_quarter_arc_forward_and_sideways():
 def test_full_circle_returns_to_the_start():
     pose = integrate_body_twist([0.3, -0.2, 0.4], [0.2, 0.1, 2.0 * math.pi / 5.0], 5.0)
     assert pose[:2] == pytest.approx([0.3, -0.2], abs=1e-12)
-    assert pose[2] == pytest.approx(0.4 + 2.0 * math.pi)
+    assert pose[2] == pytest.approx(0.4)   # heading wrapped into (-pi, pi]
 
 
 def test_exact_step_agrees_with_the_euler_model_to_second_order():

@@ -9,7 +9,9 @@ obstacles of that instant, then lets the plant integrate the returned input for 
   (``integration: euler`` with one sub-step makes the plant the controller's own model instead);
 * with ``actuator_time_constant_s`` > 0 the applied twist follows the command through a first-order
   lag, discretised exactly per sub-step;
-* obstacles move by their scenario law; the controller sees their current position and velocity.
+* obstacles move by their scenario law; the controller sees their current position and velocity;
+* with the scenario's ``planner`` enabled, the reference is the path layer's path around the
+  static obstacles (``planning.PathLayer``), updated each period from the measured pose.
 
 No ROS import: the loop runs headless under pytest and from the ``simulate`` tool.
 """
@@ -21,28 +23,23 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from mecanum_common.conversions import integrate_body_twist as exact_body_twist
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.model import angle_difference, step_kinematics, wrap_angle
 from mecanum_nav.offline.report import RunLogRecorder
+from mecanum_nav.planning.layer import PathLayer
+from mecanum_nav.planning.settings import PathLayerSettings
+from mecanum_nav.reference import SetpointReference
 from mecanum_nav.scenario import PlantSettings, Scenario
 
 LOG = logging.getLogger('rosout')
-MIN_OMEGA_FOR_ARC = 1e-9
 
 
 def integrate_body_twist(pose, twist, dt):
-    """Pose after holding the body twist (v_long, v_lat, omega) for dt [s], exactly (closed form)."""
-    x, y, theta = (float(v) for v in pose)
-    v_long, v_lat, omega = (float(v) for v in twist)
-    if abs(omega) < MIN_OMEGA_FOR_ARC:
-        c, s = math.cos(theta), math.sin(theta)
-        return np.array([x + dt * (v_long * c - v_lat * s), y + dt * (v_long * s + v_lat * c), theta])
-    theta_end = theta + omega * dt
-    sin_delta = math.sin(theta_end) - math.sin(theta)
-    cos_delta = math.cos(theta_end) - math.cos(theta)
-    return np.array([x + (v_long * sin_delta + v_lat * cos_delta) / omega,
-                     y + (v_lat * sin_delta - v_long * cos_delta) / omega,
-                     theta_end])
+    """Pose after holding the body twist (v_long, v_lat, omega) for dt [s], exactly (closed form:
+    ``mecanum_common.conversions.integrate_body_twist``); the plant's sub-step integrator."""
+    return np.array(exact_body_twist(*(float(v) for v in pose), *(float(v) for v in twist),
+                                     float(dt)))
 
 
 class MecanumPlant:
@@ -102,16 +99,34 @@ class ClosedLoopSimulator:
     ``prebuilt_controller``: an ``MpcController`` built earlier with exactly these settings, to
     reuse (a campaign runs thousands of scenarios with one configuration and builds the problem
     once); ``run()`` resets it first, so the run is the same as with a fresh controller.
+
+    ``use_path_layer``: follow a path around the static obstacles from ``planning.PathLayer``
+    (as mpc_dcbf does) instead of the bare set-point; default: the scenario's
+    ``planner.enabled``. ``path_layer_from_s``: the bare set-point until then (to reproduce a robot
+    parked at the safety circles before the path layer takes over). A goal the path layer refuses
+    (no collision-free path) leaves the robot holding its start pose with the barrier active.
     """
 
     def __init__(self, scenario: Scenario, plant_settings: Optional[PlantSettings] = None,
                  progress: Optional[Callable] = None,
-                 prebuilt_controller: Optional[MpcController] = None, **settings_overrides):
+                 prebuilt_controller: Optional[MpcController] = None,
+                 use_path_layer: Optional[bool] = None, path_layer_from_s: float = 0.0,
+                 **settings_overrides):
         self.scenario = scenario
         self.settings = scenario.controller.replace(**settings_overrides) if settings_overrides \
             else scenario.controller
         self.plant_settings = plant_settings or scenario.plant
         self.progress = progress
+        if use_path_layer is None:
+            use_path_layer = scenario.uses_planner
+        if use_path_layer and not scenario.is_setpoint:
+            raise ValueError('use_path_layer: the path layer plans to a goal; scenario %r tracks '
+                             'a path' % scenario.name)
+        self.path_layer = None
+        if use_path_layer:
+            self.path_layer = PathLayer.for_controller(
+                scenario.planner or PathLayerSettings.from_dict({'enabled': True}), self.settings)
+        self.path_layer_from_s = float(path_layer_from_s)
         if prebuilt_controller is None:
             self.controller = MpcController(self.settings)
         else:
@@ -136,6 +151,9 @@ class ClosedLoopSimulator:
                                   solver=settings.solver, Ts=Ts, robot_radius=settings.robot_radius,
                                   d_safe=settings.d_safe)
         self.controller.reset()
+        goal_reference = reference
+        if self.path_layer is not None:
+            self.path_layer.reset()
         steps = int(math.ceil(scenario.duration / Ts - 1e-9))
         time_in_tolerance = 0.0
         t = 0.0
@@ -146,6 +164,12 @@ class ClosedLoopSimulator:
             if obstacle_noise > 0.0:
                 seen = [_with_position_noise(o, obstacle_rng, obstacle_noise) for o in obstacles]
             measured = plant.measure()
+            if self.path_layer is not None and t >= self.path_layer_from_s - 1e-9:
+                reference = self.path_layer.update(
+                    t, measured, [o for o in seen if o.is_static], final_pose,
+                    [o for o in seen if not o.is_static]) or SetpointReference(scenario.start)
+            else:
+                reference = goal_reference
             x_ref = reference.sample(t, Ts, N + 1)
             wall_start = time.perf_counter()
             result = self.controller.step(measured, x_ref, seen)
@@ -165,7 +189,7 @@ class ClosedLoopSimulator:
         else:
             t = steps * Ts
         # The final pose after the last input, so metrics see where the robot ended.
-        recorder.append_final(t=t, x=plant.pose, x_ref=reference.sample(t, Ts, 1)[0],
+        recorder.append_final(t=t, x=plant.pose, x_ref=goal_reference.sample(t, Ts, 1)[0],
                               obstacles=scenario.obstacles_at(t))
         return recorder.to_log()
 
@@ -177,7 +201,8 @@ def _with_position_noise(obstacle, rng, std):
     return dataclasses.replace(obstacle, x=obstacle.x + float(dx), y=obstacle.y + float(dy))
 
 
-def simulate(scenario: Scenario, progress=None, plant_settings=None, **settings_overrides):
+def simulate(scenario: Scenario, progress=None, plant_settings=None, use_path_layer=None,
+             **settings_overrides):
     """Convenience: build the closed loop for ``scenario`` and run it; returns the ``RunLog``."""
     return ClosedLoopSimulator(scenario, plant_settings=plant_settings, progress=progress,
-                               **settings_overrides).run()
+                               use_path_layer=use_path_layer, **settings_overrides).run()
