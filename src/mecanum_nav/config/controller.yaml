@@ -18,6 +18,9 @@ half_track: 0.135          # [m] ly, centre to left/right wheel contact (base.ya
 max_wheel_speed: 20.0      # [rad/s] fastest wheel executed unscaled (base.yaml max_wheel_speed_rad_s)
 max_velocity_inflation: 0.10  # [m] cap of the radius growth r + min(velocity_std k Ts, this) over
                            #   the horizon (velocity_std: std of the obstacle's velocity estimate)
+homotopy_candidates: 1     # [-] K warm starts in distinct topologies near obstacles (1 = the paper's controller)
+homotopy_trigger_m: 1.0    # [m] extra candidates only while an obstacle's surface comes this close to the plan
+homotopy_hysteresis: 0.2   # [-] keep the last topology while it costs <= (1 + this) x the cheapest
 Q: [1000.0, 900.0, 10.0]   # [1/m^2, 1/m^2, 1/rad^2] pose error weights x, y, theta (paper Q_tr)
 R: [0.20, 0.20, 0.15]      # [s^2/m^2, s^2/m^2, s^2/rad^2] input weights v_long, v_lat, omega
                            #   (paper R_tr: 0.20 linear velocity, 0.15 angular; see README)

@@ -137,3 +137,13 @@ def test_candidate_topologies_decided_plan_gets_the_other_side():
     d = np.array([1.0, 0.0])
     assert H.candidate_topologies(plan, rows, Ts, d, 1.5, 3) == [(H.RIGHT, 0), (H.WAIT, None)]
     assert H.candidate_topologies(plan, np.zeros((0, 6)), Ts, d, 1.5, 3) == []
+
+
+def test_an_obstacle_already_passed_is_no_encounter():
+    # The robot at x = 1.0 moving +x, the obstacle 0.4 m behind it moving -x: closest now and
+    # separating.
+    plan = straight_plan(speed=0.2) + np.array([1.0, 0.0, 0.0])
+    behind = np.array([[0.6, 0.0, -0.1, 0.0, 0.1]])
+    assert H.threatening_obstacles(plan, behind, Ts, 1.0, limit=3) == []
+    ahead = np.array([[1.4, 0.0, -0.1, 0.0, 0.1]])
+    assert H.threatening_obstacles(plan, ahead, Ts, 1.0, limit=3) == [0]

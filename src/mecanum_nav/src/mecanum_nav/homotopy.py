@@ -12,7 +12,8 @@ Conventions: an obstacle row is (x, y, vx, vy, radius, ...) in the map frame, pr
 constant velocity o(k) = o + k Ts v; the travel direction of an encounter is the unit vector from
 the robot to the end of its reference. ``side = +1`` means the robot passes the obstacle on the
 obstacle's left as seen along the travel direction (robot to the left of it), ``-1`` on its right,
-``0`` undecided (the plan passes through the obstacle's centre line, e.g. it waits or brakes).
+``0`` undecided (the plan passes through the obstacle's centre line, e.g. it waits or brakes);
+sides are measured along the robot's motion relative to the obstacle (see ``side_of``).
 """
 import math
 from dataclasses import dataclass
@@ -63,11 +64,19 @@ def closest_approach(X, row, Ts):
 def side_of(X, row, Ts, direction, tolerance_m=0.02):
     """LEFT, RIGHT or WAIT: on which side of the obstacle the plan X passes at closest approach.
 
-    The lateral offset of the robot from the obstacle, measured along the left normal of the
-    travel direction, decides; within ``tolerance_m`` of the centre line it is WAIT."""
+    Sides are taken along the motion of the robot relative to the obstacle there (the topology
+    of the encounter: a crossing obstacle passing behind a parked robot is a side too); where
+    the two move together, along ``direction``. The lateral offset of the robot from the
+    obstacle along the left normal decides; within ``tolerance_m`` of the centre line it is
+    WAIT."""
     k_star, _ = closest_approach(X, row, Ts)
     offset = np.asarray(X[k_star, :2], dtype=float) - predicted_obstacle(row, k_star, Ts)
-    normal = np.array([-direction[1], direction[0]])
+    before, after = max(k_star - 1, 0), min(k_star + 1, X.shape[0] - 1)
+    relative = (np.asarray(X[after, :2], dtype=float) - X[before, :2]) - (
+        predicted_obstacle(row, after, Ts) - predicted_obstacle(row, before, Ts))
+    norm = float(np.hypot(relative[0], relative[1]))
+    along = relative / norm if norm > 1e-6 * max(after - before, 1) else direction
+    normal = np.array([-along[1], along[0]])
     lateral = float(offset @ normal)
     if abs(lateral) <= tolerance_m:
         return WAIT
@@ -76,10 +85,15 @@ def side_of(X, row, Ts, direction, tolerance_m=0.02):
 
 def threatening_obstacles(X, rows, Ts, trigger_distance_m, limit):
     """Indices of the obstacles whose predicted positions come within ``trigger_distance_m`` of
-    the plan X (centre to centre, radii included), nearest first, at most ``limit``."""
+    the plan X (robot centre to obstacle edge), nearest first, at most ``limit``. An obstacle
+    already passed (closest now, and the plan moving away from it) is no encounter any more."""
     found = []
     for i, row in enumerate(_rows(rows)):
-        _, dist = closest_approach(X, row, Ts)
+        k_star, dist = closest_approach(X, row, Ts)
+        if k_star == 0 and X.shape[0] > 1:
+            ahead = np.hypot(*(X[1, :2] - predicted_obstacle(row, 1, Ts)))
+            if ahead > dist + 1e-9:
+                continue
         if dist - row[4] <= trigger_distance_m:
             found.append((dist - row[4], i))
     return [i for _, i in sorted(found)[:limit]]

@@ -24,6 +24,7 @@ from mecanum_nav.barrier import barrier, barrier_along, predicted_safety_radii
 from mecanum_nav.model import rollout, unwrap_relative, wrap_angle
 from mecanum_nav.controller.backend import (OBSTACLE_FIELDS, make_backend, numeric_cost,
                                             pack_parameters, relaxation_penalty, slot_residuals)
+from mecanum_nav import homotopy
 from mecanum_nav.controller.settings import QP_SOLVERS, STRUCTURAL_FIELDS, ControllerSettings
 from mecanum_nav.obstacles import ObstacleState  # noqa: F401  (the type step() takes)
 
@@ -75,6 +76,12 @@ class StepResult:
     decay: Optional[np.ndarray] = None
     """Decay rates w (cbf_horizon, M) of the 'decay' relaxation, else None."""
     dcbf_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    topology: str = ''
+    """With homotopy_candidates > 1 and an obstacle near: the applied plan's topology relative to
+    the nearest one, e.g. 'left 11', 'right 11', 'wait 11' ('' otherwise)."""
+    candidates: list = field(default_factory=list)
+    """The candidates solved this step: (label, predicted states (N+1, 3) or None, feasible,
+    cost); the one from the usual warm start first."""
     """h(x_{k+1}) - w (1 - gamma) h(x_k) per CBF step and obstacle (K, M) [m^2]; +inf for
     obstacles not constrained (controller 'mpc' or beyond max_obstacles)."""
 
@@ -92,6 +99,7 @@ class MpcController(object):
         # The SCP back-ends linearise: a symmetric encounter gives them no lateral gradient.
         self._side_rule_applies = self._settings.solver in QP_SOLVERS
         self._template_settings = None
+        self._prepare_lanes()
         self.reset()
 
     @property
@@ -101,6 +109,10 @@ class MpcController(object):
 
     def reset(self):
         """Forget the warm start and the previous plan."""
+        self._topology = None
+        self._candidate_plans = {}    # (side, obstacle id) -> (its last plan U, step index)
+        self._candidate_step = 0
+        self._candidate_lanes = {}    # (side, obstacle id) -> back-end lane
         self._prev_U = None
         self._prev_decay = None
         self._fallback_shifts = 0
@@ -115,6 +127,7 @@ class MpcController(object):
             same_shape = (new.N, new.horizon_cbf, new.max_obstacles) == (
                 self._settings.N, self._settings.horizon_cbf, self._settings.max_obstacles)
             self._settings, self._backend = new, backend
+            self._prepare_lanes()
             self._side_rule_applies = new.solver in QP_SOLVERS
             if same_shape:
                 self._prev_decay = None  # the previous plan still warm-starts the new back-end
@@ -122,7 +135,16 @@ class MpcController(object):
                 self.reset()
         else:
             self._settings = new
+            self._prepare_lanes()
         return rebuild
+
+    def _prepare_lanes(self):
+        """Build the candidates' QP solver instances now (homotopy_candidates - 1 of them), not
+        on their first use inside a control step."""
+        prepare = getattr(self._backend, 'prepare_lanes', None)
+        if prepare is None:
+            return
+        prepare(self._settings.homotopy_candidates)
 
     # -- input checking -------------------------------------------------------------------------
 
@@ -245,6 +267,7 @@ class MpcController(object):
         gamma_eff = 1.0 if s.controller == 'mpc-dc' else s.gamma
         inflation = s.robot_radius + s.d_safe
         p = self._parameters(state, x_ref, slot_rows, gamma_eff)
+        cold_start = self._prev_U is None
         if self._prev_U is not None:
             U_guess = np.concatenate([self._prev_U[1:], self._prev_U[-1:]])
         else:
@@ -256,6 +279,11 @@ class MpcController(object):
         else:
             w_guess = np.ones((K, M))
         sol = self._backend.solve(p, state, slot_rows, gamma_eff, s, U_guess, w_guess)
+        candidates, topology = [], ''
+        if s.homotopy_candidates > 1 and s.controller != 'mpc' and rows.shape[0]:
+            sol, candidates, topology = self._homotopy(sol, p, state, x_ref, rows, obstacles,
+                                                       slot_rows, gamma_eff, U_guess,
+                                                       cold=cold_start)
 
         fallback = None
         h_slots = None
@@ -338,7 +366,113 @@ class MpcController(object):
             solve_time=time.perf_counter() - t_start, cpu_time=time.process_time() - cpu_start,
             fallback=fallback, solver=s.solver,
             iterations=int(sol.iterations), solver_time=float(sol.solver_time), decay=decay_out,
-            dcbf_residual=residual)
+            dcbf_residual=residual, topology=topology, candidates=candidates)
+
+    # -- homotopy candidates ----------------------------------------------------------------------
+
+    def _score(self, sol, state, x_ref, slot_rows, gamma_eff):
+        """(feasible, cost, X) of a back-end solution: feasible = converged with no slack on the
+        applied step and no arena slack; cost = tracking + relaxation penalties of its plan."""
+        s = self._settings
+        if not sol.success:
+            return False, math.inf, None
+        if sol.X is not None:
+            X, r = sol.X, sol.residual
+        else:
+            X = rollout(state, sol.U, s.Ts)
+            r = slot_residuals(X, slot_rows, s.robot_radius + s.d_safe, gamma_eff, s.Ts,
+                               s.horizon_cbf, sol.decay, max_inflation=s.max_velocity_inflation)
+        needed = np.where(np.isfinite(r), -r, 0.0)
+        slack = np.maximum(np.max(needed, axis=0, initial=0.0), 0.0)
+        tracking = sol.tracking_cost if sol.tracking_cost is not None else \
+            numeric_cost(X, sol.U, x_ref, s, np.zeros_like(slack))
+        cost = float(tracking + relaxation_penalty(s, slack, sol.arena_slack, sol.decay))
+        applied_ok = bool(np.all(needed[0] <= s.cbf_tolerance)) if needed.size else True
+        return applied_ok and sol.arena_slack <= 1e-9, cost, X
+
+    def _lane_for(self, key):
+        """The back-end lane (QP solver instance, 1 .. K-1) of a candidate topology: the same one
+        while the topology stays a candidate, so its solver hot-starts from its own working set."""
+        lanes = self._candidate_lanes
+        if key not in lanes:
+            used = set(lanes.values())
+            free = [n for n in range(1, self._settings.homotopy_candidates) if n not in used]
+            if not free:   # recycle a lane no candidate of this step uses
+                stale = [k for k in lanes if lanes[k] not in self._lanes_this_step]
+                free = [lanes.pop(stale[0])]
+            lanes[key] = free[0]
+        self._lanes_this_step.add(lanes[key])
+        return lanes[key]
+
+    def _homotopy(self, sol, p, state, x_ref, rows, obstacles, slot_rows, gamma_eff, U_guess,
+                  cold=False):
+        """The K-candidate step (mecanum_nav.homotopy): besides the plan from the usual warm start,
+        solve one of the K - 1 alternative topologies (pass the nearest obstacles on the other
+        side, or wait; in turn, one per step) and apply the better feasible plan (hysteresis on the
+        topology applied last); none on the controller's own cold start. Returns (solution,
+        [(label, X, feasible, cost)], chosen label); ('' and no candidates when nothing is near)."""
+        s = self._settings
+        X_main = sol.X if sol.success and sol.X is not None else rollout(state, U_guess, s.Ts)
+        direction = homotopy.travel_direction(state, x_ref)
+        near = homotopy.threatening_obstacles(X_main, rows, s.Ts, s.homotopy_trigger_m, 1)
+        if not near:
+            self._topology, self._candidate_plans = None, {}
+            return sol, [], ''
+        first = near[0]
+        obstacle_id = getattr(obstacles[first], 'id', first)
+
+        def label(X):
+            if X is None:
+                return 'failed'
+            side = homotopy.side_of(X, rows[first], s.Ts, direction)
+            return '%s %s' % (homotopy.LABELS[side], obstacle_id)
+
+        feasible, cost, X = self._score(sol, state, x_ref, slot_rows, gamma_eff)
+        pool = [homotopy.Candidate(label(X), feasible, cost, (sol, X))]
+        iterations, solver_time = sol.iterations, sol.solver_time
+        clearance = s.robot_radius + s.d_safe + 0.05
+        bounds = np.asarray(s.input_bounds)
+        w_guess = np.ones((s.horizon_cbf, s.max_obstacles))
+        self._lanes_this_step = set()
+        self._candidate_step += 1
+        topologies = [] if cold else homotopy.candidate_topologies(
+            X_main, rows, s.Ts, direction, s.homotopy_trigger_m, s.homotopy_candidates)
+        if topologies:
+            # One alternative per control step, in turn: the applied plan's topology is solved
+            # every step, each of the K - 1 others every (K - 1)-th (real-time cost ~ 2 QPs).
+            side, i = topologies[self._candidate_step % len(topologies)]
+            key = (side, getattr(obstacles[i], 'id', i) if i is not None else None)
+            previous = self._candidate_plans.get(key)
+            if previous is not None:
+                # This topology's own last plan, shifted by the steps since (real-time iteration
+                # in every topology, as the applied plan gets).
+                U_last, step_last = previous
+                shift = min(self._candidate_step - step_last, s.N - 1)
+                guess = np.concatenate([U_last[shift:], np.repeat(U_last[-1:], shift, axis=0)])
+            elif side == homotopy.WAIT:
+                guess = homotopy.wait_guess(state, x_ref, rows, s.Ts, bounds[0], bounds[2],
+                                            clearance + 0.1)
+            else:
+                guess = homotopy.detour_guess(state, x_ref, rows[i], side,
+                                              clearance + rows[i][4], s.Ts,
+                                              min(bounds[0], bounds[1]), bounds[2])
+            guess = s.fit_inputs(guess)
+            candidate = self._backend.solve(p, state, slot_rows, gamma_eff, s, guess, w_guess,
+                                            lane=self._lane_for(key))
+            iterations += candidate.iterations
+            solver_time += candidate.solver_time
+            feasible, cost, X = self._score(candidate, state, x_ref, slot_rows, gamma_eff)
+            if candidate.success:
+                self._candidate_plans[key] = (candidate.U.copy(), self._candidate_step)
+            pool.append(homotopy.Candidate(label(X), feasible, cost, (candidate, X)))
+        alive = {(side, getattr(obstacles[i], 'id', i) if i is not None else None)
+                 for side, i in topologies}
+        self._candidate_plans = {k: v for k, v in self._candidate_plans.items() if k in alive}
+        chosen = homotopy.choose(pool, self._topology, s.homotopy_hysteresis)
+        self._topology = chosen.label
+        best = chosen.result[0]
+        best.iterations, best.solver_time = iterations, solver_time
+        return best, [(c.label, c.result[1], c.feasible, c.cost) for c in pool], chosen.label
 
     def _cold_guess(self, state, x_ref):
         """Initial plan without a previous one: a saturated proportional controller towards the

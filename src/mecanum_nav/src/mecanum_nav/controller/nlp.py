@@ -83,7 +83,9 @@ class NlpBackend(BackendBase):
         self._lam_x = np.zeros(self.z_layout.size)
         self._lam_g = np.zeros(self.n_g)
 
-    def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess):
+    def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess, lane=0):
+        """``lane`` is accepted for the QP back-ends' interface: IPOPT keeps no state between
+        solves (warm start = U_guess only)."""
         N, M, K = self.N, self.M, self.K
         z_layout = self.z_layout
         inputs, states = z_layout.inputs, z_layout.states

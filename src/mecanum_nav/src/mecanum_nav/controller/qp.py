@@ -562,33 +562,60 @@ class QpBackend(BackendBase):
         wheels = settings.uses_wheel_polytope
         self.rows = ConstraintLayout(N, K, M, wheels)
         self._data = qp_data_function(N, K, M, self.Ts, self.decay, self.layout, wheels)
-        with _c_stdout_silenced():   # qpOASES' banner (see _c_stdout_silenced)
-            self._solver = ca.conic('mpc_dcbf_qp', self.name,
-                                    {'h': self._data.sparsity_out('h'),
-                                     'a': self._data.sparsity_out('a')},
-                                    _conic_options(self.name, settings))
+        self._conic_options = _conic_options(self.name, settings)
         self._post_layout = PostLayout(N, K, M, self.z_layout.num_decay)
-        self._iteration = build_scp_iteration(
-            self._data, post_function(N, K, M, self.Ts, self.decay, self.layout), self._solver,
-            self.z_layout, N)
-        n_p, n_u, n_w = self.layout.size, self.z_layout.num_inputs, self.z_layout.num_decay
-        self._in = np.zeros(n_p + n_u + n_w + 4)
-        self._in_u = self._in[n_p:n_p + n_u]
-        self._in_w = self._in[n_p + n_u:n_p + n_u + n_w]
-        self._out = np.zeros(self._post_layout.size)
-        # The buffer keeps raw pointers into these two arrays: they are written in place only,
-        # never rebound, and live as long as the buffer (both are attributes of this object).
-        with _c_stdout_silenced():   # the solver memory is created here: banner again
-            self._buffer, self._evaluate = self._iteration.buffer()
-        self._first_evaluation = True  # and once more at the first evaluation
-        self._buffer.set_arg(0, memoryview(self._in))
-        self._buffer.set_res(0, memoryview(self._out))
-        self._bounds_key = None
+        self._post = post_function(N, K, M, self.Ts, self.decay, self.layout)
+        self._lanes = []
+        self._use_lane(0)
         # Arena rows: +x, -x, +y, -y per step; the sign pattern and slack column never change.
         self._arena_sign = np.tile([1.0, -1.0, 1.0, -1.0], N)
         self._arena_coord = np.tile([0, 0, 1, 1], N)
         self._arena_step = np.repeat(np.arange(1, N + 1), 4)
         self.reset()
+
+    def _use_lane(self, index):
+        """Switch to evaluation lane ``index`` (created on first use). Each lane is a buffer of
+        the fused iteration with its own solver memory, so qpOASES hot-starts every homotopy
+        candidate from that candidate's own previous working set instead of from another
+        topology's (which costs several times the solve)."""
+        while len(self._lanes) <= index:
+            n_p, n_u, n_w = self.layout.size, self.z_layout.num_inputs, self.z_layout.num_decay
+            lane = dict(inputs=np.zeros(n_p + n_u + n_w + 4),
+                        out=np.zeros(self._post_layout.size), first=True, bounds_key=None)
+            # A QP solver instance of its own per lane: the active-set solvers keep their working
+            # set in the instance, and a hot start from another topology's set is as slow as a
+            # cold solve.
+            with _c_stdout_silenced():   # qpOASES' banner (see _c_stdout_silenced)
+                lane['solver'] = ca.conic('mpc_dcbf_qp_%d' % len(self._lanes), self.name,
+                                          {'h': self._data.sparsity_out('h'),
+                                           'a': self._data.sparsity_out('a')},
+                                          self._conic_options)
+            lane['iteration'] = build_scp_iteration(self._data, self._post, lane['solver'],
+                                                    self.z_layout, self.N)
+            # The buffer keeps raw pointers into these two arrays: they are written in place
+            # only, never rebound, and live as long as the buffer (both are kept in the lane).
+            with _c_stdout_silenced():   # the solver memory is created here: banner again
+                lane['buffer'], lane['evaluate'] = lane['iteration'].buffer()
+            lane['buffer'].set_arg(0, memoryview(lane['inputs']))
+            lane['buffer'].set_res(0, memoryview(lane['out']))
+            self._lanes.append(lane)
+        if getattr(self, '_lane_index', None) is not None and self._lane_index < len(self._lanes):
+            old = self._lanes[self._lane_index]
+            old['first'], old['bounds_key'] = self._first_evaluation, self._bounds_key
+        lane = self._lanes[index]
+        n_p, n_u, n_w = self.layout.size, self.z_layout.num_inputs, self.z_layout.num_decay
+        self._lane_index = index
+        self._in, self._out = lane['inputs'], lane['out']
+        self._in_u = self._in[n_p:n_p + n_u]
+        self._in_w = self._in[n_p + n_u:n_p + n_u + n_w]
+        self._buffer, self._evaluate = lane['buffer'], lane['evaluate']
+        self._first_evaluation, self._bounds_key = lane['first'], lane['bounds_key']
+
+    def prepare_lanes(self, count):
+        """Create lanes 0 .. count-1 now (each builds a QP solver instance)."""
+        current = self._lane_index
+        self._use_lane(max(count, 1) - 1)
+        self._use_lane(current)
 
     def _bounds(self, settings):
         """Input bounds (the input set's bounding box: linear, omega) and trust region
@@ -723,7 +750,9 @@ class QpBackend(BackendBase):
             violation=float(violation), step=float(step), merit=float(merit),
             tracking_cost=float(tracking), tolerance=tolerance)
 
-    def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess):
+    def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess, lane=0):
+        if lane != self._lane_index:
+            self._use_lane(lane)
         self._bounds(settings)
         self._in[:self.layout.size] = p
         u_bar = np.asarray(U_guess, dtype=float).reshape(-1)  # clipped inside the iteration

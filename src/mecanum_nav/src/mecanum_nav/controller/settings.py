@@ -128,6 +128,17 @@ class ControllerSettings:
     error; 1e-4 m^2 is 0.15 mm at the safety circle); smaller slack reads 0 [m^2]."""
     active_tolerance: float = 1.0e-4
     """A D-CBF constraint within this of equality counts as active [m^2]."""
+    homotopy_candidates: int = 1
+    """K: warm starts solved per step when obstacles are near the plan: the plan's own (the
+    shifted previous plan) plus up to K - 1 in other topologies (pass the nearest obstacles on
+    the other side, or wait); the best feasible plan is applied (mecanum_nav.homotopy). 1 = the
+    paper's controller [-]."""
+    homotopy_trigger_m: float = 1.0
+    """The extra candidates are solved only while an obstacle's predicted surface comes within this
+    of the plan (centre of the robot to the obstacle's edge) [m]."""
+    homotopy_hysteresis: float = 0.2
+    """The topology applied last is kept while it is feasible and costs at most (1 + this) times
+    the cheapest candidate, so the robot does not chatter between sides [-]."""
     solver_max_iter: Optional[int] = None
     """Iteration limit passed to the solver (None = solver default; IPOPT 500) [-]."""
     solver_time_limit: Optional[float] = None
@@ -155,6 +166,9 @@ class ControllerSettings:
         for name in ('wheel_radius', 'half_wheelbase', 'half_track', 'max_wheel_speed'):
             _check_number(name, getattr(self, name), 0.0, low_open=True)
         _check_number('max_velocity_inflation', self.max_velocity_inflation, 0.0)
+        _check_number('homotopy_candidates', self.homotopy_candidates, 1, 8, integer=True)
+        _check_number('homotopy_trigger_m', self.homotopy_trigger_m, 0.0)
+        _check_number('homotopy_hysteresis', self.homotopy_hysteresis, 0.0)
         self.Q = _as_vector(self.Q, 3, 'Q', nonnegative=True)
         self.R = _as_vector(self.R, 3, 'R', positive=True)
         self.Q_terminal = _as_vector(self.Q_terminal, 3, 'Q_terminal', nonnegative=True)
@@ -237,6 +251,19 @@ class ControllerSettings:
                 factor = min(factor, float(np.min(np.where(rim > 0, self.rim_speed_limit / rim,
                                                            np.inf))))
         return u * min(1.0, factor)
+
+    def fit_inputs(self, U):
+        """Every row of U (T, 3) scaled like fit_input, in one vectorised pass."""
+        U = np.asarray(U, dtype=float).reshape(-1, 3)
+        magnitude = np.abs(U)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            factors = np.where(magnitude > 0, np.asarray(self.input_bounds) / magnitude, np.inf)
+            factor = np.min(factors, axis=1)
+            if self.uses_wheel_polytope:
+                rim = np.abs(U @ self.wheel_rows().T)
+                factor = np.minimum(factor, np.min(np.where(
+                    rim > 0, self.rim_speed_limit / rim, np.inf), axis=1))
+        return U * np.minimum(1.0, factor)[:, None]
 
     @classmethod
     def from_dict(cls, d):

@@ -117,7 +117,7 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
     ms = 1e3 * np.asarray(times)
     reached = bool(np.linalg.norm(x[:2] - GOAL[:2]) <= GOAL_TOLERANCE_M and
                    abs(angle_difference(x[2], GOAL[2])) <= GOAL_TOLERANCE_RAD)
-    return {'solver': solver, 'N': N, 'M': M,
+    return {'solver': solver, 'N': N, 'M': M, 'K': settings.homotopy_candidates,
             'mean_ms': round(float(np.mean(ms)), 4), 'p50_ms': round(float(np.percentile(ms, 50)), 4),
             'p95_ms': round(float(np.percentile(ms, 95)), 4), 'max_ms': round(float(np.max(ms)), 4),
             'deadline_misses': int(np.sum(ms > 1e3 * DEADLINE_S)),
@@ -136,14 +136,15 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
 
 
 def format_table(rows):
-    head = ('solver', 'N', 'M', 'mean_ms', 'p50_ms', 'p95_ms', 'max_ms', 'misses', 'clear_m',
+    head = ('solver', 'N', 'M', 'K', 'mean_ms', 'p50_ms', 'p95_ms', 'max_ms', 'misses', 'clear_m',
             'reached', 'cpu_p50', 'cpu_p95', 'cpu_max', 'steps', 'fallb', 'iters', 'maxit',
             'extra', 'slk0')
-    lines = ['%-8s %3s %2s %8s %8s %8s %8s %6s %8s %7s %8s %8s %8s %5s %5s %6s %5s %5s %4s' % head]
+    lines = ['%-8s %3s %2s %1s %8s %8s %8s %8s %6s %8s %7s %8s %8s %8s %5s %5s %6s %5s %5s %4s' % head]
     for r in rows:
-        lines.append('%-8s %3d %2d %8.3f %8.3f %8.3f %8.3f %6d %8.4f %7s %8.3f %8.3f %8.3f %5d %5d '
+        lines.append('%-8s %3d %2d %1d %8.3f %8.3f %8.3f %8.3f %6d %8.4f %7s %8.3f %8.3f %8.3f %5d %5d '
                      '%6.2f %5d %5d %4d'
-                     % (r['solver'], r['N'], r['M'], r['mean_ms'], r['p50_ms'], r['p95_ms'],
+                     % (r['solver'], r['N'], r['M'], r.get('K', 1), r['mean_ms'], r['p50_ms'],
+                        r['p95_ms'],
                         r['max_ms'], r['deadline_misses'], r['min_clearance_m'],
                         'yes' if r['reached'] else 'no', r['cpu_p50_ms'], r['cpu_p95_ms'],
                         r['cpu_max_ms'], r['steps'], r['fallbacks'], r['mean_iterations'],
@@ -153,12 +154,13 @@ def format_table(rows):
 
 def markdown_table(rows):
     """The result rows as a Markdown table (for the README)."""
-    lines = ['| solver | N | M | mean ms | p50 ms | p95 ms | max ms | misses > 50 ms | min clearance m '
+    lines = ['| solver | N | M | K | mean ms | p50 ms | p95 ms | max ms | misses > 50 ms | min clearance m '
              '| reached | CPU p50 ms | CPU max ms | QPs/step |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
-        lines.append('| %s | %d | %d | %.2f | %.2f | %.2f | %.1f | %d | %.4f | %s | %.2f | %.1f | %s |' % (
-            r['solver'], r['N'], r['M'], r['mean_ms'], r['p50_ms'], r['p95_ms'], r['max_ms'],
+        lines.append('| %s | %d | %d | %d | %.2f | %.2f | %.2f | %.1f | %d | %.4f | %s | %.2f | %.1f | %s |' % (
+            r['solver'], r['N'], r['M'], r.get('K', 1), r['mean_ms'], r['p50_ms'], r['p95_ms'],
+            r['max_ms'],
             r['deadline_misses'], r['min_clearance_m'], 'yes' if r['reached'] else 'no',
             r['cpu_p50_ms'], r['cpu_max_ms'],
             '%.2f' % r['mean_iterations'] if r['solver'] != 'ipopt' else '-'))
@@ -166,12 +168,21 @@ def markdown_table(rows):
 
 
 def target_check(rows, production, N=20, M=4):
-    """Lines stating whether the production back-end meets the issue's targets at N, M."""
-    def find(solver):
+    """Lines stating whether the production back-end meets the issue's targets at N, M: with one
+    candidate (the paper's controller) and with each K > 1 benched (homotopy candidates)."""
+    def find(solver, K=1):
         for r in rows:
-            if r['solver'] == solver and r['N'] == N and r['M'] == M:
+            if r['solver'] == solver and r['N'] == N and r['M'] == M and r.get('K', 1) == K:
                 return r
         return None
+    lines = []
+    for r in rows:
+        if r['solver'] == production and r['N'] == N and r['M'] == M and r.get('K', 1) > 1:
+            lines += ['targets for %s at N=%d, M=%d with K=%d candidates:' % (
+                production, N, M, r['K'])] + ['  [%s] %s' % ('ok' if ok else 'MISSED', text)
+                                              for text, ok in (
+                ('p95 <= 5 ms', r['p95_ms'] <= 5.0), ('max <= 15 ms', r['max_ms'] <= 15.0),
+                ('no deadline miss', r['deadline_misses'] == 0))]
     prod, ref = find(production), find('ipopt')
     if prod is None:
         return ['targets: no %s run at N=%d, M=%d' % (production, N, M)]
@@ -186,7 +197,7 @@ def target_check(rows, production, N=20, M=4):
             prod['min_clearance_m'], ref['min_clearance_m']),
             prod['min_clearance_m'] >= ref['min_clearance_m'] - 1e-6))
     return ['targets for %s at N=%d, M=%d:' % (production, N, M)] + [
-        '  [%s] %s' % ('ok' if ok else 'MISSED', text) for text, ok in checks]
+        '  [%s] %s' % ('ok' if ok else 'MISSED', text) for text, ok in checks] + lines
 
 
 def main(argv=None):
@@ -205,12 +216,17 @@ def main(argv=None):
     parser.add_argument('--ipopt-steps', type=int, default=None,
                         help='steps for IPOPT runs (default: same as --steps)')
     parser.add_argument('--seed', type=int, default=SEED, help='obstacle seed')
+    parser.add_argument('--candidates', default='3',
+                        help='homotopy candidate counts K > 1 also benched for the production '
+                        'back-end at N=20, M=4 (default 3, the goal default of mpc_dcbf; '
+                        "'' for none)")
     parser.add_argument('--markdown', action='store_true', help='also print a Markdown table')
     args = parser.parse_args(argv)
     try:
         solvers = args.solvers.split(',') if args.solvers else available_solvers()
         horizons = [int(v) for v in args.horizons.split(',')]
         counts = [int(v) for v in args.obstacles.split(',')]
+        candidate_counts = [int(v) for v in args.candidates.split(',') if v.strip()]
     except ValueError as exc:
         parser.error(str(exc))
     unknown = [s for s in solvers if s not in available_solvers()]
@@ -229,6 +245,15 @@ def main(argv=None):
                                              row['min_clearance_m'],
                                              'reached' if row['reached'] else 'NOT reached',
                                              time.time() - t0), flush=True)
+    for K in candidate_counts:
+        if K > 1 and 20 in horizons and 4 in counts:
+            row = run_case(solvers[0], 20, 4, args.steps, seed=args.seed,
+                           settings_overrides={'homotopy_candidates': K})
+            rows.append(row)
+            print('  %-8s N=20  M=4 K=%d  p50 %8.3f ms  p95 %8.3f ms  max %8.3f ms  clearance %.4f m'
+                  '  %s' % (solvers[0], K, row['p50_ms'], row['p95_ms'], row['max_ms'],
+                            row['min_clearance_m'], 'reached' if row['reached'] else 'NOT reached'),
+                  flush=True)
     print()
     print(format_table(rows))
     print()

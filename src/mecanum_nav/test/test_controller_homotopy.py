@@ -1,0 +1,80 @@
+"""The K-candidate MPC (homotopy_candidates > 1): with K = 1 it is the paper's controller; with
+K = 3 it solves warm starts in other topologies near obstacles, applies the best feasible one,
+keeps its side through an encounter (hysteresis), and passes a slow obstacle the single-start
+IPOPT reference trails for ever."""
+import numpy as np
+import pytest
+
+from mecanum_nav.controller.mpc import MpcController
+from mecanum_nav.controller.settings import ControllerSettings
+from mecanum_nav.obstacles import ObstacleState
+from mecanum_nav.offline.report import compute_metrics
+from mecanum_nav.offline.simulator import simulate
+from mecanum_nav.scenario import load_scenario
+
+
+def test_one_candidate_is_the_papers_controller():
+    controller = MpcController(ControllerSettings())
+    result = controller.step([0.0, 1.0, 0.0], [2.0, 1.0, 0.0],
+                             [ObstacleState(x=0.8, y=1.0, radius=0.1)])
+    assert result.candidates == [] and result.topology == ''
+
+
+def test_candidates_are_solved_only_near_obstacles():
+    controller = MpcController(ControllerSettings(homotopy_candidates=3, homotopy_trigger_m=0.5))
+    far = controller.step([0.0, 1.0, 0.0], [2.0, 1.0, 0.0],
+                          [ObstacleState(x=2.0, y=2.4, radius=0.1)])
+    assert far.candidates == [] and far.topology == ''
+
+
+def test_symmetric_static_obstacle_gets_both_sides_and_the_applied_one_is_labelled():
+    controller = MpcController(ControllerSettings(homotopy_candidates=3))
+    result = controller.step([0.0, 1.0, 0.0], [2.0, 1.0, 0.0],
+                             [ObstacleState(x=0.8, y=1.0, radius=0.1, id=7)])
+    labels = [c[0] for c in result.candidates]
+    assert len(labels) == 3
+    assert {'left 7', 'right 7'} <= set(labels)
+    assert result.topology in labels
+    chosen = [c for c in result.candidates if c[0] == result.topology][0]
+    assert chosen[2], 'the applied candidate is feasible'
+    assert chosen[3] == pytest.approx(min(c[3] for c in result.candidates if c[2]), rel=0.2)
+    assert result.iterations >= 3   # three solves counted
+
+
+def test_ipopt_single_start_trails_a_slow_obstacle_the_candidates_pass_it():
+    scenario = load_scenario('slow_obstacle_ahead')
+    single = compute_metrics(simulate(scenario, homotopy_candidates=1, solver='ipopt'), scenario)
+    multi = compute_metrics(simulate(scenario, homotopy_candidates=3, solver='ipopt'), scenario)
+    assert multi['reached'] and multi['collisions'] == 0
+    assert multi['min_clearance_m'] >= scenario.controller.d_safe - 0.005
+    assert single['time_to_goal_s'] is None or single['time_to_goal_s'] > 30.0
+    assert multi['time_to_goal_s'] < 12.0
+
+
+@pytest.mark.parametrize('name', ['slow_obstacle_ahead', 'head_on', 'two_crossers'])
+def test_production_backend_with_candidates_reaches_safely_without_chattering(name):
+    scenario = load_scenario(name)
+    labels = []
+
+    def progress(t, t_end, result, pose):
+        if result.topology:
+            labels.append(result.topology)
+    log = simulate(scenario, progress=progress, homotopy_candidates=3)
+    metrics = compute_metrics(log, scenario)
+    assert metrics['reached'] and metrics['collisions'] == 0, metrics
+    assert metrics['min_clearance_m'] >= scenario.controller.d_safe - 0.005
+    assert labels, 'an obstacle came near the plan: candidates were solved'
+    # Per obstacle, the side it is passed on changes at most once (left <-> right; waiting aside).
+    for obstacle in {label.split()[1] for label in labels}:
+        sides = [label.split()[0] for label in labels if label.split()[1] == obstacle
+                 and not label.startswith('wait')]
+        switches = sum(1 for a, b in zip(sides, sides[1:]) if a != b)
+        assert switches <= 1, (obstacle, sides)
+
+
+def test_settings_validate_candidate_fields():
+    with pytest.raises(ValueError, match='homotopy_candidates'):
+        ControllerSettings(homotopy_candidates=0).validate()
+    with pytest.raises(ValueError, match='homotopy_hysteresis'):
+        ControllerSettings(homotopy_hysteresis=-0.1).validate()
+    assert np.isfinite(ControllerSettings(homotopy_candidates=8).validate().homotopy_trigger_m)
