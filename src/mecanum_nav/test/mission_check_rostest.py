@@ -17,6 +17,8 @@ from geometry_msgs.msg import Twist
 from std_msgs.msg import String, Time
 from visualization_msgs.msg import MarkerArray
 
+from mecanum_nav import markers
+
 
 def rviz_namespaces(path, topic):
     """Enabled namespaces of the MarkerArray display on ``topic`` in an .rviz file."""
@@ -121,9 +123,11 @@ class MissionCheck(unittest.TestCase):
             self.assertTrue(seen, 'no markers on %s' % topic)
             self.assertEqual(seen - expected, set(), 'namespaces on %s not enabled in %s'
                              % (topic, config))
-            # every configured namespace is used by the node (raw fixes need hedge_pos_ang)
-            self.assertEqual(expected - seen, set(), 'namespaces of %s never published on %s'
-                             % (config, topic))
+            # every configured namespace is used by the node (raw fixes need hedge_pos_ang),
+            # but those drawn only in some situations (homotopy candidates: K > 1 and an
+            # obstacle near the plan) need not appear in every scenario
+            self.assertEqual(expected - seen - set(markers.CONDITIONAL_NAMESPACES), set(),
+                             'namespaces of %s never published on %s' % (config, topic))
 
 
 if __name__ == '__main__':

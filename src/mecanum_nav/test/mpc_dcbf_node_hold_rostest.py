@@ -14,7 +14,8 @@ import rospy
 import rostest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
+from visualization_msgs.msg import MarkerArray
 from std_msgs.msg import Bool
 
 from mecanum_nav.msg import ControllerStatus, Obstacle, ObstacleArray
@@ -38,6 +39,8 @@ class World:
         self.obstacle = np.array([0.2, 1.05])
         self.obstacle_velocity = np.zeros(2)
         self.min_clearance = math.inf
+        self.min_static_clearance = math.inf
+        self.statics = []            # (x, y, radius) of static obstacles, published with it
         self.yaw_variance = 0.0
 
     def on_cmd(self, msg):
@@ -56,6 +59,9 @@ class World:
             clearance = np.hypot(*(self.state[:2] - self.obstacle)) - OBSTACLE_RADIUS - \
                 ROBOT_RADIUS
             self.min_clearance = min(self.min_clearance, clearance)
+            for sx, sy, radius in self.statics:
+                self.min_static_clearance = min(self.min_static_clearance, np.hypot(
+                    self.state[0] - sx, self.state[1] - sy) - radius - ROBOT_RADIUS)
 
 
 class MpcDcbfHoldTest(unittest.TestCase):
@@ -114,6 +120,13 @@ class MpcDcbfHoldTest(unittest.TestCase):
                     obstacle.position.x, obstacle.position.y = ox, oy
                     obstacle.velocity.x, obstacle.velocity.y = vx, vy
                     array.obstacles = [obstacle]
+                    with world.lock:
+                        statics = list(world.statics)
+                    for index, (sx, sy, radius) in enumerate(statics):
+                        static = Obstacle(id=1000 + index, radius=radius, effective_radius=radius,
+                                          is_static=True)
+                        static.position.x, static.position.y = sx, sy
+                        array.obstacles.append(static)
                     cls.pub_obstacles.publish(array)
                 rate.sleep()
             except (rospy.ROSException, rospy.ROSInterruptException):   # shutting down
@@ -224,6 +237,66 @@ class MpcDcbfHoldTest(unittest.TestCase):
                       'driving once the heading is confident')
         self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_GOAL_REACHED, 30,
                       'goal reached')
+
+    def test_4_clicked_goal_behind_a_wall_of_static_obstacles_is_reached_around_it(self):
+        reference_paths, candidate_markers = [], []
+        rospy.Subscriber('/mpc_dcbf/reference_path', Path, reference_paths.append)
+
+        def on_markers(msg):
+            candidate_markers.extend(m for m in msg.markers if m.ns == 'homotopy_candidates')
+        rospy.Subscriber('/mpc_dcbf/markers', MarkerArray, on_markers)
+        with self.world.lock:
+            self.world.yaw_variance = 0.05 ** 2
+            self.world.obstacle, self.world.obstacle_velocity = np.array([2.4, -0.4]), np.zeros(2)
+            start = self.world.state.copy()
+            # Two static obstacles whose safety circles overlap across the straight line.
+            mid = start[:2] + 0.5 * (np.array([1.9, 1.9]) - start[:2])
+            self.world.statics = [(mid[0] - 0.07, mid[1] + 0.07, 0.12),
+                                  (mid[0] + 0.07, mid[1] - 0.07, 0.12)]
+            self.world.min_static_clearance = math.inf
+        rospy.sleep(0.5)
+        self.pub_goal.publish(self.goal(1.9, 1.9))
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_SETPOINT and
+                      self.statuses[-1].distance_to_goal > 0.5, 5, 'driving to the new goal')
+        self.wait_for(lambda: reference_paths and len(reference_paths[-1].poses) > 2, 10,
+                      'a planned path on ~reference_path')
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_GOAL_REACHED, 60,
+                      'goal behind the wall reached')
+        with self.world.lock:
+            clearance = self.world.min_static_clearance
+            statics = list(self.world.statics)
+        self.assertGreaterEqual(clearance, D_SAFE - 0.005)
+        # The path went round: its farthest point from the straight line is beyond the wall.
+        line = np.array([1.9, 1.9]) - start[:2]
+        normal = np.array([-line[1], line[0]]) / np.hypot(*line)
+        offsets = [abs(float((np.array([p.pose.position.x, p.pose.position.y]) - start[:2])
+                             @ normal)) for p in reference_paths[-1].poses]
+        self.assertGreater(max(offsets), 0.4)
+        self.assertEqual(len(statics), 2)
+        # A clicked goal runs with goal_homotopy_candidates = 3: near the wall the candidates
+        # were drawn, the applied one highlighted (thick line).
+        self.assertTrue(candidate_markers, 'no homotopy candidate markers')
+        self.assertTrue(any(abs(m.scale.x - 0.03) < 1e-9 for m in candidate_markers))
+
+    def test_5_goal_walled_in_is_refused_with_no_collision_free_path(self):
+        with self.world.lock:
+            start = self.world.state.copy()
+            self.assertGreater(np.hypot(start[0] - 0.8, start[1] - 0.8), 1.0)   # outside the ring
+            # A ring of 8 obstacles 0.6 m round the goal: the goal itself is clear of every
+            # safety circle (0.365 m), but neighbouring circles overlap (0.46 m apart).
+            goal = np.array([0.8, 0.8])
+            self.world.statics = [(goal[0] + 0.6 * math.cos(a), goal[1] + 0.6 * math.sin(a),
+                                   0.1) for a in np.linspace(0, 2 * math.pi, 9)[:-1]]
+        rospy.sleep(0.5)
+        self.pub_goal.publish(self.goal(*goal))
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_STOPPED and
+                      'goal rejected' in self.statuses[-1].solver_status, 10, 'refused goal')
+        text = self.statuses[-1].solver_status
+        self.assertIn('no collision-free path', text)
+        rospy.sleep(1.0)
+        self.assertLess(self.moved_since(start), 0.03)
+        with self.world.lock:
+            self.world.statics = []
 
     @staticmethod
     def goal(x, y):

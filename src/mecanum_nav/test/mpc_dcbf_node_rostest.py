@@ -194,7 +194,8 @@ class MpcDcbfNodeTest(unittest.TestCase):
         del self.marker_arrays[:]
         self.wait_for(lambda: len(self.marker_arrays) > 3, 5, 'markers')
         namespaces = {m.ns for m in self.marker_arrays[-1].markers if m.ns}
-        expected = set(markers.CONTROLLER_NAMESPACES) - {markers.NS_PREDICTED_OBSTACLES}
+        expected = set(markers.CONTROLLER_NAMESPACES) - {markers.NS_PREDICTED_OBSTACLES} - \
+            set(markers.CONDITIONAL_NAMESPACES)
         self.assertTrue(expected <= namespaces, namespaces)
         self.assertEqual(self.marker_arrays[-1].markers[0].action, 3)  # DELETEALL first
         names = {s.name for d in self.diagnostics for s in d.status}

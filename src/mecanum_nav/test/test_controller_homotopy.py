@@ -27,18 +27,23 @@ def test_candidates_are_solved_only_near_obstacles():
     assert far.candidates == [] and far.topology == ''
 
 
-def test_symmetric_static_obstacle_gets_both_sides_and_the_applied_one_is_labelled():
+def test_alternatives_in_turn_one_per_step_none_on_the_cold_start():
     controller = MpcController(ControllerSettings(homotopy_candidates=3))
-    result = controller.step([0.0, 1.0, 0.0], [2.0, 1.0, 0.0],
-                             [ObstacleState(x=0.8, y=1.0, radius=0.1, id=7)])
-    labels = [c[0] for c in result.candidates]
-    assert len(labels) == 3
-    assert {'left 7', 'right 7'} <= set(labels)
-    assert result.topology in labels
-    chosen = [c for c in result.candidates if c[0] == result.topology][0]
-    assert chosen[2], 'the applied candidate is feasible'
-    assert chosen[3] == pytest.approx(min(c[3] for c in result.candidates if c[2]), rel=0.2)
-    assert result.iterations >= 3   # three solves counted
+    obstacle = [ObstacleState(x=0.8, y=1.0, radius=0.1, id=7)]
+    first = controller.step([0.0, 1.0, 0.0], [2.0, 1.0, 0.0], obstacle)
+    assert len(first.candidates) == 1      # the cold start solves the own plan only
+    seen, state = set(), np.array([0.0, 1.0, 0.0])
+    for _ in range(4):
+        result = controller.step(state, [2.0, 1.0, 0.0], obstacle)
+        assert len(result.candidates) == 2   # the own plan and one alternative
+        assert result.iterations >= 2
+        seen.update(label for label, _, _, _ in result.candidates)
+        applied = [c for c in result.candidates if c[0] == result.topology][0]
+        assert applied[2], 'the applied candidate is feasible'
+        state = result.X[1]
+    # Both sides of the obstacle and waiting were looked at (labels: side, obstacle id).
+    assert {'left 7', 'right 7'} <= seen
+    assert len(result.candidates) == 2
 
 
 def test_ipopt_single_start_trails_a_slow_obstacle_the_candidates_pass_it():

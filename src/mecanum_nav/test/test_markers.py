@@ -109,3 +109,14 @@ def test_status_text_shows_hold_reason_and_safety_mechanism():
     lines = text.split('\n')
     assert lines[:3] == ['mode: setpoint', 'hold: heading uncertain', 'safety: slack-now']
     assert 'safety' not in markers.status_text('idle', 0.5, 0.01, safety='none')
+
+
+def test_candidate_styles_highlight_the_applied_one_and_skip_failed_solves():
+    X = np.zeros((3, 3))
+    candidates = [('left 7', X, True, 5.0), ('right 7', X, True, 4.0), ('wait 7', X, False, 9.0),
+                  ('failed', None, False, float('inf'))]
+    styles = markers.candidate_styles(candidates, 'right 7')
+    assert styles == [('left 7', 'candidate_other', 0.012), ('right 7', 'candidate_chosen', 0.03),
+                      ('wait 7', 'candidate_infeasible', 0.012)]
+    assert markers.NS_CANDIDATES in markers.CONTROLLER_NAMESPACES
+    assert markers.NS_CANDIDATES in markers.CONDITIONAL_NAMESPACES

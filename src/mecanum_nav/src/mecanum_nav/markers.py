@@ -23,8 +23,10 @@ NS_SAFETY = 'safety_circles'
 NS_PREDICTED_OBSTACLES = 'predicted_obstacles'
 NS_STATUS_TEXT = 'status_text'
 NS_GOAL = 'goal'
+NS_CANDIDATES = 'homotopy_candidates'
 CONTROLLER_NAMESPACES = (NS_ARENA, NS_FOOTPRINT, NS_SAFETY, NS_PREDICTED_OBSTACLES,
-                         NS_STATUS_TEXT, NS_GOAL)
+                         NS_STATUS_TEXT, NS_GOAL, NS_CANDIDATES)
+CONDITIONAL_NAMESPACES = (NS_CANDIDATES,)   # drawn only with homotopy_candidates > 1 near obstacles
 NS_OBSTACLE_DISCS = 'obstacle_discs'
 NS_OBSTACLE_INFLATION = 'obstacle_inflation'
 NS_OBSTACLE_LABELS = 'obstacle_labels'
@@ -53,6 +55,9 @@ COLOURS = {
     'goal': (0.75, 0.10, 0.85, 0.9),
     'text': (1.0, 1.0, 1.0, 1.0),
     'prediction': (0.20, 0.35, 0.90, 1.0),
+    'candidate_chosen': (0.10, 0.90, 0.30, 1.0),
+    'candidate_other': (0.60, 0.60, 0.60, 0.6),
+    'candidate_infeasible': (0.90, 0.30, 0.30, 0.5),
     'fix_robot': (1.0, 0.3, 0.3, 0.9),
     'fix_other': (0.3, 0.8, 1.0, 0.9),
 }
@@ -165,3 +170,17 @@ def status_text(mode_name, min_barrier, solve_time_s, success=True, fallback=Non
     if distance_to_goal is not None and math.isfinite(distance_to_goal):
         lines.append('to goal: %.2f m' % distance_to_goal)
     return '\n'.join(lines)
+
+
+def candidate_styles(candidates, chosen_label):
+    """(label, colour name, line width [m]) per homotopy candidate (see StepResult.candidates):
+    the applied one highlighted, infeasible ones in red, the others grey and thin."""
+    styles = []
+    for label, X, feasible, _ in candidates:
+        if X is None:
+            continue
+        if label == chosen_label:
+            styles.append((label, 'candidate_chosen', 0.03))
+        else:
+            styles.append((label, 'candidate_other' if feasible else 'candidate_infeasible', 0.012))
+    return styles

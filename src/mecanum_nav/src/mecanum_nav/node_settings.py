@@ -71,6 +71,9 @@ class MpcDcbfSettings(NodeSettings):
                                                     low=0.0, high=2.0, low_open=True)
     heading_acquisition_attempts: int = setting('-', 'moves tried before holding', low=0,
                                                 high=10)
+    goal_homotopy_candidates: int = setting('-', 'homotopy_candidates of the controller for goals '
+                                            'from /move_base_simple/goal (1 = the paper\'s '
+                                            'controller)', low=1, high=8)
     path_layer: dict = setting('', 'path layer for goals from /move_base_simple/goal: keys of '
                                'config/path_layer.yaml (PathLayerSettings) over its defaults')
     publish_markers: bool = setting('', '~markers for RViz')

@@ -220,7 +220,8 @@ class MpcDcbfNode:
             if scenario.uses_planner:
                 self.path_layer = PathLayer.for_controller(scenario.planner, self.settings)
                 self.path_goal = np.asarray(scenario.reference().final_pose(), dtype=float)
-        elif options.path_layer_settings.enabled:
+        if self.path_layer is None and options.path_layer_settings.enabled:
+            # goals clicked in RViz (also over a scenario that runs without the path layer)
             self.path_layer = PathLayer.for_controller(options.path_layer_settings,
                                                        self.settings)
         if abs(rate_hz * self.settings.Ts - 1.0) > 0.05:
@@ -286,6 +287,11 @@ class MpcDcbfNode:
                 return
             rospy.loginfo('%s: new goal (%.2f, %.2f, %.2f rad)', NODE, *goal)
             self.acquisition.reset()   # a new goal gets new heading-acquisition attempts
+            if self.settings.homotopy_candidates != self.options.goal_homotopy_candidates:
+                # a clicked goal gets the candidates (no rebuild: not a structural setting)
+                self.controller.update_settings(
+                    homotopy_candidates=self.options.goal_homotopy_candidates)
+                self.settings = self.controller.settings
             if self.path_layer is not None:
                 self.path_layer.reset()
                 self.path_goal = goal
@@ -493,6 +499,7 @@ class MpcDcbfNode:
         (whose barrier would use the unknown heading); heading_acquisition.disc_is_clear checked
         that every pose the move can reach is outside every safety circle."""
         self.pause_trajectory(now)
+        self.hold_pose = None   # a hold after the move holds where the move ended
         self.counts['acquisition_steps'] += 1
         cmd = Twist()
         cmd.linear.x, cmd.linear.y, cmd.angular.z = u
@@ -549,7 +556,10 @@ class MpcDcbfNode:
     def hold(self, now, state, obstacles, reason):
         """Hold a set-point with the D-CBF constraints active (see hold_setpoint)."""
         self.pause_trajectory(now)
-        setpoint = self.hold_setpoint(state)
+        # With an uncertain heading the robot never drives back to an earlier pose: every body
+        # command would go in an unknown direction; it holds where it is, barrier active.
+        setpoint = np.array(state, dtype=float) if reason.startswith(HEADING_UNCERTAIN) \
+            else self.hold_setpoint(state)
         x_ref = np.tile(setpoint, (self.settings.N + 1, 1))
         result = self.controller.step(state, x_ref, obstacles)
         self.counts['holds'] += 1
@@ -594,7 +604,7 @@ class MpcDcbfNode:
             self.mode = ControllerStatus.MODE_STALLED
             reason, level = 'stalled: %s' % self.path_layer.status.reason, DiagnosticStatus.WARN
         elif self.mode == ControllerStatus.MODE_STALLED:
-            self.mode = ControllerStatus.MODE_TRAJECTORY
+            self.mode = ControllerStatus.MODE_SETPOINT   # progress again (path-layer goals)
         self.publish_step(now, state, obstacles, result, x_ref, self.command(result), self.mode,
                           reason, level)
 
@@ -615,11 +625,8 @@ class MpcDcbfNode:
                           self.path_layer.status.last_replan_reason,
                           self.path_layer.status.remaining_m)
             self.publish_reference_path(reference)
-        if reference is not self.reference:
-            self.reference = reference
-            if self.mode == ControllerStatus.MODE_SETPOINT and \
-                    not math.isinf(reference.duration()):
-                self.mode = ControllerStatus.MODE_TRAJECTORY
+        # The mode stays MODE_SETPOINT: the robot drives to a goal pose, along a planned path.
+        self.reference = reference
         return True
 
     def command(self, result):
@@ -747,6 +754,13 @@ class MpcDcbfNode:
                         markers.NS_PREDICTED_OBSTACLES, obstacle.id * 1000 + k, x, y,
                         obstacle.radius, markers.COLOURS['prediction'], frame, now, lifetime,
                         height=0.01, alpha=markers.fade_alpha(k, s.N)))
+        if result is not None and result.candidates:
+            drawn = [c for c in result.candidates if c[1] is not None]
+            for index, ((label, colour, width), candidate) in enumerate(zip(
+                    markers.candidate_styles(result.candidates, result.topology), drawn)):
+                out.append(marker_msgs.line_strip(
+                    markers.NS_CANDIDATES, index, [(p[0], p[1]) for p in candidate[1]],
+                    markers.COLOURS[colour], width, frame, now, lifetime, z=0.04))
         if self.reference is not None:
             goal = self.reference.final_pose()
             arrow = marker_msgs.base_marker(markers.NS_GOAL, 0, Marker.ARROW, frame, now,
