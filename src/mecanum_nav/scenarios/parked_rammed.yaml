@@ -10,6 +10,7 @@ start: [1.0, 1.0, 0.0]
 goal: [1.0, 1.0, 0.0]
 arena: [-0.5, 2.5, -0.5, 2.5]
 duration: 30.0
+stop_when_reached: false     # offline: run the whole 30 s (the robot starts at its goal)
 goal_tolerance_m: 0.05
 goal_tolerance_deg: 6.0
 moving_obstacles:

@@ -9,7 +9,7 @@ from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.offline.report import compute_metrics
-from mecanum_nav.offline.simulator import simulate
+from mecanum_nav.offline.simulator import ClosedLoopSimulator, simulate
 from mecanum_nav.scenario import load_scenario
 
 
@@ -83,3 +83,24 @@ def test_settings_validate_candidate_fields():
     with pytest.raises(ValueError, match='homotopy_hysteresis'):
         ControllerSettings(homotopy_hysteresis=-0.1).validate()
     assert np.isfinite(ControllerSettings(homotopy_candidates=8).validate().homotopy_trigger_m)
+
+
+PAPER_SCENARIOS = ('setpoint_free', 'setpoint_moving', 'setpoint_static', 'square_free',
+                   'square_static', 'square_static_moving')
+
+
+@pytest.mark.parametrize('name', PAPER_SCENARIOS)
+def test_paper_scenarios_with_path_layer_and_candidates_still_reach_safely(name):
+    """The paper's scenarios run the paper's controller; with the path layer (set-point ones: the
+    square ones track their own path) and K = 3 they still reach their goals safely."""
+    scenario = load_scenario(name)
+    simulator = ClosedLoopSimulator(scenario, use_path_layer=scenario.is_setpoint,
+                                    homotopy_candidates=3)
+    metrics = compute_metrics(simulator.run(), scenario)
+    assert metrics['reached'] and metrics['collisions'] == 0, metrics
+    if scenario.obstacles_at(0.0):
+        assert metrics['min_clearance_m'] >= scenario.controller.d_safe - 0.005
+    if name == 'setpoint_free':
+        # no detour where the straight line to the goal is free: one straight piece
+        plan = simulator.path_layer.status.plan
+        assert len(plan.path.pieces) == 1 and plan.message.startswith('straight line')

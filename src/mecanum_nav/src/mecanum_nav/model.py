@@ -1,4 +1,4 @@
-"""Kinematic model of the holonomic Mecanum base (paper eq. 3) and angle helpers, in numpy.
+"""Kinematic model of the holonomic Mecanum base (paper eq. 3), in numpy.
 
 State x = (x, y, theta) in the map frame [m, m, rad]; input u = (v_long, v_lat, omega) in the body
 frame [m/s, m/s, rad/s]. One step: x_{k+1} = x_k + Ts * R(theta_k) * u_k.
@@ -7,20 +7,8 @@ import math
 
 import numpy as np
 
-
-def wrap_angle(a):
-    """Wrap an angle (scalar or array) [rad] into (-pi, pi]."""
-    wrapped = np.mod(np.asarray(a, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
-    # mod maps +pi to -pi; the contract interval is (-pi, pi], so move -pi back to +pi.
-    wrapped = np.where(wrapped <= -math.pi, wrapped + 2.0 * math.pi, wrapped)
-    if np.ndim(wrapped) == 0:
-        return float(wrapped)
-    return wrapped
-
-
-def angle_difference(a, b):
-    """Shortest signed angle a - b [rad], in (-pi, pi]."""
-    return wrap_angle(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))
+# The stack's one angle wrap (scalars and arrays, into (-pi, pi]); re-exported for the core.
+from mecanum_common.conversions import angle_difference, wrap_angle  # noqa: F401
 
 
 def unwrap_relative(reference_angles, current_angle):
