@@ -247,8 +247,11 @@ class FirmwareMotorDriverTest(unittest.TestCase):
         time.sleep(0.5)
         self.assert_wheel_states_near(t0, time.monotonic(), [1.0] * 4)
         after = self.states_since(replugged)
-        self.assertTrue(all(abs(v) < 1.5 for m in after for v in m.velocity),
-                        'speed spike after the reconnect')
+        peak = max((abs(v) for m in after for v in m.velocity), default=0.0)
+        # 1 rad/s commanded; a reconnect glitch (stale counts over the outage) would read far
+        # above 2 rad/s, while PID overshoot of the simulated motor when this 2-core machine
+        # starves the board thread stays below it.
+        self.assertLess(peak, 2.0, 'speed spike after the reconnect: %.2f rad/s' % peak)
         self.assertEqual(self.sim.board.flags, 0)
 
 

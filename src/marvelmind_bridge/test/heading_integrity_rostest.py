@@ -13,7 +13,8 @@ Whole graph from sim.launch; the simulated driver's fixes are relayed from /hedg
   after and ``~settle_s`` later), the robot must not have moved more than ``~max_motion_m`` and
   every node must be alive.
 * ``~mode: reboot``: sim_hedgehogs restarts the robot hedgehog's device clock while the scenario
-  drives (``/sim_hedgehogs/reboot_at_s``); the heading must stay within the limit throughout,
+  drives (``/sim_hedgehogs/reboot_at_s``); the heading must stay within the limit throughout
+  (``~max_heading_error_deg``) and within ``~max_final_heading_error_deg`` (5) once parked,
   the position estimate near the ground truth, hedge_bridge must count the reset in /diagnostics
   and the mission must succeed.
 """
@@ -216,6 +217,17 @@ class HeadingIntegrity(unittest.TestCase):
         self.assertLessEqual(worst_heading, max_heading, 'heading off by %.1f deg after the '
                              'hedgehog reboot' % math.degrees(worst_heading))
         self.assertLess(worst_position, rospy.get_param('~max_position_error_m', 0.1))
+        # Parked at the goal after the mission, the heading is back within the burst limit: the
+        # reboot left no lasting error (the looser bound above is the single-hedgehog lag while
+        # driving, measured without a reboot too).
+        final_limit = math.radians(rospy.get_param('~max_final_heading_error_deg', 5.0))
+        now = rospy.Time.now().to_sec()
+        self.assertTrue(wall_wait(lambda: rospy.Time.now().to_sec() > now + 2.0, 30))
+        parked = self.errors_between(now + 1.0, now + 2.0)
+        self.assertGreater(len(parked), 10, 'too few /robot/odometry once parked')
+        final_heading = max(e[2] for e in parked)
+        self.assertLessEqual(final_heading, final_limit, 'heading off by %.1f deg once parked '
+                             'after the hedgehog reboot' % math.degrees(final_heading))
         self.assertGreaterEqual(int(self.diagnostics.get('device_clock_resets', 0)), 1,
                                 'hedge_bridge did not count the device clock reset: %s'
                                 % self.diagnostics)

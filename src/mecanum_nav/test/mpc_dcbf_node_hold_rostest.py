@@ -298,6 +298,31 @@ class MpcDcbfHoldTest(unittest.TestCase):
         with self.world.lock:
             self.world.statics = []
 
+    def test_6_goal_an_obstacle_parks_on_is_reported_stalled_then_reached(self):
+        with self.world.lock:
+            self.world.statics = []
+            start = self.world.state.copy()
+            self.world.obstacle, self.world.obstacle_velocity = np.array([2.4, -0.4]), np.zeros(2)
+            self.world.min_clearance = math.inf
+        goal = start[:2] + np.array([-0.9, 0.0])
+        self.pub_goal.publish(self.goal(*goal))
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_SETPOINT and
+                      self.statuses[-1].distance_to_goal > 0.5, 5, 'driving to the new goal')
+        with self.world.lock:   # an obstacle parks on the goal: it cannot be reached
+            self.world.obstacle = goal + np.array([0.0, 0.05])
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_STALLED, 20,
+                      'MODE_STALLED')
+        self.assertIn('stalled: no progress toward the goal', self.statuses[-1].solver_status)
+        self.assertTrue(any(s.name == 'mpc_dcbf: controller' and s.level == 1 and
+                            'stalled' in s.message
+                            for d in self.diagnostics[-10:] for s in d.status))
+        with self.world.lock:
+            clearance = self.world.min_clearance
+            self.world.obstacle = np.array([2.4, -0.4])   # it leaves
+        self.assertGreaterEqual(clearance, D_SAFE - 0.005)
+        self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_GOAL_REACHED, 40,
+                      'goal reached once the obstacle left')
+
     @staticmethod
     def goal(x, y):
         msg = PoseStamped()

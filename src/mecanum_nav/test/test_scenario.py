@@ -309,3 +309,13 @@ def test_path_validation_errors_name_the_field(path, message):
 def test_top_level_must_be_a_mapping():
     with pytest.raises(ValueError, match='^scenario: expected a mapping'):
         scenario_from_dict([1, 2, 3])
+
+
+def test_scenario_parameter_names_the_parameter_on_failure():
+    from mecanum_common.settings import ParameterError
+    from mecanum_nav.scenario import scenario_parameter
+    assert scenario_parameter('setpoint_free').name == 'setpoint_free'
+    with pytest.raises(ParameterError) as error:
+        scenario_parameter('no_such_scenario', '/mpc_dcbf/')
+    assert str(error.value).startswith("parameter /mpc_dcbf/scenario = 'no_such_scenario' is "
+                                       "invalid: accepted a shipped scenario name or a path")

@@ -230,6 +230,17 @@ def scenario_path(name: str) -> str:
                      % (name, ', '.join(shipped_scenarios()) or 'none'))
 
 
+def scenario_parameter(value: str, namespace: str = '', parameter: str = 'scenario') -> Scenario:
+    """The scenario named by a node parameter (``~scenario``): ``load_scenario(value)``, with a
+    failure raised as the stack's ParameterError naming the parameter, the value and why."""
+    from mecanum_common.settings import ParameterError
+    try:
+        return load_scenario(value)
+    except (OSError, ValueError) as error:
+        raise ParameterError(parameter, value, 'a shipped scenario name or a path (%s)' % error,
+                             namespace)
+
+
 def load_scenario(name_or_path: str) -> Scenario:
     """Load and validate a scenario file; ``ValueError`` names the offending field."""
     path = scenario_path(name_or_path)

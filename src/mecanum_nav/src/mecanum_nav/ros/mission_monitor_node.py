@@ -221,12 +221,10 @@ def options_from(settings, scenario):
 def main():
     rospy.init_node(NODE)
     settings = read_settings(MissionMonitorSettings)
-    from mecanum_nav.scenario import load_scenario
+    from mecanum_nav.scenario import scenario_parameter
     try:
-        scenario = load_scenario(settings.scenario)
-    except (OSError, ValueError) as error:
-        exit_on_parameter_error(ParameterError(
-            'scenario', settings.scenario, 'a shipped scenario name or a path (%s)' % error,
-            rospy.get_name() + '/'))
+        scenario = scenario_parameter(settings.scenario, rospy.get_name() + '/')
+    except ParameterError as error:
+        exit_on_parameter_error(error)
     MissionMonitorNode(scenario, options_from(settings, scenario))
     rospy.spin()

@@ -114,12 +114,8 @@ def controller_settings(options, namespace=''):
     then ``controller_overrides``; validated by the core. Raises ParameterError."""
     scenario = None
     if options.scenario:
-        from mecanum_nav.scenario import load_scenario
-        try:
-            scenario = load_scenario(options.scenario)
-        except (OSError, ValueError) as error:
-            raise ParameterError('scenario', options.scenario,
-                                 'a shipped scenario name or a path (%s)' % error, namespace)
+        from mecanum_nav.scenario import scenario_parameter
+        scenario = scenario_parameter(options.scenario, namespace)
         settings = scenario.controller
     else:
         block = {}

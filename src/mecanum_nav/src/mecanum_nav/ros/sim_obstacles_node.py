@@ -122,13 +122,11 @@ class SimObstaclesNode:
 def main():
     rospy.init_node(NODE)
     settings = read_settings(SimObstaclesSettings)
-    from mecanum_nav.scenario import load_scenario
+    from mecanum_nav.scenario import scenario_parameter
     try:
-        scenario = load_scenario(settings.scenario)
-    except (OSError, ValueError) as error:
-        exit_on_parameter_error(ParameterError(
-            'scenario', settings.scenario, 'a shipped scenario name or a path (%s)' % error,
-            rospy.get_name() + '/'))
+        scenario = scenario_parameter(settings.scenario, rospy.get_name() + '/')
+    except ParameterError as error:
+        exit_on_parameter_error(error)
     SimObstaclesNode(scenario, settings.rate_hz, settings.start_delay_s, settings.frame_id,
                      settings.wait_for_robot, settings.wait_for_controller)
     rospy.spin()
