@@ -33,7 +33,8 @@ def test_alternatives_in_turn_one_per_step_none_on_the_cold_start():
     first = controller.step([0.0, 1.0, 0.0], [2.0, 1.0, 0.0], obstacle)
     assert len(first.candidates) == 1      # the cold start solves the own plan only
     seen, state = set(), np.array([0.0, 1.0, 0.0])
-    for _ in range(4):
+    # (a new topology's first solve may stop at the alternatives' working-set limit: 'failed')
+    for _ in range(10):
         result = controller.step(state, [2.0, 1.0, 0.0], obstacle)
         assert len(result.candidates) == 2   # the own plan and one alternative
         assert result.iterations >= 2

@@ -187,17 +187,20 @@ def choose(candidates: Sequence[Candidate], previous_label: Optional[str], hyste
     return best
 
 
-def candidate_topologies(X, rows, Ts, direction, trigger_distance_m, num_candidates):
+def candidate_topologies(X, rows, Ts, direction, trigger_distance_m, num_candidates,
+                         threats=None):
     """The topologies to try besides the current plan's own, for up to ``num_candidates - 1``
     extra warm starts: per threatening obstacle (nearest first) the side the plan does not take
     (both sides when the plan is undecided), then waiting. Returns [(side, obstacle index)], with
-    obstacle index None for WAIT."""
+    obstacle index None for WAIT. ``threats``: the result of threatening_obstacles, if known."""
     extra = num_candidates - 1
     if extra <= 0:
         return []
     rows = _rows(rows)
     out: List = []
-    for i in threatening_obstacles(X, rows, Ts, trigger_distance_m, limit=extra):
+    if threats is None:
+        threats = threatening_obstacles(X, rows, Ts, trigger_distance_m, limit=extra)
+    for i in threats[:extra]:
         own = side_of(X, rows[i], Ts, direction)
         for side in ((LEFT, RIGHT) if own == WAIT else (-own,)):
             if len(out) < extra:

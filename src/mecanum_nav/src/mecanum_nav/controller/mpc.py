@@ -139,12 +139,12 @@ class MpcController(object):
         return rebuild
 
     def _prepare_lanes(self):
-        """Build the candidates' QP solver instances now (homotopy_candidates - 1 of them), not
-        on their first use inside a control step."""
+        """Build the candidates' QP solver instances now, not on their first use inside a control
+        step: lane 0 for the applied plan and one per alternative topology key (see _lane_for)."""
         prepare = getattr(self._backend, 'prepare_lanes', None)
         if prepare is None:
             return
-        prepare(self._settings.homotopy_candidates)
+        prepare(1 + self._lane_capacity())
 
     # -- input checking -------------------------------------------------------------------------
 
@@ -390,19 +390,57 @@ class MpcController(object):
         applied_ok = bool(np.all(needed[0] <= s.cbf_tolerance)) if needed.size else True
         return applied_ok and sol.arena_slack <= 1e-9, cost, X
 
+    def _lane_capacity(self):
+        """Lanes (QP solver instances) for alternatives: K - 1. A topology keeps its lane while it
+        stays an alternative; a new one takes over the lane of one that is gone, whose working set
+        (same obstacles, another side) hot-starts it far cheaper than an empty one would."""
+        extra = self._settings.homotopy_candidates - 1
+        return max(extra, 0)
+
     def _lane_for(self, key):
         """The back-end lane (QP solver instance, 1 .. K-1) of a candidate topology: the same one
         while the topology stays a candidate, so its solver hot-starts from its own working set."""
         lanes = self._candidate_lanes
         if key not in lanes:
             used = set(lanes.values())
-            free = [n for n in range(1, self._settings.homotopy_candidates) if n not in used]
+            free = [n for n in range(1, 1 + self._lane_capacity()) if n not in used]
             if not free:   # recycle a lane no candidate of this step uses
                 stale = [k for k in lanes if lanes[k] not in self._lanes_this_step]
                 free = [lanes.pop(stale[0])]
             lanes[key] = free[0]
         self._lanes_this_step.add(lanes[key])
         return lanes[key]
+
+    def _adopt_alternative(self, key, X_left, sol_left, nearest_row, direction):
+        """The alternative ``key`` is applied: its QP solver becomes lane 0 (it solves the
+        applied topology from now on, hot-started from that topology's working set), and the
+        topology just left becomes an alternative on the lane the adopted one had, with its plan
+        as that alternative's warm start."""
+        lane = self._candidate_lanes.pop(key, None)
+        self._candidate_plans.pop(key, None)
+        swap = getattr(self._backend, 'swap_lanes', None)
+        if lane is None or swap is None:
+            return
+        swap(0, lane)
+        side = homotopy.side_of(X_left, nearest_row, self._settings.Ts, direction) \
+            if X_left is not None else homotopy.WAIT
+        left_key = (side, None) if side == homotopy.WAIT else (side, 0)
+        self._candidate_lanes[left_key] = lane
+        if sol_left.success:
+            self._candidate_plans[left_key] = (sol_left.U.copy(), self._candidate_step)
+
+    @staticmethod
+    def _topology_key(side, index, topologies):
+        """The key of an alternative: its side and the rank of its obstacle among the threatening
+        ones (nearest = 0), not the obstacle's id: "pass the nearest obstacle on the left" keeps
+        its plan and its QP solver (hot start) when which obstacle is nearest changes."""
+        if index is None:
+            return (side, None)
+        ranks = []
+        for _, i in topologies:
+            if i is not None and i not in ranks:
+                ranks.append(i)
+        return (side, ranks.index(index))
 
     def _homotopy(self, sol, p, state, x_ref, rows, obstacles, slot_rows, gamma_eff, U_guess,
                   cold=False):
@@ -414,7 +452,8 @@ class MpcController(object):
         s = self._settings
         X_main = sol.X if sol.success and sol.X is not None else rollout(state, U_guess, s.Ts)
         direction = homotopy.travel_direction(state, x_ref)
-        near = homotopy.threatening_obstacles(X_main, rows, s.Ts, s.homotopy_trigger_m, 1)
+        near = homotopy.threatening_obstacles(X_main, rows, s.Ts, s.homotopy_trigger_m,
+                                              max(s.homotopy_candidates - 1, 1))
         if not near:
             self._topology, self._candidate_plans = None, {}
             return sol, [], ''
@@ -436,12 +475,13 @@ class MpcController(object):
         self._lanes_this_step = set()
         self._candidate_step += 1
         topologies = [] if cold else homotopy.candidate_topologies(
-            X_main, rows, s.Ts, direction, s.homotopy_trigger_m, s.homotopy_candidates)
+            X_main, rows, s.Ts, direction, s.homotopy_trigger_m, s.homotopy_candidates,
+            threats=near)
         if topologies:
             # One alternative per control step, in turn: the applied plan's topology is solved
             # every step, each of the K - 1 others every (K - 1)-th (real-time cost ~ 2 QPs).
             side, i = topologies[self._candidate_step % len(topologies)]
-            key = (side, getattr(obstacles[i], 'id', i) if i is not None else None)
+            key = self._topology_key(side, i, topologies)
             previous = self._candidate_plans.get(key)
             if previous is not None:
                 # This topology's own last plan, shifted by the steps since (real-time iteration
@@ -465,10 +505,11 @@ class MpcController(object):
             if candidate.success:
                 self._candidate_plans[key] = (candidate.U.copy(), self._candidate_step)
             pool.append(homotopy.Candidate(label(X), feasible, cost, (candidate, X)))
-        alive = {(side, getattr(obstacles[i], 'id', i) if i is not None else None)
-                 for side, i in topologies}
+        alive = {self._topology_key(side, i, topologies) for side, i in topologies}
         self._candidate_plans = {k: v for k, v in self._candidate_plans.items() if k in alive}
         chosen = homotopy.choose(pool, self._topology, s.homotopy_hysteresis)
+        if len(pool) > 1 and chosen is pool[1]:
+            self._adopt_alternative(key, pool[0].result[1], sol, rows[first], direction)
         self._topology = chosen.label
         best = chosen.result[0]
         best.iterations, best.solver_time = iterations, solver_time

@@ -581,15 +581,17 @@ class QpBackend(BackendBase):
         while len(self._lanes) <= index:
             n_p, n_u, n_w = self.layout.size, self.z_layout.num_inputs, self.z_layout.num_decay
             lane = dict(inputs=np.zeros(n_p + n_u + n_w + 4),
-                        out=np.zeros(self._post_layout.size), first=True, bounds_key=None)
+                        out=np.zeros(self._post_layout.size), first=True, bounds_key=None,
+                        warm=False)
             # A QP solver instance of its own per lane: the active-set solvers keep their working
             # set in the instance, and a hot start from another topology's set is as slow as a
             # cold solve.
+            options = dict(self._conic_options)
             with _c_stdout_silenced():   # qpOASES' banner (see _c_stdout_silenced)
                 lane['solver'] = ca.conic('mpc_dcbf_qp_%d' % len(self._lanes), self.name,
                                           {'h': self._data.sparsity_out('h'),
                                            'a': self._data.sparsity_out('a')},
-                                          self._conic_options)
+                                          options)
             lane['iteration'] = build_scp_iteration(self._data, self._post, lane['solver'],
                                                     self.z_layout, self.N)
             # The buffer keeps raw pointers into these two arrays: they are written in place
@@ -602,6 +604,7 @@ class QpBackend(BackendBase):
         if getattr(self, '_lane_index', None) is not None and self._lane_index < len(self._lanes):
             old = self._lanes[self._lane_index]
             old['first'], old['bounds_key'] = self._first_evaluation, self._bounds_key
+            old['warm'] = getattr(self, '_warm', False)
         lane = self._lanes[index]
         n_p, n_u, n_w = self.layout.size, self.z_layout.num_inputs, self.z_layout.num_decay
         self._lane_index = index
@@ -610,6 +613,17 @@ class QpBackend(BackendBase):
         self._in_w = self._in[n_p + n_u:n_p + n_u + n_w]
         self._buffer, self._evaluate = lane['buffer'], lane['evaluate']
         self._first_evaluation, self._bounds_key = lane['first'], lane['bounds_key']
+        self._warm = lane['warm']   # a lane's own warm start (a failed alternative leaves lane 0 warm)
+
+    def swap_lanes(self, a, b):
+        """Exchange lanes a and b (their solver instances, working sets and warm-start state)."""
+        current = self._lane_index
+        self._use_lane(max(a, b))        # both exist, and the current lane's state is saved
+        self._use_lane(current)
+        if a != b:
+            self._lanes[a], self._lanes[b] = self._lanes[b], self._lanes[a]
+            self._lane_index = None      # the attributes point at a lane that moved: reload
+            self._use_lane(current)
 
     def prepare_lanes(self, count):
         """Create lanes 0 .. count-1 now (each builds a QP solver instance)."""
@@ -627,7 +641,10 @@ class QpBackend(BackendBase):
             self._bounds_key = key
 
     def reset(self):
+        """Forget the warm start of every lane (the next solve of each is a cold one)."""
         self._warm = False
+        for lane in self._lanes:
+            lane['warm'] = False
 
     def qp_matrices(self, x0, obstacle_rows, gamma_eff, settings, U_bar, w_bar):
         """Dense H, g, A, lba, uba of the QP linearised around U_bar (and w_bar for 'decay'), in
@@ -769,6 +786,11 @@ class QpBackend(BackendBase):
         # at the previous iterate (the trust region moves with it: from a full-speed plan one
         # iteration can only stop, the next one can reverse).
         limit = 2 * max_iterations + RECENTRED_ITERATIONS
+        if lane != 0:
+            # A homotopy alternative: one QP per control step (real-time iteration in its own
+            # topology); it is applied only when that QP's plan is feasible, so its correction
+            # iterations are not needed to keep the robot safe, and they would double the step.
+            max_iterations = limit = settings.max_iterations
         for iterations in range(1, limit + 1):
             # QP data, trust region around the linearisation point (the kinematics are far from
             # linear in the heading, so a Gauss-Newton step in omega alone would swing
@@ -784,7 +806,7 @@ class QpBackend(BackendBase):
                         self.name, iterations, status)
                     iterations -= 1
                     break
-                self.reset()
+                self._warm = False   # this lane only: the next solve here is a cold one
                 return BackendSolution(None, None, None, 0.0, False,
                                        'QP %s: %s' % (self.name, status), iterations, solver_time)
             iterate = self._read_iterate(out, settings.cbf_tolerance)
