@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """rostest: the marvelmind_bridge nodes exit at start-up with code 2 on a bad parameter, with the
 stack's one message format ``parameter /node/name = value is invalid: accepted ...``."""
-import subprocess
 import unittest
 
 import rospy
 import rostest
+
+from mecanum_common.ros.testing import run_node
+from mecanum_common.settings import PARAMETER_EXIT_CODE
 
 CASES = [
     ('hedge_bridge', ['_latency_s:=-0.5'],
@@ -32,13 +34,10 @@ class BadParameters(unittest.TestCase):
     def test_bad_parameters_stop_the_node_with_a_clear_message(self):
         rospy.init_node('bridge_bad_parameters', anonymous=True)
         for index, (node, args, expected) in enumerate(CASES):
-            name = '__name:=bad_%s_%d' % (node, index)
-            proc = subprocess.run(['rosrun', 'marvelmind_bridge', node, name] + args,
-                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=60,
-                                  universal_newlines=True)
-            self.assertEqual(proc.returncode, 2, '%s %s: exit code %d\n%s' % (
-                node, args, proc.returncode, proc.stdout[-2000:]))
-            self.assertIn(expected, proc.stdout, '%s %s:\n%s' % (node, args, proc.stdout))
+            code, output = run_node('marvelmind_bridge', node, 'bad_%s_%d' % (node, index), args)
+            self.assertEqual(code, PARAMETER_EXIT_CODE, '%s %s: exit code %d\n%s' % (
+                node, args, code, output[-2000:]))
+            self.assertIn(expected, output, '%s %s:\n%s' % (node, args, output))
 
 
 if __name__ == '__main__':

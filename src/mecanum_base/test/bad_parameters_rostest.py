@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """rostest: the real nodes, started against the test's master with a bad parameter, refuse to run."""
-import subprocess
 import unittest
 
 import rospy
 import rostest
+
+from mecanum_common.ros.testing import run_node
 
 from mecanum_common.settings import PARAMETER_EXIT_CODE
 
@@ -32,16 +33,13 @@ class BadParametersTest(unittest.TestCase):
     def test_nodes_exit_naming_the_parameter(self):
         for executable, name, param, value, printed, accepted in CASES:
             with self.subTest(node=executable, param=param):
-                proc = subprocess.run(
-                    ['rosrun', 'mecanum_base', executable, '__name:=' + name,
-                     '_%s:=%s' % (param, value)],
-                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=20,
-                    universal_newlines=True)
-                self.assertEqual(proc.returncode, PARAMETER_EXIT_CODE, proc.stdout)
+                code, output = run_node('mecanum_base', executable, name,
+                                        ['_%s:=%s' % (param, value)], timeout_s=20.0)
+                self.assertEqual(code, PARAMETER_EXIT_CODE, output)
                 self.assertIn('parameter /%s/%s = %s is invalid: accepted %s'
-                              % (name, param, printed, accepted), proc.stdout)
-                self.assertEqual('mecanum_base/base_node is deprecated' in proc.stdout,
-                                 executable == 'base_node', proc.stdout)
+                              % (name, param, printed, accepted), output)
+                self.assertEqual('mecanum_base/base_node is deprecated' in output,
+                                 executable == 'base_node', output)
 
 if __name__ == '__main__':
     rostest.rosrun('mecanum_base', 'bad_parameters_rostest', BadParametersTest)

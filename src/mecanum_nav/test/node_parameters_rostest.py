@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """rostest: the mecanum_nav nodes exit at start-up (code 2) on a bad parameter, naming the
 parameter, the value and the accepted range."""
-import subprocess
 import unittest
 
 import rospy
 import rostest
+
+from mecanum_common.ros.testing import run_node
+from mecanum_common.settings import PARAMETER_EXIT_CODE
 
 CASES = [
     ('obstacle_tracker', ['_track_timeout_s:=-1.0'],
@@ -42,14 +44,12 @@ class NodeParameters(unittest.TestCase):
     def test_bad_parameters_stop_the_node_with_a_clear_message(self):
         rospy.init_node('node_parameters', anonymous=True)
         for index, (node, args, expected) in enumerate(CASES):
-            name = '__name:=bad_%s_%d' % (node, index)
-            expected = expected.format(node='/bad_%s_%d' % (node, index))
-            proc = subprocess.run(['rosrun', 'mecanum_nav', node, name] + args,
-                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=60,
-                                  universal_newlines=True)
-            self.assertEqual(proc.returncode, 2, '%s %s: exit code %d\n%s' % (
-                node, args, proc.returncode, proc.stdout[-2000:]))
-            self.assertIn(expected, proc.stdout, '%s %s:\n%s' % (node, args, proc.stdout))
+            name = 'bad_%s_%d' % (node, index)
+            expected = expected.format(node='/' + name)
+            code, output = run_node('mecanum_nav', node, name, args)
+            self.assertEqual(code, PARAMETER_EXIT_CODE, '%s %s: exit code %d\n%s' % (
+                node, args, code, output[-2000:]))
+            self.assertIn(expected, output, '%s %s:\n%s' % (node, args, output))
 
 
 if __name__ == '__main__':
