@@ -114,6 +114,17 @@ class MissionCheck(unittest.TestCase):
                         '/cmd_vel at %.2f Hz (simulated time), expected %.1f Hz' % (measured,
                                                                                     rate))
 
+    def test_6_obstacle_tracking_error_reported(self):
+        """With ~max_obstacle_rms_position_m set: the mission report carries the tracker's error
+        against the ground truth, and it is within that bound."""
+        bound = rospy.get_param('~max_obstacle_rms_position_m', None)
+        if bound is None:
+            return
+        tracking = self.verdict()['obstacle_tracking']
+        self.assertGreater(tracking['samples'], 50, tracking)
+        self.assertLessEqual(tracking['rms_position_m'], bound, tracking)
+        self.assertIsNotNone(tracking['rms_velocity_m_s'], tracking)
+
     def test_5_marker_namespaces_match_rviz_config(self):
         if not rospy.get_param('~check_markers', False):
             return

@@ -8,6 +8,7 @@ import math
 import os
 import re
 import time
+from collections import deque
 
 import numpy as np
 import rospy
@@ -21,12 +22,18 @@ from mecanum_common.ros.node import exit_on_parameter_error, guarded_timer, make
     read_settings
 from mecanum_common.settings import ParameterError
 from mecanum_nav.mission import MissionJudge
-from mecanum_nav.msg import ControllerStatus
+from mecanum_nav.msg import ControllerStatus, ObstacleArray
 from mecanum_nav.node_settings import MissionMonitorSettings
+from mecanum_nav.obstacle_tracker import tracking_errors
 from mecanum_nav.obstacles import ObstacleState
 
 NODE = 'mission_monitor'
 OBSTACLE_FRAME = re.compile(r'^obstacle_(\d+)$')
+TRACKING_PAIRS_KEPT = 200000   # (tracked, true) obstacle samples kept for the report
+
+
+def _rounded(value, digits=4):
+    return round(value, digits) if math.isfinite(value) else None
 
 
 def pose_of(msg):
@@ -69,6 +76,10 @@ class MissionMonitorNode:
         rospy.Subscriber('/cmd_vel', Twist, self.on_cmd, queue_size=5)
         rospy.Subscriber('/mpc_dcbf/status', ControllerStatus, self.on_status, queue_size=5)
         rospy.Subscriber('/mission/start', Time, self.on_start, queue_size=1)
+        # The tracker's moving obstacles against the ground truth: the tracking error in the report.
+        self.truth_stamp = {}
+        self.tracking_pairs = deque(maxlen=TRACKING_PAIRS_KEPT)
+        rospy.Subscriber('/obstacles', ObstacleArray, self.on_tracked, queue_size=5)
         rospy.loginfo('%s: scenario %s, time limit %.0f s, goal tolerance %.3f m / %.3f rad, '
                       'report to %s', NODE, scenario.name, options['time_limit_s'],
                       options['goal_tolerance_m'], options['goal_tolerance_rad'], options['out'])
@@ -89,6 +100,25 @@ class MissionMonitorNode:
         self.moving[address] = ObstacleState(x=p.x, y=p.y, vx=v.x, vy=v.y,
                                              radius=self.radius_of.get(address, 0.1),
                                              id=address, is_static=False)
+        self.truth_stamp[address] = msg.header.stamp.to_sec()
+
+    def on_tracked(self, msg):
+        """Pair every tracked moving obstacle with its ground truth predicted (at its velocity)
+        to the array's stamp."""
+        if self.mission_start is None:
+            return
+        stamp = msg.header.stamp.to_sec()
+        for obstacle in msg.obstacles:
+            truth = self.moving.get(obstacle.id)
+            if obstacle.is_static or truth is None:
+                continue
+            dt = stamp - self.truth_stamp.get(obstacle.id, stamp)
+            if abs(dt) > 0.5:
+                continue   # ground truth too old to compare with
+            self.tracking_pairs.append((
+                (obstacle.position.x, obstacle.position.y, obstacle.velocity.x,
+                 obstacle.velocity.y),
+                (truth.x + dt * truth.vx, truth.y + dt * truth.vy, truth.vx, truth.vy)))
 
     def on_cmd(self, msg):
         self.u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
@@ -174,6 +204,12 @@ class MissionMonitorNode:
         summary['collisions'] = metrics.get('collisions')
         summary['control_steps'] = metrics.get('control_steps')
         summary['solve_time_mean_ms'] = metrics.get('solve_time_mean_ms')
+        errors = tracking_errors(list(self.tracking_pairs))
+        summary['obstacle_tracking'] = dict(
+            samples=errors.samples, rms_position_m=_rounded(errors.position_rms_m),
+            max_position_m=_rounded(errors.position_max_m),
+            rms_velocity_m_s=_rounded(errors.velocity_rms_m_s),
+            max_velocity_m_s=_rounded(errors.velocity_max_m_s))
         summary['out'] = out
         try:
             os.makedirs(out, exist_ok=True)
@@ -193,7 +229,12 @@ class MissionMonitorNode:
                      '%.3f m' % summary['min_clearance_m'] if summary['min_clearance_m']
                      is not None else 'no obstacles', summary['clearance_limit_m']),
                  'collisions: %s' % ('yes' if summary['collision'] else 'no'),
-                 'rms tracking error: %s m' % summary['rms_tracking_error_m']]
+                 'rms tracking error: %s m' % summary['rms_tracking_error_m'],
+                 'obstacle tracking (tracker vs ground truth): %s' % (
+                     'RMS %.3f m / max %.3f m, RMS %.3f m/s / max %.3f m/s over %d samples' % (
+                         errors.position_rms_m, errors.position_max_m, errors.velocity_rms_m_s,
+                         errors.velocity_max_m_s, errors.samples)
+                     if errors.samples else 'no moving obstacles')]
         lines += ['problem: %s' % r for r in summary['reasons']]
         lines.append('report: %s' % out)
         rospy.loginfo('%s: %s', NODE, '\n'.join(lines))
