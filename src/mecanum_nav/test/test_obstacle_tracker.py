@@ -191,3 +191,13 @@ def test_node_settings_reject_bad_values_with_the_unified_message(params, named)
         ObstacleTrackerSettings.from_dict(params, namespace='/obstacle_tracker/')
     assert str(info.value).startswith('parameter /obstacle_tracker/%s = %r is invalid: accepted'
                                       % (named, params[named]))
+
+
+def test_worst_axis_std_of_a_velocity_covariance():
+    from mecanum_nav.obstacles import worst_axis_std
+    assert worst_axis_std([0.04, 0.0, 0.0, 0.01]) == pytest.approx(0.2)        # sqrt(0.04)
+    # [[0.02, 0.01], [0.01, 0.02]]: eigenvalues 0.03 and 0.01 -> sqrt(0.03)
+    assert worst_axis_std([0.02, 0.01, 0.01, 0.02]) == pytest.approx(math.sqrt(0.03))
+    assert worst_axis_std([0.0, 0.0, 0.0, -1e-18]) == 0.0
+    assert math.isnan(worst_axis_std([float('nan'), 0, 0, 0]))
+    assert math.isnan(worst_axis_std([1.0, 0.0, 0.0]))

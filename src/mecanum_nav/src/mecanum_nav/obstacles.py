@@ -1,5 +1,8 @@
 """Obstacle state shared by the controller, the tracker, scenarios and the simulator (plain data)."""
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 
 @dataclass
@@ -16,3 +19,16 @@ class ObstacleState:
     id: int = 0
     is_static: bool = True
     velocity_std: float = 0.0
+
+
+def worst_axis_std(covariance):
+    """Standard deviation along the worst axis of a row-major 2 x 2 covariance [xx, xy, yx, yy]
+    (e.g. Obstacle.velocity_covariance, m^2/s^2 -> m/s): the square root of its largest
+    eigenvalue. A non-finite or ill-formed covariance gives NaN (the caller rejects it); a
+    slightly negative eigenvalue from rounding counts as 0."""
+    values = np.asarray(covariance, dtype=float).reshape(-1)
+    if values.shape != (4,) or not np.all(np.isfinite(values)):
+        return math.nan
+    matrix = values.reshape(2, 2)
+    largest = float(np.max(np.linalg.eigvalsh(0.5 * (matrix + matrix.T))))
+    return math.sqrt(max(largest, 0.0))

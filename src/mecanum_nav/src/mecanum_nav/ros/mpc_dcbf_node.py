@@ -44,7 +44,7 @@ from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.msg import ControllerStatus, ObstacleArray
 from mecanum_nav.node_settings import MpcDcbfSettings
 from mecanum_nav.obstacle_tracker import inflation
-from mecanum_nav.obstacles import ObstacleState
+from mecanum_nav.obstacles import ObstacleState, worst_axis_std
 from mecanum_nav.heading_acquisition import AcquisitionSettings, HeadingAcquisition
 from mecanum_nav.planning.layer import STATE_STALLED, PathLayer
 from mecanum_nav.planning.settings import PathLayerSettings
@@ -372,7 +372,8 @@ class MpcDcbfNode:
     def current_obstacles(self, now):
         """ObstacleStates extrapolated to ``now`` at constant velocity (at most over the timeout
         and the grace); radius = the tracker's effective radius plus the robot's own position
-        uncertainty (robot_uncertainty_sigmas)."""
+        uncertainty (robot_uncertainty_sigmas); velocity_std from the velocity covariance (the
+        controller grows the radius with it over the horizon)."""
         msg = self.obstacles_msg
         if msg is None:
             return []
@@ -385,11 +386,17 @@ class MpcDcbfNode:
                 self.counts['errors'] += 1
                 rospy.logwarn_throttle(5.0, '%s: ignoring malformed obstacle %d' % (NODE, o.id))
                 continue
+            velocity_std = 0.0 if o.is_static else worst_axis_std(o.velocity_covariance)
+            if not math.isfinite(velocity_std):
+                self.counts['errors'] += 1
+                rospy.logwarn_throttle(5.0, '%s: obstacle %d has a malformed velocity covariance; '
+                                       'using its position only' % (NODE, o.id))
+                velocity_std = 0.0
             result.append(ObstacleState(
                 x=o.position.x + o.velocity.x * dt, y=o.position.y + o.velocity.y * dt,
                 vx=o.velocity.x, vy=o.velocity.y,
                 radius=max(o.effective_radius, o.radius) + self.robot_inflation_m,
-                id=int(o.id), is_static=bool(o.is_static)))
+                id=int(o.id), is_static=bool(o.is_static), velocity_std=velocity_std))
         return result
 
     # -- live tuning ----------------------------------------------------------------------------
