@@ -32,21 +32,13 @@ from marvelmind_nav.msg import hedge_pos_ang
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String, Time
 
+from mecanum_common.ros.testing import wall_wait
 from mecanum_common.conversions import angle_difference, quaternion_to_yaw
 
 NODES = ('/sim_obstacles', '/sim_base', '/sim_hedgehogs', '/hedge_bridge', '/base_node',
          '/obstacle_tracker', '/mpc_dcbf', '/mission_monitor')
 KINDS = ('flagged', 'not_finite', 'jump', 'foreign_clock')
 ROBOT_STATUS = 'hedge_bridge: robot localisation'
-
-
-def wall_wait(predicate, timeout_s):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end and not rospy.is_shutdown():
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 class HeadingIntegrity(unittest.TestCase):

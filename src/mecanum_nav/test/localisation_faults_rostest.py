@@ -24,17 +24,10 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String, Time
 
+from mecanum_common.ros.testing import wall_wait
+
 NODES = ('/sim_obstacles', '/sim_base', '/sim_hedgehogs', '/hedge_bridge', '/base_node',
          '/obstacle_tracker', '/mpc_dcbf', '/mission_monitor')
-
-
-def wall_wait(predicate, timeout_s):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end and not rospy.is_shutdown():
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 class LocalisationFaults(unittest.TestCase):

@@ -18,6 +18,7 @@ from nav_msgs.msg import Odometry, Path
 from visualization_msgs.msg import MarkerArray
 from std_msgs.msg import Bool
 
+from mecanum_common.ros.testing import CommandedRobot
 from mecanum_nav.msg import ControllerStatus, Obstacle, ObstacleArray
 
 ROBOT_RADIUS = 0.235      # ControllerSettings defaults (no scenario, no controller_config)
@@ -27,15 +28,12 @@ OBSTACLE_RADIUS = 0.1
 OBSTACLE_SPEED = 0.15     # [m/s] in +x along y = 1.05 (through the robot, 5 cm off its centre)
 
 
-class World:
-    """Robot x_{k+1} = x_k + dt R(theta) u at 50 Hz from the latest /cmd_vel, and one obstacle
-    that moves when started; true clearance measured every step."""
+class World(CommandedRobot):
+    """The robot integrated at 50 Hz from the latest /cmd_vel, one obstacle that moves when
+    started and optional static ones; true clearance measured every step."""
 
     def __init__(self):
-        self.lock = threading.Lock()
-        self.state = np.array(START, dtype=float)
-        self.u = np.zeros(3)
-        self.nonzero_cmds = 0
+        CommandedRobot.__init__(self, START)
         self.obstacle = np.array([0.2, 1.05])
         self.obstacle_velocity = np.zeros(2)
         self.min_clearance = math.inf
@@ -43,18 +41,9 @@ class World:
         self.statics = []            # (x, y, radius) of static obstacles, published with it
         self.yaw_variance = 0.0
 
-    def on_cmd(self, msg):
-        with self.lock:
-            self.u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
-            if np.any(np.abs(self.u) > 1e-9):
-                self.nonzero_cmds += 1
-
     def step(self, dt):
         with self.lock:
-            c, s = math.cos(self.state[2]), math.sin(self.state[2])
-            v_long, v_lat, omega = self.u
-            self.state = self.state + dt * np.array([c * v_long - s * v_lat,
-                                                     s * v_long + c * v_lat, omega])
+            self.integrate(dt)
             self.obstacle = self.obstacle + dt * self.obstacle_velocity
             clearance = np.hypot(*(self.state[:2] - self.obstacle)) - OBSTACLE_RADIUS - \
                 ROBOT_RADIUS

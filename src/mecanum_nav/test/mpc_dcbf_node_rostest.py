@@ -15,6 +15,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
 from visualization_msgs.msg import MarkerArray
 
+from mecanum_common.ros.testing import CommandedRobot
 from mecanum_nav import markers
 from mecanum_nav.msg import ControllerStatus, Obstacle, ObstacleArray
 
@@ -23,29 +24,17 @@ ROBOT_RADIUS = 0.235
 D_SAFE = 0.03
 
 
-class Plant:
-    """x_{k+1} = x_k + dt R(theta) u, integrated at 50 Hz from the latest /cmd_vel."""
+class Plant(CommandedRobot):
+    """The robot integrated at 50 Hz from the latest /cmd_vel; true clearance to OBSTACLE."""
 
     def __init__(self):
-        self.lock = threading.Lock()
-        self.state = np.zeros(3)
-        self.u = np.zeros(3)
+        CommandedRobot.__init__(self, np.zeros(3))
         self.running = True
         self.min_clearance = math.inf
-        self.nonzero_cmds = 0
-
-    def on_cmd(self, msg):
-        with self.lock:
-            self.u = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
-            if np.any(np.abs(self.u) > 1e-9):
-                self.nonzero_cmds += 1
 
     def step(self, dt):
         with self.lock:
-            c, s = math.cos(self.state[2]), math.sin(self.state[2])
-            v_long, v_lat, omega = self.u
-            self.state = self.state + dt * np.array([c * v_long - s * v_lat,
-                                                     s * v_long + c * v_lat, omega])
+            self.integrate(dt)
             ox, oy, r = OBSTACLE
             clearance = math.hypot(self.state[0] - ox, self.state[1] - oy) - r - ROBOT_RADIUS
             self.min_clearance = min(self.min_clearance, clearance)
