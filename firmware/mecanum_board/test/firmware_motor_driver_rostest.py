@@ -13,14 +13,14 @@ import unittest
 
 import rospy
 import rostest
-from diagnostic_msgs.msg import DiagnosticArray
-from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import JointState
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import config  # noqa: E402  (the firmware's modules, importable once the path is set)
 from protocol import FLAG_HEARTBEAT_STOP  # noqa: E402
 from sim_board import PtyBoard  # noqa: E402
+
+from mecanum_common.ros.testing import MotorDriverOutputs
 
 NAMES = ['front_left_wheel', 'front_right_wheel', 'rear_left_wheel', 'rear_right_wheel']
 WHEEL_DIRECTIONS = [1, -1, 1, -1]     # as in firmware_motor_driver.test
@@ -49,15 +49,11 @@ class FirmwareMotorDriverTest(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node('firmware_motor_driver_rostest')
         cls.sim = PtyBoard(rospy.get_param('~port')).start()
-        cls.lock = threading.Lock()
-        cls.states = []
-        cls.diagnostics = []
-        cls.logs = []
+        outputs = MotorDriverOutputs()
+        cls.lock, cls.states = outputs.lock, outputs.states
+        cls.diagnostics, cls.logs = outputs.diagnostics, outputs.logs
         publisher = rospy.Publisher('/wheel_cmd', JointState, queue_size=10)
         cls.commander = Commander(publisher)
-        rospy.Subscriber('/wheel_states', JointState, cls.on_states)
-        rospy.Subscriber('/diagnostics', DiagnosticArray, cls.on_diag)
-        rospy.Subscriber('/rosout', Log, cls.on_log)
         deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline and not (
                 cls.states and cls.sim.board.commands_received and cls.diagnostics
@@ -68,23 +64,6 @@ class FirmwareMotorDriverTest(unittest.TestCase):
     def tearDownClass(cls):
         cls.sim.stop()
 
-    @classmethod
-    def on_states(cls, msg):
-        with cls.lock:
-            cls.states.append((time.monotonic(), msg))
-
-    @classmethod
-    def on_diag(cls, msg):
-        for status in msg.status:
-            if 'motor board' in status.name:
-                with cls.lock:
-                    cls.diagnostics.append((time.monotonic(), status))
-
-    @classmethod
-    def on_log(cls, msg):
-        if msg.name == '/motor_driver':
-            with cls.lock:
-                cls.logs.append((time.monotonic(), msg))
 
     # ---- helpers -------------------------------------------------------------------------------
     def states_since(self, t0):

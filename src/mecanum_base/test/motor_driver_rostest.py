@@ -9,10 +9,9 @@ import unittest
 import rosnode
 import rospy
 import rostest
-from diagnostic_msgs.msg import DiagnosticArray
-from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import JointState
 
+from mecanum_common.ros.testing import MotorDriverOutputs
 from mecanum_base.driver.motor_protocol import (ProtocolError, encode_encoder_frame, frame,
                                          parse_host_line)
 
@@ -102,36 +101,15 @@ class MotorDriverTest(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node('motor_driver_rostest')
         cls.board = BoardOnPty(rospy.get_param('~port'), rospy.get_param('~encoder_ticks_per_rev'))
-        cls.lock = threading.Lock()
-        cls.states = []
-        cls.diagnostics = []
-        cls.logs = []
+        outputs = MotorDriverOutputs()
+        cls.lock, cls.states = outputs.lock, outputs.states
+        cls.diagnostics, cls.logs = outputs.diagnostics, outputs.logs
         cls.cmd_pub = rospy.Publisher('/wheel_cmd', JointState, queue_size=10)
-        rospy.Subscriber('/wheel_states', JointState, cls.on_states)
-        rospy.Subscriber('/diagnostics', DiagnosticArray, cls.on_diag)
-        rospy.Subscriber('/rosout', Log, cls.on_log)
         deadline = time.monotonic() + 15.0
         while time.monotonic() < deadline and not (cls.states and cls.board.received
                                                     and cls.cmd_pub.get_num_connections()):
             time.sleep(0.05)
 
-    @classmethod
-    def on_states(cls, msg):
-        with cls.lock:
-            cls.states.append((time.monotonic(), msg))
-
-    @classmethod
-    def on_diag(cls, msg):
-        for status in msg.status:
-            if 'motor board' in status.name:
-                with cls.lock:
-                    cls.diagnostics.append((time.monotonic(), status))
-
-    @classmethod
-    def on_log(cls, msg):
-        if msg.name == '/motor_driver':
-            with cls.lock:
-                cls.logs.append(msg)
 
     def states_since(self, t0):
         with self.lock:
@@ -187,7 +165,7 @@ class MotorDriverTest(unittest.TestCase):
         values = {kv.key: kv.value for kv in status.values}
         self.assertGreaterEqual(int(values['corrupt_frames']), 10)
         with self.lock:
-            self.assertTrue(any('rejected frame' in l.msg for l in self.logs))
+            self.assertTrue(any('rejected frame' in l.msg for _, l in self.logs))
 
     def test_d_stale_wheel_cmd_keeps_heartbeat_with_zeros(self):
         self.command([1.0, 1.0, 1.0, 1.0], 0.3)
@@ -203,7 +181,7 @@ class MotorDriverTest(unittest.TestCase):
         time.sleep(1.5)
         with self.lock:
             status = self.diagnostics[-1][1]
-            warned = any('lost the motor board' in l.msg for l in self.logs)
+            warned = any('lost the motor board' in l.msg for _, l in self.logs)
         self.assertEqual(status.message, 'disconnected')
         self.assertTrue(warned)
         self.board.plug()

@@ -50,3 +50,35 @@ class CommandedRobot:
         v_long, v_lat, omega = self.u
         self.state = self.state + dt * np.array([c * v_long - s * v_lat, s * v_long + c * v_lat,
                                                  omega])
+
+
+class MotorDriverOutputs:
+    """What motor_driver publishes, each entry with its monotonic receive time: ``states``
+    (/wheel_states), ``diagnostics`` (its 'motor board' statuses), ``logs`` (its /rosout lines);
+    guarded by ``lock``."""
+
+    def __init__(self, node_name='/motor_driver'):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rosgraph_msgs.msg import Log
+        from sensor_msgs.msg import JointState
+        self.lock = threading.Lock()
+        self.states, self.diagnostics, self.logs = [], [], []
+        self.node_name = node_name
+        rospy.Subscriber('/wheel_states', JointState, self._on_states)
+        rospy.Subscriber('/diagnostics', DiagnosticArray, self._on_diagnostics)
+        rospy.Subscriber('/rosout', Log, self._on_log)
+
+    def _on_states(self, msg):
+        with self.lock:
+            self.states.append((time.monotonic(), msg))
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            if 'motor board' in status.name:
+                with self.lock:
+                    self.diagnostics.append((time.monotonic(), status))
+
+    def _on_log(self, msg):
+        if msg.name == self.node_name:
+            with self.lock:
+                self.logs.append((time.monotonic(), msg))
