@@ -573,34 +573,46 @@ class QpBackend(BackendBase):
         self._arena_step = np.repeat(np.arange(1, N + 1), 4)
         self.reset()
 
+    def _new_lane(self, number):
+        """A lane: a QP solver instance of its own (the active-set solvers keep their working set
+        in the instance, and a hot start from another topology's set is as slow as a cold solve),
+        the fused iteration around it, and its buffer on preallocated arrays."""
+        n_p, n_u, n_w = self.layout.size, self.z_layout.num_inputs, self.z_layout.num_decay
+        lane = dict(inputs=np.zeros(n_p + n_u + n_w + 4), out=np.zeros(self._post_layout.size),
+                    first=True, bounds_key=None, warm=False)
+        with _c_stdout_silenced():   # qpOASES' banner (see _c_stdout_silenced)
+            lane['solver'] = ca.conic('mpc_dcbf_qp_%d' % number, self.name,
+                                      {'h': self._data.sparsity_out('h'),
+                                       'a': self._data.sparsity_out('a')},
+                                      dict(self._conic_options))
+        lane['iteration'] = build_scp_iteration(self._data, self._post, lane['solver'],
+                                                self.z_layout, self.N)
+        # The buffer keeps raw pointers into these two arrays: they are written in place only,
+        # never rebound, and live as long as the buffer (both are kept in the lane).
+        with _c_stdout_silenced():   # the solver memory is created here: banner again
+            lane['buffer'], lane['evaluate'] = lane['iteration'].buffer()
+        lane['buffer'].set_arg(0, memoryview(lane['inputs']))
+        lane['buffer'].set_res(0, memoryview(lane['out']))
+        return lane
+
+    def _renew_current_lane(self):
+        """Replace the current lane's solver by a fresh one: after a failed QP, qpOASES refuses
+        every later hot start ("Unable to perform homotopy as previous QP is not solved"), so
+        without this one failure would leave the controller on its fallback for good."""
+        index = self._lane_index
+        parameters = self._in.copy()
+        self._lanes[index] = self._new_lane(index)
+        self._lane_index = None
+        self._use_lane(index)
+        self._in[:] = parameters
+
     def _use_lane(self, index):
         """Switch to evaluation lane ``index`` (created on first use). Each lane is a buffer of
         the fused iteration with its own solver memory, so qpOASES hot-starts every homotopy
         candidate from that candidate's own previous working set instead of from another
         topology's (which costs several times the solve)."""
         while len(self._lanes) <= index:
-            n_p, n_u, n_w = self.layout.size, self.z_layout.num_inputs, self.z_layout.num_decay
-            lane = dict(inputs=np.zeros(n_p + n_u + n_w + 4),
-                        out=np.zeros(self._post_layout.size), first=True, bounds_key=None,
-                        warm=False)
-            # A QP solver instance of its own per lane: the active-set solvers keep their working
-            # set in the instance, and a hot start from another topology's set is as slow as a
-            # cold solve.
-            options = dict(self._conic_options)
-            with _c_stdout_silenced():   # qpOASES' banner (see _c_stdout_silenced)
-                lane['solver'] = ca.conic('mpc_dcbf_qp_%d' % len(self._lanes), self.name,
-                                          {'h': self._data.sparsity_out('h'),
-                                           'a': self._data.sparsity_out('a')},
-                                          options)
-            lane['iteration'] = build_scp_iteration(self._data, self._post, lane['solver'],
-                                                    self.z_layout, self.N)
-            # The buffer keeps raw pointers into these two arrays: they are written in place
-            # only, never rebound, and live as long as the buffer (both are kept in the lane).
-            with _c_stdout_silenced():   # the solver memory is created here: banner again
-                lane['buffer'], lane['evaluate'] = lane['iteration'].buffer()
-            lane['buffer'].set_arg(0, memoryview(lane['inputs']))
-            lane['buffer'].set_res(0, memoryview(lane['out']))
-            self._lanes.append(lane)
+            self._lanes.append(self._new_lane(len(self._lanes)))
         if getattr(self, '_lane_index', None) is not None and self._lane_index < len(self._lanes):
             old = self._lanes[self._lane_index]
             old['first'], old['bounds_key'] = self._first_evaluation, self._bounds_key
@@ -806,7 +818,11 @@ class QpBackend(BackendBase):
                         self.name, iterations, status)
                     iterations -= 1
                     break
-                self._warm = False   # this lane only: the next solve here is a cold one
+                try:   # kept for diagnosis: the renewed lane has no stats yet
+                    self.last_failure_stats = self._buffer.stats()
+                except RuntimeError:
+                    self.last_failure_stats = {}
+                self._renew_current_lane()   # a fresh solver, cold: see _renew_current_lane
                 return BackendSolution(None, None, None, 0.0, False,
                                        'QP %s: %s' % (self.name, status), iterations, solver_time)
             iterate = self._read_iterate(out, settings.cbf_tolerance)
