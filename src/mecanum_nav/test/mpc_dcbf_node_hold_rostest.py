@@ -18,7 +18,7 @@ from nav_msgs.msg import Odometry, Path
 from visualization_msgs.msg import MarkerArray
 from std_msgs.msg import Bool
 
-from mecanum_common.ros.testing import CommandedRobot
+from mecanum_common.ros.testing import CommandedRobot, ros_time_wait
 from mecanum_nav.msg import ControllerStatus, Obstacle, ObstacleArray
 
 ROBOT_RADIUS = 0.235      # ControllerSettings defaults (no scenario, no controller_config)
@@ -122,13 +122,9 @@ class MpcDcbfHoldTest(unittest.TestCase):
                 return
 
     def wait_for(self, predicate, timeout, what):
-        deadline = rospy.Time.now() + rospy.Duration(timeout)
-        while rospy.Time.now() < deadline:
-            if predicate():
-                return
-            rospy.sleep(0.05)
-        self.fail('timed out after %.0f s waiting for %s (last status %s)' % (
-            timeout, what, self.statuses[-1] if self.statuses else None))
+        if not ros_time_wait(predicate, timeout):
+            self.fail('timed out after %.0f s waiting for %s (last status %s)' % (
+                timeout, what, self.statuses[-1] if self.statuses else None))
 
     def move_obstacle(self, position, velocity):
         with self.world.lock:

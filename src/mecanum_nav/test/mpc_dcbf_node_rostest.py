@@ -15,7 +15,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
 from visualization_msgs.msg import MarkerArray
 
-from mecanum_common.ros.testing import CommandedRobot
+from mecanum_common.ros.testing import CommandedRobot, ros_time_wait
 from mecanum_nav import markers
 from mecanum_nav.msg import ControllerStatus, Obstacle, ObstacleArray
 
@@ -114,13 +114,9 @@ class MpcDcbfNodeTest(unittest.TestCase):
                 return
 
     def wait_for(self, predicate, timeout, what):
-        deadline = rospy.Time.now() + rospy.Duration(timeout)
-        while rospy.Time.now() < deadline:
-            if predicate():
-                return
-            rospy.sleep(0.05)
-        self.fail('timed out after %.0f s waiting for %s (last status %s)' % (
-            timeout, what, self.statuses[-1] if self.statuses else None))
+        if not ros_time_wait(predicate, timeout):
+            self.fail('timed out after %.0f s waiting for %s (last status %s)' % (
+                timeout, what, self.statuses[-1] if self.statuses else None))
 
     def test_1_idle_without_goal(self):
         # first statuses may still say 'no /obstacles received yet' (stopped)

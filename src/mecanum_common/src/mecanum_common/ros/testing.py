@@ -82,3 +82,14 @@ class MotorDriverOutputs:
         if msg.name == self.node_name:
             with self.lock:
                 self.logs.append((time.monotonic(), msg))
+
+
+def ros_time_wait(predicate, timeout_s, poll_s=0.05):
+    """Wait in ROS time (follows a simulated /clock) until ``predicate()`` is true; False after
+    ``timeout_s``."""
+    deadline = rospy.Time.now() + rospy.Duration(timeout_s)
+    while rospy.Time.now() < deadline:
+        if predicate():
+            return True
+        rospy.sleep(poll_s)
+    return False
