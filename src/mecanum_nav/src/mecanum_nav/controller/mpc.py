@@ -623,7 +623,7 @@ def side_rule_guess(state, x_ref, slot_rows, U_guess, settings):
     bounds = np.asarray(s.input_bounds)
     U = np.clip(U, -bounds, bounds)
     if s.uses_wheel_polytope:
-        U = np.array([s.fit_input(u) for u in U])
+        U = s.fit_inputs(U)
     return U
 
 

@@ -121,7 +121,7 @@ class NlpBackend(BackendBase):
         # IPOPT relaxes bounds by ~1e-8; the applied input must respect them exactly.
         U = np.clip(z[inputs], -umax, umax).reshape(N, 3)
         if settings.uses_wheel_polytope:
-            U = np.array([settings.fit_input(u) for u in U])
+            U = settings.fit_inputs(U)
         slack = np.maximum(np.maximum(z[z_layout.slack_now], z[z_layout.slack_later]), 0.0)
         decay = np.clip(z[z_layout.decay], 0.0, 1.0).reshape(K, M) if self.decay else None
         return BackendSolution(U, slack, decay, max(float(z[z_layout.arena_slack_index]), 0.0),

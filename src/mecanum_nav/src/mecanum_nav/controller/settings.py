@@ -241,19 +241,12 @@ class ControllerSettings:
         return np.array([[1.0, -1.0, -k], [1.0, 1.0, k], [1.0, 1.0, -k], [1.0, -1.0, k]])
 
     def fit_input(self, u):
-        """u scaled by one factor in (0, 1] (direction kept) into the input set."""
-        u = np.asarray(u, dtype=float)
-        bounds = np.asarray(self.input_bounds)
-        with np.errstate(divide='ignore'):
-            factor = float(np.min(np.where(np.abs(u) > 0, bounds / np.abs(u), np.inf)))
-            if self.uses_wheel_polytope:
-                rim = np.abs(self.wheel_rows() @ u)
-                factor = min(factor, float(np.min(np.where(rim > 0, self.rim_speed_limit / rim,
-                                                           np.inf))))
-        return u * min(1.0, factor)
+        """u (3,) scaled by one factor in (0, 1] (direction kept) into the input set."""
+        return self.fit_inputs(u)[0]
 
     def fit_inputs(self, U):
-        """Every row of U (T, 3) scaled like fit_input, in one vectorised pass."""
+        """Every row of U (T, 3) scaled by its own factor in (0, 1] (direction kept) into the
+        input set: the box bounds, and the wheel-speed polytope when it is used."""
         U = np.asarray(U, dtype=float).reshape(-1, 3)
         magnitude = np.abs(U)
         with np.errstate(divide='ignore', invalid='ignore'):
