@@ -404,11 +404,9 @@ class MpcController(object):
         if key not in lanes:
             used = set(lanes.values())
             free = [n for n in range(1, 1 + self._lane_capacity()) if n not in used]
-            if not free:   # recycle a lane no candidate of this step uses
-                stale = [k for k in lanes if lanes[k] not in self._lanes_this_step]
-                free = [lanes.pop(stale[0])]
+            if not free:   # one alternative per step: recycle the lane held longest
+                free = [lanes.pop(next(iter(lanes)))]
             lanes[key] = free[0]
-        self._lanes_this_step.add(lanes[key])
         return lanes[key]
 
     def _adopt_alternative(self, key, X_left, sol_left, nearest_row, direction):
@@ -472,7 +470,6 @@ class MpcController(object):
         clearance = s.robot_radius + s.d_safe + 0.05
         bounds = np.asarray(s.input_bounds)
         w_guess = np.ones((s.horizon_cbf, s.max_obstacles))
-        self._lanes_this_step = set()
         self._candidate_step += 1
         topologies = [] if cold else homotopy.candidate_topologies(
             X_main, rows, s.Ts, direction, s.homotopy_trigger_m, s.homotopy_candidates,
