@@ -150,7 +150,7 @@ def test_qpoases_status_without_stats_matches_the_solver_stats(solver_max_iter, 
     c = MpcController(ControllerSettings(solver='qpoases', solver_max_iter=solver_max_iter))
     res = c.step([0.0, 0.0, 0.0], [2.0, 1.0, 0.0], [ObstacleState(0.6, 0.3, radius=0.05)])
     # after a failure the lane's solver is renewed: the failed one's stats are kept aside
-    stats = c._backend._buffer.stats() if success else c._backend.last_failure_stats
+    stats = c._backend._lane.buffer.stats() if success else c._backend.last_failure_stats
     assert res.success is success is stats['success']
     assert str(stats['return_status']) in res.status
 
@@ -164,12 +164,12 @@ def test_a_failed_qp_renews_the_solver_so_the_next_step_solves_again():
     obstacles = [ObstacleState(x=1.0, y=1.0, radius=0.1)]
     assert controller.step([0.0, 1.0, 0.0], [2.0, 1.0, 0.0], obstacles).success
     backend = controller._backend
-    solver_before = backend._lanes[0]['solver']
+    solver_before = backend._lanes[0].solver
     real = backend._evaluate_iteration
     backend._evaluate_iteration = lambda u, w: (False, 'simulated qpOASES failure')
     failed = controller.step([0.0, 1.0, 0.0], [2.0, 1.0, 0.0], obstacles)
     backend._evaluate_iteration = real
     assert not failed.success and failed.fallback is not None
-    assert backend._lanes[0]['solver'] is not solver_before
+    assert backend._lanes[0].solver is not solver_before
     again = controller.step([0.02, 1.0, 0.0], [2.0, 1.0, 0.0], obstacles)
     assert again.success and again.fallback is None, again.status

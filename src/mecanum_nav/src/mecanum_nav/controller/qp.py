@@ -552,6 +552,30 @@ class ScpIterate:
         return (0.0 if self.feasible else self.violation, self.slack_now, self.merit)
 
 
+class _Lane:
+    """One QP solver instance with its fused SCP iteration and the iteration's buffer on
+    preallocated arrays, plus what it remembers between solves: whether it is warm (solved
+    before, so one SCP iteration suffices), the bounds written into its inputs, and whether the
+    first evaluation (qpOASES' banner) is still to come."""
+
+    def __init__(self, solver, iteration, num_parameters, num_inputs, num_decay, num_out):
+        self.solver, self.iteration = solver, iteration
+        self.inputs = np.zeros(num_parameters + num_inputs + num_decay + 4)
+        self.inputs_u = self.inputs[num_parameters:num_parameters + num_inputs]
+        self.inputs_w = self.inputs[num_parameters + num_inputs:
+                                    num_parameters + num_inputs + num_decay]
+        self.out = np.zeros(num_out)
+        # The buffer keeps raw pointers into these two arrays: they are written in place only,
+        # never rebound, and live as long as the buffer (both are attributes of this lane).
+        with _c_stdout_silenced():   # the solver memory is created here: banner again
+            self.buffer, self.evaluate = iteration.buffer()
+        self.buffer.set_arg(0, memoryview(self.inputs))
+        self.buffer.set_res(0, memoryview(self.out))
+        self.first_evaluation = True
+        self.bounds_key = None
+        self.warm = False
+
+
 class QpBackend(BackendBase):
     """Condensed SCP-QP of the MPC-DCBF problem for fixed N, Ts, slots and relaxation."""
 
@@ -577,65 +601,35 @@ class QpBackend(BackendBase):
         """A lane: a QP solver instance of its own (the active-set solvers keep their working set
         in the instance, and a hot start from another topology's set is as slow as a cold solve),
         the fused iteration around it, and its buffer on preallocated arrays."""
-        n_p, n_u, n_w = self.layout.size, self.z_layout.num_inputs, self.z_layout.num_decay
-        lane = dict(inputs=np.zeros(n_p + n_u + n_w + 4), out=np.zeros(self._post_layout.size),
-                    first=True, bounds_key=None, warm=False)
         with _c_stdout_silenced():   # qpOASES' banner (see _c_stdout_silenced)
-            lane['solver'] = ca.conic('mpc_dcbf_qp_%d' % number, self.name,
-                                      {'h': self._data.sparsity_out('h'),
-                                       'a': self._data.sparsity_out('a')},
-                                      dict(self._conic_options))
-        lane['iteration'] = build_scp_iteration(self._data, self._post, lane['solver'],
-                                                self.z_layout, self.N)
-        # The buffer keeps raw pointers into these two arrays: they are written in place only,
-        # never rebound, and live as long as the buffer (both are kept in the lane).
-        with _c_stdout_silenced():   # the solver memory is created here: banner again
-            lane['buffer'], lane['evaluate'] = lane['iteration'].buffer()
-        lane['buffer'].set_arg(0, memoryview(lane['inputs']))
-        lane['buffer'].set_res(0, memoryview(lane['out']))
-        return lane
+            solver = ca.conic('mpc_dcbf_qp_%d' % number, self.name,
+                              {'h': self._data.sparsity_out('h'), 'a': self._data.sparsity_out('a')},
+                              dict(self._conic_options))
+        iteration = build_scp_iteration(self._data, self._post, solver, self.z_layout, self.N)
+        return _Lane(solver, iteration, self.layout.size, self.z_layout.num_inputs,
+                     self.z_layout.num_decay, self._post_layout.size)
 
     def _renew_current_lane(self):
         """Replace the current lane's solver by a fresh one: after a failed QP, qpOASES refuses
         every later hot start ("Unable to perform homotopy as previous QP is not solved"), so
         without this one failure would leave the controller on its fallback for good."""
-        index = self._lane_index
-        parameters = self._in.copy()
-        self._lanes[index] = self._new_lane(index)
-        self._lane_index = None
-        self._use_lane(index)
-        self._in[:] = parameters
+        fresh = self._new_lane(self._lane_index)
+        fresh.inputs[:] = self._lane.inputs
+        self._lanes[self._lane_index] = self._lane = fresh
 
     def _use_lane(self, index):
-        """Switch to evaluation lane ``index`` (created on first use). Each lane is a buffer of
-        the fused iteration with its own solver memory, so qpOASES hot-starts every homotopy
-        candidate from that candidate's own previous working set instead of from another
-        topology's (which costs several times the solve)."""
+        """Switch to lane ``index`` (created on first use): the applied plan solves on lane 0,
+        each homotopy alternative on a lane of its own (see _new_lane)."""
         while len(self._lanes) <= index:
             self._lanes.append(self._new_lane(len(self._lanes)))
-        if getattr(self, '_lane_index', None) is not None and self._lane_index < len(self._lanes):
-            old = self._lanes[self._lane_index]
-            old['first'], old['bounds_key'] = self._first_evaluation, self._bounds_key
-            old['warm'] = getattr(self, '_warm', False)
-        lane = self._lanes[index]
-        n_p, n_u, n_w = self.layout.size, self.z_layout.num_inputs, self.z_layout.num_decay
-        self._lane_index = index
-        self._in, self._out = lane['inputs'], lane['out']
-        self._in_u = self._in[n_p:n_p + n_u]
-        self._in_w = self._in[n_p + n_u:n_p + n_u + n_w]
-        self._buffer, self._evaluate = lane['buffer'], lane['evaluate']
-        self._first_evaluation, self._bounds_key = lane['first'], lane['bounds_key']
-        self._warm = lane['warm']   # a lane's own warm start (a failed alternative leaves lane 0 warm)
+        self._lane_index, self._lane = index, self._lanes[index]
 
     def swap_lanes(self, a, b):
         """Exchange lanes a and b (their solver instances, working sets and warm-start state)."""
         current = self._lane_index
-        self._use_lane(max(a, b))        # both exist, and the current lane's state is saved
+        self._use_lane(max(a, b))   # both exist
+        self._lanes[a], self._lanes[b] = self._lanes[b], self._lanes[a]
         self._use_lane(current)
-        if a != b:
-            self._lanes[a], self._lanes[b] = self._lanes[b], self._lanes[a]
-            self._lane_index = None      # the attributes point at a lane that moved: reload
-            self._use_lane(current)
 
     def prepare_lanes(self, count):
         """Create lanes 0 .. count-1 now (each builds a QP solver instance)."""
@@ -648,15 +642,14 @@ class QpBackend(BackendBase):
         (trust_region_v, trust_region_omega) into the iteration's input vector when changed."""
         v_bound, _, omega_bound = settings.input_bounds
         key = (v_bound, omega_bound, settings.scp_trust_region_v, settings.scp_trust_region_omega)
-        if key != self._bounds_key:
-            self._in[-4:] = key
-            self._bounds_key = key
+        if key != self._lane.bounds_key:
+            self._lane.inputs[-4:] = key
+            self._lane.bounds_key = key
 
     def reset(self):
         """Forget the warm start of every lane (the next solve of each is a cold one)."""
-        self._warm = False
         for lane in self._lanes:
-            lane['warm'] = False
+            lane.warm = False
 
     def qp_matrices(self, x0, obstacle_rows, gamma_eff, settings, U_bar, w_bar):
         """Dense H, g, A, lba, uba of the QP linearised around U_bar (and w_bar for 'decay'), in
@@ -747,21 +740,21 @@ class QpBackend(BackendBase):
 
     def _evaluate_iteration(self, u_bar, w_bar):
         """One fused SCP iteration at the linearisation point; returns (success, status)."""
-        self._in_u[:] = u_bar
+        self._lane.inputs_u[:] = u_bar
         if self.decay:
-            self._in_w[:] = w_bar
-        if self._first_evaluation:
+            self._lane.inputs_w[:] = w_bar
+        if self._lane.first_evaluation:
             with _c_stdout_silenced():
-                self._evaluate()
-            self._first_evaluation = False
+                self._lane.evaluate()
+            self._lane.first_evaluation = False
         else:
-            self._evaluate()
-        if self.name == 'qpoases' and self._buffer.ret() == 0:
+            self._lane.evaluate()
+        if self.name == 'qpoases' and self._lane.buffer.ret() == 0:
             # CasADi's qpOASES interface returns non-zero exactly when qpOASES did not return
             # SUCCESSFUL_RETURN (tested); reading the stats dictionary after an evaluation costs
             # ~40 us, so it is read only when something went wrong.
             return True, QPOASES_SUCCESS
-        stats = self._buffer.stats()
+        stats = self._lane.buffer.stats()
         status = stats.get('return_status', 'unknown')
         if self.name == 'daqp':
             status = DAQP_EXIT_FLAGS.get(status, status)
@@ -783,15 +776,15 @@ class QpBackend(BackendBase):
         if lane != self._lane_index:
             self._use_lane(lane)
         self._bounds(settings)
-        self._in[:self.layout.size] = p
+        self._lane.inputs[:self.layout.size] = p
         u_bar = np.asarray(U_guess, dtype=float).reshape(-1)  # clipped inside the iteration
         w_bar = np.asarray(w_guess, dtype=float).reshape(-1) if self.decay else None
         status, solver_time, iterates = 'not solved', 0.0, []
         # Without a warm start (after reset) the linearisation point is the controller's heuristic
         # guess; one more iteration there is cheap insurance (the first QPs are the slowest:
         # qpOASES starts from an empty active set).
-        cold = not self._warm
-        self._warm = True
+        cold = not self._lane.warm
+        self._lane.warm = True
         max_iterations = max(settings.max_iterations, 2) if cold else settings.max_iterations
         # A plan that violates the nonlinear D-CBF gets up to as many extra iterations again; one
         # that needs slack on the applied step gets RECENTRED_ITERATIONS more, each re-linearised
@@ -810,7 +803,7 @@ class QpBackend(BackendBase):
             t0 = time.perf_counter()
             success, status = self._evaluate_iteration(u_bar, w_bar)
             solver_time += time.perf_counter() - t0
-            out = self._out.copy()  # the buffer is overwritten by the next iteration
+            out = self._lane.out.copy()  # the buffer is overwritten by the next iteration
             if not success or not np.all(np.isfinite(out[self._post_layout.z])):
                 if iterates:
                     # A later QP failed: an earlier iterate is still a valid plan.
@@ -819,7 +812,7 @@ class QpBackend(BackendBase):
                     iterations -= 1
                     break
                 try:   # kept for diagnosis: the renewed lane has no stats yet
-                    self.last_failure_stats = self._buffer.stats()
+                    self.last_failure_stats = self._lane.buffer.stats()
                 except RuntimeError:
                     self.last_failure_stats = {}
                 self._renew_current_lane()   # a fresh solver, cold: see _renew_current_lane
