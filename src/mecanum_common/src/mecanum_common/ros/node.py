@@ -34,8 +34,15 @@ def read_settings(settings_class, overrides=None):
     """
     values = private_parameters()
     values.update(overrides or {})
+    return or_exit(settings_class.from_dict, values, namespace=rospy.get_name() + '/')
+
+
+def or_exit(function, *args, **kwargs):
+    """``function(*args, **kwargs)``, or, when it raises ParameterError (a start-up check of a
+    parameter: settings, the scenario a parameter names, ...), the node's exit as in
+    read_settings."""
     try:
-        return settings_class.from_dict(values, namespace=rospy.get_name() + '/')
+        return function(*args, **kwargs)
     except ParameterError as error:
         exit_on_parameter_error(error)
 
@@ -97,5 +104,5 @@ def run_renamed_executable(package, old_name, new_name, main):
     main()
 
 
-__all__ = ['read_settings', 'exit_on_parameter_error', 'private_parameters', 'make_updater',
+__all__ = ['read_settings', 'or_exit', 'exit_on_parameter_error', 'private_parameters', 'make_updater',
            'guarded_timer', 'run_renamed_executable']

@@ -18,9 +18,7 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import String, Time
 
 from mecanum_common.conversions import quaternion_to_yaw
-from mecanum_common.ros.node import exit_on_parameter_error, guarded_timer, make_updater, \
-    read_settings
-from mecanum_common.settings import ParameterError
+from mecanum_common.ros.node import guarded_timer, make_updater, or_exit, read_settings
 from mecanum_nav.mission import MissionJudge
 from mecanum_nav.msg import ControllerStatus, ObstacleArray
 from mecanum_nav.node_settings import MissionMonitorSettings
@@ -263,9 +261,6 @@ def main():
     rospy.init_node(NODE)
     settings = read_settings(MissionMonitorSettings)
     from mecanum_nav.scenario import scenario_parameter
-    try:
-        scenario = scenario_parameter(settings.scenario, rospy.get_name() + '/')
-    except ParameterError as error:
-        exit_on_parameter_error(error)
+    scenario = or_exit(scenario_parameter, settings.scenario, rospy.get_name() + '/')
     MissionMonitorNode(scenario, options_from(settings, scenario))
     rospy.spin()

@@ -35,8 +35,7 @@ from std_msgs.msg import Bool, Time
 from visualization_msgs.msg import Marker, MarkerArray
 
 from mecanum_common.conversions import angle_difference, quaternion_to_yaw, yaw_to_quaternion
-from mecanum_common.ros.node import exit_on_parameter_error, make_updater, private_parameters, \
-    read_settings
+from mecanum_common.ros.node import make_updater, or_exit, private_parameters, read_settings
 from mecanum_common.settings import ParameterError
 from mecanum_nav import markers
 from mecanum_nav.controller.mpc import MpcController
@@ -825,10 +824,7 @@ def start_reconfigure(node):
 def main():
     rospy.init_node(NODE)
     options = read_settings(MpcDcbfSettings)
-    try:
-        settings, scenario = controller_settings(options, rospy.get_name() + '/')
-    except ParameterError as error:
-        exit_on_parameter_error(error)
+    settings, scenario = or_exit(controller_settings, options, rospy.get_name() + '/')
     goal_tolerance_m = None
     if scenario is not None and 'goal_tolerance_m' not in private_parameters():
         # a scenario's own tolerance when larger, unless ~goal_tolerance_m is set explicitly

@@ -13,9 +13,7 @@ from visualization_msgs.msg import MarkerArray
 
 from marvelmind_nav.msg import hedge_pos_ang
 
-from mecanum_common.ros.node import (exit_on_parameter_error, guarded_timer, make_updater,
-                                     read_settings)
-from mecanum_common.settings import ParameterError
+from mecanum_common.ros.node import guarded_timer, make_updater, or_exit, read_settings
 
 from mecanum_nav.ros import marker_msgs
 from mecanum_nav import markers
@@ -26,10 +24,8 @@ NODE = 'obstacle_tracker'
 HEDGEHOG_FRAME = re.compile(r'^hedgehog_(\d+)$')
 
 
-def scenario_obstacles(name_or_path):
-    """(static obstacles, {address: radius}) of a scenario file (SIM's loader)."""
-    from mecanum_nav.scenario import load_scenario
-    scenario = load_scenario(name_or_path)
+def scenario_obstacles(scenario):
+    """(static obstacles, {address: radius}) of a scenario (SIM's loader)."""
     static = [TrackedObstacle(id=int(o.id) if getattr(o, 'id', 0) else 1000 + i, x=float(o.x),
                               y=float(o.y), radius=float(o.radius),
                               effective_radius=float(o.radius), is_static=True)
@@ -44,12 +40,9 @@ def read_config():
     settings = read_settings(ObstacleTrackerSettings)
     static, radii = [], {}
     if settings.scenario:
-        try:
-            static, radii = scenario_obstacles(settings.scenario)
-        except (OSError, ValueError, KeyError) as error:
-            exit_on_parameter_error(ParameterError(
-                'scenario', settings.scenario, 'a shipped scenario name or a scenario file '
-                '(cannot load it: %s)' % error, rospy.get_name() + '/'))
+        from mecanum_nav.scenario import scenario_parameter
+        static, radii = scenario_obstacles(
+            or_exit(scenario_parameter, settings.scenario, rospy.get_name() + '/'))
     return settings.tracker_config(static, radii), settings
 
 

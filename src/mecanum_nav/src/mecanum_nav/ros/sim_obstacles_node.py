@@ -15,9 +15,7 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import Time
 from visualization_msgs.msg import MarkerArray
 
-from mecanum_common.ros.node import exit_on_parameter_error, guarded_timer, make_updater, \
-    read_settings
-from mecanum_common.settings import ParameterError
+from mecanum_common.ros.node import guarded_timer, make_updater, or_exit, read_settings
 from mecanum_nav import markers
 from mecanum_nav.msg import ControllerStatus
 from mecanum_nav.node_settings import SimObstaclesSettings
@@ -123,10 +121,7 @@ def main():
     rospy.init_node(NODE)
     settings = read_settings(SimObstaclesSettings)
     from mecanum_nav.scenario import scenario_parameter
-    try:
-        scenario = scenario_parameter(settings.scenario, rospy.get_name() + '/')
-    except ParameterError as error:
-        exit_on_parameter_error(error)
+    scenario = or_exit(scenario_parameter, settings.scenario, rospy.get_name() + '/')
     SimObstaclesNode(scenario, settings.rate_hz, settings.start_delay_s, settings.frame_id,
                      settings.wait_for_robot, settings.wait_for_controller)
     rospy.spin()
