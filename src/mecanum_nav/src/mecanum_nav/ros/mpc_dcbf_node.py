@@ -355,13 +355,15 @@ class MpcDcbfNode:
             else ControllerStatus.MODE_TRAJECTORY
         self.publish_reference_path(reference)
 
-    def publish_reference_path(self, reference):
-        duration = reference.duration()
+    def publish_reference_path(self, reference, t_from=0.0):
+        """~reference_path: the reference from time ``t_from`` [s] (a path planned at t: from
+        there, not the samples before it, which all repeat its start) to its end."""
+        duration = reference.duration() - t_from
         if math.isinf(duration):
             poses = [reference.final_pose()]
         else:
-            n = int(min(duration / 0.1, 5000)) + 2
-            poses = reference.sample(0.0, duration / (n - 1), n)
+            n = int(min(max(duration, 0.0) / 0.1, 5000)) + 2
+            poses = reference.sample(t_from, max(duration, 0.0) / (n - 1), n)
         self.pub_reference.publish(path_msg(self.frame_id, rospy.Time.now(), poses))
 
     def obstacles_age(self, now):
@@ -626,7 +628,7 @@ class MpcDcbfNode:
             rospy.loginfo('%s: path layer planned (%s): %.2f m to the goal', NODE,
                           self.path_layer.status.last_replan_reason,
                           self.path_layer.status.remaining_m)
-            self.publish_reference_path(reference)
+            self.publish_reference_path(reference, t)
         # The mode stays MODE_SETPOINT: the robot drives to a goal pose, along a planned path.
         self.reference = reference
         return True
