@@ -84,24 +84,11 @@ def test_missing_default_is_an_error_naming_the_yaml(tmp_path):
     assert Partial.from_dict({'not_in_yaml': 1}).not_in_yaml == 1.0
 
 
-def test_replace_checks_like_from_dict():
-    s = DemoSettings.from_dict({})
-    assert s.replace(retries=5).retries == 5
-    with pytest.raises(ParameterError):
-        s.replace(retries=6)
-
-
-def test_describe_lists_every_parameter_with_default_unit_and_range():
-    rows = {r['name']: r for r in DemoSettings.describe()}
-    assert list(rows) == ['timeout_s', 'retries', 'enabled', 'mode', 'gains', 'horizon']
-    assert rows['timeout_s']['default'] == 0.5 and rows['timeout_s']['unit'] == 's'
-    assert rows['timeout_s']['accepted'] == '(0, 10] s'
-    assert rows['mode']['accepted'] == 'one of fast, safe'
-
-
 def test_describe_range_text():
     assert describe_range(dict(low=0.0, high=None, unit='m'), 'a number') == 'a number in [0, inf) m'
     assert describe_range(dict(accepted='each +1 or -1')) == 'each +1 or -1'
+    assert describe_range(dict(low=0.0, high=10.0, low_open=True, unit='s')) == '(0, 10] s'
+    assert describe_range(dict(choices=('fast', 'safe'))) == 'one of fast, safe'
 
 
 def test_later_yaml_files_win(tmp_path):

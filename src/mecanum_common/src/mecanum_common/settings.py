@@ -245,27 +245,6 @@ class NodeSettings:
     def check(self, namespace=''):
         """Cross-parameter rules of the node; raise ParameterError. Default: none."""
 
-    def replace(self, **changes):
-        """A copy with some values changed, checked like from_dict."""
-        values = dataclasses.asdict(self)
-        values.update(changes)
-        return type(self).from_dict(values)
 
-    @classmethod
-    def describe(cls):
-        """One row per parameter: name, type, default, unit, accepted, doc (for README tables)."""
-        defaults = cls.defaults()
-        hints = typing.get_type_hints(cls)
-        rows = []
-        for f in cls.fields():
-            kind = _base_type(hints[f.name])[0]
-            rows.append(dict(name=f.name, type=getattr(kind, '__name__', str(kind)),
-                             default=defaults.get(f.name, f.default if f.default is not MISSING
-                                                  else None),
-                             unit=f.metadata.get('unit', ''),
-                             accepted=describe_range(f.metadata), doc=f.metadata.get('doc', '')))
-        return rows
-
-
-__all__ = ['NodeSettings', 'ParameterError', 'PARAMETER_EXIT_CODE', 'LIBRARY_KEYS', 'setting', 'convert',
-           'describe_range', 'load_defaults', 'package_file']
+__all__ = ['NodeSettings', 'ParameterError', 'PARAMETER_EXIT_CODE', 'LIBRARY_KEYS', 'setting',
+           'convert', 'describe_range', 'load_defaults', 'package_file']
