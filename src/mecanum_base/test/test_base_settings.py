@@ -104,5 +104,5 @@ def test_node_table_and_shared_geometry():
     for cls in NODE_SETTINGS.values():
         assert geometry_fields <= {f.name for f in cls.fields()}
         assert 'diagnostic_period' in cls.IGNORED_KEYS
-        for row in cls.describe():
-            assert row['doc'], row['name']
+        for f in cls.fields():
+            assert f.metadata['doc'], f.name   # every parameter documented
