@@ -23,6 +23,10 @@ heading_acquisition: true      # heading uncertain and a goal to go to: short st
 heading_acquisition_speed_m_s: 0.1     # forward speed of such a move [m/s]
 heading_acquisition_distance_m: 0.4    # length of one move [m] (the bridge needs motion_min_distance_m = 0.3)
 heading_acquisition_attempts: 2        # moves tried before holding with "no heading after N acquisition moves" [-]
+goal_leave_distance_m: 0.15    # after arrival, pushed farther than this off the goal: drive back to it [m]
+goal_taken_s: 1.0              # an obstacle's safety circle covers the goal this long: mode stalled, "goal taken" [s]
+stall_timeout_s: 15.0          # goals without the path layer: no progress this long -> mode stalled [s]
+progress_min_m: 0.05           # ... less progress toward the goal than this counts as none [m]
 goal_homotopy_candidates: 3    # K homotopy candidates (controller homotopy_candidates) for goals from RViz [-]; 1 = the paper's controller
 path_layer: {enabled: true}    # goals from RViz: plan around static obstacles (README "Path layer"; keys of config/path_layer.yaml)
 publish_markers: true          # ~markers for RViz (only built while someone subscribes)

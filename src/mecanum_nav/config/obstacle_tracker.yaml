@@ -8,7 +8,7 @@ max_inflation_m: 0.15          # cap of the inflation [m]: only guards a diverge
 robot_radius_m: 0.235          # robot radius for the reach rule (half diagonal of 340 x 320 mm) [m]
 reach_m: 0.0                   # leave out obstacles whose clearance exceeds this [m]; 0 = keep all
 reach_horizon_s: 2.0           # an obstacle's speed times this is added to reach_m [s]
-max_obstacles: 8               # keep only the nearest N (the controller's obstacle slots); 0 = all
+max_obstacles: 0               # keep only the nearest N; 0 = all (the navigator gives the controller's slots to the most threatening)
 use_robot_position: true       # order / filter by distance from /robot/odometry
 robot_timeout_s: 0.5           # robot position older than this is not used for ordering [s]
 show_raw_fixes: true           # draw the raw hedge_pos_ang fixes in ~markers

@@ -17,6 +17,7 @@ duration: 55.0                  # the lap takes 40 s
 goal_tolerance_m: 0.02
 goal_tolerance_deg: 2.0
 controller:
+  homotopy_candidates: 1        # [-] the paper's controller: one warm start, no alternatives
   v_max: 0.26
   omega_max: 1.8
   d_safe: 0.03
@@ -24,3 +25,7 @@ controller:
   robot_radius: 0.235          # [m] half diagonal of the 340 x 320 mm frame
   Q: [1000.0, 900.0, 10.0]      # paper Q_tr, weights on x, y, theta errors
   R: [0.20, 0.20, 0.15]         # paper R_tr = [0.20, 0.15, 0.01]: v weight on v_long and v_lat, omega weight 0.15
+# The paper's controller, stated explicitly: a goal elsewhere gets the path layer and three
+# homotopy candidates (what mpc_dcbf does with a goal clicked in RViz).
+planner:
+  enabled: false

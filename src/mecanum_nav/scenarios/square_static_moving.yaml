@@ -30,6 +30,7 @@ moving_obstacles:
     t_start: 8.0                # [s]
     t_stop: 26.0                # [s]
 controller:
+  homotopy_candidates: 1        # [-] the paper's controller: one warm start, no alternatives
   v_max: 0.26
   omega_max: 1.8
   d_safe: 0.03
@@ -37,3 +38,7 @@ controller:
   robot_radius: 0.235          # [m] half diagonal of the 340 x 320 mm frame
   Q: [1000.0, 900.0, 10.0]      # paper Q_tr, weights on x, y, theta errors
   R: [0.15, 0.15, 0.20]         # paper R_tr = [0.15, 0.20, 0.01] for this scenario: v weight 0.15, omega weight 0.20
+# The paper's controller, stated explicitly: a goal elsewhere gets the path layer and three
+# homotopy candidates (what mpc_dcbf does with a goal clicked in RViz).
+planner:
+  enabled: false

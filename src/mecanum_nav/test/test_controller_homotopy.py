@@ -9,6 +9,7 @@ from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.offline.report import compute_metrics
+from mecanum_nav.navigation.modes import Mode
 from mecanum_nav.offline.simulator import ClosedLoopSimulator, simulate
 from mecanum_nav.scenario import load_scenario
 
@@ -62,11 +63,16 @@ def test_production_backend_with_candidates_reaches_safely_without_chattering(na
     scenario = load_scenario(name)
     labels = []
 
-    def progress(t, t_end, result, pose):
-        if result.topology:
-            labels.append(result.topology)
-    log = simulate(scenario, progress=progress, homotopy_candidates=3)
+    simulator = ClosedLoopSimulator(scenario, homotopy_candidates=3, commands=True)
+    log = simulator.run()
     metrics = compute_metrics(log, scenario)
+    # the pass itself: until the navigator first reports the goal reached (then it holds, and
+    # yields to the obstacle arriving at the goal)
+    for command in simulator.commands:
+        if command.mode == Mode.GOAL_REACHED:
+            break
+        if command.result is not None and command.result.topology:
+            labels.append(command.result.topology)
     assert metrics['reached'] and metrics['collisions'] == 0, metrics
     assert metrics['min_clearance_m'] >= scenario.controller.d_safe - 0.005
     assert labels, 'an obstacle came near the plan: candidates were solved'

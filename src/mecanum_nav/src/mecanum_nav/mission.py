@@ -89,3 +89,20 @@ class MissionJudge:
                     min_clearance_m=None if math.isinf(self.min_clearance) else
                     self.min_clearance, collision=self.collision,
                     clearance_limit_m=limit)
+
+
+OUTCOMES = ('reached', 'refused', 'stalled', 'not_reached')
+
+
+def run_outcome(reached, mode_label, status_text=''):
+    """One word for how a run ended, the same offline and through the graph: 'reached' (judged
+    on ground truth), else from the navigator's last mode ('refused': stopped with the goal
+    rejected; 'stalled'), else 'not_reached'."""
+    if reached:
+        return 'reached'
+    if mode_label == 'stopped' and 'goal rejected' in (status_text or ''):
+        return 'refused'
+    if mode_label == 'stalled':
+        return 'stalled'
+    return 'not_reached'
+

@@ -71,6 +71,18 @@ class MpcDcbfSettings(NodeSettings):
                                                     low=0.0, high=2.0, low_open=True)
     heading_acquisition_attempts: int = setting('-', 'moves tried before holding', low=0,
                                                 high=10)
+    goal_leave_distance_m: float = setting(
+        'm', 'after arrival, pushed farther than this from the goal: drive back to it (mode '
+        'setpoint again)', low=0.0, high=5.0, low_open=True)
+    goal_taken_s: float = setting('s', "an obstacle's safety circle covers the goal this long: "
+                                  "mode stalled, reason 'goal taken'", low=0.0, high=600.0)
+    stall_timeout_s: float = setting(
+        's', 'goals without the path layer: no progress toward the goal this long -> mode '
+        'stalled (path-layer goals use path_layer.stall_timeout_s)', low=0.0, high=3600.0,
+        low_open=True)
+    progress_min_m: float = setting('m', 'less progress toward the goal than this counts as '
+                                    'none (the stall watch above)', low=0.0, high=5.0,
+                                    low_open=True)
     goal_homotopy_candidates: int = setting('-', 'homotopy_candidates of the controller for goals '
                                             'from /move_base_simple/goal (1 = the paper\'s '
                                             'controller)', low=1, high=8)

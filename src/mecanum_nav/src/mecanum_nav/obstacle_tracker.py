@@ -258,6 +258,16 @@ class ObstacleTrackerSettings(NodeSettings):
             reach_horizon_s=self.reach_horizon_s, max_obstacles=self.max_obstacles).validate()
 
 
+def scenario_obstacles(scenario):
+    """(static obstacles, {address: radius}) of a scenario, for the tracker's configuration."""
+    static = [TrackedObstacle(id=int(o.id) if getattr(o, 'id', 0) else 1000 + i, x=float(o.x),
+                              y=float(o.y), radius=float(o.radius),
+                              effective_radius=float(o.radius), is_static=True)
+              for i, o in enumerate(scenario.static_obstacles)]
+    radii = {int(m.address): float(m.radius) for m in scenario.moving_obstacles}
+    return static, radii
+
+
 class ObstacleTracker:
     """Holds the tracks; fed with hedgehog estimates, asked for the obstacle list at a time."""
 

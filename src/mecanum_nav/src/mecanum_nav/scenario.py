@@ -10,6 +10,7 @@ The same ``Scenario`` object drives the offline simulator, the ``sim_obstacles``
 obstacle motion via ``obstacles_at``) and the ``mission_monitor`` node (reference and goal).
 """
 import dataclasses
+import functools
 import glob
 import math
 import os
@@ -468,6 +469,15 @@ def _parse_planner(raw, has_goal):
     return settings
 
 
+@functools.lru_cache(maxsize=1)
+def goal_defaults():
+    """The mpc_dcbf node's defaults (config/mpc_dcbf.yaml) that a goal gets wherever it comes
+    from (RViz, a scenario file, a campaign) unless the scenario says otherwise: the path layer
+    (``path_layer``) and the homotopy candidates (``goal_homotopy_candidates``)."""
+    from mecanum_nav.node_settings import MpcDcbfSettings
+    return MpcDcbfSettings.from_dict({})
+
+
 def scenario_from_dict(data: Dict[str, Any], default_name: str = 'scenario') -> Scenario:
     """Validate a scenario mapping (as read from YAML) and build the ``Scenario``."""
     if not isinstance(data, dict):
@@ -516,14 +526,20 @@ def scenario_from_dict(data: Dict[str, Any], default_name: str = 'scenario') -> 
     for i, address in enumerate(addresses):
         if address in addresses[:i]:
             raise ValueError('moving_obstacles[%d].address: %d used twice' % (i, address))
-    controller = _parse_controller(data.get('controller'), arena)
-    if len(statics) + len(movers) > controller.max_obstacles:
-        raise ValueError('controller.max_obstacles: %d obstacle slots but the scenario has %d '
-                         'obstacles' % (controller.max_obstacles, len(statics) + len(movers)))
+    controller_raw = data.get('controller')
+    if goal is not None and 'homotopy_candidates' not in (controller_raw or {}) and \
+            isinstance(controller_raw or {}, dict):
+        # one default for a goal: what mpc_dcbf does with a goal clicked in RViz
+        controller_raw = dict(controller_raw or {},
+                              homotopy_candidates=goal_defaults().goal_homotopy_candidates)
+    controller = _parse_controller(controller_raw, arena)
     plant_raw = data.get('plant') or {}
     _mapping(plant_raw, 'plant', [f.name for f in dataclasses.fields(PlantSettings)])
     plant = PlantSettings(**plant_raw).validate()
-    planner = _parse_planner(data.get('planner'), goal is not None)
+    planner_raw = data.get('planner')
+    if goal is not None and planner_raw is None:
+        planner_raw = dict(goal_defaults().path_layer)   # the clicked-goal path layer
+    planner = _parse_planner(planner_raw, goal is not None)
     scenario = Scenario(name=name, description=description.strip(), start=start, arena=arena,
                         duration=duration, goal=goal, path=path, static_obstacles=statics,
                         moving_obstacles=movers, controller=controller,

@@ -162,10 +162,11 @@ class RunLogRecorder:
 
     def append(self, t, x, u, x_ref, obstacles: Sequence = (), result=None, x_measured=None,
                cost=float('nan'), solve_time=float('nan'), slack=0.0, success=True,
-               wall_time=float('nan'), control_step=True):
+               wall_time=float('nan'), control_step=True, constrained=None):
         """One row. ``obstacles``: ObstacleState-like objects (x, y, radius, id, is_static).
         ``result``: a controller StepResult; when given it supplies cost, solve time, slack,
-        success, per-obstacle activity and fallback."""
+        success, per-obstacle activity and fallback. ``constrained``: the obstacles the result's
+        columns refer to (matched by id) when they are not ``obstacles`` in order."""
         columns = []
         for obstacle in obstacles:
             if obstacle.id not in self.obstacle_columns:
@@ -179,8 +180,13 @@ class RunLogRecorder:
             slack, success = float(result.max_slack), bool(result.success)
             fallback = result.fallback
             flags = np.asarray(result.active, dtype=bool).reshape(-1)
-            for (column, _), flag in zip(columns, flags):
-                active[column] = bool(flag)
+            if constrained is None:
+                for (column, _), flag in zip(columns, flags):
+                    active[column] = bool(flag)
+            else:
+                for obstacle, flag in zip(constrained, flags):
+                    if obstacle.id in self.obstacle_columns:
+                        active[self.obstacle_columns[obstacle.id]] = bool(flag)
         self.rows.append(dict(
             t=float(t), x=np.array(x, dtype=float).reshape(3), u=np.array(u, dtype=float).reshape(3),
             x_ref=np.array(x_ref, dtype=float).reshape(3),

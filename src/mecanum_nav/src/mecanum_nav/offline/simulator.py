@@ -1,17 +1,20 @@
-"""Offline closed loop (the paper's "Python-based simulation"): MPC controller, plant, moving obstacles.
+"""Offline closed loop: the navigator the robot runs (``navigation.Navigator``), a plant, obstacles.
 
-Each control period Ts the loop measures the robot (true pose plus optional seeded Gaussian noise,
-like Marvelmind's), gives the controller the measured pose, the reference over the horizon and the
-obstacles of that instant, then lets the plant integrate the returned input for Ts:
+Each control period Ts the loop hands the navigator what the robot would see (``offline.feed``:
+``ideal`` = the true pose plus optional seeded Gaussian noise and ground-truth obstacles, the
+paper's "Python-based simulation"; ``marvelmind`` = simulated Marvelmind samples through the
+bridge's and the tracker's cores, as in sim.launch), calls ``Navigator.step`` exactly as the
+mpc_dcbf node does, and lets the plant integrate the returned command for Ts:
 
 * the plant is the exact continuous-time solution of xdot = R(theta) u for a body twist u held over
   each sub-step (an arc, not the controller's Euler step), so model error is present as on a robot
   (``integration: euler`` with one sub-step makes the plant the controller's own model instead);
 * with ``actuator_time_constant_s`` > 0 the applied twist follows the command through a first-order
   lag, discretised exactly per sub-step;
-* obstacles move by their scenario law; the controller sees their current position and velocity;
-* with the scenario's ``planner`` enabled, the reference is the path layer's path around the
-  static obstacles (``planning.PathLayer``), updated each period from the measured pose.
+* obstacles move by their scenario law;
+* the navigator decides everything else as on the robot: the path layer (a goal scenario without
+  ``planner: {enabled: false}`` gets it, as a clicked goal does), homotopy candidates, holds,
+  stops, the stall watch and which obstacles the controller's slots get.
 
 No ROS import: the loop runs headless under pytest and from the ``simulate`` tool.
 """
@@ -25,11 +28,14 @@ import numpy as np
 
 from mecanum_common.conversions import integrate_body_twist as exact_body_twist
 from mecanum_nav.controller.mpc import MpcController
+from mecanum_nav.mission import run_outcome
 from mecanum_nav.model import angle_difference, step_kinematics, wrap_angle
+from mecanum_nav.navigation.modes import Mode
+from mecanum_nav.navigation.navigator import Navigator
+from mecanum_nav.node_settings import MissionMonitorSettings, MpcDcbfSettings
+from mecanum_nav.offline.feed import make_feed
 from mecanum_nav.offline.report import RunLogRecorder
-from mecanum_nav.planning.layer import PathLayer
 from mecanum_nav.planning.settings import PathLayerSettings
-from mecanum_nav.reference import SetpointReference
 from mecanum_nav.scenario import PlantSettings, Scenario
 
 LOG = logging.getLogger('rosout')
@@ -52,8 +58,9 @@ class MecanumPlant:
         self.applied_twist = np.zeros(3)
         self.rng = np.random.default_rng(self.settings.seed)
 
-    def step(self, command, dt):
-        """Apply the commanded body twist for dt [s]; returns the new true pose (heading wrapped)."""
+    def step(self, command, dt, t=0.0, substep=None):
+        """Apply the commanded body twist for dt [s] from time t; returns the new true pose
+        (heading wrapped). ``substep(t, pose, applied twist)`` is called after every sub-step."""
         command = np.asarray(command, dtype=float).reshape(3)
         if not np.all(np.isfinite(command)):
             raise ValueError('command: expected 3 finite numbers, got %r' % (command.tolist(),))
@@ -62,13 +69,15 @@ class MecanumPlant:
         tau = self.settings.actuator_time_constant_s
         blend = 1.0 if tau <= 0.0 else 1.0 - math.exp(-h / tau)
         integrate = integrate_body_twist if self.settings.integration == 'exact' else step_kinematics
-        for _ in range(substeps):
+        for i in range(substeps):
             previous = self.applied_twist
             self.applied_twist = previous + blend * (command - previous)
             # The exact mean of the exponentially settling twist over the sub-step.
             mean_twist = (command + (previous - command) * (tau / h) * blend) if tau > 0.0 \
                 else self.applied_twist
             self.pose = integrate(self.pose, mean_twist, h)
+            if substep is not None:
+                substep(t + (i + 1) * h, self.pose, self.applied_twist)
         self.pose[2] = wrap_angle(self.pose[2])
         return self.pose.copy()
 
@@ -89,44 +98,72 @@ def goal_errors(pose, goal):
             abs(float(angle_difference(pose[2], goal[2]))))
 
 
+def navigator_settings(**overrides):
+    """The mpc_dcbf node's settings (config/mpc_dcbf.yaml), for the offline navigator."""
+    return MpcDcbfSettings.from_dict(overrides)
+
+
+def judged_scenario(scenario, feed):
+    """The scenario whose tolerances judge a run: its own with the ideal feed; with the
+    marvelmind feed the ground-truth tolerances mission_monitor applies in sim.launch (the
+    navigator stops within its tolerance of a noisy estimate)."""
+    if feed == 'ideal':
+        return scenario
+    defaults = MissionMonitorSettings.defaults()
+    return dataclasses.replace(
+        scenario,
+        goal_tolerance_m=max(scenario.goal_tolerance_m, defaults['ground_truth_tolerance_m']),
+        goal_tolerance_rad=max(scenario.goal_tolerance_rad,
+                               defaults['ground_truth_tolerance_rad']))
+
+
 class ClosedLoopSimulator:
     """Runs one scenario with one controller configuration; ``run()`` returns the ``RunLog``.
 
     ``settings_overrides`` are applied with ``ControllerSettings.replace`` before the controller
     is built once (for example ``controller='mpc'`` or ``solver='ipopt'``). ``progress`` is called
-    once per step with (t, t_end, step result, true pose).
+    once per step with (t, t_end, step result or None when the controller did not run, true
+    pose).
 
     ``prebuilt_controller``: an ``MpcController`` built earlier with exactly these settings, to
     reuse (a campaign runs thousands of scenarios with one configuration and builds the problem
     once); ``run()`` resets it first, so the run is the same as with a fresh controller.
 
-    ``use_path_layer``: follow a path around the static obstacles from ``planning.PathLayer``
-    (as mpc_dcbf does) instead of the bare set-point; default: the scenario's
-    ``planner.enabled``. ``path_layer_from_s``: the bare set-point until then (to reproduce a robot
-    parked at the safety circles before the path layer takes over). A goal the path layer refuses
-    (no collision-free path) leaves the robot holding its start pose with the barrier active.
+    ``feed``: 'ideal' or 'marvelmind' (``offline.feed``); ``seed`` and ``noise`` seed and switch
+    the marvelmind feed's noise, dropouts and outliers. ``use_path_layer``: override the
+    scenario's choice (``Scenario.uses_planner``); ``path_layer_from_s``: the bare goal until then
+    (to reproduce a robot parked at the safety circles before the path layer takes over).
+    ``navigator``: ``MpcDcbfSettings`` of the navigator (default: config/mpc_dcbf.yaml).
+    ``commands``: keep every ``NavigationCommand`` in ``self.commands`` (tests).
     """
 
     def __init__(self, scenario: Scenario, plant_settings: Optional[PlantSettings] = None,
                  progress: Optional[Callable] = None,
                  prebuilt_controller: Optional[MpcController] = None,
                  use_path_layer: Optional[bool] = None, path_layer_from_s: float = 0.0,
-                 **settings_overrides):
+                 feed: str = 'ideal', seed: int = 0, noise: bool = True, navigator=None,
+                 commands: bool = False, **settings_overrides):
+        if use_path_layer is not None and use_path_layer != scenario.uses_planner:
+            if use_path_layer and not scenario.is_setpoint:
+                raise ValueError('use_path_layer: the path layer plans to a goal; scenario %r '
+                                 'tracks a path' % scenario.name)
+            scenario = dataclasses.replace(scenario, planner=dataclasses.replace(
+                scenario.planner or PathLayerSettings.from_dict({'enabled': True}),
+                enabled=bool(use_path_layer)))
         self.scenario = scenario
         self.settings = scenario.controller.replace(**settings_overrides) if settings_overrides \
             else scenario.controller
         self.plant_settings = plant_settings or scenario.plant
         self.progress = progress
-        if use_path_layer is None:
-            use_path_layer = scenario.uses_planner
-        if use_path_layer and not scenario.is_setpoint:
-            raise ValueError('use_path_layer: the path layer plans to a goal; scenario %r tracks '
-                             'a path' % scenario.name)
-        self.path_layer = None
-        if use_path_layer:
-            self.path_layer = PathLayer.for_controller(
-                scenario.planner or PathLayerSettings.from_dict({'enabled': True}), self.settings)
         self.path_layer_from_s = float(path_layer_from_s)
+        self.feed, self.seed, self.noise = feed, int(seed), bool(noise)
+        make_feed(feed, scenario, self.plant_settings, self.seed, self.noise)   # validates
+        self.navigator_settings = navigator or navigator_settings()
+        self.judged = judged_scenario(scenario, feed)
+        self.keep_commands = commands
+        self.commands = []
+        self.navigator = None
+        self.last_command = None
         if prebuilt_controller is None:
             self.controller = MpcController(self.settings)
         else:
@@ -138,71 +175,101 @@ class ClosedLoopSimulator:
                                  'scenario\'s (%s differ)' % ', '.join(differing))
             self.controller = prebuilt_controller
 
+    def _navigator(self):
+        """The navigator as mpc_dcbf builds it for this scenario (goal tolerances: the
+        scenario's, which also end the run)."""
+        scenario = self.scenario
+        self.controller.reset()
+        if self.controller.settings.to_dict() != self.settings.to_dict():
+            self.controller.update_settings(homotopy_candidates=self.settings.homotopy_candidates)
+        navigator = Navigator(self.controller, self.navigator_settings, scenario.goal_tolerance_m,
+                              scenario.goal_tolerance_rad)
+        delayed = self.path_layer_from_s > 0.0 and scenario.uses_planner
+        navigator.load_scenario(dataclasses.replace(
+            scenario, planner=dataclasses.replace(scenario.planner, enabled=False))
+            if delayed else scenario)
+        return navigator
+
     def run(self):
         scenario, settings = self.scenario, self.settings
-        Ts, N = settings.Ts, settings.N
+        Ts = settings.Ts
         reference = scenario.reference()
-        final_pose = np.asarray(reference.final_pose(), dtype=float)
-        reference_end = 0.0 if scenario.is_setpoint else reference.duration()
         plant = MecanumPlant(scenario.start, self.plant_settings)
-        obstacle_rng = np.random.default_rng(self.plant_settings.seed + 1)
-        obstacle_noise = self.plant_settings.obstacle_position_noise_std_m
+        feed = make_feed(self.feed, scenario, self.plant_settings, self.seed, self.noise)
         recorder = RunLogRecorder(scenario_name=scenario.name, controller=settings.controller,
                                   solver=settings.solver, Ts=Ts, robot_radius=settings.robot_radius,
                                   d_safe=settings.d_safe)
-        self.controller.reset()
-        goal_reference = reference
-        if self.path_layer is not None:
-            self.path_layer.reset()
+        navigator = self.navigator = self._navigator()
+        navigator.start_mission(0.0)
+        delayed = self.path_layer_from_s > 0.0 and scenario.uses_planner
+        final_pose = np.asarray(reference.final_pose(), dtype=float)
+        reference_end = 0.0 if scenario.is_setpoint else reference.duration()
         steps = int(math.ceil(scenario.duration / Ts - 1e-9))
         time_in_tolerance = 0.0
+        self.commands = []
         t = 0.0
+        feed.advance(0.0, plant.pose, plant.applied_twist, scenario)
+
+        def substep(t_sub, pose, twist):
+            feed.advance(t_sub, pose, twist, scenario)
+
         for k in range(steps):
             t = k * Ts
-            obstacles = scenario.obstacles_at(t)
-            seen = obstacles
-            if obstacle_noise > 0.0:
-                seen = [_with_position_noise(o, obstacle_rng, obstacle_noise) for o in obstacles]
-            measured = plant.measure()
-            if self.path_layer is not None and t >= self.path_layer_from_s - 1e-9:
-                reference = self.path_layer.update(
-                    t, measured, [o for o in seen if o.is_static], final_pose,
-                    [o for o in seen if not o.is_static]) or SetpointReference(scenario.start)
-            else:
-                reference = goal_reference
-            x_ref = reference.sample(t, Ts, N + 1)
+            if delayed and t >= self.path_layer_from_s - 1e-9:
+                navigator.load_scenario(scenario)
+                navigator.start_mission(t)
+                delayed = False
+            pose, report, measured = feed.observe(t, plant, scenario)
             wall_start = time.perf_counter()
-            result = self.controller.step(measured, x_ref, seen)
+            command = navigator.step(t, pose, report)
             wall_time = time.perf_counter() - wall_start
-            recorder.append(t=t, x=plant.pose, x_measured=measured, u=result.u, x_ref=x_ref[0],
-                            obstacles=obstacles, result=result, wall_time=wall_time)
+            self.last_command = command
+            if self.keep_commands:
+                self.commands.append(command)
+            x_ref = command.x_ref[0] if command.x_ref is not None else \
+                navigator.reference.sample(max(t, 0.0), Ts, 1)[0] \
+                if navigator.reference is not None else plant.pose
+            recorder.append(t=t, x=plant.pose, x_measured=measured, u=command.twist, x_ref=x_ref,
+                            obstacles=scenario.obstacles_at(t), result=command.result,
+                            wall_time=wall_time, constrained=command.controller_obstacles)
             if self.progress is not None:
-                self.progress(t, scenario.duration, result, plant.pose)
-            plant.step(result.u, Ts)
+                self.progress(t, scenario.duration, command.result, plant.pose)
+            plant.step(command.twist, Ts, t, substep)
             position_error, heading_error = goal_errors(plant.pose, final_pose)
-            within = (t + Ts >= reference_end - 1e-9 and position_error <= scenario.goal_tolerance_m
-                      and heading_error <= scenario.goal_tolerance_rad)
+            judged = self.judged
+            within = (t + Ts >= reference_end - 1e-9 and position_error <= judged.goal_tolerance_m
+                      and heading_error <= judged.goal_tolerance_rad)
             time_in_tolerance = time_in_tolerance + Ts if within else 0.0
-            if scenario.stop_when_reached and within and time_in_tolerance >= scenario.settle_time_s - 1e-9:
+            if scenario.stop_when_reached and within and \
+                    time_in_tolerance >= scenario.settle_time_s - 1e-9:
                 t = (k + 1) * Ts
                 break
         else:
             t = steps * Ts
         # The final pose after the last input, so metrics see where the robot ended.
-        recorder.append_final(t=t, x=plant.pose, x_ref=goal_reference.sample(t, Ts, 1)[0],
+        recorder.append_final(t=t, x=plant.pose, x_ref=reference.sample(t, Ts, 1)[0],
                               obstacles=scenario.obstacles_at(t))
         return recorder.to_log()
 
+    @property
+    def final_mode(self):
+        return None if self.navigator is None else self.navigator.mode
 
-def _with_position_noise(obstacle, rng, std):
-    if obstacle.is_static:
-        return obstacle
-    dx, dy = rng.normal(0.0, std, 2)
-    return dataclasses.replace(obstacle, x=obstacle.x + float(dx), y=obstacle.y + float(dy))
+    def outcome(self, metrics):
+        """``mission.run_outcome`` of the last run, given its metrics (compute_metrics with
+        ``self.judged``)."""
+        last = self.last_command
+        return run_outcome(bool(metrics['reached']), last.mode.label if last else '',
+                           last.text if last else '')
 
 
 def simulate(scenario: Scenario, progress=None, plant_settings=None, use_path_layer=None,
-             **settings_overrides):
+             feed='ideal', **settings_overrides):
     """Convenience: build the closed loop for ``scenario`` and run it; returns the ``RunLog``."""
     return ClosedLoopSimulator(scenario, plant_settings=plant_settings, progress=progress,
-                               use_path_layer=use_path_layer, **settings_overrides).run()
+                               use_path_layer=use_path_layer, feed=feed,
+                               **settings_overrides).run()
+
+
+__all__ = ['ClosedLoopSimulator', 'MecanumPlant', 'Mode', 'goal_errors', 'integrate_body_twist',
+           'judged_scenario', 'navigator_settings', 'simulate']

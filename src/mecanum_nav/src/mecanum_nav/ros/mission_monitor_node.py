@@ -208,6 +208,9 @@ class MissionMonitorNode:
             max_position_m=_rounded(errors.position_max_m),
             rms_velocity_m_s=_rounded(errors.velocity_rms_m_s),
             max_velocity_m_s=_rounded(errors.velocity_max_m_s))
+        if self.status is not None:   # how the navigator ended (run_outcome reads it)
+            summary['final_mode'] = self.status.mode_name
+            summary['final_status'] = self.status.solver_status
         summary['out'] = out
         try:
             os.makedirs(out, exist_ok=True)

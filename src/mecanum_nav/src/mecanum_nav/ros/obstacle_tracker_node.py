@@ -18,20 +18,10 @@ from mecanum_common.ros.node import guarded_timer, make_updater, or_exit, read_s
 from mecanum_nav.ros import marker_msgs
 from mecanum_nav import markers
 from mecanum_nav.msg import Obstacle, ObstacleArray
-from mecanum_nav.obstacle_tracker import ObstacleTracker, ObstacleTrackerSettings, TrackedObstacle
+from mecanum_nav.obstacle_tracker import ObstacleTracker, ObstacleTrackerSettings, scenario_obstacles
 
 NODE = 'obstacle_tracker'
 HEDGEHOG_FRAME = re.compile(r'^hedgehog_(\d+)$')
-
-
-def scenario_obstacles(scenario):
-    """(static obstacles, {address: radius}) of a scenario (SIM's loader)."""
-    static = [TrackedObstacle(id=int(o.id) if getattr(o, 'id', 0) else 1000 + i, x=float(o.x),
-                              y=float(o.y), radius=float(o.radius),
-                              effective_radius=float(o.radius), is_static=True)
-              for i, o in enumerate(scenario.static_obstacles)]
-    radii = {int(m.address): float(m.radius) for m in scenario.moving_obstacles}
-    return static, radii
 
 
 def read_config():

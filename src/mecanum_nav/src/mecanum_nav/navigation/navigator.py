@@ -1,0 +1,634 @@
+"""The navigator: one supervisor owning every decision of a navigating robot, ROS-free.
+
+The mpc_dcbf node, the offline simulator and campaigns all call it the same way, once per control
+period::
+
+    command = navigator.step(now, pose_estimate, obstacle_report)
+
+and feed it goals (``submit_goal``), paths (``submit_path``), a scenario's reference
+(``load_scenario``), the operator stop and the mission start. It decides:
+
+* goal and path intake with validation and refusal (frame, finite, arena, safety circles, the path
+  layer finding no collision-free path);
+* the mode machine (``modes.Mode``) with a typed ``modes.Reason`` for every step that is not plain
+  tracking: zero command without the controller only while the pose is unknown or stale, the
+  obstacles unknown beyond the grace, the operator stopped or a step failed; otherwise the
+  controller runs, tracking or holding a set-point with the barrier active;
+* the path layer (``planning.PathLayer``) for goals, the homotopy candidates of clicked goals,
+  heading acquisition while the heading is uncertain;
+* the stall watch: the path layer's, a progress watch for goals without it, and after arrival
+  (pushed off the goal: drive back; the goal taken by an obstacle: ``Reason.GOAL_TAKEN``);
+* staleness of the pose and the obstacles, and the obstacle-set policy (``policy``): the planner
+  and goal checks see every known obstacle, the controller's slots go to the most threatening.
+
+Times are seconds of one clock (ROS time in the node, simulated time offline). It logs through
+``logging.getLogger('rosout')``, so its messages reach /rosout under a node.
+"""
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+import numpy as np
+
+from mecanum_common.conversions import angle_difference
+from mecanum_nav.heading_acquisition import AcquisitionSettings, HeadingAcquisition
+from mecanum_nav.navigation import policy
+from mecanum_nav.navigation.modes import SAFETY_LEVELS, Level, Mode, Reason
+from mecanum_nav.obstacle_tracker import inflation
+from mecanum_nav.obstacles import ObstacleState
+from mecanum_nav.planning.layer import STATE_STALLED, PathLayer
+from mecanum_nav.reference import PathReference, SetpointReference
+
+LOG = logging.getLogger('rosout')
+# [m] beyond twice the distance v_max covers between two steps: a jump of the estimate
+ESTIMATE_JUMP_MARGIN_M = 0.05
+
+
+@dataclass
+class PoseEstimate:
+    """The robot's pose estimate as received (/robot/odometry, or the offline feed)."""
+    received: float
+    """Time of receipt [s] (staleness is measured from it)."""
+    state: np.ndarray
+    """(x [m], y [m], theta [rad]) in the map frame."""
+    position_covariance: tuple = (0.0, 0.0, 0.0, 0.0)
+    """(xx, xy, yx, yy) [m^2] of the position."""
+    yaw_std: float = 0.0
+    """Standard deviation of the heading [rad]; inf = unknown."""
+
+
+@dataclass
+class ObstacleReport:
+    """One obstacle list as received (/obstacles, or the offline feed)."""
+    stamp: float
+    """Time the positions refer to [s]."""
+    received: float
+    """Time of receipt [s]."""
+    obstacles: List[ObstacleState] = field(default_factory=list)
+    """Every known obstacle; radius = the tracker's effective radius."""
+
+
+@dataclass
+class NavigationCommand:
+    """The outcome of one ``Navigator.step``: what to command and everything to report."""
+    twist: np.ndarray
+    """(v_long [m/s], v_lat [m/s], omega [rad/s]) to command now."""
+    mode: Mode
+    reason: Reason
+    text: str
+    """The reason with its details ('' while tracking)."""
+    level: Level
+    """Diagnostics level of the step: the reason's and the safety mechanism's, the worse."""
+    safety: str = 'none'
+    result: object = None
+    """The controller's StepResult (None when the controller did not run)."""
+    x_ref: Optional[np.ndarray] = None
+    state: Optional[np.ndarray] = None
+    obstacles: List[ObstacleState] = field(default_factory=list)
+    """Every known obstacle at this step (what the planner and the goal checks see)."""
+    controller_obstacles: List[ObstacleState] = field(default_factory=list)
+    """The ones the controller constrained (result.h columns, in order)."""
+    distance_to_goal: float = math.nan
+    replanned: Optional[tuple] = None
+    """(reference, t_from [s]) when a new reference path was planned this step."""
+
+    @property
+    def controller_ran(self):
+        return self.result is not None
+
+
+class ProgressWatch:
+    """No progress toward a goal: the remaining distance must fall by ``progress_min_m`` within
+    ``timeout_s`` [s], else ``stalled`` (cleared again by progress)."""
+
+    def __init__(self, progress_min_m, timeout_s):
+        self.progress_min_m, self.timeout_s = float(progress_min_m), float(timeout_s)
+        self.reset(0.0)
+
+    def reset(self, now):
+        self.best = math.inf
+        self.since = float(now)
+
+    def update(self, now, remaining_m):
+        if remaining_m < self.best - self.progress_min_m:
+            self.best, self.since = remaining_m, float(now)
+        return now - self.since >= self.timeout_s
+
+    def waited(self, now):
+        return now - self.since
+
+
+class Navigator:
+    """The supervisor (module docstring). ``controller``: an ``MpcController`` built once;
+    ``settings``: ``node_settings.MpcDcbfSettings`` (the node's parameters; offline from the same
+    config/mpc_dcbf.yaml); ``goal_tolerance_m`` [m], ``goal_tolerance_rad`` [rad]: override
+    settings.goal_tolerance_m / goal_tolerance_rad (a scenario's own)."""
+
+    def __init__(self, controller, settings, goal_tolerance_m=None, goal_tolerance_rad=None):
+        self.controller = controller
+        self.options = settings
+        self.frame_id = settings.frame_id
+        self.goal_tolerance_m = goal_tolerance_m or settings.goal_tolerance_m
+        self.goal_tolerance_rad = goal_tolerance_rad or settings.goal_tolerance_rad
+        self.acquisition = HeadingAcquisition(AcquisitionSettings(
+            speed_m_s=settings.heading_acquisition_speed_m_s,
+            distance_m=settings.heading_acquisition_distance_m,
+            attempts=settings.heading_acquisition_attempts))
+        self.progress = ProgressWatch(settings.progress_min_m, settings.stall_timeout_s)
+        self.counts = dict(steps=0, holds=0, fallbacks=0, failures=0, stale_stops=0,
+                           rejected_goals=0, errors=0, acquisition_steps=0, replans=0,
+                           pushed_off=0)
+        self.goal_path_layer = None     # the path layer of clicked goals (None: bare goals)
+        if settings.path_layer_settings.enabled:
+            self.goal_path_layer = PathLayer.for_controller(settings.path_layer_settings,
+                                                            controller.settings)
+        self.path_layer = self.goal_path_layer
+        self.path_goal = None           # goal pose the path layer plans to (None: no path layer)
+        self.reference = None
+        self.reference_label = ''
+        self.mode = Mode.IDLE
+        self.rejection = ''             # why the last goal was refused (mode STOPPED, holding)
+        self.operator_stopped = False
+        self.mission_start = None       # time the reference's t = 0 refers to
+        self.waits_for_start = False
+        self.hold_pose = None           # set-point while holding (None while tracking)
+        self.stop_reason = None         # Reason of the current stop (None while the controller runs)
+        self.paused_since = None        # time a trajectory stopped being tracked
+        self.goal_reported = False
+        self.covered_since = None       # time the goal's been inside an obstacle's safety circle
+        self.pose = None                # the last PoseEstimate
+        self.report = None              # the last ObstacleReport
+        self._new_reference = None      # (reference, t_from) to report with the next command
+        self._throttle = {}
+        self._last_now = 0.0
+        self._last_state = None         # (time, state) of the last step's pose
+
+    @property
+    def settings(self):
+        """The controller's settings (Ts, N, limits, robot radius, d_safe)."""
+        return self.controller.settings
+
+    # -- intake ---------------------------------------------------------------------------------
+
+    def load_scenario(self, scenario, wait_for_start=False):
+        """Track a scenario's reference (its goal through its path layer when it has one); with
+        ``wait_for_start`` the reference starts at ``start_mission``."""
+        self.waits_for_start = bool(wait_for_start)
+        self._set_reference(scenario.reference(), 'scenario %s' % scenario.name, None)
+        if scenario.uses_planner:
+            self.path_layer = PathLayer.for_controller(scenario.planner, self.settings)
+            self.path_goal = np.asarray(scenario.reference().final_pose(), dtype=float)
+        elif scenario.is_setpoint:
+            self.path_layer, self.path_goal = None, None   # the scenario's bare goal
+
+    def start_mission(self, now):
+        if self.mission_start is None:
+            self.mission_start = float(now)
+            LOG.info('navigator: mission starts at t = %.2f s', now)
+
+    def set_operator_stop(self, stopped):
+        if bool(stopped) != self.operator_stopped:
+            self.operator_stopped = bool(stopped)
+            if stopped:
+                LOG.warning('navigator: operator stop: zero command until it is released')
+            else:
+                LOG.info('navigator: operator stop released, resuming')
+
+    def submit_goal(self, now, goal, frame_id=''):
+        """A goal pose (x, y, theta). Returns '' when accepted, else why it was refused (the robot
+        then holds its position)."""
+        goal = np.asarray(goal, dtype=float).reshape(3)
+        reason = self.goal_problem(now, frame_id, goal)
+        if reason:
+            self._refuse_goal(reason, goal)
+            return reason
+        LOG.info('navigator: new goal (%.2f, %.2f, %.2f rad)', *goal)
+        self.acquisition.reset()   # a new goal gets new heading-acquisition attempts
+        if self.settings.homotopy_candidates != self.options.goal_homotopy_candidates:
+            # a clicked goal gets the candidates (no rebuild: not a structural setting)
+            self.controller.update_settings(
+                homotopy_candidates=self.options.goal_homotopy_candidates)
+        if self.path_layer is None:
+            self.path_layer = self.goal_path_layer
+        if self.path_layer is not None:
+            self.path_layer.reset()
+            self.path_goal = goal  # planned on the next control step, from the pose then
+        self._set_reference(SetpointReference(goal), 'goal', now)
+        return ''
+
+    def submit_path(self, now, points, frame_id=''):
+        """A path of (x, y) points followed at path_speed_m_s. Returns '' or why it was refused
+        (then nothing changes)."""
+        points = np.asarray(points, dtype=float)
+        if points.ndim != 2 or points.shape[0] < 2 or points.shape[1] != 2 or \
+                not np.all(np.isfinite(points)):
+            reason = 'needs >= 2 finite (x, y) points'
+            LOG.error('navigator: rejected path: %s', reason)
+            return reason
+        for x, y in points:
+            reason = self.goal_problem(now, frame_id, np.array([x, y, 0.0]),
+                                       check_obstacles=False)
+            if reason:
+                LOG.error('navigator: rejected path: point (%.2f, %.2f): %s', x, y, reason)
+                return 'point (%.2f, %.2f): %s' % (x, y, reason)
+        heading = float(self.pose.state[2]) if self.pose is not None else 0.0
+        reference = PathReference.waypoints(points, self.options.path_speed_m_s, heading=heading)
+        self.path_goal = None
+        self._set_reference(reference, 'path of %d points' % len(points), now)
+        return ''
+
+    def goal_problem(self, now, frame_id, goal, check_obstacles=True):
+        """Why a goal cannot be accepted ('' when it can)."""
+        if frame_id and frame_id.lstrip('/') != self.frame_id:
+            return 'frame %r is not %r' % (frame_id, self.frame_id)
+        if not np.all(np.isfinite(goal)):
+            return 'not finite'
+        x_min, x_max, y_min, y_max = self.settings.arena
+        if not (x_min <= goal[0] <= x_max and y_min <= goal[1] <= y_max):
+            return 'outside the arena x in [%.2f, %.2f], y in [%.2f, %.2f] m' % (
+                x_min, x_max, y_min, y_max)
+        if check_obstacles:
+            hit = policy.covering(goal, self.known_obstacles(now, grown=False),
+                                  self.settings.robot_radius,
+                                  self.settings.d_safe)
+            if hit is not None:
+                obstacle, distance, needed = hit
+                return 'inside the safety circle of obstacle %d (%.2f m from its centre, ' \
+                       'needs %.2f m)' % (obstacle.id, distance, needed)
+        return ''
+
+    def apply_tuning(self, changes):
+        """Apply validated controller setting changes; returns '' or the error (then nothing
+        changes)."""
+        try:
+            self.controller.update_settings(**changes)
+        except (TypeError, ValueError) as error:
+            LOG.error('navigator: rejected tuning %s: %s', changes, error)
+            return str(error)
+        LOG.info('navigator: tuning applied: %s', changes)
+        return ''
+
+    def _refuse_goal(self, reason, goal):
+        self.counts['rejected_goals'] += 1
+        self.reference = None
+        self.path_goal = None
+        self.mode = Mode.STOPPED
+        self.rejection = 'goal rejected: %s' % reason
+        LOG.error('navigator: rejected goal (%.2f, %.2f, %.2f rad): %s. Holding position.',
+                  goal[0], goal[1], goal[2], reason)
+
+    def _set_reference(self, reference, label, now):
+        """``now`` None: the reference starts at the mission start (or the first step)."""
+        self.reference = reference
+        self.reference_label = label
+        self.goal_reported = False
+        self.rejection = ''
+        self.hold_pose = None
+        self.paused_since = None
+        self.covered_since = None
+        self.controller.reset()
+        if now is not None or not self.waits_for_start:
+            self.mission_start = None if now is None else float(now)
+        self.progress.reset(0.0 if now is None else now)
+        self.mode = Mode.SETPOINT if math.isinf(reference.duration()) else Mode.TRAJECTORY
+        self._new_reference = (reference, 0.0)
+
+    # -- what is known --------------------------------------------------------------------------
+
+    def known_obstacles(self, now, grown=True):
+        """Every obstacle of the last report extrapolated to ``now`` at constant velocity (at most
+        over the timeout and the grace); with ``grown`` (what the controller constrains) its
+        radius grown by the robot's own position uncertainty. The planner and the goal checks
+        use the reported radii (the planner keeps its own clearance margin): a start-up pose
+        covariance must not close a passage or refuse a goal."""
+        report = self.report
+        if report is None:
+            return []
+        o = self.options
+        dt = min(max(now - report.stamp, 0.0), o.obstacles_timeout_s + o.obstacles_grace_s)
+        grow = 0.0
+        if self.pose is not None and grown:
+            grow = inflation(self.pose.position_covariance, o.robot_uncertainty_sigmas,
+                             o.max_robot_inflation_m)
+        return [ObstacleState(x=b.x + b.vx * dt, y=b.y + b.vy * dt, vx=b.vx, vy=b.vy,
+                              radius=b.radius + grow, id=b.id, is_static=b.is_static,
+                              velocity_std=b.velocity_std) for b in report.obstacles]
+
+    def controller_obstacles(self, state, obstacles):
+        s = self.settings
+        return policy.controller_set(state[:2], obstacles, s.max_obstacles, s.robot_radius,
+                                     s.d_safe, s.v_max, s.N * s.Ts)
+
+    # -- the step -------------------------------------------------------------------------------
+
+    def step(self, now, pose: Optional[PoseEstimate], report: Optional[ObstacleReport]):
+        """One control period at time ``now`` [s] with the newest pose estimate and obstacle
+        report received (None: none yet). Never raises: a failure becomes a stop with
+        ``Reason.STEP_FAILED``."""
+        now = float(now)
+        if pose is not None:
+            self.pose = pose
+        if report is not None:
+            self.report = report
+        self._last_now = now
+        try:
+            command = self._step(now)
+        except Exception as error:   # never die with the wheels turning: stop and report
+            self.counts['errors'] += 1
+            self._log(logging.ERROR, 'step failed', now, 2.0,
+                      'navigator: control step failed: %r; commanding zero' % (error,))
+            command = self._stop(now, Reason.STEP_FAILED, '%s: %r' % (Reason.STEP_FAILED.text,
+                                                                      error))
+        if self._new_reference is not None:
+            command.replanned, self._new_reference = self._new_reference, None
+        return command
+
+    def _stop_needed(self, now):
+        """(Reason, text) why the controller cannot run at all, or None."""
+        o = self.options
+        if self.pose is None:
+            return Reason.NO_POSE, Reason.NO_POSE.text
+        age = now - self.pose.received
+        if age > o.odometry_timeout_s:
+            return Reason.POSE_STALE, '%s for %.1f s' % (Reason.POSE_STALE.text, age)
+        if self.operator_stopped:
+            return Reason.OPERATOR_STOP, Reason.OPERATOR_STOP.text
+        if o.require_obstacles:
+            if self.report is None:
+                return Reason.NO_OBSTACLES, Reason.NO_OBSTACLES.text
+            age = now - self.report.received
+            if age > o.obstacles_timeout_s + o.obstacles_grace_s:
+                return Reason.OBSTACLES_LOST, '%s for %.1f s' % (Reason.OBSTACLES_LOST.text, age)
+        return None
+
+    def _hold_needed(self, now):
+        """(Reason, text) why the robot holds a set-point instead of tracking, or None."""
+        o = self.options
+        if o.require_obstacles and self.report is not None:
+            age = now - self.report.received
+            if age > o.obstacles_timeout_s:
+                return Reason.OBSTACLES_STALE, '%s for %.1f s: holding with the last ' \
+                    'obstacles' % (Reason.OBSTACLES_STALE.text, age)
+        if self.mode == Mode.STOPPED and self.rejection:
+            return Reason.GOAL_REFUSED, self.rejection
+        if self.reference is None:
+            return Reason.NO_GOAL, Reason.NO_GOAL.text
+        if self.mode == Mode.GOAL_REACHED:
+            return Reason.GOAL_REACHED, Reason.GOAL_REACHED.text
+        if self.pose.yaw_std > o.max_yaw_std_rad:
+            return Reason.HEADING_UNCERTAIN, '%s (yaw std %.2f rad > %.2f rad)' % (
+                Reason.HEADING_UNCERTAIN.text, self.pose.yaw_std, o.max_yaw_std_rad)
+        if self.waits_for_start and self.mission_start is None:
+            return Reason.WAITING_FOR_START, Reason.WAITING_FOR_START.text
+        return None
+
+    def _step(self, now):
+        stop = self._stop_needed(now)
+        if stop is not None:
+            return self._stop(now, *stop)
+        if self.stop_reason is not None:
+            LOG.info('navigator: %s is over, resuming', self.stop_reason.text)
+            self.stop_reason = None
+            self.controller.reset()
+        state = np.array(self.pose.state, dtype=float)
+        self._watch_estimate(now, state)
+        obstacles = self.known_obstacles(now)
+        if self.mode == Mode.GOAL_REACHED:
+            self._watch_arrival(now, state)
+        hold = self._hold_needed(now)
+        if hold is None or hold[0] != Reason.HEADING_UNCERTAIN:
+            self.acquisition.reset()
+        elif self.options.heading_acquisition and self.mode in (
+                Mode.SETPOINT, Mode.TRAJECTORY, Mode.STALLED):
+            s = self.settings
+            u = self.acquisition.command(now, state, obstacles, s.robot_radius, s.d_safe,
+                                         s.arena)
+            if u is not None:
+                return self._acquire(now, state, obstacles, u, hold[1])
+            hold = (hold[0], '%s; %s' % (hold[1], self.acquisition.reason))
+        if hold is not None:
+            return self._hold(now, state, obstacles, *hold)
+        return self._track(now, state, obstacles)
+
+    def _watch_estimate(self, now, state):
+        """A pose estimate that jumps farther than the robot can drive (the estimator
+        re-initialised or relocated) re-anchors a hold: the robot holds where it is, not where a
+        wrong estimate put it when the hold began."""
+        last = self._last_state
+        self._last_state = (now, state)
+        if last is None or self.hold_pose is None:
+            return
+        reach = self.settings.v_max * 2.0 * max(now - last[0], self.settings.Ts) + \
+            ESTIMATE_JUMP_MARGIN_M
+        jump = math.hypot(state[0] - last[1][0], state[1] - last[1][1])
+        if jump > reach:
+            LOG.warning('navigator: the pose estimate jumped %.2f m; holding where the robot is',
+                        jump)
+            self.hold_pose = None
+
+    def _watch_arrival(self, now, state):
+        """After arrival: pushed farther than goal_leave_distance_m off the goal, drive back."""
+        goal = self.reference.final_pose()
+        distance = math.hypot(state[0] - goal[0], state[1] - goal[1])
+        if distance > self.options.goal_leave_distance_m:
+            self.counts['pushed_off'] += 1
+            LOG.warning('navigator: pushed %.2f m off the goal (%s): driving back', distance,
+                        self.reference_label)
+            self.mode = Mode.SETPOINT if math.isinf(self.reference.duration()) \
+                else Mode.TRAJECTORY
+            self.goal_reported = False
+            self.progress.reset(now)
+            if self.path_layer is not None and self.path_goal is not None:
+                self.path_layer.reset()   # plan again from where the robot was pushed to
+
+    def _acquire(self, now, state, obstacles, u, text):
+        """A heading-acquisition move: straight ahead in the body frame, without the controller
+        (whose barrier would use the unknown heading); heading_acquisition.disc_is_clear checked
+        that every pose the move can reach is outside every safety circle."""
+        self._pause(now)
+        self.hold_pose = None   # a hold after the move holds where the move ended
+        self.counts['acquisition_steps'] += 1
+        return NavigationCommand(
+            twist=np.asarray(u, dtype=float), mode=self.mode, reason=Reason.HEADING_ACQUISITION,
+            text='%s: %s' % (text, self.acquisition.reason), level=Level.WARN, state=state,
+            obstacles=obstacles, distance_to_goal=self._distance_to_goal(state, None))
+
+    def _stop(self, now, reason, text):
+        """Zero command without the controller."""
+        if reason != self.stop_reason:
+            if reason.stale_input:
+                self.counts['stale_stops'] += 1
+            self.stop_reason = reason
+        if reason.stale_input:
+            self._log(logging.ERROR, reason, now, 2.0,
+                      'navigator: %s. Stopping robot until it continues.' % text)
+        elif reason in (Reason.NO_POSE, Reason.NO_OBSTACLES):   # start-up: not an error yet
+            self._log(logging.WARNING, reason, now, 10.0,
+                      'navigator: waiting for inputs (%s); commanding zero' % text)
+        self._pause(now)
+        self.hold_pose = None
+        state = None if self.pose is None else np.array(self.pose.state, dtype=float)
+        return NavigationCommand(twist=np.zeros(3), mode=Mode.STOPPED, reason=reason, text=text,
+                                 level=reason.level, state=state,
+                                 distance_to_goal=self._distance_to_goal(state, None))
+
+    def _hold_setpoint(self, state):
+        """The pose held: the goal once reached, else the pose where the hold began. Within the
+        goal tolerance of it the set-point is the current pose, so the robot does not chase
+        localisation noise and only the barrier moves it."""
+        if self.mode == Mode.GOAL_REACHED and self.reference is not None:
+            target = np.asarray(self.reference.final_pose(), dtype=float)
+        else:
+            if self.hold_pose is None:
+                self.hold_pose = np.array(state, dtype=float)
+            target = self.hold_pose
+        if self._within_tolerance(state, target):
+            return np.array(state, dtype=float)
+        return target
+
+    def _within_tolerance(self, state, target):
+        return math.hypot(state[0] - target[0], state[1] - target[1]) <= \
+            self.goal_tolerance_m and \
+            abs(angle_difference(state[2], target[2])) <= self.goal_tolerance_rad
+
+    def _hold(self, now, state, obstacles, reason, text):
+        """Hold a set-point with the D-CBF constraints active (see _hold_setpoint)."""
+        self._pause(now)
+        # With an uncertain heading the robot never drives back to an earlier pose: every body
+        # command would go in an unknown direction; it holds where it is, barrier active.
+        setpoint = state.copy() if reason == Reason.HEADING_UNCERTAIN \
+            else self._hold_setpoint(state)
+        x_ref = np.tile(setpoint, (self.settings.N + 1, 1))
+        slots = self.controller_obstacles(state, obstacles)
+        result = self.controller.step(state, x_ref, slots)
+        self.counts['holds'] += 1
+        mode = self.mode if self.reference is not None or self.rejection else Mode.IDLE
+        return self._command(state, obstacles, slots, result, x_ref, mode, reason, text)
+
+    def _track(self, now, state, obstacles):
+        self.hold_pose = None
+        if self.mission_start is None:
+            self.mission_start = now
+        self._resume(now)
+        t = max(now - self.mission_start, 0.0)
+        s = self.settings
+        if self.path_goal is not None and self.path_layer is not None and \
+                not self._follow_path_layer(t, state, obstacles):
+            return self._hold(now, state, obstacles, Reason.GOAL_REFUSED, self.rejection)
+        x_ref = self.reference.sample(t, s.Ts, s.N + 1)
+        slots = self.controller_obstacles(state, obstacles)
+        result = self.controller.step(state, x_ref, slots)
+        self.counts['steps'] += 1
+        final = self.reference.final_pose()
+        finished = math.isinf(self.reference.duration()) or self.reference.is_finished(t)
+        if finished and self._within_tolerance(state, final):
+            self.mode = Mode.GOAL_REACHED
+            self.covered_since = None
+            if not self.goal_reported:
+                self.goal_reported = True
+                LOG.info('navigator: goal reached (%s) at (%.3f, %.3f, %.3f rad) after %.1f s; '
+                         'holding it with the barrier active', self.reference_label, state[0],
+                         state[1], state[2], t)
+        reason, text = Reason.NONE, ''
+        if self.mode != Mode.GOAL_REACHED and math.isinf(self.reference.duration()):
+            reason, text = self._goal_watch(now, state, obstacles, final)
+            if reason != Reason.NONE:
+                self.mode = Mode.STALLED
+            elif self.mode == Mode.STALLED:
+                self.mode = Mode.SETPOINT   # progress again
+        return self._command(state, obstacles, slots, result, x_ref, self.mode, reason, text)
+
+    def _goal_watch(self, now, state, obstacles, goal):
+        """(Reason, text) of a goal that makes no progress: taken by an obstacle for
+        goal_taken_s, or stalled (the path layer's watch, else the progress watch)."""
+        hit = policy.covering(goal, obstacles, self.settings.robot_radius, self.settings.d_safe)
+        if hit is None:
+            self.covered_since = None
+        else:
+            if self.covered_since is None:
+                self.covered_since = now
+            if now - self.covered_since >= self.options.goal_taken_s:
+                obstacle, distance, needed = hit
+                return Reason.GOAL_TAKEN, '%s: obstacle %d is %.2f m from the goal (its safety ' \
+                    'circle needs %.2f m); waiting, barrier active' % (
+                        Reason.GOAL_TAKEN.text, obstacle.id, distance, needed)
+        if self.path_goal is not None and self.path_layer is not None:
+            if self.path_layer.status.state == STATE_STALLED:
+                return Reason.STALLED, '%s: %s' % (Reason.STALLED.text,
+                                                   self.path_layer.status.reason)
+            return Reason.NONE, ''
+        remaining = math.hypot(state[0] - goal[0], state[1] - goal[1])
+        if self.progress.update(now, remaining):
+            return Reason.STALLED, '%s: no progress toward the goal for %.1f s (%.2f m left)' % (
+                Reason.STALLED.text, self.progress.waited(now), remaining)
+        return Reason.NONE, ''
+
+    def _follow_path_layer(self, t, state, obstacles):
+        """Update the path layer for this step; the reference becomes its path. False (and the
+        goal refused) when it finds no collision-free path."""
+        layer = self.path_layer
+        replans = layer.status.replans
+        nominal = self.known_obstacles(self._last_now, grown=False)
+        reference = layer.update(t, state, policy.statics(nominal), self.path_goal,
+                                 policy.movers(nominal))
+        if reference is None:
+            self._refuse_goal(layer.status.reason or 'no collision-free path', self.path_goal)
+            return False
+        if layer.status.replans != replans:
+            self.counts['replans'] += 1
+            LOG.info('navigator: path layer planned (%s): %.2f m to the goal',
+                     layer.status.last_replan_reason, layer.status.remaining_m)
+            self._new_reference = (reference, t)
+        # The mode stays SETPOINT: the robot drives to a goal pose, along a planned path.
+        self.reference = reference
+        return True
+
+    def _command(self, state, obstacles, slots, result, x_ref, mode, reason, text):
+        if not result.success:
+            self.counts['fallbacks'] += 1
+            self._log(logging.WARNING, 'fallback', None, 2.0,
+                      'navigator: solver failed (%s), fallback %s; %d fallbacks so far'
+                      % (result.status, result.fallback, self.counts['fallbacks']))
+        u = np.asarray(result.u, dtype=float)
+        if u.shape != (3,) or not np.all(np.isfinite(u)):
+            self.counts['failures'] += 1
+            u = np.zeros(3)
+        safety = str(result.safety)
+        level = max(reason.level, SAFETY_LEVELS.get(safety, Level.WARN))
+        return NavigationCommand(twist=u, mode=mode, reason=reason, text=text, level=level,
+                                 safety=safety, result=result, x_ref=x_ref, state=state,
+                                 obstacles=obstacles, controller_obstacles=slots,
+                                 distance_to_goal=self._distance_to_goal(state, x_ref, mode))
+
+    def _distance_to_goal(self, state, x_ref, mode=None):
+        if state is None or self.reference is None:
+            return math.nan
+        target = x_ref[0] if x_ref is not None and mode == Mode.TRAJECTORY \
+            else self.reference.final_pose()
+        return math.hypot(state[0] - target[0], state[1] - target[1])
+
+    # -- trajectory clock -----------------------------------------------------------------------
+
+    def _pause(self, now):
+        if self.paused_since is None and self.mission_start is not None and \
+                self.mode == Mode.TRAJECTORY:
+            self.paused_since = now
+
+    def _resume(self, now):
+        # A trajectory's clock pauses while the robot is not tracking it: it resumes where it
+        # stopped instead of chasing a reference that ran on (and cutting corners to catch up).
+        if self.paused_since is not None and self.mission_start is not None:
+            self.mission_start += now - self.paused_since
+        self.paused_since = None
+
+    def _log(self, level, key, now, period, message):
+        """Log at most once per ``period`` [s] of the navigator's clock per key."""
+        now = self._last_now if now is None else now
+        last = self._throttle.get(key)
+        if last is None or now - last >= period or now < last:
+            self._throttle[key] = now
+            LOG.log(level, message)
+
+
+__all__ = ['NavigationCommand', 'Navigator', 'ObstacleReport', 'PoseEstimate', 'ProgressWatch']

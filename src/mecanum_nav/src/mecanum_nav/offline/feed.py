@@ -1,0 +1,139 @@
+"""What the navigator sees offline: the two ways the offline loop feeds ``Navigator.step``.
+
+* ``IdealFeed`` (the paper's "Python simulation", its figures and tables): the true robot pose
+  plus the plant's optional Gaussian noise, exact and certain; ground-truth obstacles with their
+  exact velocities (plus the plant's optional obstacle noise).
+* ``MarvelmindFeed`` (what the robot runs): the simulated Marvelmind system of sim_hedgehogs
+  (``marvelmind_bridge.sim.hedge_sim``: one TDMA cycle at 16 Hz shared by the robot's and every
+  moving obstacle's hedgehog, noise, dropouts, outliers, latency), through hedge_bridge's
+  estimation core (``HedgeIngest``: validation, the robot EKF with latency replay fed the wheel
+  odometry's twist, constant-velocity tracks of the other hedgehogs) and the obstacle tracker's
+  core (static obstacles, radii by address, uncertainty inflation, staleness). Every setting comes
+  from the same YAML files the nodes read (sim_hedgehogs.yaml, bridge.yaml, obstacle_tracker.yaml)
+  with the overrides sim.launch applies (start heading and its std, the stale timeout from the
+  hedgehog count).
+
+Both expose ``advance(t, pose, twist, scenario)`` once per plant sub-step (true pose, applied
+body twist) and ``observe(t, plant, scenario)`` once per control period, which returns the
+(``PoseEstimate`` or None, ``ObstacleReport``, measured pose for the log).
+"""
+import dataclasses
+import math
+
+import numpy as np
+
+from marvelmind_bridge.estimation.ekf import ITH, IX, IY
+from marvelmind_bridge.estimation.validation import HedgeSample
+from marvelmind_bridge.estimation.ingest import HedgeIngest
+from marvelmind_bridge.settings import HedgeBridgeSettings, SimHedgehogsSettings
+from marvelmind_bridge.sim.hedge_sim import HedgehogSimulator
+from mecanum_nav.navigation.navigator import ObstacleReport, PoseEstimate
+from mecanum_nav.obstacle_tracker import ObstacleTracker, ObstacleTrackerSettings, \
+    scenario_obstacles
+from mecanum_nav.obstacles import ObstacleState, worst_axis_std
+from mecanum_nav.offline.launch_helpers import ROBOT_HEDGEHOGS, localisation_timeout_s
+
+FEEDS = ('ideal', 'marvelmind')
+SIM_INITIAL_YAW_STD_RAD = 0.05   # sim.launch's initial_yaw_std: the start heading is exact
+
+
+class IdealFeed:
+    """Ground truth (module docstring)."""
+
+    def __init__(self, plant_settings):
+        self.rng = np.random.default_rng(plant_settings.seed + 1)
+        self.noise = plant_settings.obstacle_position_noise_std_m
+
+    def advance(self, t, pose, twist, scenario):
+        pass
+
+    def observe(self, t, plant, scenario):
+        seen = scenario.obstacles_at(t)
+        if self.noise > 0.0:
+            seen = [o if o.is_static else dataclasses.replace(
+                o, x=o.x + float(dx), y=o.y + float(dy))
+                for o, (dx, dy) in zip(seen, self.rng.normal(0.0, self.noise, (len(seen), 2)))]
+        measured = plant.measure()
+        return PoseEstimate(t, measured), ObstacleReport(t, t, seen), measured
+
+
+class MarvelmindFeed:
+    """Simulated Marvelmind -> bridge core -> tracker core (module docstring). ``noise`` False
+    switches noise, dropouts and outliers off (sim.launch noise:=false); ``seed`` seeds them."""
+
+    def __init__(self, scenario, seed=0, noise=True):
+        sim = SimHedgehogsSettings.from_dict({'seed': int(seed), 'noise_enabled': bool(noise),
+                                              'dropouts_enabled': bool(noise),
+                                              'outliers_enabled': bool(noise)})
+        self.hedgehogs = HedgehogSimulator(sim.sim_config())
+        bridge = HedgeBridgeSettings.from_dict({
+            'initial_yaw': float(scenario.start[2]),
+            'initial_yaw_std_rad': SIM_INITIAL_YAW_STD_RAD,
+            'stale_timeout_s': localisation_timeout_s(
+                ROBOT_HEDGEHOGS + len(scenario.moving_obstacles), sim.total_rate_hz),
+            'latency_s': sim.latency_s})
+        self.ingest = HedgeIngest(bridge.ingest_settings(), bridge.validator(),
+                                  bridge.ekf_settings(), bridge.track_settings(),
+                                  bridge.motion_settings(), bridge.clock_settings())
+        self.odom_velocity_std = bridge.odom_velocity_std
+        tracker = ObstacleTrackerSettings.from_dict({})
+        static, radii = scenario_obstacles(scenario)
+        self.tracker = ObstacleTracker(tracker.tracker_config(static, radii))
+        self.estimate = None
+
+    def advance(self, t, pose, twist, scenario):
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        self.hedgehogs.update_robot(t, pose[0], pose[1], pose[2], c * twist[0] - s * twist[1],
+                                    s * twist[0] + c * twist[1], twist[2])
+        for obstacle in scenario.obstacles_at(t):
+            if not obstacle.is_static:
+                self.hedgehogs.update_obstacle(obstacle.id, t, obstacle.x, obstacle.y,
+                                               obstacle.vx, obstacle.vy)
+        # the wheel odometry's twist, as base_node publishes it on /odom
+        self.ingest.add_twist(t, float(twist[0]), float(twist[1]), float(twist[2]),
+                              self.odom_velocity_std)
+        for sample in self.hedgehogs.step(t):
+            self.ingest.add_sample(HedgeSample(
+                int(sample.address), int(sample.timestamp_ms), float(sample.x_m),
+                float(sample.y_m), float(sample.z_m), int(sample.flags), t,
+                float(sample.angle_deg), 0.001))
+
+    def observe(self, t, plant, scenario):
+        pose = None
+        if not self.ingest.is_stale(t):
+            estimate = self.ingest.robot_estimate(t)
+            if estimate is not None:
+                x, P = estimate
+                state = np.array([x[IX], x[IY], x[ITH]], dtype=float)
+                pose = PoseEstimate(t, state, (P[IX, IX], P[IX, IY], P[IY, IX], P[IY, IY]),
+                                    math.sqrt(max(P[ITH, ITH], 0.0)))
+                self.estimate = state
+        tracks = self.ingest.tracks
+        for address in tracks.drop_silent(t):
+            self.ingest.validator.forget(address)
+            self.ingest.clock.forget(address)
+        for address, track in tracks.tracks.items():
+            x, P = track.predict_to(t)
+            if address in self.tracker.config.radius_by_address:
+                self.tracker.update(address, t, x[0], x[1], x[2], x[3],
+                                    (P[0, 0], P[0, 1], P[1, 0], P[1, 1]),
+                                    (P[2, 2], P[2, 3], P[3, 2], P[3, 3]))
+        robot_xy = None if self.estimate is None else self.estimate[:2]
+        obstacles = [ObstacleState(
+            x=o.x, y=o.y, vx=o.vx, vy=o.vy, radius=max(o.effective_radius, o.radius), id=o.id,
+            is_static=o.is_static,
+            velocity_std=0.0 if o.is_static else worst_axis_std(o.velocity_covariance))
+            for o in self.tracker.obstacles(t, robot_xy)]
+        measured = self.estimate if self.estimate is not None else plant.pose
+        return pose, ObstacleReport(t, t, obstacles), measured
+
+
+def make_feed(name, scenario, plant_settings, seed=0, noise=True):
+    if name == 'ideal':
+        return IdealFeed(plant_settings)
+    if name == 'marvelmind':
+        return MarvelmindFeed(scenario, seed, noise)
+    raise ValueError('feed: expected one of %s, got %r' % (', '.join(FEEDS), name))
+
+
+__all__ = ['FEEDS', 'IdealFeed', 'MarvelmindFeed', 'make_feed']

@@ -1,0 +1,219 @@
+"""The navigator through every mode transition, with real CasADi solves (no ROS)."""
+import math
+
+import numpy as np
+import pytest
+
+from mecanum_nav.controller.mpc import MpcController
+from mecanum_nav.controller.settings import ControllerSettings
+from mecanum_nav.model import step_kinematics
+from mecanum_nav.navigation import policy
+from mecanum_nav.navigation.modes import Action, Level, Mode, Reason
+from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
+from mecanum_nav.obstacles import ObstacleState
+from mecanum_nav.offline.simulator import navigator_settings
+
+TS = 0.1
+
+
+@pytest.fixture(scope='module')
+def controller():
+    return MpcController(ControllerSettings(N=10, max_obstacles=3))
+
+
+def make(controller, **options):
+    controller.update_settings(homotopy_candidates=1)
+    controller.reset()
+    defaults = dict(path_layer={'enabled': False})
+    defaults.update(options)
+    return Navigator(controller, navigator_settings(**defaults))
+
+
+def post(x, y, radius=0.1, id=1000, vx=0.0, vy=0.0):
+    return ObstacleState(x=x, y=y, vx=vx, vy=vy, radius=radius, id=id,
+                         is_static=vx == 0.0 and vy == 0.0)
+
+
+def drive(navigator, state, now, steps, obstacles=(), yaw_std=0.0):
+    """Step the navigator on the controller's own (Euler) model; returns the last command,
+    the state and the time."""
+    command = None
+    for _ in range(steps):
+        command = navigator.step(now, PoseEstimate(now, state, (0, 0, 0, 0), yaw_std),
+                                 ObstacleReport(now, now, list(obstacles)))
+        state = step_kinematics(state, command.twist, TS)
+        now += TS
+    return command, state, now
+
+
+def test_reasons_are_distinct_and_typed():
+    assert len(Reason.__members__) == len(list(Reason))
+    assert all(isinstance(r.action, Action) and isinstance(r.level, Level) for r in Reason)
+    assert [int(m) for m in Mode] == [0, 1, 2, 3, 4, 5]   # ControllerStatus.MODE_*
+
+
+def test_start_up_stops_until_pose_and_obstacles(controller):
+    nav = make(controller)
+    command = nav.step(0.0, None, None)
+    assert (command.mode, command.reason) == (Mode.STOPPED, Reason.NO_POSE)
+    assert not command.controller_ran and np.all(command.twist == 0.0)
+    command = nav.step(0.1, PoseEstimate(0.1, np.zeros(3)), None)
+    assert command.reason == Reason.NO_OBSTACLES and command.mode == Mode.STOPPED
+    command = nav.step(0.2, None, ObstacleReport(0.2, 0.2, []))
+    assert (command.mode, command.reason) == (Mode.IDLE, Reason.NO_GOAL)
+    assert command.controller_ran   # the hold runs the controller, barrier active
+
+
+def test_goal_refusals_name_the_problem(controller):
+    nav = make(controller)
+    drive(nav, np.zeros(3), 0.0, 1, [post(1.0, 0.0)])
+    assert 'outside the arena' in nav.submit_goal(0.1, (9.0, 0.0, 0.0))
+    command, _, _ = drive(nav, np.zeros(3), 0.1, 1, [post(1.0, 0.0)])
+    assert (command.mode, command.reason) == (Mode.STOPPED, Reason.GOAL_REFUSED)
+    assert 'outside the arena' in command.text and command.level == Level.WARN
+    assert 'safety circle of obstacle 1000' in nav.submit_goal(0.2, (1.1, 0.0, 0.0))
+    assert "frame 'odom'" in nav.submit_goal(0.3, (1.0, 1.0, 0.0), 'odom')
+    assert nav.submit_goal(0.4, (float('nan'), 0.0, 0.0)) == 'not finite'
+    assert nav.counts['rejected_goals'] == 4
+
+
+def test_goal_reached_pushed_off_and_back(controller):
+    nav = make(controller)
+    state = np.zeros(3)
+    drive(nav, state, 0.0, 1)
+    assert nav.submit_goal(0.1, (0.6, 0.0, 0.0)) == ''
+    command, state, now = drive(nav, state, 0.1, 1)
+    assert (command.mode, command.reason) == (Mode.SETPOINT, Reason.NONE)
+    command, state, now = drive(nav, state, now, 60)
+    assert command.mode == Mode.GOAL_REACHED and command.reason == Reason.GOAL_REACHED
+    assert math.hypot(state[0] - 0.6, state[1]) <= nav.goal_tolerance_m
+    # pushed 0.3 m off: the navigator drives back and arrives again
+    command, state, now = drive(nav, state + np.array([0.0, 0.3, 0.0]), now, 1)
+    assert command.mode == Mode.SETPOINT and nav.counts['pushed_off'] == 1
+    command, state, now = drive(nav, state, now, 60)
+    assert command.mode == Mode.GOAL_REACHED
+
+
+def test_goal_taken_is_stalled_then_clears(controller):
+    nav = make(controller, goal_taken_s=0.5)
+    state = np.zeros(3)
+    drive(nav, state, 0.0, 1)
+    nav.submit_goal(0.1, (1.5, 0.0, 0.0))
+    taker = post(1.5, 0.05, id=7, vx=1e-3)   # a mover parked on the goal
+    command, state, now = drive(nav, state, 0.1, 4, [taker])
+    assert command.mode == Mode.SETPOINT       # not yet goal_taken_s
+    command, state, now = drive(nav, state, now, 3, [taker])
+    assert (command.mode, command.reason) == (Mode.STALLED, Reason.GOAL_TAKEN)
+    assert 'obstacle 7' in command.text and command.level == Level.WARN
+    command, state, now = drive(nav, state, now, 1, [])
+    assert (command.mode, command.reason) == (Mode.SETPOINT, Reason.NONE)
+
+
+def test_bare_goal_without_progress_stalls(controller):
+    nav = make(controller, stall_timeout_s=2.0)
+    state = np.array([0.0, 0.0, 0.0])
+    drive(nav, state, 0.0, 1)
+    nav.submit_goal(0.1, (1.5, 0.0, 0.0))
+    wall = [post(0.55, y, radius=0.1, id=1000 + i) for i, y in enumerate((-0.2, 0.0, 0.2))]
+    command, state, now = drive(nav, state, 0.1, 40, wall)
+    assert (command.mode, command.reason) == (Mode.STALLED, Reason.STALLED)
+    assert 'no progress toward the goal' in command.text
+
+
+def test_stale_inputs_and_operator_stop(controller):
+    nav = make(controller)
+    pose = PoseEstimate(0.0, np.zeros(3))
+    report = ObstacleReport(0.0, 0.0, [post(1.0, 1.0)])
+    assert nav.step(0.0, pose, report).mode == Mode.IDLE
+    command = nav.step(0.1 + nav.options.odometry_timeout_s, None, None)
+    assert (command.reason, command.level) == (Reason.POSE_STALE, Level.ERROR)
+    assert "Haven't received /robot/odometry" in command.text
+    assert nav.counts['stale_stops'] == 1
+    now = 0.2 + nav.options.obstacles_timeout_s
+    command = nav.step(now, PoseEstimate(now, np.zeros(3)), None)
+    assert (command.reason, command.reason.action) == (Reason.OBSTACLES_STALE, Action.HOLD)
+    assert command.controller_ran and command.obstacles   # held with the last obstacles
+    now += nav.options.obstacles_grace_s
+    command = nav.step(now, PoseEstimate(now, np.zeros(3)), None)
+    assert (command.mode, command.reason) == (Mode.STOPPED, Reason.OBSTACLES_LOST)
+    nav.set_operator_stop(True)
+    command = nav.step(now, PoseEstimate(now, np.zeros(3)), ObstacleReport(now, now, []))
+    assert (command.mode, command.reason) == (Mode.STOPPED, Reason.OPERATOR_STOP)
+    nav.set_operator_stop(False)
+    assert nav.step(now + 0.1, PoseEstimate(now + 0.1, np.zeros(3)),
+                    ObstacleReport(now, now + 0.1, [])).mode == Mode.IDLE
+
+
+def test_heading_uncertain_acquires_where_clear_and_holds_where_not(controller):
+    nav = make(controller)
+    drive(nav, np.array([1.0, 1.0, 0.0]), 0.0, 1)
+    nav.submit_goal(0.1, (2.0, 1.0, 0.0))
+    command, _, _ = drive(nav, np.array([1.0, 1.0, 0.0]), 0.1, 1, yaw_std=1.0)
+    assert command.reason == Reason.HEADING_ACQUISITION and not command.controller_ran
+    assert command.twist[0] > 0.0 and command.twist[1] == 0.0 == command.twist[2]
+    boxed = [post(1.0 + dx, 1.0 + dy, id=1000 + i) for i, (dx, dy) in
+             enumerate(((0.45, 0.0), (-0.45, 0.0), (0.0, 0.45), (0.0, -0.45)))]
+    nav = make(controller)
+    drive(nav, np.array([1.0, 1.0, 0.0]), 0.0, 1, boxed)
+    nav.submit_goal(0.1, (2.0, 2.0, 0.0))
+    command, _, _ = drive(nav, np.array([1.0, 1.0, 0.0]), 0.1, 1, boxed, yaw_std=1.0)
+    assert command.reason == Reason.HEADING_UNCERTAIN and command.controller_ran
+    assert 'no room' in command.text
+
+
+def test_waiting_for_mission_start_and_trajectory(controller):
+    from mecanum_nav.scenario import load_scenario
+    nav = make(controller)
+    nav.load_scenario(load_scenario('square_free'), wait_for_start=True)
+    command, state, now = drive(nav, np.zeros(3), 0.0, 2)
+    assert (command.mode, command.reason) == (Mode.TRAJECTORY, Reason.WAITING_FOR_START)
+    nav.start_mission(now)
+    command, state, now = drive(nav, state, now, 2)
+    assert (command.mode, command.reason) == (Mode.TRAJECTORY, Reason.NONE)
+
+
+def test_failed_step_stops_and_recovers(controller):
+    nav = make(controller)
+    command = nav.step(0.0, PoseEstimate(0.0, np.array([np.nan, 0.0, 0.0])),
+                       ObstacleReport(0.0, 0.0, []))
+    assert (command.mode, command.reason) == (Mode.STOPPED, Reason.STEP_FAILED)
+    assert command.level == Level.ERROR and nav.counts['errors'] == 1
+    command = nav.step(0.1, PoseEstimate(0.1, np.zeros(3)), ObstacleReport(0.1, 0.1, []))
+    assert command.mode == Mode.IDLE
+
+
+def test_path_layer_refuses_a_sealed_goal(controller):
+    nav = make(controller, path_layer={'enabled': True})
+    wall = [post(1.2, -0.5 + 0.3 * i, radius=0.12, id=1000 + i) for i in range(11)]
+    drive(nav, np.array([0.2, 1.0, 0.0]), 0.0, 1, wall)
+    assert nav.submit_goal(0.1, (2.2, 1.0, 0.0)) == ''
+    command, _, _ = drive(nav, np.array([0.2, 1.0, 0.0]), 0.1, 1, wall)
+    assert (command.mode, command.reason) == (Mode.STOPPED, Reason.GOAL_REFUSED)
+    assert 'goal rejected' in command.text
+    # the planner saw all eleven posts; the controller its three slots
+    assert len(command.obstacles) == 11 and len(command.controller_obstacles) == 3
+
+
+def test_controller_slots_go_to_the_most_threatening(controller):
+    nav = make(controller)
+    far_fast = post(2.4, 0.0, id=9, vx=-1.0)         # 2.4 m away, closing at 1 m/s
+    near_posts = [post(0.0, y, id=1000 + i) for i, y in enumerate((1.2, -1.2, 1.5, -1.5))]
+    command, _, _ = drive(nav, np.zeros(3), 0.0, 1, near_posts + [far_fast])
+    ids = [o.id for o in command.controller_obstacles]
+    assert 9 in ids and len(ids) == 3 and len(command.obstacles) == 5
+
+
+def test_reachable_clearance_by_hand():
+    robot = (0.0, 0.0)
+    # static at 2 m: 2 - (0.235 + 0.1 + 0.03) - 0.26 * 2 = 1.115
+    assert policy.reachable_clearance(robot, post(2.0, 0.0), 0.235, 0.03, 0.26, 2.0) == \
+        pytest.approx(1.115)
+    # closing at 1 m/s from 3 m: |3 - 2| - 0.365 - 0.52 = 0.115 at t = 2
+    assert policy.reachable_clearance(robot, post(3.0, 0.0, vx=-1.0), 0.235, 0.03, 0.26,
+                                      2.0) == pytest.approx(0.115)
+    # leaving at 1 m/s from 1 m: the minimum is now, 1 - 0.365 = 0.635
+    assert policy.reachable_clearance(robot, post(1.0, 0.0, vx=1.0), 0.235, 0.03, 0.26,
+                                      2.0) == pytest.approx(0.635)
+    ranked = policy.rank_threats(robot, [post(1.0, 0.0, id=1, vx=1.0), post(2.0, 0.0, id=2),
+                                         post(3.0, 0.0, id=3, vx=-1.0)], 0.235, 0.03, 0.26, 2.0)
+    assert [o.id for o in ranked] == [3, 1, 2]
