@@ -7,7 +7,7 @@ import pytest
 from mecanum_nav.barrier import barrier
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.controller.settings import ControllerSettings
-from mecanum_nav.controller.backend import available_solvers
+from mecanum_nav.controller.solvers import available_solvers
 from mecanum_nav.obstacles import ObstacleState
 
 REF = np.tile([2.0, 1.0, 0.0], (21, 1))

@@ -1,6 +1,8 @@
 """Shared pieces of the MPC-DCBF optimisation problem for every solver back-end: the layout of the
-CasADi parameter vector (everything that may change between steps without a rebuild), symbolic
-kinematics and barrier, and the registry of back-ends.
+CasADi parameter vector (everything that may change between steps without a rebuild), the
+decision and constraint layouts, symbolic kinematics, barrier and cost, the numeric cost and D-CBF
+residuals, and the base and solution classes of a back-end. qp.py and nlp.py build on this module;
+solvers.py, which imports both, chooses one.
 
 Parameter vector p (one CasADi symbol, filled by pack_parameters):
     x0 (3) | x_ref (N+1, 3) row-major, heading already unwrapped | per obstacle slot j:
@@ -11,8 +13,6 @@ Parameter vector p (one CasADi symbol, filled by pack_parameters):
 """
 import casadi as ca
 import numpy as np
-
-from mecanum_nav.controller.settings import NLP_SOLVERS, QP_SOLVERS
 
 OBSTACLE_FIELDS = 7  # o_x, o_y, v_x, v_y, r_obs, enabled, velocity_std
 
@@ -228,27 +228,6 @@ class BackendSolution(object):
         # Exact rollout, D-CBF residuals and barrier values per slot, and the tracking part of
         # the cost on that rollout, if already computed.
         self.X = self.residual = self.barrier = self.tracking_cost = None
-
-
-
-
-def available_solvers():
-    """Back-end names usable in this CasADi build, production QP path first."""
-    names = [s for s in QP_SOLVERS if ca.has_conic(s)]
-    names += [s for s in NLP_SOLVERS if ca.has_nlpsol(s)]
-    return names
-
-
-def make_backend(settings, num_slots):
-    """Build the back-end named settings.solver once for the settings' structural fields."""
-    if settings.solver not in available_solvers():
-        raise ValueError('solver %r is not in this CasADi build; available: %s'
-                         % (settings.solver, available_solvers()))
-    if settings.solver in QP_SOLVERS:
-        from mecanum_nav.controller.qp import QpBackend
-        return QpBackend(settings, num_slots)
-    from mecanum_nav.controller.nlp import NlpBackend
-    return NlpBackend(settings, num_slots)
 
 
 def slot_residuals(X, obstacle_rows, inflation, gamma_eff, Ts, horizon, decay=None,

@@ -22,10 +22,11 @@ import numpy as np
 
 from mecanum_nav.barrier import barrier, barrier_along, predicted_safety_radii
 from mecanum_nav.model import rollout, unwrap_relative, wrap_angle
-from mecanum_nav.controller.backend import (OBSTACLE_FIELDS, make_backend, numeric_cost,
-                                            pack_parameters, relaxation_penalty, slot_residuals)
+from mecanum_nav.controller.backend import (OBSTACLE_FIELDS, numeric_cost, pack_parameters,
+                                            relaxation_penalty, slot_residuals)
 from mecanum_nav import homotopy
 from mecanum_nav.controller.settings import QP_SOLVERS, STRUCTURAL_FIELDS, ControllerSettings
+from mecanum_nav.controller.solvers import make_backend
 from mecanum_nav.obstacles import ObstacleState  # noqa: F401  (the type step() takes)
 
 LOG = logging.getLogger('rosout')

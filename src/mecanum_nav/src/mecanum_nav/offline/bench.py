@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from mecanum_nav.controller.backend import available_solvers
+from mecanum_nav.controller.solvers import available_solvers
 
 from mecanum_nav.controller.mpc import MpcController
 

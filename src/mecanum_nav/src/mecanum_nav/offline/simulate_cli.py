@@ -25,7 +25,7 @@ def _parse_args(argv):
     parser.add_argument('--controller', choices=CONTROLLERS,
                         help="safety formulation (default: the scenario's, normally mpc-dcbf)")
     parser.add_argument('--solver', help="solver back-end (default: the scenario's); one of "
-                                         "mecanum_nav.controller.backend.available_solvers()")
+                                         "mecanum_nav.controller.solvers.available_solvers()")
     parser.add_argument('--out', help='output directory (default: ./sim_results/<scenario>)')
     parser.add_argument('--seed', type=int, help='noise seed (default: the scenario plant seed)')
     parser.add_argument('--noise-m', type=float, dest='noise_m',
@@ -138,7 +138,7 @@ def run(argv):
             changes['actuator_time_constant_s'] = args.lag_s
         plant = dataclasses.replace(plant, **changes).validate('--seed/--noise-m/--lag-s')
         if args.solver:
-            from mecanum_nav.controller.backend import available_solvers
+            from mecanum_nav.controller.solvers import available_solvers
             if args.solver not in available_solvers():
                 raise ValueError('--solver: %r is not available (available: %s)'
                                  % (args.solver, ', '.join(available_solvers())))
