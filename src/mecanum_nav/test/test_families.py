@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import yaml
 
-from mecanum_nav.families import (FAMILIES, FamilyError, family_parameters, generate_scenario,
-                                  validity_problems)
+from mecanum_nav.offline.families import (FAMILIES, FamilyError, family_parameters,
+                                          generate_scenario, validity_problems)
 from mecanum_nav.offline.campaign import scenario_yaml
 from mecanum_nav.scenario import load_scenario, scenario_from_dict
 

@@ -6,7 +6,7 @@ import os
 import sys
 from types import SimpleNamespace
 
-from mecanum_nav.families import family_parameters, generate_scenario
+from mecanum_nav.offline.families import family_parameters, generate_scenario
 from mecanum_nav.offline.campaign import scenario_yaml
 from mecanum_nav.offline.simulate_cli import Progress, run
 

@@ -5,7 +5,7 @@ Dask.
                                 [--out DIR] [--seed S] [--compare] [--bench-scaling]
 
 A campaign spec (YAML, README section "Campaigns") names scenario families
-(``mecanum_nav.families``), their counts and parameter ranges, controller settings and plant
+(``mecanum_nav.offline.families``), their counts and parameter ranges, controller settings and plant
 imperfections. Every scenario is written to ``<out>/scenarios/<case>.yaml`` (replay one with
 ``rosrun mecanum_nav simulate FILE``), run by ``ClosedLoopSimulator``, and its result written to
 ``<out>/results/<case>.json`` as soon as it arrives, so an interrupted campaign keeps what finished
@@ -107,7 +107,7 @@ def load_spec(name_or_path: str) -> dict:
 
 def check_spec(spec, default_name='campaign') -> dict:
     """Validate a spec mapping and fill in name and seed; returns a new mapping."""
-    from mecanum_nav.families import family_parameters
+    from mecanum_nav.offline.families import family_parameters
     from mecanum_nav.scenario import DEFAULT_ARENA
     if not isinstance(spec, dict):
         raise SpecError('spec: expected a mapping at the top level, got %r' % (spec,))
@@ -155,7 +155,7 @@ def scaled_counts(counts: Dict[str, int], total: int) -> Dict[str, int]:
 
 def build_cases(spec: dict, count: Optional[int] = None, compare: bool = False) -> List[Case]:
     """Every (scenario, controller) case of the campaign, scenarios generated from the seed."""
-    from mecanum_nav.families import case_name, family_parameters, generate_scenario
+    from mecanum_nav.offline.families import case_name, family_parameters, generate_scenario
     params = {family: family_parameters(family, _family_overrides(spec, overrides or {}))
               for family, overrides in spec['families'].items()}
     counts = {family: p['count'] for family, p in params.items()}

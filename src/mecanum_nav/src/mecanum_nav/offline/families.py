@@ -13,7 +13,8 @@ circle, and obstacles do not start on the robot. Positions are drawn again until
 
 Parameters are either one value or ``[low, high]`` (drawn uniformly; integers for the obstacle
 counts); ``FAMILY_PARAMETERS`` lists each family's keys and defaults (README, section
-"Campaigns"). Plain data: numpy and the scenario module only, no CasADi.
+"Campaigns"). A campaign tool, so it lives in the offline layer, but it needs numpy and the
+scenario module only (no CasADi, no matplotlib).
 """
 import math
 import zlib
