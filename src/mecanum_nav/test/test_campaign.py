@@ -14,8 +14,8 @@ import yaml
 from mecanum_nav.offline.campaign import (CONTROLLERS, SpecError, build_cases, check_spec,
                                           run_campaign, run_case, scaled_counts)
 from mecanum_nav.offline.campaign_report import summarise_group, wilson_interval
-from mecanum_nav.offline.report import compute_metrics
 from mecanum_nav.offline.simulator import ClosedLoopSimulator
+from mecanum_nav.runlog import compute_metrics
 from mecanum_nav.scenario import load_scenario
 
 SHORT_SPEC = {

@@ -8,8 +8,8 @@ import pytest
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.obstacles import ObstacleState
-from mecanum_nav.offline.report import compute_metrics
 from mecanum_nav.offline.simulator import ClosedLoopSimulator, simulate
+from mecanum_nav.runlog import compute_metrics
 from mecanum_nav.scenario import load_scenario
 
 

@@ -7,8 +7,8 @@ import os
 import numpy as np
 import pytest
 
-from mecanum_nav.offline.report import compute_metrics
 from mecanum_nav.offline.simulator import simulate
+from mecanum_nav.runlog import compute_metrics
 from mecanum_nav.scenario import load_scenario, scenario_from_dict
 
 D_SAFE = 0.03

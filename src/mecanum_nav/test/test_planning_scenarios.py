@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from mecanum_nav.controller.settings import DEFAULT_SOLVER
-from mecanum_nav.offline.report import compute_metrics
 from mecanum_nav.offline.simulator import ClosedLoopSimulator
+from mecanum_nav.runlog import compute_metrics
 from mecanum_nav.scenario import load_scenario
 
 SCENARIOS = ('blocked_gap', 'goal_behind_obstacle', 'u_trap')

@@ -1,17 +1,22 @@
 """Metrics of a synthetic run log against hand-computed values, the written report files, the
-comparison table and the ``simulate`` command line."""
+saved run log and the figures drawn from it, the comparison table and the ``simulate`` command
+line."""
 import json
 import math
 import os
 import stat
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 import yaml
 
 from mecanum_nav.obstacles import ObstacleState
-from mecanum_nav.offline.report import (FIGURES, RunLog, RunLogRecorder, comparison_table,
-                                compute_metrics, control_smoothness, write_report)
+from mecanum_nav.offline.report import FIGURES, comparison_table, write_report
+from mecanum_nav.offline.report import main as report_main
+from mecanum_nav.runlog import (ARRAY_FIELDS, META_FIELDS, RunLog, RunLogRecorder, compute_metrics,
+                                control_smoothness, save_run)
 from mecanum_nav.scenario import scenario_from_dict
 from mecanum_nav.offline.simulate_cli import main
 
@@ -170,6 +175,43 @@ def test_write_report_writes_figures_and_metrics(tmp_path):
     with open(tmp_path / 'out' / 'metrics.json') as stream:
         assert json.load(stream) == json.loads(json.dumps(metrics))
     assert (tmp_path / 'out' / 'run_log.npz').is_file()
+
+
+def test_run_log_round_trips_through_npz(tmp_path):
+    log = synthetic_log()
+    log.save_npz(str(tmp_path / 'run_log.npz'))
+    back = RunLog.load_npz(str(tmp_path / 'run_log.npz'))
+    for name in ARRAY_FIELDS:
+        np.testing.assert_array_equal(getattr(back, name), getattr(log, name), err_msg=name)
+    for name in META_FIELDS + ('obstacle_ids', 'obstacle_static', 'fallback'):
+        assert getattr(back, name) == getattr(log, name), name
+    np.savez(str(tmp_path / 'other.npz'), t=np.zeros(2))
+    with pytest.raises(ValueError, match=r'other.npz: not a run log \(no x, u, x_ref, obstacles\)'):
+        RunLog.load_npz(str(tmp_path / 'other.npz'))
+
+
+def test_report_command_draws_the_figures_of_a_saved_run(tmp_path):
+    """What mission_monitor does: the core saves the run, the offline tool (its own process)
+    draws the figures from run_log.npz."""
+    scenario_file = tmp_path / 'synthetic.yaml'
+    scenario_file.write_text(yaml.safe_dump({'start': [0.0, 0.0, 0.0], 'goal': [0.4, 0.0, 0.0],
+                                             'duration': 1.0}))
+    out = tmp_path / 'live'
+    metrics = save_run(synthetic_log(), setpoint_scenario(), str(out))
+    assert json.loads((out / 'metrics.json').read_text()) == json.loads(json.dumps(metrics))
+    done = subprocess.run([sys.executable, '-m', 'mecanum_nav.offline.report', str(out),
+                           '--scenario', str(scenario_file)], stderr=subprocess.PIPE,
+                          universal_newlines=True)
+    assert done.returncode == 0, done.stderr
+    for name in FIGURES:
+        with open(out / name, 'rb') as stream:
+            assert stream.read(8) == b'\x89PNG\r\n\x1a\n', name
+    assert report_main([str(tmp_path), '--scenario', str(scenario_file)]) == 2  # no run log
+
+
+def test_save_run_without_the_run_log(tmp_path):
+    save_run(synthetic_log(), setpoint_scenario(), str(tmp_path / 'out'), run_log=False)
+    assert sorted(os.listdir(tmp_path / 'out')) == ['metrics.json']
 
 
 def test_comparison_table_has_one_row_per_controller():

@@ -13,7 +13,7 @@ from mecanum_nav.model import step_kinematics
 from mecanum_nav.scenario import PlantSettings, load_scenario, scenario_from_dict
 from mecanum_nav.offline.simulator import (ClosedLoopSimulator, MecanumPlant, goal_errors,
                                    integrate_body_twist)
-from mecanum_nav.offline.report import compute_metrics
+from mecanum_nav.runlog import compute_metrics
 
 PAPER_SCENARIOS = ('setpoint_free', 'setpoint_static', 'setpoint_moving', 'square_free',
                    'square_static', 'square_static_moving')
@@ -97,7 +97,8 @@ def test_goal_errors_wrap_the_heading():
 
 
 def test_simulator_imports_no_rospy():
-    code = ('import sys, mecanum_nav.offline.simulator, mecanum_nav.offline.report, mecanum_nav.scenario, '
+    code = ('import sys, mecanum_nav.offline.simulator, mecanum_nav.offline.report, mecanum_nav.runlog, '
+            'mecanum_nav.scenario, '
             'mecanum_nav.offline.simulate_cli; sys.exit(1 if "rospy" in sys.modules else 0)')
     assert subprocess.run([sys.executable, '-c', code]).returncode == 0
 

@@ -243,7 +243,7 @@ def _simulate_case(task):
 def case_metrics(log, scenario, safety_counts=None) -> dict:
     """The campaign's per-case record: ``compute_metrics`` plus the paper's Table I/II velocity
     means, margin violation, start/goal and the per-step solve times."""
-    from mecanum_nav.offline.report import compute_metrics
+    from mecanum_nav.runlog import compute_metrics
     metrics = compute_metrics(log, scenario)
     control = log.control_step
     u = log.u[control]

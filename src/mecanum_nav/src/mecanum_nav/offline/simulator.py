@@ -26,10 +26,10 @@ import numpy as np
 from mecanum_common.conversions import integrate_body_twist as exact_body_twist
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.model import angle_difference, step_kinematics, wrap_angle
-from mecanum_nav.offline.report import RunLogRecorder
 from mecanum_nav.planning.layer import PathLayer
 from mecanum_nav.planning.settings import PathLayerSettings
 from mecanum_nav.reference import SetpointReference
+from mecanum_nav.runlog import RunLogRecorder
 from mecanum_nav.scenario import PlantSettings, Scenario
 
 LOG = logging.getLogger('rosout')

@@ -1,12 +1,15 @@
 """mission_monitor node: measures a simulated mission from ground truth (clearance, collisions,
 tracking error, time to goal), prints progress, and at the end prints a summary and writes the
-report (metrics.json, mission.json, plots, via the core's report code); ends the launch when the
-mission is done or timed out (it is a required node)."""
+report (metrics.json and run_log.npz through the core's run log, mission.json, and the plots from
+the offline report tool run as its own process); ends the launch when the mission is done or timed
+out (it is a required node)."""
 import dataclasses
 import json
 import math
 import os
 import re
+import subprocess
+import sys
 import time
 from collections import deque
 
@@ -24,10 +27,12 @@ from mecanum_nav.msg import ControllerStatus, ObstacleArray
 from mecanum_nav.node_settings import MissionMonitorSettings
 from mecanum_nav.obstacle_tracker import tracking_errors
 from mecanum_nav.obstacles import ObstacleState
+from mecanum_nav.runlog import RunLogRecorder, save_run
 
 NODE = 'mission_monitor'
 OBSTACLE_FRAME = re.compile(r'^obstacle_(\d+)$')
 TRACKING_PAIRS_KEPT = 200000   # (tracked, true) obstacle samples kept for the report
+FIGURES_TIMEOUT_S = 300.0      # wall time the offline report tool may take for the plots
 
 
 def _rounded(value, digits=4):
@@ -39,9 +44,20 @@ def pose_of(msg):
     return np.array([p.x, p.y, quaternion_to_yaw(q.x, q.y, q.z, q.w)])
 
 
+def draw_figures(out, scenario):
+    """The PNG figures of the run log saved in out, drawn by the offline report tool in a process
+    of its own (this layer imports neither matplotlib nor the offline layer)."""
+    command = [sys.executable, '-m', 'mecanum_nav.offline.report', out,
+               '--scenario', scenario.source or scenario.name]
+    done = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                          universal_newlines=True, timeout=FIGURES_TIMEOUT_S)
+    if done.returncode != 0:
+        raise RuntimeError('%s exited with %d: %s' % (' '.join(command), done.returncode,
+                                                      done.stderr.strip()[-2000:]))
+
+
 class MissionMonitorNode:
     def __init__(self, scenario, options):
-        from mecanum_nav.offline.report import RunLogRecorder
         self.scenario = scenario
         self.options = options
         s = scenario.controller
@@ -183,18 +199,13 @@ class MissionMonitorNode:
         metrics = {}
         out = self.options['out']
         try:
-            from mecanum_nav.offline.report import compute_metrics, write_report
-            log = self.recorder.to_log()
             judged = dataclasses.replace(self.scenario,
                                          goal_tolerance_m=self.options['goal_tolerance_m'],
                                          goal_tolerance_rad=self.options['goal_tolerance_rad'])
-            if self.options['write_plots']:
-                metrics = write_report(log, judged, out)
-            else:
-                os.makedirs(out, exist_ok=True)
-                metrics = compute_metrics(log, judged)
-                with open(os.path.join(out, 'metrics.json'), 'w') as stream:
-                    json.dump(metrics, stream, indent=2)
+            plots = self.options['write_plots']
+            metrics = save_run(self.recorder.to_log(), judged, out, run_log=plots)
+            if plots:
+                draw_figures(out, judged)
         except Exception as error:   # the verdict must still come out
             rospy.logerr('%s: writing the report failed: %r', NODE, error)
             summary['report_error'] = repr(error)
