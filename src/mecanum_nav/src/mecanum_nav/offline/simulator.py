@@ -34,8 +34,8 @@ from mecanum_nav.navigation.modes import Mode
 from mecanum_nav.navigation.navigator import Navigator
 from mecanum_nav.node_settings import MissionMonitorSettings, MpcDcbfSettings
 from mecanum_nav.offline.feed import make_feed
-from mecanum_nav.offline.report import RunLogRecorder
 from mecanum_nav.planning.settings import PathLayerSettings
+from mecanum_nav.runlog import RunLogRecorder
 from mecanum_nav.scenario import PlantSettings, Scenario
 
 LOG = logging.getLogger('rosout')
