@@ -34,6 +34,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from mecanum_common.settings import NodeSettings, ParameterError, setting
+from mecanum_nav.obstacles import largest_eigenvalue
 
 LOG = logging.getLogger('rosout')
 
@@ -180,11 +181,9 @@ def parse_radius_by_address(addresses, radii, default_radius=None) -> Dict[int, 
 
 def inflation(covariance, sigmas, cap) -> float:
     """Radius inflation [m] for a 2 x 2 position covariance given row-major (xx, xy, yx, yy)."""
-    cov = np.asarray(covariance, dtype=float).reshape(2, 2)
-    if not np.all(np.isfinite(cov)):
+    largest = largest_eigenvalue(covariance)
+    if math.isnan(largest):
         return float(cap)
-    cov = 0.5 * (cov + cov.T)
-    largest = float(np.max(np.linalg.eigvalsh(cov)))
     sigma = math.sqrt(max(largest, 0.0))
     return float(min(sigmas * sigma, cap))
 

@@ -2,8 +2,6 @@
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 
 @dataclass
 class ObstacleState:
@@ -21,14 +19,24 @@ class ObstacleState:
     velocity_std: float = 0.0
 
 
+def largest_eigenvalue(covariance):
+    """Largest eigenvalue of the symmetric part of a row-major 2 x 2 matrix (xx, xy, yx, yy), in
+    closed form: (a + d) / 2 + sqrt(((a - d) / 2)^2 + b^2) with b the mean of the off-diagonals.
+    NaN when an entry is not finite or there are not four entries."""
+    try:
+        a, b1, b2, d = (float(v) for v in covariance)
+    except (TypeError, ValueError):
+        return math.nan
+    b = 0.5 * (b1 + b2)
+    if not all(math.isfinite(v) for v in (a, b, d)):
+        return math.nan
+    return 0.5 * (a + d) + math.hypot(0.5 * (a - d), b)
+
+
 def worst_axis_std(covariance):
     """Standard deviation along the worst axis of a row-major 2 x 2 covariance [xx, xy, yx, yy]
     (e.g. Obstacle.velocity_covariance, m^2/s^2 -> m/s): the square root of its largest
     eigenvalue. A non-finite or ill-formed covariance gives NaN (the caller rejects it); a
     slightly negative eigenvalue from rounding counts as 0."""
-    values = np.asarray(covariance, dtype=float).reshape(-1)
-    if values.shape != (4,) or not np.all(np.isfinite(values)):
-        return math.nan
-    matrix = values.reshape(2, 2)
-    largest = float(np.max(np.linalg.eigvalsh(0.5 * (matrix + matrix.T))))
-    return math.sqrt(max(largest, 0.0))
+    largest = largest_eigenvalue(covariance)
+    return math.nan if math.isnan(largest) else math.sqrt(max(largest, 0.0))

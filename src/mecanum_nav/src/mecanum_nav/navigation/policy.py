@@ -19,28 +19,42 @@ from typing import List, Sequence
 import numpy as np
 
 
+LOOKAHEAD_SAMPLES = 21
+"""c(t) is convex in t (a norm of an affine function minus a linear one), so its minimum over the
+lookahead is at an end or at one interior point; 21 samples place it within T / 20 (0.1 s of a
+2 s horizon), ample for ranking."""
+
+
+def reachable_clearances(robot_xy, obstacles: Sequence, robot_radius, d_safe, v_max,
+                         lookahead_s) -> np.ndarray:
+    """min over t in [0, lookahead_s] of c(t) (module docstring) per obstacle [m]; negative: the
+    robot can touch the obstacle's safety circle within the lookahead (or is inside it now)."""
+    if not obstacles:
+        return np.zeros(0)
+    rows = np.array([(o.x, o.y, 0.0 if o.is_static else o.vx, 0.0 if o.is_static else o.vy,
+                      o.radius) for o in obstacles], dtype=float)
+    ts = np.linspace(0.0, lookahead_s, LOOKAHEAD_SAMPLES)
+    dx = (rows[:, 0:1] - float(robot_xy[0])) + rows[:, 2:3] * ts
+    dy = (rows[:, 1:2] - float(robot_xy[1])) + rows[:, 3:4] * ts
+    reach = (robot_radius + d_safe + rows[:, 4])[:, None]
+    return (np.hypot(dx, dy) - reach - v_max * ts).min(axis=1)
+
+
 def reachable_clearance(robot_xy, obstacle, robot_radius, d_safe, v_max, lookahead_s):
-    """min over t in [0, lookahead_s] of c(t) (module docstring) [m]; negative: the robot can
-    touch the obstacle's safety circle within the lookahead (or is inside it now)."""
-    px, py = obstacle.x - float(robot_xy[0]), obstacle.y - float(robot_xy[1])
-    vx, vy = (0.0, 0.0) if obstacle.is_static else (obstacle.vx, obstacle.vy)
-    reach = robot_radius + obstacle.radius + d_safe
-    # c(t) is convex in t (a norm of an affine function minus a linear one): its minimum over the
-    # interval is at an end or where the derivative vanishes; a fine sampling of the interval
-    # plus both ends is exact enough for ranking and never misses the closest approach by much.
-    ts = np.linspace(0.0, lookahead_s, 21)
-    distances = np.hypot(px + vx * ts, py + vy * ts) - reach - v_max * ts
-    return float(distances.min())
+    """``reachable_clearances`` of one obstacle [m]."""
+    return float(reachable_clearances(robot_xy, [obstacle], robot_radius, d_safe, v_max,
+                                      lookahead_s)[0])
 
 
 def rank_threats(robot_xy, obstacles: Sequence, robot_radius, d_safe, v_max,
                  lookahead_s) -> List:
     """``obstacles`` ordered most threatening first (module docstring)."""
-    def key(obstacle):
-        now = math.hypot(obstacle.x - robot_xy[0], obstacle.y - robot_xy[1]) - obstacle.radius
-        return (reachable_clearance(robot_xy, obstacle, robot_radius, d_safe, v_max,
-                                    lookahead_s), now, int(obstacle.id))
-    return sorted(obstacles, key=key)
+    obstacles = list(obstacles)
+    reachable = reachable_clearances(robot_xy, obstacles, robot_radius, d_safe, v_max,
+                                     lookahead_s)
+    keys = [(float(c), math.hypot(o.x - robot_xy[0], o.y - robot_xy[1]) - o.radius, int(o.id))
+            for c, o in zip(reachable, obstacles)]
+    return [o for _, o in sorted(zip(keys, obstacles), key=lambda pair: pair[0])]
 
 
 def controller_set(robot_xy, obstacles: Sequence, slots, robot_radius, d_safe, v_max,

@@ -11,7 +11,10 @@ fields solver, N, M, mean_ms, p50_ms, p95_ms, max_ms, deadline_misses, min_clear
 load on the machine inflates less; steps, fallbacks, mean_iterations, max_iterations (most QP
 solves in one step: the re-centred iterations a slack on the applied step triggers show here),
 extra_iterations (QP solves beyond the settings' max_iterations, summed over the run),
-slack_now_steps (steps whose applied input still needed slack), time_to_goal_s).
+slack_now_steps (steps whose applied input still needed slack), time_to_goal_s). Then the same
+task through ``Navigator.step`` at N = 20, M = 4 (a bare goal with K = 1, and a clicked goal
+with the path layer and the candidates): rows of kind 'navigator' with the navigator's own time
+per step beyond the controller (overhead_p50_ms, overhead_p95_ms, overhead_max_ms).
 """
 import argparse
 import gc
@@ -38,6 +41,7 @@ DEADLINE_S = 0.05
 SEED = 20240611
 GOAL_TOLERANCE_M = 0.02
 GOAL_TOLERANCE_RAD = math.radians(2.0)
+NAVIGATOR_OVERHEAD_TARGET_MS = 0.1   # issue target: the navigator's own time per step, p50
 
 
 def bench_obstacles(seed=SEED, count=8):
@@ -133,6 +137,45 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
             if solver != 'ipopt' else 0,
             'slack_now_steps': int(slack_now),
             'time_to_goal_s': time_to_goal}
+
+
+def navigator_case(solver, N, M, steps, seed=SEED, path_layer=False, K=1):
+    """The same set-point task through ``Navigator.step`` (what mpc_dcbf and the offline loop
+    call): per step, the navigator's own time beyond the controller's ``step`` (obstacle-set
+    policy, staleness, mode machine, path layer, goal watch). Returns a row with kind
+    'navigator'."""
+    from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
+    from mecanum_nav.offline.simulator import navigator_settings
+    settings = ControllerSettings(solver=solver, N=N, max_obstacles=max(M, 1),
+                                  homotopy_candidates=K)
+    navigator = Navigator(MpcController(settings), navigator_settings(
+        path_layer={'enabled': bool(path_layer)}, goal_homotopy_candidates=K))
+    all_obstacles = bench_obstacles(seed)[:M]
+    x = START.copy()
+    navigator.step(0.0, PoseEstimate(0.0, x), ObstacleReport(0.0, 0.0, all_obstacles))
+    navigator.submit_goal(0.0, GOAL)
+    totals, overheads, modes = [], [], set()
+    gc.collect()
+    for i in range(1, steps + 1):
+        t = i * settings.Ts
+        obs = obstacles_at(all_obstacles, t)
+        start = time.perf_counter()
+        command = navigator.step(t, PoseEstimate(t, x), ObstacleReport(t, t, obs))
+        total = time.perf_counter() - start
+        totals.append(total)
+        overheads.append(total - (command.result.solve_time if command.result is not None
+                                  else 0.0))
+        modes.add(command.mode.label)
+        x = step_kinematics(x, command.twist, settings.Ts)
+    ms, over = 1e3 * np.asarray(totals), 1e3 * np.asarray(overheads)
+    return {'kind': 'navigator', 'solver': solver, 'N': N, 'M': M, 'K': K,
+            'path_layer': bool(path_layer), 'steps': steps,
+            'step_p50_ms': round(float(np.percentile(ms, 50)), 4),
+            'step_p95_ms': round(float(np.percentile(ms, 95)), 4),
+            'overhead_p50_ms': round(float(np.percentile(over, 50)), 4),
+            'overhead_p95_ms': round(float(np.percentile(over, 95)), 4),
+            'overhead_max_ms': round(float(np.max(over)), 4),
+            'reached': 'goal reached' in modes}
 
 
 def format_table(rows):
@@ -254,18 +297,36 @@ def main(argv=None):
                   '  %s' % (solvers[0], K, row['p50_ms'], row['p95_ms'], row['max_ms'],
                             row['min_clearance_m'], 'reached' if row['reached'] else 'NOT reached'),
                   flush=True)
+    navigator_rows = []
+    if 20 in horizons and 4 in counts:
+        for path_layer, K in ((False, 1), (True, max(candidate_counts or [1]))):
+            row = navigator_case(solvers[0], 20, 4, args.steps, seed=args.seed,
+                                 path_layer=path_layer, K=K)
+            navigator_rows.append(row)
+            print('  navigator %-8s N=20 M=4 K=%d path layer %-3s  step p50 %7.3f ms  overhead '
+                  'beyond the controller p50 %6.3f ms  p95 %6.3f ms  max %6.3f ms'
+                  % (solvers[0], K, 'on' if path_layer else 'off', row['step_p50_ms'],
+                     row['overhead_p50_ms'], row['overhead_p95_ms'], row['overhead_max_ms']),
+                  flush=True)
     print()
     print(format_table(rows))
     print()
     print('\n'.join(target_check(rows, solvers[0])))
+    for row in navigator_rows:
+        print('navigator overhead p50 <= %.1f ms beyond the solver (K = %d, path layer %s): '
+              '%.3f ms %s' % (NAVIGATOR_OVERHEAD_TARGET_MS, row['K'],
+                              'on' if row['path_layer'] else 'off', row['overhead_p50_ms'],
+                              'ok' if row['overhead_p50_ms'] <= NAVIGATOR_OVERHEAD_TARGET_MS
+                              else 'MISSED'))
     if args.markdown:
         print()
         print(markdown_table(rows))
     out_dir = os.path.dirname(os.path.abspath(args.out))
     os.makedirs(out_dir, exist_ok=True)
     with open(args.out, 'w') as f:
-        json.dump(rows, f, indent=1)
-    print('wrote %s (%d runs, %.0f s)' % (args.out, len(rows), time.time() - t0))
+        json.dump(rows + navigator_rows, f, indent=1)
+    print('wrote %s (%d runs, %.0f s)' % (args.out, len(rows) + len(navigator_rows),
+                                          time.time() - t0))
     return 0
 
 

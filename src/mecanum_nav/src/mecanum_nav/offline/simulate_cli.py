@@ -2,6 +2,7 @@
 
     rosrun mecanum_nav simulate SCENARIO [--controller mpc-dcbf|mpc-dc|mpc] [--solver NAME]
                                 [--out DIR] [--seed S] [--noise-m STD] [--lag-s TAU] [--compare]
+                                [--feed ideal|marvelmind]
 
 SCENARIO is a shipped name (``rosrun mecanum_nav simulate --list``) or a YAML path. With
 ``--compare`` the scenario runs once per controller (MPC-DCBF, MPC-DC, unconstrained MPC) and a
@@ -15,6 +16,7 @@ import os
 import sys
 import time
 
+FEEDS = ('ideal', 'marvelmind')   # offline.feed.FEEDS (not imported: --help stays light)
 CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
 
 
@@ -32,6 +34,11 @@ def _parse_args(argv):
                         help='robot position noise standard deviation [m] (default: the scenario\'s)')
     parser.add_argument('--lag-s', type=float, dest='lag_s',
                         help='actuator first-order time constant [s] (default: the scenario\'s)')
+    parser.add_argument('--feed', choices=FEEDS, default='ideal',
+                        help="what the navigator sees: 'ideal' (ground truth plus the plant's "
+                        "noise, the paper's figures; default) or 'marvelmind' (simulated "
+                        "Marvelmind samples through the bridge's and the tracker's cores, as in "
+                        "sim.launch; --seed seeds its noise)")
     parser.add_argument('--compare', action='store_true',
                         help='run mpc-dcbf, mpc-dc and mpc and write comparison.md')
     parser.add_argument('--list', action='store_true', help='list the shipped scenarios and exit')
@@ -71,7 +78,9 @@ class Progress(object):
         self.last_print = now
         line = ('%s %3.0f%%  t = %5.1f / %.1f s  pose (%.2f, %.2f, %.2f)  solve %.1f ms%s'
                 % (self.label, 100.0 * fraction, t, t_end, pose[0], pose[1], pose[2],
-                   1e3 * result.solve_time, '' if result.success else '  [%s]' % result.status))
+                   math.nan if result is None else 1e3 * result.solve_time,
+                   '  [controller not running]' if result is None else
+                   '' if result.success else '  [%s]' % result.status))
         self.stream.write(('\r' + line + '   ') if self.tty else line + '\n')
         self.stream.flush()
 
@@ -90,8 +99,10 @@ class Progress(object):
         self.stream.flush()
 
 
-def run_one(scenario, out_dir, controller=None, solver=None, plant=None, quiet=False):
-    """Simulate once and write the report; returns the metrics dictionary."""
+def run_one(scenario, out_dir, controller=None, solver=None, plant=None, quiet=False,
+            feed='ideal', seed=0):
+    """Simulate once and write the report; returns the metrics dictionary (with the run's
+    ``outcome``, ``mission.run_outcome``)."""
     from mecanum_nav.offline.report import write_report
     from mecanum_nav.offline.simulator import ClosedLoopSimulator
     overrides = {}
@@ -99,13 +110,15 @@ def run_one(scenario, out_dir, controller=None, solver=None, plant=None, quiet=F
         overrides['controller'] = controller
     if solver:
         overrides['solver'] = solver
-    simulator = ClosedLoopSimulator(scenario, plant_settings=plant, **overrides)
+    simulator = ClosedLoopSimulator(scenario, plant_settings=plant, feed=feed, seed=seed,
+                                    **overrides)
     settings = simulator.settings
     progress = Progress('[%s %s/%s]' % (scenario.name, settings.controller, settings.solver),
                         quiet=quiet)
     simulator.progress = progress
     log = simulator.run()
-    metrics = write_report(log, scenario, out_dir)
+    metrics = write_report(log, simulator.judged, out_dir)
+    metrics['outcome'] = simulator.outcome(metrics)
     progress.done(metrics)
     return metrics
 
@@ -150,15 +163,16 @@ def run(argv):
         results = []
         for controller in CONTROLLERS:
             results.append(run_one(scenario, os.path.join(out_dir, controller), controller,
-                                   args.solver, plant, args.quiet))
+                                   args.solver, plant, args.quiet, args.feed, plant.seed))
         path = write_comparison(results, scenario, out_dir)
         with open(path) as stream:
             sys.stdout.write(stream.read())
         print('wrote %s and one report per controller under %s' % (path, out_dir))
         return 0
-    metrics = run_one(scenario, out_dir, args.controller, args.solver, plant, args.quiet)
+    metrics = run_one(scenario, out_dir, args.controller, args.solver, plant, args.quiet,
+                      args.feed, plant.seed)
     print(json.dumps({key: metrics[key] for key in (
-        'reached', 'time_to_goal_s', 'final_position_error_m', 'final_heading_error_deg',
+        'outcome', 'reached', 'time_to_goal_s', 'final_position_error_m', 'final_heading_error_deg',
         'min_clearance_m', 'collisions', 'solve_time_p50_ms')}))
     print('wrote figures and metrics.json to %s' % out_dir)
     return 0

@@ -4,11 +4,15 @@ Every MarkerArray starts with a DELETEALL marker, and every marker has a lifetim
 publication periods, so obstacles that disappeared and nodes that stopped leave nothing stale on
 screen.
 """
+import math
+
+import numpy as np
 import rospy
 from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
-from visualization_msgs.msg import Marker
+from visualization_msgs.msg import Marker, MarkerArray
 
+from mecanum_common.conversions import yaw_to_quaternion
 from mecanum_nav import markers
 
 
@@ -106,3 +110,69 @@ def fix_markers(fixes_by_address, robot_address, frame_id, stamp, lifetime_s):
         marker.points = [Point(x=x, y=y, z=0.2) for x, y in fixes]
         result.append(marker)
     return result
+
+
+def navigation_markers(command, status, s, reference, frame, now, lifetime,
+                       prediction_marker_every):
+    """~markers of mpc_dcbf for one NavigationCommand: arena, footprint, safety circles
+    (coloured by barrier state for the obstacles the controller constrained), predicted
+    obstacles, homotopy candidates, goal arrow and status text. ``s``: ControllerSettings."""
+    state, result = command.state, command.result
+    out = [delete_all(frame, now),
+           line_strip(markers.NS_ARENA, 0, markers.arena_points(s.arena),
+                                  markers.COLOURS['arena'], 0.02, frame, now, 0.0)]
+    out[-1].lifetime = rospy.Duration(0)   # redrawn every step anyway; DELETEALL clears it
+    if state is not None:
+        out.append(line_strip(
+            markers.NS_FOOTPRINT, 0, markers.footprint_points(*state),
+            markers.COLOURS['footprint'], 0.015, frame, now, lifetime, z=0.05))
+    states = {}
+    if result is not None and len(command.controller_obstacles) == \
+            np.asarray(result.h).shape[-1]:
+        states = dict(zip((o.id for o in command.controller_obstacles),
+                          markers.barrier_states(result.h, result.active, result.slack)))
+    for obstacle in command.obstacles:
+        radius = markers.safety_radius(obstacle.radius, s.robot_radius, s.d_safe)
+        out.append(line_strip(
+            markers.NS_SAFETY, obstacle.id, markers.circle_points(obstacle.x, obstacle.y,
+                                                                  radius),
+            markers.COLOURS[states.get(obstacle.id, markers.INACTIVE)], 0.02, frame, now,
+            lifetime, z=0.03))
+        if not obstacle.is_static and math.hypot(obstacle.vx, obstacle.vy) > 1e-6:
+            for k, x, y in markers.predicted_obstacle_positions(
+                    obstacle.x, obstacle.y, obstacle.vx, obstacle.vy, s.Ts, s.N,
+                    prediction_marker_every):
+                out.append(disc(
+                    markers.NS_PREDICTED_OBSTACLES, obstacle.id * 1000 + k, x, y,
+                    obstacle.radius, markers.COLOURS['prediction'], frame, now, lifetime,
+                    height=0.01, alpha=markers.fade_alpha(k, s.N)))
+    if result is not None and result.candidates:
+        drawn = [c for c in result.candidates if c[1] is not None]
+        for index, ((label, colour, width), candidate) in enumerate(zip(
+                markers.candidate_styles(result.candidates, result.topology), drawn)):
+            out.append(line_strip(
+                markers.NS_CANDIDATES, index, [(p[0], p[1]) for p in candidate[1]],
+                markers.COLOURS[colour], width, frame, now, lifetime, z=0.04))
+    if reference is not None:
+        arrow = base_marker(markers.NS_GOAL, 0, Marker.ARROW, frame, now,
+                                        lifetime)
+        arrow.pose.position.x, arrow.pose.position.y = (float(v) for v in
+                                                        reference.final_pose()[:2])
+        q = yaw_to_quaternion(reference.final_pose()[2])
+        arrow.pose.orientation.x, arrow.pose.orientation.y = q[0], q[1]
+        arrow.pose.orientation.z, arrow.pose.orientation.w = q[2], q[3]
+        arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.25, 0.04, 0.04
+        arrow.color = colour(markers.COLOURS['goal'])
+        out.append(arrow)
+    if state is not None:
+        note = None
+        if command.text:
+            note = ('stop: %s' if result is None else 'hold: %s') % command.text
+        content = markers.status_text(
+            status.mode_name, status.min_barrier, status.solve_time, status.success or
+            result is None, status.solver_status if status.fallback_used else None,
+            status.num_active_constraints, status.num_obstacles, status.distance_to_goal,
+            safety=status.safety, note=note)
+        out.append(text(markers.NS_STATUS_TEXT, 0, state[0], state[1] + 0.45,
+                                    0.3, content, frame, now, lifetime))
+    return MarkerArray(markers=out)

@@ -11,7 +11,6 @@ converts messages into ``PoseEstimate`` / ``ObstacleReport`` / goals, calls ``Na
 once per control period on a timer, and publishes the ``NavigationCommand`` it returns.
 """
 import math
-import re
 import threading
 
 import numpy as np
@@ -21,18 +20,15 @@ from diagnostic_updater import FrequencyStatusParam, HeaderlessTopicDiagnostic
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Bool, Time
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
 from mecanum_common.conversions import quaternion_to_yaw, yaw_to_quaternion
 from mecanum_common.ros.node import make_updater, or_exit, private_parameters, read_settings
-from mecanum_common.settings import ParameterError
-from mecanum_nav import markers
 from mecanum_nav.controller.mpc import MpcController
-from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.msg import ControllerStatus, ObstacleArray
 from mecanum_nav.navigation.modes import Action
 from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
-from mecanum_nav.node_settings import MpcDcbfSettings
+from mecanum_nav.node_settings import MpcDcbfSettings, controller_settings
 from mecanum_nav.obstacles import ObstacleState, worst_axis_std
 from mecanum_nav.ros import marker_msgs
 
@@ -66,65 +62,6 @@ def path_msg(frame_id, stamp, poses):
 def yaw_of(orientation):
     q = orientation
     return quaternion_to_yaw(q.x, q.y, q.z, q.w)
-
-
-def controller_parameter_error(parameter, value, error, namespace):
-    """ParameterError for a ControllerSettings ValueError, naming the field when the message
-    starts with one that ``value`` (a mapping of fields) sets."""
-    text = str(error)
-    match = re.match(r'(?:unknown controller setting\(s\) \[\')?([A-Za-z_]\w*)', text)
-    if isinstance(value, dict) and match and match.group(1) in value:
-        field = match.group(1)
-        return ParameterError('%s.%s' % (parameter, field), value[field],
-                              'a valid ControllerSettings value (%s)' % text, namespace)
-    return ParameterError(parameter, value, 'valid ControllerSettings fields (%s)' % text,
-                          namespace)
-
-
-def controller_settings(options, namespace=''):
-    """ControllerSettings: the scenario's (file block over the defaults), else the file
-    ``controller_config`` (e.g. config/controller.yaml) with the mapping ``controller`` over it,
-    then ``controller_overrides``; validated by the core. Raises ParameterError."""
-    scenario = None
-    if options.scenario:
-        from mecanum_nav.scenario import scenario_parameter
-        scenario = scenario_parameter(options.scenario, namespace)
-        settings = scenario.controller
-    else:
-        block = {}
-        if options.controller_config:
-            # read here, not through the parameter server: YAML nulls (e.g. cbf_horizon: null)
-            # cannot travel over XML-RPC
-            import os
-            import yaml
-            try:
-                with open(os.path.expanduser(options.controller_config)) as stream:
-                    block = yaml.safe_load(stream) or {}
-            except (OSError, yaml.YAMLError) as error:
-                raise ParameterError('controller_config', options.controller_config,
-                                     'a readable YAML file (cannot read: %s)' % error, namespace)
-            if not isinstance(block, dict):
-                raise ParameterError('controller_config', options.controller_config,
-                                     'a YAML file holding a mapping of ControllerSettings fields',
-                                     namespace)
-        block = dict(block, **options.controller)
-        try:
-            settings = ControllerSettings.from_dict(block)
-        except (TypeError, ValueError) as error:
-            raise controller_parameter_error('controller', block, error, namespace)
-    if options.controller_overrides:
-        try:
-            settings = settings.replace(**options.controller_overrides)
-        except (TypeError, ValueError) as error:
-            raise controller_parameter_error('controller_overrides',
-                                             options.controller_overrides, error, namespace)
-    try:
-        settings.validate()
-    except ValueError as error:
-        raise controller_parameter_error('controller_overrides' if options.controller_overrides
-                                         else 'controller', options.controller_overrides or
-                                         options.controller, error, namespace)
-    return settings, scenario
 
 
 class MpcDcbfNode:
@@ -352,67 +289,10 @@ class MpcDcbfNode:
         return stat
 
     def publish_markers(self, now, command, status):
-        if not self.options.publish_markers or self.pub_markers.get_num_connections() == 0:
-            return
-        s = self.settings
-        lifetime = 3.0 * self.period_s
-        frame = self.frame_id
-        state, result = command.state, command.result
-        out = [marker_msgs.delete_all(frame, now),
-               marker_msgs.line_strip(markers.NS_ARENA, 0, markers.arena_points(s.arena),
-                                      markers.COLOURS['arena'], 0.02, frame, now, 0.0)]
-        out[-1].lifetime = rospy.Duration(0)   # redrawn every step anyway; DELETEALL clears it
-        if state is not None:
-            out.append(marker_msgs.line_strip(
-                markers.NS_FOOTPRINT, 0, markers.footprint_points(*state),
-                markers.COLOURS['footprint'], 0.015, frame, now, lifetime, z=0.05))
-        states = {}
-        if result is not None and len(command.controller_obstacles) == \
-                np.asarray(result.h).shape[-1]:
-            states = dict(zip((o.id for o in command.controller_obstacles),
-                              markers.barrier_states(result.h, result.active, result.slack)))
-        for obstacle in command.obstacles:
-            radius = markers.safety_radius(obstacle.radius, s.robot_radius, s.d_safe)
-            out.append(marker_msgs.line_strip(
-                markers.NS_SAFETY, obstacle.id, markers.circle_points(obstacle.x, obstacle.y,
-                                                                      radius),
-                markers.COLOURS[states.get(obstacle.id, markers.INACTIVE)], 0.02, frame, now,
-                lifetime, z=0.03))
-            if not obstacle.is_static and math.hypot(obstacle.vx, obstacle.vy) > 1e-6:
-                for k, x, y in markers.predicted_obstacle_positions(
-                        obstacle.x, obstacle.y, obstacle.vx, obstacle.vy, s.Ts, s.N,
-                        self.options.prediction_marker_every):
-                    out.append(marker_msgs.disc(
-                        markers.NS_PREDICTED_OBSTACLES, obstacle.id * 1000 + k, x, y,
-                        obstacle.radius, markers.COLOURS['prediction'], frame, now, lifetime,
-                        height=0.01, alpha=markers.fade_alpha(k, s.N)))
-        if result is not None and result.candidates:
-            drawn = [c for c in result.candidates if c[1] is not None]
-            for index, ((label, colour, width), candidate) in enumerate(zip(
-                    markers.candidate_styles(result.candidates, result.topology), drawn)):
-                out.append(marker_msgs.line_strip(
-                    markers.NS_CANDIDATES, index, [(p[0], p[1]) for p in candidate[1]],
-                    markers.COLOURS[colour], width, frame, now, lifetime, z=0.04))
-        reference = self.navigator.reference
-        if reference is not None:
-            arrow = marker_msgs.base_marker(markers.NS_GOAL, 0, Marker.ARROW, frame, now,
-                                            lifetime)
-            arrow.pose = pose_stamped(frame, now, *reference.final_pose()).pose
-            arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.25, 0.04, 0.04
-            arrow.color = marker_msgs.colour(markers.COLOURS['goal'])
-            out.append(arrow)
-        if state is not None:
-            note = None
-            if command.text:
-                note = ('stop: %s' if result is None else 'hold: %s') % command.text
-            content = markers.status_text(
-                status.mode_name, status.min_barrier, status.solve_time, status.success or
-                result is None, status.solver_status if status.fallback_used else None,
-                status.num_active_constraints, status.num_obstacles, status.distance_to_goal,
-                safety=status.safety, note=note)
-            out.append(marker_msgs.text(markers.NS_STATUS_TEXT, 0, state[0], state[1] + 0.45,
-                                        0.3, content, frame, now, lifetime))
-        self.pub_markers.publish(MarkerArray(markers=out))
+        if self.options.publish_markers and self.pub_markers.get_num_connections() > 0:
+            self.pub_markers.publish(marker_msgs.navigation_markers(
+                command, status, self.settings, self.navigator.reference, self.frame_id, now,
+                3.0 * self.period_s, self.options.prediction_marker_every))
 
 
 def start_reconfigure(node):
