@@ -12,7 +12,7 @@
   <arg name="initial_yaw" default="0.0" doc="rad, heading hedge_bridge assumes until motion makes it observable"/>
   <arg name="latency_s" default="0.05" doc="s, Marvelmind fix latency hedge_bridge compensates"/>
   <arg name="bridge_config" default="$(find marvelmind_bridge)/config/bridge.yaml" doc="hedge_bridge parameters"/>
-  <arg name="base_config" default="$(find mecanum_base)/config/base.yaml" doc="geometry and base_node parameters"/>
+  <arg name="base_config" default="$(find mecanum_base)/config/base.yaml" doc="base_node parameters (the geometry is config/robot.yaml; geometry keys set here override it)"/>
   <arg name="driver_ns" default="" doc="namespace of the Marvelmind driver topics (hedge_pos_ang, ...), '' = global"/>
   <arg name="localisation_timeout_s" default="" doc="s, hedge_bridge stale_timeout_s override ('' = bridge_config's)"/>
   <arg name="odometry_timeout_s" default="0.15" doc="s, mpc_dcbf stops when /robot/odometry is older"/>

@@ -1,13 +1,8 @@
-# Geometry and limits of the paper's platform (aluminium frame 340 x 320 x 230 mm, four 80 mm
-# Mecanum wheels, rollers in X seen from above). The frame size is from the paper; the wheel
-# size and axle positions are this project's choice for such a frame: measure your robot and
-# override them here. Loaded into base_node, sim_base and motor_driver (same names everywhere);
-# the rest of this file is base_node's, which the other two nodes accept and ignore.
-wheel_radius_m: 0.04            # m, Mecanum wheel radius (80 mm diameter)
-half_wheelbase_m: 0.115         # m, lx: robot centre to front/rear axle (230 mm wheelbase)
-half_track_m: 0.135             # m, ly: robot centre to left/right wheel contact (270 mm track)
-max_wheel_speed_rad_s: 20.0     # rad/s, fastest wheel (0.8 m/s at the rim); all wheels scale together above it
-max_wheel_accel_rad_s2: 0.0     # rad/s^2, wheel acceleration limit in base_node; 0 = off
+# Parameters of base_node, loaded by the launch files into all three nodes of this package
+# (sim_base and motor_driver accept and ignore base_node's keys). The geometry and wheel limits
+# (wheel_radius_m, half_wheelbase_m, half_track_m, max_wheel_speed_rad_s, max_wheel_accel_rad_s2)
+# are not here: they are the robot description, config/robot.yaml, which the controller reads
+# too. A private parameter of the same name still overrides one for a single node.
 
 # base_node
 rate_hz: 50.0                   # Hz, /wheel_cmd publication rate

@@ -1,4 +1,4 @@
-# motor_driver: the serial motor board (load base.yaml first for the geometry).
+# motor_driver: the serial motor board (geometry from config/robot.yaml).
 port: /dev/mecanum_motor_board  # serial device (see the udev rule in README.md)
 baud: 115200
 encoder_ticks_per_rev: 1320.0   # encoder counts per wheel revolution (after the gearbox)

@@ -1,5 +1,5 @@
-# sim_base: the simulated base (load base.yaml first for the geometry; max_wheel_speed_rad_s
-# there is also the simulated motors' hard limit).
+# sim_base: the simulated base (geometry from config/robot.yaml; its max_wheel_speed_rad_s is
+# also the simulated motors' hard limit).
 time_constant_s: 0.05           # s, first-order lag of each wheel (0 = instant)
 process_noise_std_rad_s: 0.0    # rad/s, noise on the real wheel speeds (slip: odometry drifts from truth)
 encoder_noise_std_rad_s: 0.0    # rad/s, noise on the reported wheel speeds only

@@ -1,6 +1,6 @@
 <!-- motor_driver: serial motor board <-> /wheel_cmd, /wheel_states. Included by robot.launch. -->
 <launch>
-  <arg name="base_config" default="$(find mecanum_base)/config/base.yaml" doc="geometry"/>
+  <arg name="base_config" default="$(find mecanum_base)/config/base.yaml" doc="base_node parameters, accepted and ignored (the geometry is config/robot.yaml; geometry keys set here override it)"/>
   <arg name="driver_config" default="$(find mecanum_base)/config/motor_driver.yaml" doc="port, encoder, polarity"/>
   <arg name="port" default="/dev/mecanum_motor_board" doc="serial device of the motor board"/>
   <arg name="baud" default="115200" doc="baud rate"/>

@@ -2,7 +2,7 @@
      The including launch file must set /use_sim_time true (before any node starts) for the
      other nodes to follow the simulated clock. Included by sim.launch. -->
 <launch>
-  <arg name="base_config" default="$(find mecanum_base)/config/base.yaml" doc="geometry"/>
+  <arg name="base_config" default="$(find mecanum_base)/config/base.yaml" doc="base_node parameters, accepted and ignored (the geometry is config/robot.yaml; geometry keys set here override it)"/>
   <arg name="sim_config" default="$(find mecanum_base)/config/sim_base.yaml" doc="wheel dynamics, rates"/>
   <arg name="initial_x" default="0.0" doc="m, start x in map (scenario start)"/>
   <arg name="initial_y" default="0.0" doc="m, start y in map"/>

@@ -1,5 +1,6 @@
-"""Unit tests of the mecanum_base node settings: defaults from the YAML files, ranges, unknown keys,
-and the shared base.yaml loaded into nodes that use only part of it."""
+"""Unit tests of the mecanum_base node settings: defaults from the YAML files and the robot
+description, ranges, unknown keys, and the shared base.yaml loaded into nodes that use only part
+of it."""
 import math
 import os
 
@@ -7,9 +8,10 @@ import pytest
 import yaml
 
 from mecanum_base.kinematics import inverse_kinematics, saturate
+from mecanum_base.robot import BASE_PARAMETERS, robot_description
 from mecanum_base.settings import (BaseNodeSettings, GeometrySettings, MotorDriverSettings,
                                    NODE_SETTINGS, SimBaseSettings)
-from mecanum_common.settings import ParameterError
+from mecanum_common.settings import NodeSettings, ParameterError
 
 CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'config')
 
@@ -24,9 +26,14 @@ def _yaml(name):
     (SimBaseSettings, ['base.yaml', 'sim_base.yaml']),
     (MotorDriverSettings, ['base.yaml', 'motor_driver.yaml'])])
 def test_every_field_has_its_default_in_the_yaml_and_nothing_else(cls, files):
-    merged = {}
+    # The geometry comes from the robot description (config/robot.yaml), the rest from the
+    # node's YAML files, which repeat none of the description's keys.
+    robot = _yaml('robot.yaml')
+    merged = {name: robot[name] for name in BASE_PARAMETERS}
     for name in files:
-        merged.update(_yaml(name))
+        own = _yaml(name)
+        assert not set(own) & set(robot), '%s repeats the robot description' % name
+        merged.update(own)
     settings = cls.from_dict({})
     fields = {f.name for f in cls.fields()}
     assert fields <= set(merged), 'fields without a YAML default: %s' % (fields - set(merged))
@@ -36,12 +43,18 @@ def test_every_field_has_its_default_in_the_yaml_and_nothing_else(cls, files):
     assert set(merged) - fields <= set(cls.IGNORED_KEYS)
 
 
-def test_base_yaml_describes_the_paper_platform():
+def test_a_node_yaml_repeating_the_geometry_is_refused(monkeypatch):
+    monkeypatch.setattr(NodeSettings, 'defaults',
+                        classmethod(lambda cls: {'rate_hz': 50.0, 'wheel_radius_m': 0.05}))
+    with pytest.raises(ParameterError, match='wheel_radius_m = 0.05 is invalid: accepted no '
+                                             'default in config/base.yaml: the robot '
+                                             'description config/robot.yaml owns it'):
+        BaseNodeSettings.from_dict({})
+
+
+def test_geometry_is_the_robot_description_of_the_paper_platform():
     geometry = BaseNodeSettings.from_dict({}).geometry()
-    assert (geometry.wheel_radius_m, geometry.half_wheelbase_m, geometry.half_track_m) == (
-        0.04, 0.115, 0.135)
-    # Wheels inside the paper's 340 x 320 mm frame.
-    assert 2 * geometry.half_wheelbase_m < 0.34 and 2 * geometry.half_track_m < 0.32
+    assert geometry == robot_description().geometry()
     # The paper's v_max = 0.26 m/s with omega_max = 1.8 rad/s is reachable without saturation.
     _, factor = saturate(inverse_kinematics(geometry, 0.26, 0.0, 1.8),
                          geometry.max_wheel_speed_rad_s)

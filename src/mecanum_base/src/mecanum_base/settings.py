@@ -1,9 +1,11 @@
 """Settings of the three mecanum_base nodes (ROS-free): one dataclass per node on the stack's
 ``NodeSettings`` pattern, every default in the package's config YAML.
 
-The geometry (config/base.yaml) is shared: the launch files load base.yaml into every node, so
-``base.yaml`` also carries base_node's own keys. sim_base and motor_driver therefore accept
-(and ignore) exactly those keys, and reject any other unknown key.
+The geometry and wheel limits are the robot description's (config/robot.yaml, read through
+``mecanum_base.robot``, as the controller reads them): no node YAML may repeat them, and a
+private parameter of the same name overrides them for that node only (the tests do). The launch
+files load base.yaml into every node, so sim_base and motor_driver accept (and ignore) exactly
+base_node's keys, and reject any other unknown key.
 """
 import dataclasses
 from dataclasses import dataclass
@@ -11,6 +13,7 @@ from typing import List
 
 from mecanum_base.kinematics import MecanumGeometry
 from mecanum_base.odometry import OdometryNoise
+from mecanum_base.robot import BASE_PARAMETERS, ROBOT_YAML, robot_description
 from mecanum_base.sim.wheel_sim import WheelSimSettings
 from mecanum_common.settings import NodeSettings, ParameterError, setting
 
@@ -30,10 +33,24 @@ def _frame(doc):
 
 @dataclass
 class GeometrySettings(NodeSettings):
-    """The base's geometry and wheel limits, read by all three nodes (config/base.yaml)."""
+    """The base's geometry and wheel limits, read by all three nodes. Their defaults are the
+    robot description (config/robot.yaml); the YAML files of ``DEFAULTS`` hold the rest."""
 
     DEFAULTS = (BASE_YAML,)
     IGNORED_KEYS = LIBRARY_KEYS
+
+    @classmethod
+    def defaults(cls):
+        """The YAML files' defaults plus the robot description's geometry and limits. A YAML
+        file of ``DEFAULTS`` that repeats one of those is an error: it could disagree with the
+        description the controller reads."""
+        files = super().defaults()
+        repeated = sorted(set(files) & set(BASE_PARAMETERS))
+        if repeated:
+            raise ParameterError(repeated[0], files[repeated[0]], 'no default in %s: the robot '
+                                 'description %s owns it' % (
+                                     ', '.join(path for _, path in cls.DEFAULTS), ROBOT_YAML[1]))
+        return dict(files, **robot_description().base_parameters())
 
     wheel_radius_m: float = setting('m', 'Mecanum wheel radius', low=0.0, low_open=True)
     half_wheelbase_m: float = setting('m', 'lx: robot centre to the front/rear axle',
