@@ -13,6 +13,8 @@
 
   <buildtool_depend>catkin</buildtool_depend>
   <depend>mecanum_common</depend>
+  <!-- the robot description (mecanum_base config/robot.yaml, mecanum_base.robot) -->
+  <exec_depend>mecanum_base</exec_depend>
   <build_depend>message_generation</build_depend>
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>

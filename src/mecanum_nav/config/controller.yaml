@@ -1,21 +1,19 @@
 # MPC-DCBF controller settings (mecanum_nav.controller.ControllerSettings), the paper's values.
 # Load with ControllerSettings.from_dict(yaml.safe_load(open(...))); mpc_dcbf_node reads the same
 # keys as private parameters. Units in brackets.
+# The robot's own numbers are not here: robot_radius, wheel_radius, half_wheelbase, half_track
+# and max_wheel_speed default to the robot description (mecanum_base config/robot.yaml), which
+# the base reads too. Writing one here overrides it for the controller only.
 Ts: 0.1                    # [s] sampling time of the model and the control loop (10 Hz)
 N: 20                      # [steps] prediction horizon (2 s)
 cbf_horizon: null          # [steps] D-CBF constraints on k = 0..cbf_horizon-1; null = N
 gamma: 0.1                 # [-] D-CBF decay, h(x_{k+1}) >= (1 - gamma) h(x_k), in [0, 1] (paper)
 d_safe: 0.03               # [m] safety distance (paper)
-robot_radius: 0.235        # [m] half diagonal of the 340 x 320 mm frame
 v_max: 0.26                # [m/s] bound on |v_long| and |v_lat| (paper)
 omega_max: 1.8             # [rad/s] bound on |omega| (paper)
 input_set: both            # box (paper: |v_long|, |v_lat| <= v_max, |omega| <= omega_max) | wheels
                            #   (Mecanum wheel-speed polytope: |v_long| + |v_lat| + (lx + ly)|omega|
                            #   <= wheel_radius * max_wheel_speed) | both (intersection)
-wheel_radius: 0.04         # [m] wheel radius r (mecanum_base config/base.yaml wheel_radius_m)
-half_wheelbase: 0.115      # [m] lx, centre to front/rear axle (base.yaml half_wheelbase_m)
-half_track: 0.135          # [m] ly, centre to left/right wheel contact (base.yaml half_track_m)
-max_wheel_speed: 20.0      # [rad/s] fastest wheel executed unscaled (base.yaml max_wheel_speed_rad_s)
 max_velocity_inflation: 0.10  # [m] cap of the radius growth r + min(velocity_std k Ts, this) over
                            #   the horizon (velocity_std: std of the obstacle's velocity estimate)
 homotopy_candidates: 1     # [-] K warm starts in distinct topologies near obstacles (1 = the paper's controller)

@@ -5,7 +5,7 @@ track_timeout_s: 1.0           # a hedgehog track older than this is dropped [s]
 inflation_sigmas: 2.0          # effective_radius = radius + min(k * sigma_max, max_inflation_m) [-]
 max_inflation_m: 0.15          # cap of the inflation [m]: only guards a diverged covariance; above
                                # what consistent tracks reach in the scenarios (~6 cm), so it is not hit
-robot_radius_m: 0.235          # robot radius for the reach rule (half diagonal of 340 x 320 mm) [m]
+# robot_radius_m (reach rule) defaults to the robot description, mecanum_base config/robot.yaml
 reach_m: 0.0                   # leave out obstacles whose clearance exceeds this [m]; 0 = keep all
 reach_horizon_s: 2.0           # an obstacle's speed times this is added to reach_m [s]
 max_obstacles: 8               # keep only the nearest N (the controller's obstacle slots); 0 = all

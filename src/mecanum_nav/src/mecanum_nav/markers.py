@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from mecanum_base.robot import robot_description
+
 # Marker namespaces; rviz/mecanum_nav.rviz enables exactly these (tests check both sides).
 NS_ARENA = 'arena'
 NS_FOOTPRINT = 'robot_footprint'
@@ -34,9 +36,6 @@ NS_HEDGE_FIXES = 'hedgehog_fixes'
 NS_GROUND_TRUTH = 'ground_truth_obstacles'   # sim_obstacles (simulation only)
 TRACKER_NAMESPACES = (NS_OBSTACLE_DISCS, NS_OBSTACLE_INFLATION, NS_OBSTACLE_LABELS,
                       NS_HEDGE_FIXES)
-
-ROBOT_LENGTH_M = 0.340   # along base_link x
-ROBOT_WIDTH_M = 0.320    # along base_link y
 
 INACTIVE = 'inactive'
 ACTIVE = 'active'
@@ -114,8 +113,12 @@ def circle_points(cx, cy, radius, segments=48):
     return [(cx + radius * math.cos(a), cy + radius * math.sin(a)) for a in angles]
 
 
-def footprint_points(x, y, theta, length=ROBOT_LENGTH_M, width=ROBOT_WIDTH_M):
-    """Closed rectangle (5 points, map frame) of the robot frame at pose (x, y, theta)."""
+def footprint_points(x, y, theta, length=None, width=None):
+    """Closed rectangle (5 points, map frame) of the robot frame at pose (x, y, theta); length
+    (along base_link x) and width [m] default to the robot description's footprint."""
+    robot = robot_description()
+    length = robot.footprint_length_m if length is None else length
+    width = robot.footprint_width_m if width is None else width
     c, s = math.cos(theta), math.sin(theta)
     half_l, half_w = 0.5 * length, 0.5 * width
     corners = [(half_l, half_w), (-half_l, half_w), (-half_l, -half_w), (half_l, -half_w)]

@@ -23,8 +23,10 @@ Rules (documented in the package README, section "Nodes / obstacle_tracker"):
 * Reach: with a known robot position and ``reach_m > 0``, an obstacle is left out when its
   clearance from the robot, ``||p_obs - p_robot|| - effective_radius - robot_radius``, exceeds
   ``reach_m + speed_obs * reach_horizon_s`` (the obstacle may move towards the robot during the
-  horizon). Remaining obstacles are ordered by clearance and, with ``max_obstacles > 0``, only the
-  nearest ``max_obstacles`` are kept (the controller has a fixed number of obstacle slots).
+  horizon); ``robot_radius`` defaults to the robot description's (mecanum_base
+  config/robot.yaml), the radius the controller's barrier uses. Remaining obstacles are ordered
+  by clearance and, with ``max_obstacles > 0``, only the nearest ``max_obstacles`` are kept (the
+  controller has a fixed number of obstacle slots).
 """
 import logging
 import math
@@ -33,6 +35,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from mecanum_base.robot import robot_description
 from mecanum_common.settings import NodeSettings, ParameterError, setting
 
 LOG = logging.getLogger('rosout')
@@ -68,7 +71,7 @@ class TrackerConfig:
     track_timeout_s: float = 1.0
     inflation_sigmas: float = 2.0    # multiples of the position standard deviation [-]
     max_inflation_m: float = 0.15
-    robot_radius_m: float = 0.235
+    robot_radius_m: float = field(default_factory=lambda: robot_description().radius_m)  # m
     reach_m: float = 0.0             # 0 disables the reach rule
     reach_horizon_s: float = 2.0
     max_obstacles: int = 0           # 0 keeps every obstacle
@@ -192,8 +195,13 @@ def inflation(covariance, sigmas, cap) -> float:
 @dataclass
 class ObstacleTrackerSettings(NodeSettings):
     """Private parameters of the obstacle_tracker node (README "obstacle_tracker"); defaults in
-    config/obstacle_tracker.yaml. :meth:`tracker_config` builds the :class:`TrackerConfig`."""
+    config/obstacle_tracker.yaml, except ``robot_radius_m``: the robot description's radius_m
+    (mecanum_base config/robot.yaml). :meth:`tracker_config` builds the :class:`TrackerConfig`."""
     DEFAULTS = (('mecanum_nav', 'config/obstacle_tracker.yaml'),)
+
+    @classmethod
+    def defaults(cls):
+        return dict(super().defaults(), robot_radius_m=robot_description().radius_m)
 
     publish_rate_hz: float = setting('Hz', '/obstacles publication rate', low=0.0, high=200.0,
                                      low_open=True)
@@ -205,7 +213,8 @@ class ObstacleTrackerSettings(NodeSettings):
                                       'covariance', low=0.0)
     max_inflation_m: float = setting('m', 'cap of the inflation (guards a diverged covariance)',
                                      low=0.0)
-    robot_radius_m: float = setting('m', 'robot radius for the reach rule', low=0.0)
+    robot_radius_m: float = setting('m', 'robot radius for the reach rule (default: the robot '
+                                    'description, mecanum_base config/robot.yaml)', low=0.0)
     reach_m: float = setting('m', 'leave out obstacles whose clearance exceeds this; 0 = keep '
                              'all', low=0.0)
     reach_horizon_s: float = setting('s', "an obstacle's speed times this is added to reach_m",

@@ -1,12 +1,20 @@
 """Settings of the MPC-DCBF controller: every weight, limit and structural choice in one dataclass,
 validated once (ControllerSettings.validate) before a problem is built. Imports no CasADi, so
-scenario files and parameter readers can use it without loading the solvers."""
+scenario files and parameter readers can use it without loading the solvers.
+
+The robot's own numbers (``robot_radius`` and the wheel geometry of the wheel-speed polytope) are
+not written here: their defaults are the robot description, mecanum_base ``config/robot.yaml``
+(``mecanum_base.robot``), which the base reads too. Setting one explicitly (a scenario's
+``controller:`` block, ``~controller`` or ``~controller_overrides``) still overrides it for this
+controller only, e.g. to study another robot offline."""
 import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Optional, Tuple
 
 import numpy as np
+
+from mecanum_base.robot import robot_description
 
 CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
 RELAXATIONS = ('slack', 'decay')
@@ -18,6 +26,12 @@ SOLVERS = QP_SOLVERS + NLP_SOLVERS
 # Fields whose change needs a new CasADi problem; every other field is a parameter of the built one.
 STRUCTURAL_FIELDS = ('Ts', 'N', 'cbf_horizon', 'max_obstacles', 'solver', 'relaxation',
                      'solver_max_iter', 'solver_time_limit', 'input_set')
+
+
+def _from_robot(name):
+    """A field whose default is the robot description's ``name``, read when settings are built."""
+    return field(default_factory=lambda: getattr(robot_description(), name))
+
 
 def _as_vector(value, n, name, positive=False, nonnegative=False):
     arr = np.asarray(value, dtype=float).reshape(-1) if np.ndim(value) else None
@@ -60,8 +74,9 @@ class ControllerSettings:
     """D-CBF decay rate gamma in [0, 1] of h(x_{k+1}) >= (1 - gamma) h(x_k) [-]."""
     d_safe: float = 0.03
     """Safety distance added to the robot and obstacle radii [m]."""
-    robot_radius: float = 0.235
-    """Radius of the circle enclosing the robot (half diagonal of 340 x 320 mm) [m]."""
+    robot_radius: float = _from_robot('radius_m')
+    """Radius of the circle enclosing the robot [m]; default: the robot description's radius_m
+    (mecanum_base config/robot.yaml)."""
     v_max: float = 0.26
     """Bound on |v_long| and |v_lat| [m/s]."""
     omega_max: float = 1.8
@@ -71,14 +86,17 @@ class ControllerSettings:
     omega_max), 'wheels' (the Mecanum wheel-speed polytope |v_long| + |v_lat| + (lx + ly) |omega|
     <= wheel_radius * max_wheel_speed, i.e. every wheel within its limit, so the base never
     rescales a command) or 'both' (their intersection)."""
-    wheel_radius: float = 0.04
-    """Mecanum wheel radius r (mecanum_base config/base.yaml wheel_radius_m) [m]."""
-    half_wheelbase: float = 0.115
-    """lx, robot centre to the front/rear axle (base.yaml half_wheelbase_m) [m]."""
-    half_track: float = 0.135
-    """ly, robot centre to the left/right wheel contact line (base.yaml half_track_m) [m]."""
-    max_wheel_speed: float = 20.0
-    """Fastest wheel speed the base executes unscaled (base.yaml max_wheel_speed_rad_s) [rad/s]."""
+    wheel_radius: float = _from_robot('wheel_radius_m')
+    """Mecanum wheel radius r [m]; default: the robot description's wheel_radius_m."""
+    half_wheelbase: float = _from_robot('half_wheelbase_m')
+    """lx, robot centre to the front/rear axle [m]; default: the robot description's
+    half_wheelbase_m."""
+    half_track: float = _from_robot('half_track_m')
+    """ly, robot centre to the left/right wheel contact line [m]; default: the robot
+    description's half_track_m."""
+    max_wheel_speed: float = _from_robot('max_wheel_speed_rad_s')
+    """Fastest wheel speed the base executes unscaled [rad/s]; default: the robot description's
+    max_wheel_speed_rad_s (the base's saturation limit)."""
     max_velocity_inflation: float = 0.10
     """Cap of the growth of an obstacle's radius over the horizon: at prediction step k the
     controller uses r + min(velocity_std * k * Ts, max_velocity_inflation) [m]."""

@@ -44,7 +44,8 @@ def bench_obstacles(seed=SEED, count=8):
     """The fixed obstacle list: even indices static near the start-goal diagonal, odd ones moving
     across it at 0.05-0.12 m/s. Each obstacle's safety circle leaves the start and goal free."""
     rng = np.random.default_rng(seed)
-    inflation = 0.235 + 0.03
+    defaults = ControllerSettings()   # robot radius (the robot description) + d_safe
+    inflation = defaults.robot_radius + defaults.d_safe
     obstacles = []
     while len(obstacles) < count:
         i = len(obstacles)

@@ -9,15 +9,15 @@ a Markdown table like the paper's Table III for several controllers on one scena
 import json
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
+from mecanum_base.robot import robot_description
 from mecanum_nav.model import angle_difference
 
 SLACK_ACTIVE_THRESHOLD = 1e-6  # slack above this counts as a relaxed barrier constraint
-DEFAULT_ROBOT_RADIUS_M = 0.235
 DEFAULT_D_SAFE_M = 0.03
 FIGURES = ('path.png', 'states.png', 'inputs.png', 'cost.png', 'barrier.png')
 
@@ -53,7 +53,8 @@ class RunLog:
     controller: str = ''
     solver: str = ''
     Ts: float = float('nan')
-    robot_radius: float = DEFAULT_ROBOT_RADIUS_M
+    robot_radius: float = field(default_factory=lambda: robot_description().radius_m)
+    """Robot radius of the barrier and clearance metrics [m]; default: the robot description."""
     d_safe: float = DEFAULT_D_SAFE_M
 
     def __post_init__(self):
@@ -150,7 +151,9 @@ class RunLogRecorder:
     """
 
     def __init__(self, scenario_name='', controller='', solver='', Ts=float('nan'),
-                 robot_radius=DEFAULT_ROBOT_RADIUS_M, d_safe=DEFAULT_D_SAFE_M):
+                 robot_radius=None, d_safe=DEFAULT_D_SAFE_M):
+        if robot_radius is None:
+            robot_radius = robot_description().radius_m
         self.meta = dict(scenario_name=scenario_name, controller=controller, solver=solver, Ts=Ts,
                          robot_radius=robot_radius, d_safe=d_safe)
         self.rows = []
