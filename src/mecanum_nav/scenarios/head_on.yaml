@@ -22,6 +22,5 @@ controller:
   omega_max: 1.8
   d_safe: 0.03
   gamma: 0.1
-  robot_radius: 0.235
   Q: [1000.0, 900.0, 10.0]
   R: [0.20, 0.20, 0.15]

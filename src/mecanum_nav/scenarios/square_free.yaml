@@ -21,6 +21,5 @@ controller:
   omega_max: 1.8
   d_safe: 0.03
   gamma: 0.1
-  robot_radius: 0.235          # [m] half diagonal of the 340 x 320 mm frame
   Q: [1000.0, 900.0, 10.0]      # paper Q_tr, weights on x, y, theta errors
   R: [0.20, 0.20, 0.15]         # paper R_tr = [0.20, 0.15, 0.01]: v weight on v_long and v_lat, omega weight 0.15

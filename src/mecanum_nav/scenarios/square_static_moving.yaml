@@ -34,6 +34,5 @@ controller:
   omega_max: 1.8
   d_safe: 0.03
   gamma: 0.1
-  robot_radius: 0.235          # [m] half diagonal of the 340 x 320 mm frame
   Q: [1000.0, 900.0, 10.0]      # paper Q_tr, weights on x, y, theta errors
   R: [0.15, 0.15, 0.20]         # paper R_tr = [0.15, 0.20, 0.01] for this scenario: v weight 0.15, omega weight 0.20
