@@ -28,7 +28,7 @@ from mecanum_base.settings import NODE_SETTINGS
 from mecanum_nav import markers
 from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.obstacle_tracker import ObstacleTrackerSettings, TrackerConfig
-from mecanum_nav.offline.report import RunLogRecorder
+from mecanum_nav.runlog import RunLogRecorder
 from mecanum_nav.planning.layer import PathLayer
 from mecanum_nav.planning.settings import PathLayerSettings
 from mecanum_nav.scenario import load_scenario, shipped_scenarios

@@ -297,9 +297,10 @@ class MpcDcbfHoldTest(unittest.TestCase):
             self.world.obstacle = goal + np.array([0.0, 0.05])
         self.wait_for(lambda: self.statuses[-1].mode == ControllerStatus.MODE_STALLED, 20,
                       'MODE_STALLED')
-        self.assertIn('stalled: no progress toward the goal', self.statuses[-1].solver_status)
+        # the navigator names why: the obstacle's safety circle covers the goal
+        self.assertIn('goal taken: obstacle', self.statuses[-1].solver_status)
         self.assertTrue(any(s.name == 'mpc_dcbf: controller' and s.level == 1 and
-                            'stalled' in s.message
+                            'goal taken' in s.message
                             for d in self.diagnostics[-10:] for s in d.status))
         with self.world.lock:
             clearance = self.world.min_clearance

@@ -25,6 +25,9 @@ SYMMETRIC = {
 }
 
 
+REFUSED_SCENARIOS = ('sealed_wall',)   # no collision-free path: the goal must be refused
+
+
 def run(scenario, **overrides):
     log = simulate(scenario, **overrides)
     return log, compute_metrics(log, scenario)
@@ -81,10 +84,10 @@ def _wheel_speeds(u, r=0.04, lx=0.115, ly=0.135):
                          ids=os.path.basename)
 def test_paper_scenario_commands_never_rescaled_by_the_base(path):
     """Every shipped scenario, path-layer ones included: no command the base would rescale, and
-    the goal reached."""
+    the goal reached (refused, for the one whose goal no collision-free path leads to)."""
     scenario = load_scenario(path)
     assert scenario.controller.input_set == 'both'
     log, metrics = run(scenario)
     speeds = _wheel_speeds(log.u[log.control_step])
     assert np.max(np.abs(speeds)) <= 20.0 + 1e-6
-    assert metrics['reached']
+    assert metrics['reached'] == (scenario.name not in REFUSED_SCENARIOS)

@@ -217,3 +217,17 @@ def test_reachable_clearance_by_hand():
     ranked = policy.rank_threats(robot, [post(1.0, 0.0, id=1, vx=1.0), post(2.0, 0.0, id=2),
                                          post(3.0, 0.0, id=3, vx=-1.0)], 0.235, 0.03, 0.26, 2.0)
     assert [o.id for o in ranked] == [3, 1, 2]
+
+
+def test_path_layer_goal_boxed_in_by_parked_movers_stalls(controller):
+    nav = make(controller, path_layer={'enabled': True, 'stall_time_s': 1.0,
+                                       'stall_timeout_s': 2.0})
+    state = np.array([1.0, 1.0, 0.0])
+    box = [post(1.0 + dx, 1.0 + dy, id=11 + i, vx=1e-4) for i, (dx, dy) in
+           enumerate(((0.45, 0.0), (-0.45, 0.0), (0.0, 0.45), (0.0, -0.45)))]
+    drive(nav, state, 0.0, 1, box)
+    assert nav.submit_goal(0.1, (2.2, 2.2, 0.0)) == ''
+    command, state, now = drive(nav, state, 0.1, 30, box)
+    assert (command.mode, command.reason) == (Mode.STALLED, Reason.STALLED)
+    assert 'no progress toward the goal' in command.text and command.level == Level.WARN
+    assert command.controller_ran   # still trying, barrier active

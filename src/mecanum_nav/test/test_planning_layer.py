@@ -171,7 +171,12 @@ def _scenario(**extra):
 
 
 def test_scenario_planner_mapping_is_optional_and_validated():
-    assert _scenario().planner is None and not _scenario().uses_planner
+    # a goal without planner: what a clicked goal gets (config/mpc_dcbf.yaml path_layer, K = 3)
+    assert _scenario().uses_planner and _scenario().controller.homotopy_candidates == 3
+    bare = _scenario(planner={'enabled': False})
+    assert not bare.uses_planner and bare.controller.homotopy_candidates == 3
+    assert scenario_from_dict({'start': [0, 0, 0], 'duration': 5.0, 'path': {
+        'type': 'line', 'start': [0, 0], 'end': [1, 0], 'speed': 0.1}}).planner is None
     scenario = _scenario(planner={'enabled': True, 'clearance_margin_m': 0.1})
     assert scenario.uses_planner and scenario.planner.clearance_margin_m == 0.1
     with pytest.raises(ValueError, match=r'^planner.clearance_margin_m: .*-1'):

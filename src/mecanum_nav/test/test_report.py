@@ -256,7 +256,9 @@ def test_cli_compare_writes_three_reports_and_the_table(tmp_path, capsys):
     scenario_file = tmp_path / 'short.yaml'
     scenario_file.write_text(yaml.safe_dump({
         'name': 'short', 'start': [0.0, 0.0, 0.0], 'goal': [0.9, 0.0, 0.0], 'duration': 8.0,
-        'static_obstacles': [{'position': [0.45, 0.3], 'radius': 0.05}]}))
+        'static_obstacles': [{'position': [0.45, 0.3], 'radius': 0.05}],
+        # the bare goal: the barrier, not the path layer, is what the three controllers differ in
+        'planner': {'enabled': False}}))
     out = tmp_path / 'cmp'
     assert main([str(scenario_file), '--compare', '--out', str(out)]) == 0
     captured = capsys.readouterr()

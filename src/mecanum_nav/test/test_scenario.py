@@ -268,10 +268,6 @@ def mover(**changes):
     ({'controller': {'gama': 0.2}}, r'^controller\.gama: unknown ControllerSettings field'),
     ({'controller': [1, 2]}, r'^controller: expected a mapping'),
     ({'controller': {'arena': [0, 1, 0, 1]}}, r'^controller\.arena: .* differs'),
-    ({'controller': {'max_obstacles': 1},
-      'static_obstacles': [{'position': [0.5, 1.5], 'radius': 0.1},
-                           {'position': [1.5, 0.5], 'radius': 0.1}]},
-     r'^controller\.max_obstacles: 1 obstacle slots'),
     ({'plant': {'position_noise_std_m': -0.01}}, r'^plant\.position_noise_std_m: expected'),
     ({'plant': {'seed': 1.5}}, r'^plant\.seed: expected an integer'),
     ({'plant': {'substeps': 0}}, r'^plant\.substeps: expected an integer'),
@@ -319,3 +315,14 @@ def test_scenario_parameter_names_the_parameter_on_failure():
         scenario_parameter('no_such_scenario', '/mpc_dcbf/')
     assert str(error.value).startswith("parameter /mpc_dcbf/scenario = 'no_such_scenario' is "
                                        "invalid: accepted a shipped scenario name or a path")
+
+
+def test_any_number_of_obstacles_whatever_the_controller_slots():
+    """The navigator gives the controller's slots to the most threatening obstacles; a scenario
+    (a room with furniture) is never sized to the QP."""
+    statics = [{'position': [0.5 + 0.4 * (i % 5), 1.5 + 0.5 * (i // 5)], 'radius': 0.05}
+               for i in range(10)]
+    scenario = scenario_from_dict({'start': [0, 0, 0], 'goal': [2.0, 0.0, 0.0], 'duration': 5.0,
+                                   'controller': {'max_obstacles': 2},
+                                   'static_obstacles': statics})
+    assert scenario.num_obstacles == 10 and scenario.controller.max_obstacles == 2

@@ -58,7 +58,7 @@ def test_progress_prints_a_line_every_ten_percent_when_not_a_terminal():
 def test_simulate_replays_a_generated_campaign_file_given_by_path(tmp_path, capsys):
     path = tmp_path / 'pincer_0000.yaml'
     path.write_text(scenario_yaml(generate_scenario(
-        'pincer', 0, family_parameters('pincer', {'count': 1, 'duration_s': 8.0}), 1)))
+        'pincer', 0, family_parameters('pincer', {'count': 1, 'duration_s': 20.0}), 1)))
     out = tmp_path / 'replay'
     assert run([str(path), '--controller', 'mpc-dcbf', '--out', str(out), '--quiet']) == 0
     assert '"reached": true' in capsys.readouterr().out

@@ -204,16 +204,20 @@ def test_reference_nlp_back_end_closes_the_loop_too():
 
 
 def test_obstacle_position_noise_perturbs_only_moving_obstacles():
-    from mecanum_nav.obstacles import ObstacleState
-    from mecanum_nav.offline.simulator import _with_position_noise
-    rng = np.random.default_rng(3)
-    static = ObstacleState(x=1.0, y=1.0, radius=0.1, id=1000, is_static=True)
-    assert _with_position_noise(static, rng, 0.05) is static
-    moving = ObstacleState(x=1.0, y=1.0, vx=0.1, radius=0.1, id=11, is_static=False)
-    seen = np.array([[o.x, o.y] for o in (_with_position_noise(moving, rng, 0.05)
-                                          for _ in range(2000))])
-    assert np.std(seen, axis=0) == pytest.approx([0.05, 0.05], rel=0.08)
-    assert (moving.x, moving.y) == (1.0, 1.0)
+    from mecanum_nav.offline.feed import IdealFeed
+    from mecanum_nav.scenario import PlantSettings, scenario_from_dict
+    scenario = scenario_from_dict({
+        'start': [0, 0, 0], 'goal': [1, 0, 0], 'duration': 5.0,
+        'static_obstacles': [{'position': [1.0, 1.0], 'radius': 0.1}],
+        'moving_obstacles': [{'address': 11, 'radius': 0.1, 'start': [1.0, 1.5],
+                              'velocity': [0.0, 0.0]}]})
+    feed = IdealFeed(PlantSettings(obstacle_position_noise_std_m=0.05, seed=2))
+    plant = MecanumPlant(scenario.start)
+    seen = [feed.observe(0.0, plant, scenario)[1].obstacles for _ in range(2000)]
+    assert all((o[0].x, o[0].y) == (1.0, 1.0) for o in seen)      # static: exact
+    moving = np.array([[o[1].x, o[1].y] for o in seen])
+    assert np.std(moving, axis=0) == pytest.approx([0.05, 0.05], rel=0.08)
+    assert np.mean(moving, axis=0) == pytest.approx([1.0, 1.5], abs=0.01)
 
 
 def test_dcbf_inequality_holds_in_closed_loop_on_the_controllers_own_model():

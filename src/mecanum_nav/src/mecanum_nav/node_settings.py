@@ -7,14 +7,9 @@ nodes read them once with ``mecanum_common.ros.node.read_settings``. The control
 (Ts, N, gamma, d_safe, weights, limits) are ``controller.settings.ControllerSettings``, not these.
 """
 import math
-import os
-import re
 from dataclasses import dataclass
 
-import yaml
-
-from mecanum_common.settings import NodeSettings, ParameterError, setting
-from mecanum_nav.controller.settings import ControllerSettings
+from mecanum_common.settings import NodeSettings, setting
 from mecanum_nav.planning.settings import PathLayerSettings
 
 DIAGNOSTIC_KEYS = ('diagnostic_period',)
@@ -157,61 +152,4 @@ class SimObstaclesSettings(NodeSettings):
     wait_for_controller: bool = setting('', 'and after mpc_dcbf reports ready')
 
 
-def controller_parameter_error(parameter, value, error, namespace):
-    """ParameterError for a ControllerSettings ValueError, naming the field when the message
-    starts with one that ``value`` (a mapping of fields) sets."""
-    text = str(error)
-    match = re.match(r'(?:unknown controller setting\(s\) \[\')?([A-Za-z_]\w*)', text)
-    if isinstance(value, dict) and match and match.group(1) in value:
-        field = match.group(1)
-        return ParameterError('%s.%s' % (parameter, field), value[field],
-                              'a valid ControllerSettings value (%s)' % text, namespace)
-    return ParameterError(parameter, value, 'valid ControllerSettings fields (%s)' % text,
-                          namespace)
-
-
-def controller_settings(options, namespace=''):
-    """ControllerSettings: the scenario's (file block over the defaults), else the file
-    ``controller_config`` (e.g. config/controller.yaml) with the mapping ``controller`` over it,
-    then ``controller_overrides``; validated by the core. Raises ParameterError."""
-    scenario = None
-    if options.scenario:
-        from mecanum_nav.scenario import scenario_parameter   # scenario imports this module
-        scenario = scenario_parameter(options.scenario, namespace)
-        settings = scenario.controller
-    else:
-        block = {}
-        if options.controller_config:
-            # read here, not through the parameter server: YAML nulls (e.g. cbf_horizon: null)
-            # cannot travel over XML-RPC
-            try:
-                with open(os.path.expanduser(options.controller_config)) as stream:
-                    block = yaml.safe_load(stream) or {}
-            except (OSError, yaml.YAMLError) as error:
-                raise ParameterError('controller_config', options.controller_config,
-                                     'a readable YAML file (cannot read: %s)' % error, namespace)
-            if not isinstance(block, dict):
-                raise ParameterError('controller_config', options.controller_config,
-                                     'a YAML file holding a mapping of ControllerSettings fields',
-                                     namespace)
-        block = dict(block, **options.controller)
-        try:
-            settings = ControllerSettings.from_dict(block)
-        except (TypeError, ValueError) as error:
-            raise controller_parameter_error('controller', block, error, namespace)
-    if options.controller_overrides:
-        try:
-            settings = settings.replace(**options.controller_overrides)
-        except (TypeError, ValueError) as error:
-            raise controller_parameter_error('controller_overrides',
-                                             options.controller_overrides, error, namespace)
-    try:
-        settings.validate()
-    except ValueError as error:
-        raise controller_parameter_error('controller_overrides' if options.controller_overrides
-                                         else 'controller', options.controller_overrides or
-                                         options.controller, error, namespace)
-    return settings, scenario
-
-
-__all__ = ['controller_settings', 'MpcDcbfSettings', 'MissionMonitorSettings', 'SimObstaclesSettings']
+__all__ = ['MpcDcbfSettings', 'MissionMonitorSettings', 'SimObstaclesSettings']

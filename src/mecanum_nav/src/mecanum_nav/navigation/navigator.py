@@ -435,8 +435,7 @@ class Navigator:
             self.counts['pushed_off'] += 1
             LOG.warning('navigator: pushed %.2f m off the goal (%s): driving back', distance,
                         self.reference_label)
-            self.mode = Mode.SETPOINT if math.isinf(self.reference.duration()) \
-                else Mode.TRAJECTORY
+            self.mode = Mode.SETPOINT if self._drives_to_goal() else Mode.TRAJECTORY
             self.goal_reported = False
             self.progress.reset(now)
             if self.path_layer is not None and self.path_goal is not None:
@@ -531,13 +530,17 @@ class Navigator:
                          'holding it with the barrier active', self.reference_label, state[0],
                          state[1], state[2], t)
         reason, text = Reason.NONE, ''
-        if self.mode != Mode.GOAL_REACHED and math.isinf(self.reference.duration()):
+        if self.mode != Mode.GOAL_REACHED and self._drives_to_goal():
             reason, text = self._goal_watch(now, state, obstacles, final)
             if reason != Reason.NONE:
                 self.mode = Mode.STALLED
             elif self.mode == Mode.STALLED:
                 self.mode = Mode.SETPOINT   # progress again
         return self._command(state, obstacles, slots, result, x_ref, self.mode, reason, text)
+
+    def _drives_to_goal(self):
+        """A goal pose (bare, or along the path layer's path), not a time-parameterised path."""
+        return self.path_goal is not None or math.isinf(self.reference.duration())
 
     def _goal_watch(self, now, state, obstacles, goal):
         """(Reason, text) of a goal that makes no progress: taken by an obstacle for

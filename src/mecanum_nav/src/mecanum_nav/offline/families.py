@@ -24,12 +24,16 @@ import numpy as np
 
 from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.scenario import (DEFAULT_ARENA, Scenario, build_path_reference,
+                                  goal_defaults as scenario_goal_defaults,
                                   scenario_from_dict)
 
 CLEAR_MARGIN_M = 0.05  # extra distance beyond the safety circle at t = 0 (the D-CBF needs h > 0)
 MAX_DRAWS = 2000  # rejection-sampling attempts per placed item before the family gives up
 FIRST_MOVING_ADDRESS = 11  # hedgehog addresses of the simulated moving obstacles: 11, 12, ...
 DIGITS = 4  # values in the written YAML are rounded to 0.1 mm / 0.1 mrad
+MODE_SHIPPED = 'shipped'   # a goal gets what a clicked goal gets (path layer, candidates)
+MODE_PAPER = 'paper'       # the paper's controller: bare goal, one candidate
+MODES = (MODE_SHIPPED, MODE_PAPER)
 PLANT_RANGE_KEYS = ('actuator_time_constant_s', 'position_noise_std_m', 'heading_noise_std_rad',
                     'obstacle_position_noise_std_m')
 PLANT_FIXED_KEYS = ('substeps', 'integration')
@@ -337,17 +341,32 @@ class _Builder(object):
 
 
 def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int,
-                      controller: Dict[str, Any] = None, arena=DEFAULT_ARENA) -> Dict[str, Any]:
+                      controller: Dict[str, Any] = None, arena=DEFAULT_ARENA,
+                      mode: str = MODE_SHIPPED) -> Dict[str, Any]:
     """Scenario mapping number ``index`` of ``family`` (params from ``family_parameters``).
 
     ``controller`` holds campaign-wide ControllerSettings overrides (the family's own
-    ``controller`` parameters win). The returned mapping has passed ``scenario_from_dict`` and
-    ``validity_problems``; it carries the full controller settings, so the YAML replays the same
-    run even if the code defaults change.
+    ``controller`` parameters win). ``mode``: 'shipped' gives a goal what mpc_dcbf gives a
+    clicked goal (the path layer and ``goal_homotopy_candidates`` candidates, unless the
+    overrides set ``homotopy_candidates``), 'paper' the paper's controller (no path layer, one
+    candidate, whatever the overrides say). The returned mapping has passed ``scenario_from_dict``
+    and ``validity_problems``; it carries the full controller settings and the ``planner``
+    section, so the YAML replays the same run even if the code defaults change.
     """
+    if mode not in MODES:
+        raise FamilyError('mode: expected one of %s, got %r' % (', '.join(MODES), mode))
     overrides = dict(controller or {})
     overrides.update(params.get('controller') or {})
     overrides.pop('arena', None)
+    goal_defaults = scenario_goal_defaults()
+    planner = None
+    if family != 'tracking_crossers':   # a goal (tracking_crossers track a path)
+        if mode == MODE_PAPER:
+            overrides['homotopy_candidates'] = 1
+            planner = {'enabled': False}
+        else:
+            overrides.setdefault('homotopy_candidates', goal_defaults.goal_homotopy_candidates)
+            planner = dict(goal_defaults.path_layer)
     settings = ControllerSettings.from_dict(dict(ControllerSettings().to_dict(), **overrides,
                                                  arena=list(arena)))
     builder = _Builder(family, index, params, settings, arena, seed)
@@ -393,6 +412,8 @@ def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int
     controller_section = settings.to_dict()
     controller_section.pop('arena')  # the scenario's top-level arena is the one used
     data['controller'] = controller_section
+    if planner is not None:
+        data['planner'] = planner
     scenario = scenario_from_dict(data, default_name=name)
     problems = validity_problems(scenario)
     if problems:  # a bug in a family, never a bad draw: the builder checks as it places

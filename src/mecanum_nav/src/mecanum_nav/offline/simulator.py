@@ -252,6 +252,11 @@ class ClosedLoopSimulator:
         return recorder.to_log()
 
     @property
+    def path_layer(self):
+        """The navigator's path layer of the last run (None without one)."""
+        return None if self.navigator is None else self.navigator.path_layer
+
+    @property
     def final_mode(self):
         return None if self.navigator is None else self.navigator.mode
 

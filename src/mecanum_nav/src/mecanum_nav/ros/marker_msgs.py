@@ -148,11 +148,11 @@ def navigation_markers(command, status, s, reference, frame, now, lifetime,
                     height=0.01, alpha=markers.fade_alpha(k, s.N)))
     if result is not None and result.candidates:
         drawn = [c for c in result.candidates if c[1] is not None]
-        for index, ((label, colour, width), candidate) in enumerate(zip(
+        for index, ((_, style, width), candidate) in enumerate(zip(
                 markers.candidate_styles(result.candidates, result.topology), drawn)):
             out.append(line_strip(
                 markers.NS_CANDIDATES, index, [(p[0], p[1]) for p in candidate[1]],
-                markers.COLOURS[colour], width, frame, now, lifetime, z=0.04))
+                markers.COLOURS[style], width, frame, now, lifetime, z=0.04))
     if reference is not None:
         arrow = base_marker(markers.NS_GOAL, 0, Marker.ARROW, frame, now,
                                         lifetime)

@@ -26,9 +26,10 @@ from mecanum_common.conversions import quaternion_to_yaw, yaw_to_quaternion
 from mecanum_common.ros.node import make_updater, or_exit, private_parameters, read_settings
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.msg import ControllerStatus, ObstacleArray
+from mecanum_nav.navigation.configuration import controller_settings
 from mecanum_nav.navigation.modes import Action
 from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
-from mecanum_nav.node_settings import MpcDcbfSettings, controller_settings
+from mecanum_nav.node_settings import MpcDcbfSettings
 from mecanum_nav.obstacles import ObstacleState, worst_axis_std
 from mecanum_nav.ros import marker_msgs
 
