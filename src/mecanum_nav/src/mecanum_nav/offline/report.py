@@ -126,7 +126,8 @@ class RunLog:
                             obstacles=self.obstacles, cost=self.cost, h=self.h,
                             solve_time=self.solve_time, slack=self.slack, success=self.success,
                             x_measured=self.x_measured, active=self.active,
-                            control_step=self.control_step, obstacle_ids=np.array(self.obstacle_ids))
+                            control_step=self.control_step, wall_time=self.wall_time,
+                            obstacle_ids=np.array(self.obstacle_ids))
 
 
 def physical_clearance(x, obstacles, robot_radius):
@@ -162,10 +163,11 @@ class RunLogRecorder:
 
     def append(self, t, x, u, x_ref, obstacles: Sequence = (), result=None, x_measured=None,
                cost=float('nan'), solve_time=float('nan'), slack=0.0, success=True,
-               wall_time=float('nan'), control_step=True):
+               wall_time=float('nan'), control_step=True, fallback=None):
         """One row. ``obstacles``: ObstacleState-like objects (x, y, radius, id, is_static).
         ``result``: a controller StepResult; when given it supplies cost, solve time, slack,
-        success, per-obstacle activity and fallback."""
+        success, per-obstacle activity and fallback. Without one, ``fallback`` names the fallback
+        the controller reported for this step (None: none)."""
         columns = []
         for obstacle in obstacles:
             if obstacle.id not in self.obstacle_columns:
@@ -173,7 +175,6 @@ class RunLogRecorder:
                 self.obstacle_static.append(bool(getattr(obstacle, 'is_static', False)))
             columns.append((self.obstacle_columns[obstacle.id], obstacle))
         active = {}
-        fallback = None
         if result is not None:
             cost, solve_time = float(result.cost), float(result.solve_time)
             slack, success = float(result.max_slack), bool(result.success)

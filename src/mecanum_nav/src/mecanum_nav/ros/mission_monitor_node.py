@@ -68,6 +68,7 @@ class MissionMonitorNode:
         self.updater = make_updater('simulation')
         self.updater.add('mission', self.diagnose)
         self.summary = None
+        self.safety_counts = {}   # ControllerStatus.safety of the latest status, per recorded row
         rospy.Subscriber('/sim/ground_truth', Odometry, self.on_truth, queue_size=5)
         rospy.Subscriber('/sim/obstacle_odometry', Odometry, self.on_obstacle, queue_size=20)
         rospy.Subscriber('/robot/odometry', Odometry, self.on_estimate, queue_size=5)
@@ -166,7 +167,10 @@ class MissionMonitorNode:
         extra = {}
         if status is not None:
             extra = dict(cost=status.cost, solve_time=status.solve_time, slack=status.max_slack,
-                         success=status.success)
+                         success=status.success,
+                         fallback=status.solver_status if status.fallback_used else None)
+            safety = status.safety or 'none'
+            self.safety_counts[safety] = self.safety_counts.get(safety, 0) + 1
         self.recorder.append(t, x, self.u, self.reference.pose_at(t), obstacles,
                              x_measured=self.estimate if self.estimate is not None else x,
                              wall_time=time.monotonic() - self.wall_start, **extra)
@@ -195,6 +199,8 @@ class MissionMonitorNode:
                 metrics = compute_metrics(log, judged)
                 with open(os.path.join(out, 'metrics.json'), 'w') as stream:
                     json.dump(metrics, stream, indent=2)
+                # The raw series cost nothing to keep (campaigns read inputs and solve times).
+                log.save_npz(os.path.join(out, 'run_log.npz'))
         except Exception as error:   # the verdict must still come out
             rospy.logerr('%s: writing the report failed: %r', NODE, error)
             summary['report_error'] = repr(error)
@@ -202,6 +208,9 @@ class MissionMonitorNode:
         summary['collisions'] = metrics.get('collisions')
         summary['control_steps'] = metrics.get('control_steps')
         summary['solve_time_mean_ms'] = metrics.get('solve_time_mean_ms')
+        summary['goal_tolerance_m'] = self.options['goal_tolerance_m']
+        summary['goal_tolerance_rad'] = self.options['goal_tolerance_rad']
+        summary['safety_counts'] = dict(sorted(self.safety_counts.items()))
         errors = tracking_errors(list(self.tracking_pairs))
         summary['obstacle_tracking'] = dict(
             samples=errors.samples, rms_position_m=_rounded(errors.position_rms_m),
