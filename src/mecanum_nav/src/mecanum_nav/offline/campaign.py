@@ -3,6 +3,8 @@ Dask.
 
     rosrun mecanum_nav campaign SPEC.yaml [--count N] [--workers W] [--scheduler ADDRESS]
                                 [--out DIR] [--seed S] [--compare] [--bench-scaling]
+                                [--graph [--graph-sample N] [--graph-speed X]
+                                 [--graph-timeout S]]
 
 A campaign spec (YAML, README section "Campaigns") names scenario families
 (``mecanum_nav.families``), their counts and parameter ranges, controller settings and plant
@@ -16,10 +18,15 @@ and controller are byte-identical: its ``case_sha`` matches). At the end (also a
 Execution: a local pool of W processes (``ProcessPoolExecutor``, spawn context: CasADi is never
 forked), or with ``--scheduler tcp://host:8786`` an existing Dask distributed cluster. Each worker
 process (or thread) builds one controller per settings and reuses it for every case.
+
+With ``--graph`` a deterministic sample of the cases then runs on the same executor through the
+whole ROS node graph (``graph_campaign``: ``sim.launch`` on a ROS master of its own per case),
+each record in ``<out>/graph/results/``, and the report compares the two loops case by case.
 """
 import argparse
 import concurrent.futures
 import hashlib
+import importlib
 import json
 import math
 import multiprocessing
@@ -240,36 +247,48 @@ def _simulate_case(task):
     return case_metrics(log, scenario, safety_counts)
 
 
+# The fields of ``compute_metrics`` a campaign record keeps (offline and graph loops alike).
+METRICS_KEPT = ('reached', 'time_to_goal_s', 'final_position_error_m', 'final_heading_error_deg',
+                'rms_tracking_error_m', 'min_clearance_m', 'min_margin_to_d_safe_m', 'collisions',
+                'collision_steps', 'slack_active_steps', 'max_slack', 'infeasible_steps',
+                'fallback_steps', 'solve_time_p50_ms', 'solve_time_p95_ms', 'solve_time_max_ms',
+                'control_steps', 'simulated_time_s', 'solver', 'd_safe_m')
+
+
 def case_metrics(log, scenario, safety_counts=None) -> dict:
     """The campaign's per-case record: ``compute_metrics`` plus the paper's Table I/II velocity
     means, margin violation, start/goal and the per-step solve times."""
     from mecanum_nav.offline.report import compute_metrics
-    metrics = compute_metrics(log, scenario)
-    control = log.control_step
-    u = log.u[control]
-    d_safe = log.d_safe
+    return record_from_metrics(compute_metrics(log, scenario), scenario,
+                               log.u[log.control_step], log.solve_time[log.control_step],
+                               safety_counts)
+
+
+def record_from_metrics(metrics, scenario, u, solve_time_s, safety_counts=None) -> dict:
+    """A campaign record from a run's metrics (``compute_metrics``, or a ``metrics.json``), its
+    scenario, the inputs (K, 3) and solve times [s] (K,) of its control steps."""
+    u = np.asarray(u, dtype=float).reshape(-1, 3)
+    solve_ms = np.asarray(solve_time_s, dtype=float).reshape(-1) * 1e3
     min_clearance = metrics['min_clearance_m']
-    solve_ms = log.solve_time[control] * 1e3
-    final = scenario.final_pose()
-    keep = ('reached', 'time_to_goal_s', 'final_position_error_m', 'final_heading_error_deg',
-            'rms_tracking_error_m', 'min_clearance_m', 'min_margin_to_d_safe_m', 'collisions',
-            'collision_steps', 'slack_active_steps', 'max_slack', 'infeasible_steps',
-            'fallback_steps', 'solve_time_p50_ms', 'solve_time_p95_ms', 'solve_time_max_ms',
-            'control_steps', 'simulated_time_s', 'solver', 'd_safe_m')
-    record = {key: metrics[key] for key in keep}
+    record = {key: metrics[key] for key in METRICS_KEPT}
     record.update(
-        margin_violation=bool(min_clearance is not None
-                              and min_clearance < d_safe - MARGIN_VIOLATION_TOLERANCE_M),
+        margin_violation=is_margin_violation(min_clearance, metrics['d_safe_m']),
         mean_abs_linear_velocity_m_s=round(float(np.mean(np.hypot(u[:, 0], u[:, 1]))), 6)
         if u.size else 0.0,
         mean_abs_angular_velocity_rad_s=round(float(np.mean(np.abs(u[:, 2]))), 6)
         if u.size else 0.0,
         start=[round(float(v), 4) for v in scenario.start],
-        goal=[round(float(v), 4) for v in final],
+        goal=[round(float(v), 4) for v in scenario.final_pose()],
         num_static=len(scenario.static_obstacles), num_moving=len(scenario.moving_obstacles),
         safety_counts=dict(sorted((safety_counts or {}).items())),
         solve_times_ms=[round(float(v), 3) for v in solve_ms if math.isfinite(v)])
     return record
+
+
+def is_margin_violation(min_clearance_m, d_safe_m) -> bool:
+    """Minimum clearance below d_safe - MARGIN_VIOLATION_TOLERANCE_M (False without obstacles)."""
+    return bool(min_clearance_m is not None
+                and min_clearance_m < d_safe_m - MARGIN_VIOLATION_TOLERANCE_M)
 
 
 def _result_or_error(future, task):
@@ -279,18 +298,23 @@ def _result_or_error(future, task):
         return future.result()
     except Exception as error:  # recorded per case; the campaign goes on with the others
         record = {key: task[key] for key in ('case_id', 'scenario_name', 'family', 'index',
-                                             'controller', 'case_sha')}
+                                             'controller', 'case_sha', 'loop', 'graph_sha')
+                  if key in task}
         record.update(host=None, pid=None, wall_time_s=None,
                       error='worker failed: %s: %s' % (type(error).__name__, error))
         return record
 
 
-def _task_function():
-    """``run_case`` from the imported module, also when this file runs as ``__main__``
-    (``python3 -m``): pickle then sends a reference that the workers import, not the function
-    by value (with this module's thread-local state, which cannot be pickled)."""
-    from mecanum_nav.offline import campaign
-    return campaign.run_case
+OFFLINE_TASK = ('mecanum_nav.offline.campaign', 'run_case')
+GRAPH_TASK = ('mecanum_nav.offline.graph_campaign', 'run_graph_case')
+
+
+def _task_function(task_function=OFFLINE_TASK):
+    """The worker function (module, name) from the imported module, also when this file runs as
+    ``__main__`` (``python3 -m``): pickle then sends a reference that the workers import, not the
+    function by value (with this module's thread-local state, which cannot be pickled)."""
+    module, name = task_function
+    return getattr(importlib.import_module(module), name)
 
 
 def _ignore_sigint():
@@ -310,9 +334,9 @@ class LocalPool(object):
             max_workers=workers, mp_context=multiprocessing.get_context('spawn'),
             initializer=_ignore_sigint)
 
-    def run(self, tasks):
+    def run(self, tasks, task_function=OFFLINE_TASK):
         """Yields result records as they finish."""
-        function = _task_function()
+        function = _task_function(task_function)
         futures = {self.executor.submit(function, task): task for task in tasks}
         for future in concurrent.futures.as_completed(futures):
             yield _result_or_error(future, futures[future])
@@ -340,11 +364,14 @@ class DaskCluster(object):
         self.client = Client(address, timeout=timeout_s)
         self.futures = []
 
-    def run(self, tasks):
+    def run(self, tasks, task_function=OFFLINE_TASK):
         from distributed import as_completed
-        # One key per case and scenario text: the scheduler never mixes up two cases.
-        function = _task_function()
-        by_key = {'campaign-%s-%s' % (task['case_id'], task['case_sha']): task for task in tasks}
+        # One key per loop, case and scenario text (and graph settings): the scheduler never
+        # mixes up two cases.
+        function = _task_function(task_function)
+        by_key = {'%s-%s-%s' % ('graph' if task_function == GRAPH_TASK else 'campaign',
+                                task['case_id'], task.get('graph_sha', task['case_sha'])): task
+                  for task in tasks}
         self.futures = [self.client.submit(function, task, pure=False, key=key)
                         for key, task in by_key.items()]
         for future in as_completed(self.futures):
@@ -456,70 +483,125 @@ def write_scenarios(out_dir, cases: List[Case]):
 
 
 def run_campaign(spec: dict, out_dir: str, count=None, workers=1, scheduler=None, compare=False,
-                 progress=True, report=True) -> dict:
+                 progress=True, report=True, graph=None) -> dict:
     """Generate, run (skipping finished cases), write results and the report; returns a dict
     with ``results`` (every finished record), ``ran``, ``skipped``, ``interrupted``,
-    ``wall_time_s`` and ``executor``."""
+    ``wall_time_s`` (of the offline phase) and ``executor``.
+
+    ``graph`` (``graph_campaign.GraphOptions``): then also run a sample of the cases through the
+    ROS node graph on the same executor, after the offline phase, each record written to
+    ``<out>/graph/results/<case>.json`` (finished ones are skipped the same way); the outcome's
+    ``graph`` holds those records, ``ran``, ``skipped``, ``wall_time_s``, and the report gets its
+    "Graph vs offline" section."""
     cases = build_cases(spec, count=count, compare=compare)
     os.makedirs(os.path.join(out_dir, 'results'), exist_ok=True)
     write_scenarios(out_dir, cases)
     with open(os.path.join(out_dir, 'spec.yaml'), 'w') as stream:
         # The effective spec (a valid spec file itself); the options that are no spec keys as a
         # comment.
-        stream.write('# campaign options: --count %s%s\n' % (count, ' --compare' if compare else ''))
+        stream.write('# campaign options: --count %s%s%s\n' % (
+            count, ' --compare' if compare else '',
+            '' if graph is None else ' --graph --graph-sample %d --graph-speed %g' % (
+                graph.sample, graph.speed)))
         yaml.safe_dump(spec, stream, sort_keys=False)
     finished = read_finished(out_dir, cases)
     todo = [case for case in cases if case.case_id not in finished]
     results = dict(finished)
-    collisions = sum(1 for r in results.values() if r.get('collisions'))
-    errors = 0
+    graph_tasks, graph_results = [], {}
+    if graph is not None:
+        from mecanum_nav.offline import graph_campaign
+        if not scheduler:
+            graph_campaign.check_environment()
+        graph_tasks = [graph_campaign.graph_task(case, out_dir, graph)
+                       for case in graph_campaign.select_sample(cases, graph.sample)]
+        os.makedirs(os.path.join(out_dir, 'graph', 'results'), exist_ok=True)
+        graph_results = graph_campaign.read_finished_graph(out_dir, graph_tasks)
+    graph_skipped = len(graph_results)
+    graph_todo = [task for task in graph_tasks if task['case_id'] not in graph_results]
     started = time.perf_counter()
+    graph_started = None
     executor = None
     executor_label = 'none (every case had finished before)'
     interrupted = False
-    bar = None
     try:
-        if todo:
+        if todo or graph_todo:
             executor = DaskCluster(scheduler) if scheduler else LocalPool(max(1, int(workers)))
             executor_label = executor.describe()
-        if progress:
-            from tqdm import tqdm
-            bar = tqdm(total=len(cases), initial=len(finished), unit='case', dynamic_ncols=True,
-                       desc=spec['name'], file=sys.stderr)
-            bar.set_postfix(collisions=collisions, refresh=False)
-        if executor is not None:
-            if bar is not None:
-                bar.write('campaign %s: %d cases, %d already finished, running %d on %s'
-                          % (spec['name'], len(cases), len(finished), len(todo),
-                             executor_label), file=sys.stderr)
-            for record in executor.run([case.task() for case in todo]):
-                _write_json(result_path(out_dir, record['case_id']), record)
-                if record.get('error'):
-                    errors += 1
-                    if bar is not None:
-                        bar.write('%s: %s' % (record['case_id'], record['error']), file=sys.stderr)
-                results[record['case_id']] = record
-                collisions += 1 if record.get('collisions') else 0
-                if bar is not None:
-                    bar.set_postfix(collisions=collisions, errors=errors, refresh=False)
-                    bar.update(1)
+        _run_phase(executor, [case.task() for case in todo], OFFLINE_TASK, results,
+                   lambda case_id: result_path(out_dir, case_id), len(cases),
+                   'campaign %s: %d cases, %d already finished, running %d on %s' % (
+                       spec['name'], len(cases), len(finished), len(todo), executor_label),
+                   spec['name'], progress)
+        offline_wall = time.perf_counter() - started
+        if graph is not None:
+            graph_started = time.perf_counter()
+            _run_phase(executor, graph_todo, GRAPH_TASK, graph_results,
+                       lambda case_id: graph_campaign.graph_result_path(out_dir, case_id),
+                       len(graph_tasks),
+                       'graph loop: %d sampled cases, %d already finished, running %d through '
+                       'sim.launch at %gx on %s' % (len(graph_tasks), graph_skipped,
+                                                    len(graph_todo), graph.speed,
+                                                    executor_label),
+                       spec['name'] + ' graph', progress)
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        if bar is not None:
-            bar.close()
         if executor is not None:
             executor.close(interrupted=interrupted)
-    wall_time = time.perf_counter() - started
+    now = time.perf_counter()
+    if graph_started is None:
+        offline_wall = now - started
     outcome = {'results': [results[c.case_id] for c in cases if c.case_id in results],
                'cases': len(cases), 'ran': len(results) - len(finished), 'skipped': len(finished),
-               'interrupted': interrupted, 'wall_time_s': wall_time, 'executor': executor_label}
+               'interrupted': interrupted, 'wall_time_s': offline_wall, 'executor': executor_label}
+    if graph is not None:
+        outcome['graph'] = {
+            'records': [graph_results[t['case_id']] for t in graph_tasks
+                        if t['case_id'] in graph_results],
+            'sample_cases': len(graph_tasks), 'ran': len(graph_results) - graph_skipped,
+            'skipped': graph_skipped, 'options': graph.to_dict(), 'executor': executor_label,
+            'wall_time_s': 0.0 if graph_started is None else now - graph_started}
     if report:
         from mecanum_nav.offline.campaign_report import write_campaign_report
         outcome['summary'] = write_campaign_report(outcome['results'], out_dir, spec,
                                                    expected_cases=len(cases),
-                                                   interrupted=interrupted)
+                                                   interrupted=interrupted,
+                                                   graph=outcome.get('graph'))
     return outcome
+
+
+def _run_phase(executor, tasks, task_function, results, path_of, total, headline, label,
+               progress):
+    """Run ``tasks`` on ``executor``, writing each record (``path_of(case_id)``) as it arrives
+    into ``results``; a progress bar over ``total`` cases (the finished ones already in
+    ``results``) with the running counts of collisions and errors."""
+    collisions = sum(1 for r in results.values() if r.get('collisions'))
+    errors = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=total, initial=len(results), unit='case', dynamic_ncols=True,
+                   desc=label, file=sys.stderr)
+        bar.set_postfix(collisions=collisions, refresh=False)
+    try:
+        if not tasks:
+            return
+        if bar is not None:
+            bar.write(headline, file=sys.stderr)
+        for record in executor.run(tasks, task_function):
+            _write_json(path_of(record['case_id']), record)
+            if record.get('error'):
+                errors += 1
+                if bar is not None:
+                    bar.write('%s: %s' % (record['case_id'], record['error']), file=sys.stderr)
+            results[record['case_id']] = record
+            collisions += 1 if record.get('collisions') else 0
+            if bar is not None:
+                bar.set_postfix(collisions=collisions, errors=errors, refresh=False)
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 # ------------------------------------------------------------------------------ scaling benchmark
@@ -574,6 +656,7 @@ def bench_scaling(spec, out_dir, count, worker_counts=(1, 2), dask_workers=2):
 # ------------------------------------------------------------------------------------------- CLI
 
 def _parse_args(argv):
+    from mecanum_nav.offline import graph_campaign as graph
     parser = argparse.ArgumentParser(
         prog='campaign', description='Monte-Carlo safety campaign: randomised scenarios through '
                                      'the offline closed loop, with a collision-rate report.')
@@ -592,8 +675,33 @@ def _parse_args(argv):
     parser.add_argument('--bench-scaling', action='store_true', dest='bench_scaling',
                         help='time the campaign with 1 and 2 local workers and a local Dask '
                              'scheduler with 2 workers, side by side; writes scaling.md')
+    parser.add_argument('--graph', action='store_true',
+                        help='also run a sample of the cases through the whole ROS node graph '
+                             '(sim.launch headless, one ROS master per case, on the same '
+                             'workers) and compare it with the offline loop in the report')
+    parser.add_argument('--graph-sample', type=int, dest='graph_sample', metavar='N',
+                        help='cases in the graph sample, spread over the families, lowest '
+                             'indices first (default: %d)' % graph.DEFAULT_SAMPLE)
+    parser.add_argument('--graph-speed', type=float, dest='graph_speed', metavar='X',
+                        help='real-time factor of the simulated clock of the graph runs '
+                             '(default: %g)' % graph.DEFAULT_SPEED)
+    parser.add_argument('--graph-timeout', type=float, dest='graph_timeout', metavar='S',
+                        help='wall-clock limit of one graph case [s]; the launch is stopped and '
+                             'the case becomes an error (default: %.0f + %.0f x duration / speed)'
+                             % (graph.TIMEOUT_BASE_S, graph.TIMEOUT_PER_MISSION_S))
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     args = parser.parse_args(argv)
+    for name in ('graph_sample', 'graph_speed', 'graph_timeout'):
+        if getattr(args, name) is not None and not args.graph:
+            parser.error('--%s needs --graph' % name.replace('_', '-'))
+    if args.graph_sample is not None and args.graph_sample < 1:
+        parser.error('--graph-sample: expected an integer >= 1')
+    if args.graph_speed is not None and not 0.1 <= args.graph_speed <= 10.0:
+        parser.error('--graph-speed: expected a number in [0.1, 10]')
+    if args.graph_timeout is not None and not args.graph_timeout > 0:
+        parser.error('--graph-timeout: expected a number of seconds > 0')
+    if args.graph and args.bench_scaling:
+        parser.error('--bench-scaling times the offline loop only; drop --graph')
     if args.count is not None and args.count < 0:
         parser.error('--count: expected an integer >= 0')
     if args.workers < 1:
@@ -621,21 +729,56 @@ def run(argv) -> int:
         sys.stdout.write(table)
         print('wrote %s' % os.path.join(out_dir, 'scaling.md'))
         return 0
+    graph = None
+    if args.graph:
+        from mecanum_nav.offline import graph_campaign
+        graph = graph_campaign.GraphOptions(
+            sample=args.graph_sample or graph_campaign.DEFAULT_SAMPLE,
+            speed=args.graph_speed or graph_campaign.DEFAULT_SPEED,
+            timeout_s=args.graph_timeout or 0.0)
+        if not args.scheduler:
+            try:
+                graph_campaign.check_environment()
+            except graph_campaign.GraphCaseError as error:
+                sys.stderr.write('campaign: --graph: %s\n' % error)
+                return 2
     outcome = run_campaign(spec, out_dir, count=args.count, workers=args.workers,
                            scheduler=args.scheduler, compare=args.compare,
-                           progress=not args.quiet)
-    overall = outcome['summary']['overall']
+                           progress=not args.quiet, graph=graph)
+    summary = outcome['summary']
     print('%s: %d of %d cases finished (%d run now, %d from earlier) in %.1f s on %s'
           % (spec['name'], len(outcome['results']), outcome['cases'], outcome['ran'],
              outcome['skipped'], outcome['wall_time_s'], outcome['executor']))
-    for label, group in sorted(overall.items()):
+    for label, group in sorted(summary['overall'].items()):
         print('  %s: %s' % (label, _one_line(group)))
+    missing = outcome['cases'] - len(outcome['results'])
+    if graph is not None:
+        section = summary['graph_vs_offline']
+        timing = section['timing']
+        print('graph loop: %d of %d sampled cases finished (%d run now, %d from earlier, %d '
+              'errors) in %.1f s, %s s per case' % (
+                  section['finished_cases'], section['sample_cases'], outcome['graph']['ran'],
+                  outcome['graph']['skipped'], section['error_cases'], timing['wall_time_s'],
+                  '-' if timing['per_case_s'] is None else '%.1f' % timing['per_case_s']))
+        for label, comparison in sorted(section['controllers'].items()):
+            print('  %s: %s' % (label, _graph_line(comparison['overall'])))
+        missing += section['sample_cases'] - section['finished_cases']
     print('wrote %s' % os.path.join(out_dir, 'report.md'))
     if outcome['interrupted']:
-        print('interrupted: re-run the same command to finish the remaining %d cases'
-              % (outcome['cases'] - len(outcome['results'])))
+        print('interrupted: re-run the same command to finish the remaining %d cases' % missing)
         return INTERRUPTED_EXIT_CODE
     return 0
+
+
+def _graph_line(group):
+    def pair(name):
+        return '%.0f / %.0f %%' % tuple(100 * (group[name][loop]['value'] or 0.0)
+                                        for loop in ('offline', 'graph'))
+    return ('%d cases compared: reached %s, collisions %s, margin violations %s (offline / '
+            'graph); outcome differs in %d' % (group['cases'], pair('reached'),
+                                               pair('collision'), pair('margin_violation'),
+                                               group['outcome_differs'])) if group['cases'] \
+        else 'no cases compared'
 
 
 def _one_line(group):

@@ -120,8 +120,10 @@ def replay_command(out_dir, record) -> str:
 
 
 def summarise(records: Sequence[dict], out_dir: str, spec: Optional[dict] = None,
-              expected_cases: Optional[int] = None, interrupted: bool = False) -> dict:
-    """summary.json content: per controller, ``overall`` and per ``families``; the worst ten."""
+              expected_cases: Optional[int] = None, interrupted: bool = False,
+              graph: Optional[dict] = None) -> dict:
+    """summary.json content: per controller, ``overall`` and per ``families``; the worst ten;
+    with ``graph`` (records, options, timing of a graph phase) also ``graph_vs_offline``."""
     ok = [r for r in records if not r.get('error')]
     controllers = sorted({r['controller'] for r in records})
     summary = {
@@ -145,7 +147,133 @@ def summarise(records: Sequence[dict], out_dir: str, spec: Optional[dict] = None
             'min_clearance_m': r['min_clearance_m'], 'reached': r['reached'],
             'final_position_error_m': r['final_position_error_m'],
             'replay': replay_command(out_dir, r)} for r in worst]
+    if graph is not None:
+        summary['graph_vs_offline'] = graph_section(graph, records)
     return summary
+
+
+# ---------------------------------------------------------------------------- graph vs offline
+
+OUTCOMES = ('reached', 'collision', 'margin_violation')
+DIFFERING_CASES_LISTED = 30
+
+
+def reached_within(record, tolerance_m, tolerance_rad) -> bool:
+    """The run ended with its last pose within these goal tolerances (final position and heading
+    error of the record)."""
+    position, heading = record.get('final_position_error_m'), record.get('final_heading_error_deg')
+    return bool(position is not None and heading is not None and position <= tolerance_m
+                and math.radians(heading) <= tolerance_rad)
+
+
+def loop_outcomes(graph, offline) -> Tuple[dict, dict]:
+    """(graph, offline) outcomes of one case, judged alike: ``reached`` with the graph run's goal
+    tolerances (the mission_monitor's; the offline loop stops at the scenario's tighter ones, so
+    an offline run that reached its goal also counts here), ``collision`` (any contact),
+    ``margin_violation`` (minimum clearance below d_safe - 5 mm)."""
+    def outcome(record, reached):
+        return {'reached': bool(reached), 'collision': bool(record['collisions']),
+                'margin_violation': bool(record['margin_violation'])}
+    tolerance_m, tolerance_rad = graph['goal_tolerance_m'], graph['goal_tolerance_rad']
+    return (outcome(graph, graph['reached']),
+            outcome(offline, offline['reached']
+                    or reached_within(offline, tolerance_m, tolerance_rad)))
+
+
+def _describe(outcome) -> str:
+    words = ['reached' if outcome['reached'] else 'not reached']
+    if outcome['collision']:
+        words.append('collision')
+    if outcome['margin_violation']:
+        words.append('margin violation')
+    return ', '.join(words)
+
+
+def compare_group(pairs, graph_errors=0) -> dict:
+    """Reach, collision and margin-violation rates of both loops over the same cases (``pairs`` of
+    error-free (graph, offline) records), each with its Wilson 95 % interval, how many cases
+    differ in each, and in any (``outcome_differs``)."""
+    judged = [loop_outcomes(graph, offline) for graph, offline in pairs]
+    cases = len(pairs)
+    group = {'cases': cases, 'graph_errors': int(graph_errors)}
+    for name in OUTCOMES:
+        group[name] = {
+            'offline': _rate(sum(1 for _, o in judged if o[name]), cases),
+            'graph': _rate(sum(1 for g, _ in judged if g[name]), cases),
+            'differs': sum(1 for g, o in judged if g[name] != o[name])}
+    group['outcome_differs'] = sum(1 for g, o in judged if g != o)
+    # Each loop's own time to goal (the offline one at the scenario's tighter tolerance).
+    group['time_to_goal_median_s'] = {
+        loop: _percentiles([pair[i]['time_to_goal_s'] for pair in pairs if pair[i]['reached']],
+                           50)[0]
+        for i, loop in enumerate(('graph', 'offline'))}
+    return group
+
+
+def compare_loops(graph_records: Sequence[dict], offline_records: Sequence[dict]) -> dict:
+    """Graph vs offline per controller: ``overall`` and per family (``compare_group``), the error
+    cases of either loop, and the cases whose outcome differs (with both outcomes). A graph case
+    without an error-free offline twin is listed under ``unpaired``."""
+    offline = {r['case_id']: r for r in offline_records}
+    result = {}
+    for controller in sorted({r['controller'] for r in graph_records}):
+        mine = [r for r in graph_records if r['controller'] == controller]
+        pairs, errors, unpaired = [], [], []
+        for graph in mine:
+            twin = offline.get(graph['case_id'])
+            if graph.get('error'):
+                errors.append(graph)
+            elif twin is None or twin.get('error'):
+                unpaired.append(graph['case_id'])
+            else:
+                pairs.append((graph, twin))
+        families = sorted({r['family'] for r in mine})
+        differing = []
+        for graph, twin in pairs:
+            g, o = loop_outcomes(graph, twin)
+            if g != o:
+                differing.append({
+                    'case_id': graph['case_id'], 'family': graph['family'],
+                    'offline': _describe(o), 'graph': _describe(g),
+                    'min_clearance_m': {'offline': twin['min_clearance_m'],
+                                        'graph': graph['min_clearance_m']},
+                    'time_to_goal_s': {'offline': twin['time_to_goal_s'],
+                                       'graph': graph['time_to_goal_s']},
+                    'final_position_error_m': {'offline': twin['final_position_error_m'],
+                                               'graph': graph['final_position_error_m']},
+                    'run_dir': graph.get('run_dir')})
+        result[controller] = {
+            'overall': compare_group(pairs, len(errors)),
+            'families': {family: compare_group([p for p in pairs if p[0]['family'] == family],
+                                               sum(1 for e in errors if e['family'] == family))
+                         for family in families},
+            'error_cases': [{'case_id': e['case_id'], 'error': e['error']} for e in errors],
+            'unpaired': unpaired,
+            'differing_cases': differing}
+    return result
+
+
+def graph_timing(graph_records: Sequence[dict], ran: int, wall_time_s: float) -> dict:
+    """Time per graph case: the phase's wall time over the cases run now (what a case costs with
+    the workers running side by side), and the median / max of one case's own wall time."""
+    walls = [r['wall_time_s'] for r in graph_records if r.get('wall_time_s') is not None]
+    missions = [r['simulated_time_s'] for r in graph_records
+                if not r.get('error') and r.get('simulated_time_s') is not None]
+    median, largest = _percentiles(walls, 50, 100)
+    return {'cases_run': int(ran), 'wall_time_s': round(float(wall_time_s), 2),
+            'per_case_s': round(wall_time_s / ran, 2) if ran else None,
+            'case_wall_median_s': median, 'case_wall_max_s': largest,
+            'mission_simulated_median_s': _percentiles(missions, 50)[0]}
+
+
+def graph_section(graph: dict, offline_records: Sequence[dict]) -> dict:
+    """summary.json's ``graph_vs_offline``: options, timing, the comparison."""
+    records = graph['records']
+    return {'options': graph['options'], 'executor': graph['executor'],
+            'sample_cases': graph['sample_cases'], 'finished_cases': len(records),
+            'error_cases': sum(1 for r in records if r.get('error')),
+            'timing': graph_timing(records, graph['ran'], graph['wall_time_s']),
+            'controllers': compare_loops(records, offline_records)}
 
 
 # --------------------------------------------------------------------------------------- Markdown
@@ -188,6 +316,76 @@ PAPER_HEADER = ('| Group | Positional error at goal, mean [m] | median [m] | '
                 'Time to goal, mean [s] |\n|---|---|---|---|---|---|')
 
 
+GRAPH_HEADER = ('| Group | Cases | Graph errors | Reached offline [95 % CI] | '
+                'Reached graph [95 % CI] | Collision offline [95 % CI] | '
+                'Collision graph [95 % CI] | Margin violation offline [95 % CI] | '
+                'Margin violation graph [95 % CI] | Time to goal median offline / graph [s] | '
+                'Outcome differs |\n|---|---|---|---|---|---|---|---|---|---|---|')
+
+
+def _graph_row(label, group):
+    ttg = group['time_to_goal_median_s']
+    return '| %s | %d | %d | %s | %s | %s | %s | %s | %s | %s / %s | %d |' % (
+        label, group['cases'], group['graph_errors'],
+        _pct(group['reached']['offline']), _pct(group['reached']['graph']),
+        _pct(group['collision']['offline']), _pct(group['collision']['graph']),
+        _pct(group['margin_violation']['offline']), _pct(group['margin_violation']['graph']),
+        _num(ttg['offline'], '%.1f'), _num(ttg['graph'], '%.1f'), group['outcome_differs'])
+
+
+def graph_markdown(section: dict) -> List[str]:
+    """The report's "Graph vs offline" section."""
+    options, timing = section['options'], section['timing']
+    lines = ['## Graph vs offline', '',
+             '%d of %d sampled cases ran through the whole ROS node graph (`sim.launch`, one ROS '
+             'master per case, simulated clock at %gx, Marvelmind-like noise %s) on %s; %d '
+             'errors (timeouts, failed launches: counted, excluded from the rates). The same '
+             'scenario files ran through the offline loop. Both loops are judged alike: reached '
+             '= last ground-truth pose within the mission_monitor\'s goal tolerance (max of the '
+             'scenario\'s and 0.10 m / 0.25 rad); collision = any contact; margin violation = '
+             'minimum clearance below d_safe - 5 mm. Outcome differs: the two loops disagree on '
+             'at least one of the three.'
+             % (section['finished_cases'], section['sample_cases'], options['speed'],
+                'on' if options['noise'] else 'off', section['executor'],
+                section['error_cases']), '',
+             'Time per case: %s s of wall time per case over the %d cases run now (%.0f s in '
+             'all, workers side by side); one case alone takes %s s (median, max %s s) for a '
+             'median mission of %s s simulated.'
+             % (_num(timing['per_case_s'], '%.1f'), timing['cases_run'], timing['wall_time_s'],
+                _num(timing['case_wall_median_s'], '%.1f'),
+                _num(timing['case_wall_max_s'], '%.1f'),
+                _num(timing['mission_simulated_median_s'], '%.1f')), '']
+    for controller, comparison in section['controllers'].items():
+        lines += ['### %s' % controller, '', GRAPH_HEADER,
+                  _graph_row('**all**', comparison['overall'])]
+        lines += [_graph_row(name, group) for name, group in comparison['families'].items()]
+        lines.append('')
+        differing = comparison['differing_cases']
+        if differing:
+            lines += ['Cases whose outcome differs (%d%s):' % (
+                len(differing), ', first %d listed' % DIFFERING_CASES_LISTED
+                if len(differing) > DIFFERING_CASES_LISTED else ''), '',
+                '| Case | Family | Offline | Graph | Min clearance offline / graph [m] | '
+                'Final position error offline / graph [m] | Graph run |',
+                '|---|---|---|---|---|---|---|']
+            for d in differing[:DIFFERING_CASES_LISTED]:
+                lines.append('| %s | %s | %s | %s | %s / %s | %s / %s | `%s` |' % (
+                    d['case_id'], d['family'], d['offline'], d['graph'],
+                    _num(d['min_clearance_m']['offline'], '%.3f'),
+                    _num(d['min_clearance_m']['graph'], '%.3f'),
+                    _num(d['final_position_error_m']['offline'], '%.3f'),
+                    _num(d['final_position_error_m']['graph'], '%.3f'), d['run_dir']))
+            lines.append('')
+        if comparison['error_cases']:
+            lines += ['Graph errors:', '']
+            lines += ['- %s: %s' % (e['case_id'], e['error'].splitlines()[0])
+                      for e in comparison['error_cases']] + ['']
+        if comparison['unpaired']:
+            lines += ['Graph cases without an offline result (not compared): %s'
+                      % ', '.join(comparison['unpaired']), '']
+    return lines
+
+
 def report_markdown(summary: dict) -> str:
     lines = ['# Campaign %s' % summary['campaign'], '',
              'Seed %s; %d of %s cases finished%s; %d errors. Rates with Wilson 95 %% confidence '
@@ -216,6 +414,8 @@ def report_markdown(summary: dict) -> str:
         lines += ['## Controllers side by side (paper Table III at scale)', '', SAFETY_HEADER]
         lines += [_group_rows(name, group)[0] for name, group in summary['overall'].items()]
         lines.append('')
+    if 'graph_vs_offline' in summary:
+        lines += graph_markdown(summary['graph_vs_offline'])
     if summary['error_cases']:
         lines += ['## Errors', ''] + ['- %s: %s' % (e['case_id'], e['error'])
                                       for e in summary['error_cases']] + ['']
@@ -313,10 +513,12 @@ def write_figures(records: Sequence[dict], out_dir: str, arena=None):
 
 
 def write_campaign_report(records: List[dict], out_dir: str, spec: Optional[dict] = None,
-                          expected_cases: Optional[int] = None, interrupted=False) -> Dict:
-    """Write summary.json, report.md and the figures into ``out_dir``; returns the summary."""
+                          expected_cases: Optional[int] = None, interrupted=False,
+                          graph: Optional[dict] = None) -> Dict:
+    """Write summary.json, report.md and the figures into ``out_dir``; returns the summary.
+    ``graph``: the graph phase of ``campaign --graph`` (``summarise``)."""
     os.makedirs(out_dir, exist_ok=True)
-    summary = summarise(records, out_dir, spec, expected_cases, interrupted)
+    summary = summarise(records, out_dir, spec, expected_cases, interrupted, graph)
     with open(os.path.join(out_dir, 'summary.json'), 'w') as stream:
         json.dump(summary, stream, indent=2)
         stream.write('\n')

@@ -208,6 +208,7 @@ class MissionMonitorNode:
         summary['collisions'] = metrics.get('collisions')
         summary['control_steps'] = metrics.get('control_steps')
         summary['solve_time_mean_ms'] = metrics.get('solve_time_mean_ms')
+        summary['mission_start_s'] = self.mission_start.to_sec()
         summary['goal_tolerance_m'] = self.options['goal_tolerance_m']
         summary['goal_tolerance_rad'] = self.options['goal_tolerance_rad']
         summary['safety_counts'] = dict(sorted(self.safety_counts.items()))
