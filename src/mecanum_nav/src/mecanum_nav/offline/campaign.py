@@ -756,10 +756,11 @@ def run(argv) -> int:
         section = summary['graph_vs_offline']
         timing = section['timing']
         print('graph loop: %d of %d sampled cases finished (%d run now, %d from earlier, %d '
-              'errors) in %.1f s, %s s per case' % (
-                  section['finished_cases'], section['sample_cases'], outcome['graph']['ran'],
-                  outcome['graph']['skipped'], section['error_cases'], timing['wall_time_s'],
-                  '-' if timing['per_case_s'] is None else '%.1f' % timing['per_case_s']))
+              'errors) in %.1f s, %s s per case; %d with stale inputs, %d with a slow clock'
+              % (section['finished_cases'], section['sample_cases'], outcome['graph']['ran'],
+                 outcome['graph']['skipped'], section['error_cases'], timing['wall_time_s'],
+                 '-' if timing['per_case_s'] is None else '%.1f' % timing['per_case_s'],
+                 timing['stale_input_cases'], timing['slow_clock_cases']))
         for label, comparison in sorted(section['controllers'].items()):
             print('  %s: %s' % (label, _graph_line(comparison['overall'])))
         missing += section['sample_cases'] - section['finished_cases']

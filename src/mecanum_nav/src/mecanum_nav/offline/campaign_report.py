@@ -155,6 +155,7 @@ def summarise(records: Sequence[dict], out_dir: str, spec: Optional[dict] = None
 # ---------------------------------------------------------------------------- graph vs offline
 
 OUTCOMES = ('reached', 'collision', 'margin_violation')
+SLOW_CLOCK_FRACTION = 0.95   # a graph run whose clock ran below this share of its speed was slow
 DIFFERING_CASES_LISTED = 30
 
 
@@ -260,10 +261,15 @@ def graph_timing(graph_records: Sequence[dict], ran: int, wall_time_s: float) ->
     missions = [r['simulated_time_s'] for r in graph_records
                 if not r.get('error') and r.get('simulated_time_s') is not None]
     median, largest = _percentiles(walls, 50, 100)
+    ok = [r for r in graph_records if not r.get('error')]
     return {'cases_run': int(ran), 'wall_time_s': round(float(wall_time_s), 2),
             'per_case_s': round(wall_time_s / ran, 2) if ran else None,
             'case_wall_median_s': median, 'case_wall_max_s': largest,
-            'mission_simulated_median_s': _percentiles(missions, 50)[0]}
+            'mission_simulated_median_s': _percentiles(missions, 50)[0],
+            # Signs of a starved graph (too many workers or too fast a clock for the machine).
+            'stale_input_cases': sum(1 for r in ok if r.get('stale_input_messages')),
+            'slow_clock_cases': sum(1 for r in ok if r.get('real_time_factor') is not None
+                                    and r['real_time_factor'] < SLOW_CLOCK_FRACTION * r['speed'])}
 
 
 def graph_section(graph: dict, offline_records: Sequence[dict]) -> dict:
@@ -354,7 +360,13 @@ def graph_markdown(section: dict) -> List[str]:
              % (_num(timing['per_case_s'], '%.1f'), timing['cases_run'], timing['wall_time_s'],
                 _num(timing['case_wall_median_s'], '%.1f'),
                 _num(timing['case_wall_max_s'], '%.1f'),
-                _num(timing['mission_simulated_median_s'], '%.1f')), '']
+                _num(timing['mission_simulated_median_s'], '%.1f')), '',
+             'Starved graph runs: %d cases logged a stale input (`Haven\'t received ...`: the '
+             'controller or base stopped the robot) during the mission, %d ran their clock below '
+             '%.0f %% of the requested speed. Many of either mean the machine could not keep up: '
+             'a lower `--graph-speed` or fewer `--workers` make the graph loop more like the '
+             'robot.' % (timing['stale_input_cases'], timing['slow_clock_cases'],
+                         100 * SLOW_CLOCK_FRACTION), '']
     for controller, comparison in section['controllers'].items():
         lines += ['### %s' % controller, '', GRAPH_HEADER,
                   _graph_row('**all**', comparison['overall'])]

@@ -233,10 +233,12 @@ def launch_command(port, task, scenario_file, report_dir) -> List[str]:
             'controller_overrides:={controller: %s}' % task['controller']]
 
 
-def stop_launch(process, grace_s=SHUTDOWN_GRACE_S):
+def stop_launch(process, grace_s=None):
     """Stop a running launch and every process of its group: SIGINT (roslaunch's own orderly
-    shut-down), SIGKILL after ``grace_s``. The group is signalled only while its leader is not
-    yet reaped, so the id cannot belong to anybody else. Returns the exit code."""
+    shut-down), SIGKILL after ``grace_s`` (default SHUTDOWN_GRACE_S). The group is signalled only
+    while its leader is not yet reaped, so the id cannot belong to anybody else. Returns the exit
+    code."""
+    grace_s = SHUTDOWN_GRACE_S if grace_s is None else grace_s
     for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGKILL, None)):
         if process.poll() is not None:
             return process.returncode
