@@ -69,15 +69,16 @@ class MissionMonitorNode:
         self.updater.add('mission', self.diagnose)
         self.summary = None
         self.safety_counts = {}   # ControllerStatus.safety of the latest status, per recorded row
+        # The tracker's moving obstacles against the ground truth: the tracking error in the report.
+        # (Set before any subscriber: on_obstacle may run at once.)
+        self.truth_stamp = {}
+        self.tracking_pairs = deque(maxlen=TRACKING_PAIRS_KEPT)
         rospy.Subscriber('/sim/ground_truth', Odometry, self.on_truth, queue_size=5)
         rospy.Subscriber('/sim/obstacle_odometry', Odometry, self.on_obstacle, queue_size=20)
         rospy.Subscriber('/robot/odometry', Odometry, self.on_estimate, queue_size=5)
         rospy.Subscriber('/cmd_vel', Twist, self.on_cmd, queue_size=5)
         rospy.Subscriber('/mpc_dcbf/status', ControllerStatus, self.on_status, queue_size=5)
         rospy.Subscriber('/mission/start', Time, self.on_start, queue_size=1)
-        # The tracker's moving obstacles against the ground truth: the tracking error in the report.
-        self.truth_stamp = {}
-        self.tracking_pairs = deque(maxlen=TRACKING_PAIRS_KEPT)
         rospy.Subscriber('/obstacles', ObstacleArray, self.on_tracked, queue_size=5)
         rospy.loginfo('%s: scenario %s, time limit %.0f s, goal tolerance %.3f m / %.3f rad, '
                       'report to %s', NODE, scenario.name, options['time_limit_s'],
