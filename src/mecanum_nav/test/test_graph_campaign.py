@@ -321,6 +321,26 @@ def test_a_launch_that_times_out_is_stopped_with_its_group_and_becomes_an_error(
     assert _gone(int(marker.read_text()))
 
 
+def test_nodes_in_sessions_of_their_own_are_stopped_too(tmp_path, monkeypatch):
+    """roslaunch starts every node with setsid: a signal to its group misses them. The run's
+    ROS_LOG_DIR in their command line finds them; one that ignores SIGINT gets SIGKILL."""
+    marker = tmp_path / 'node.pid'
+
+    def launch(port, task, scenario_file, report_dir):
+        node_log = os.path.join(os.path.dirname(report_dir), 'ros_log', 'n', 'node.log')
+        node = ('import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); '
+                'time.sleep(60)')
+        return ['bash', '-c', 'setsid %s -c "%s" __log:=%s & echo $! > %s; sleep 60'
+                % (sys.executable, node, node_log, marker)]
+    monkeypatch.setattr(graph_campaign, 'launch_command', launch)
+    monkeypatch.setattr(graph_campaign, 'SHUTDOWN_GRACE_S', 1.0)
+    record = run_graph_case(_failing_task(tmp_path, 2.0))
+    assert record['error'].startswith('timeout:')
+    node = int(marker.read_text())
+    assert _gone(node)
+    assert graph_campaign.launched_processes(record['run_dir']) == []
+
+
 def test_a_terminated_pool_worker_stops_its_launch(tmp_path):
     """A local pool terminates its workers on Ctrl-C (SIGTERM): the launch must not outlive
     the worker (it runs in a session of its own, out of reach of the terminal's Ctrl-C)."""

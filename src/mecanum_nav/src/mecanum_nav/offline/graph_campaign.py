@@ -9,9 +9,9 @@ only, and the port is reserved through a lock file, so no two cases (of this cam
 another one on the same machine) share a master. mission_monitor ends the launch when the mission
 is done and leaves ``metrics.json``, ``mission.json`` and ``run_log.npz`` in the run folder;
 ``graph_record`` turns them into the per-case record the offline campaign writes. A launch that
-outlives its wall-clock timeout is stopped with its whole process group (SIGINT, then SIGKILL);
-that, a launch that ends without a report, or a node that dies during the mission is an error
-record, never a missing one.
+outlives its wall-clock timeout is stopped with everything it started (roslaunch's process group
+and each node's own session: SIGINT, then SIGKILL); that, a launch that ends without a report, or
+a node that dies during the mission is an error record, never a missing one.
 
 No rospy import: roslaunch is a child process. ``run_graph_case`` is what a campaign worker (local
 process or Dask worker) runs; ``select_sample`` and ``graph_task`` are called by
@@ -49,7 +49,7 @@ PORT_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'mecanum_nav_graph_ports')
 # 2-core machine) with room, plus the mission at the requested speed with room for a slow clock.
 TIMEOUT_BASE_S = 90.0
 TIMEOUT_PER_MISSION_S = 3.0
-SHUTDOWN_GRACE_S = 20.0   # after SIGINT, before SIGKILL (roslaunch escalates within ~17 s itself)
+SHUTDOWN_GRACE_S = 10.0   # after SIGINT, before SIGKILL (a node busy in a CasADi build ends late)
 LOG_TAIL_LINES = 15
 CASE_KEYS = ('case_id', 'scenario_name', 'family', 'index', 'controller', 'case_sha')
 DIED = re.compile(r'\[([A-Za-z0-9_]+)-\d+\] process has died \[pid \d+, exit code (-?\d+)')
@@ -233,23 +233,50 @@ def launch_command(port, task, scenario_file, report_dir) -> List[str]:
             'controller_overrides:={controller: %s}' % task['controller']]
 
 
-def stop_launch(process, grace_s=None):
-    """Stop a running launch and every process of its group: SIGINT (roslaunch's own orderly
-    shut-down), SIGKILL after ``grace_s`` (default SHUTDOWN_GRACE_S). The group is signalled only
-    while its leader is not yet reaped, so the id cannot belong to anybody else. Returns the exit
-    code."""
-    grace_s = SHUTDOWN_GRACE_S if grace_s is None else grace_s
-    for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGKILL, None)):
-        if process.poll() is not None:
-            return process.returncode
+def launched_processes(run_dir) -> List[int]:
+    """Processes started for this run's launch: roslaunch starts the master and every node in a
+    session of its own (out of reach of a signal to its group) with ``__log:=<ROS_LOG_DIR>/...``
+    on the command line, and ROS_LOG_DIR is this run's folder, which no other run shares."""
+    mark = (os.path.join(run_dir, 'ros_log') + os.sep).encode()
+    pids = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open('/proc/%s/cmdline' % entry, 'rb') as stream:
+                if mark in stream.read():
+                    pids.append(int(entry))
+        except OSError:
+            continue   # gone meanwhile
+    return pids
+
+
+def _signal_all(process, run_dir, sig):
+    if process.poll() is None:   # not reaped: the group id is still roslaunch's
         try:
             os.killpg(process.pid, sig)
         except ProcessLookupError:
             pass
+    for pid in launched_processes(run_dir):
         try:
-            return process.wait(wait_s)
-        except subprocess.TimeoutExpired:
-            continue
+            os.kill(pid, sig)
+        except ProcessLookupError:
+            pass
+
+
+def stop_launch(process, run_dir, grace_s=None):
+    """Stop a launch and everything it started: SIGINT to roslaunch's group and to each node
+    (``launched_processes``: all shut down side by side, not one after the other as roslaunch
+    does), SIGKILL to what is left after ``grace_s`` (default SHUTDOWN_GRACE_S). Also after a
+    normal end, for stragglers. Returns roslaunch's exit code."""
+    grace_s = SHUTDOWN_GRACE_S if grace_s is None else grace_s
+    if process.poll() is None or launched_processes(run_dir):
+        _signal_all(process, run_dir, signal.SIGINT)
+        deadline = time.monotonic() + grace_s
+        while time.monotonic() < deadline and (process.poll() is None
+                                               or launched_processes(run_dir)):
+            time.sleep(0.2)
+        _signal_all(process, run_dir, signal.SIGKILL)
     return process.wait()
 
 
@@ -326,6 +353,7 @@ def _stop_on_sigterm():
         return lambda: None
 
     def terminate(signum, _frame):
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)   # a second one must not cut the clean-up
         raise SystemExit(128 + signum)
 
     previous = signal.signal(signal.SIGTERM, terminate)
@@ -363,9 +391,9 @@ def _launch_case(task, run_dir) -> dict:
                 exit_code = process.wait(task['timeout_s'])
             except subprocess.TimeoutExpired:
                 timed_out = True
-                exit_code = stop_launch(process)
             finally:
-                stop_launch(process)   # interrupted (SystemExit): the launch goes too
+                # Timed out, interrupted (SystemExit) or done: nothing of the launch outlives it.
+                exit_code = stop_launch(process, run_dir)
             launch_wall = time.perf_counter() - launched
     where = '(log: %s)' % log_path
     if timed_out:
