@@ -143,7 +143,7 @@ GRAPH = [
     _graph('a1', 'head_on', clearance=0.03, ttg=5.0),
     _graph('a2', 'head_on', ttg=5.0),
     dict(_graph('a3', 'head_on'), error='timeout: the mission did not end within 99 s'),
-    _graph('b0', 'pincer', reached=False, collisions=1, clearance=-0.01, error=0.3),
+    _graph('b0', 'pincer', reached=False, collisions=1, clearance=-0.01, error=0.3, stale=3),
     _graph('b1', 'pincer', ttg=7.0, stale=2, clock=1.8),    # starved: stale input, slow clock
     _graph('b2', 'pincer'),                                       # no offline twin
 ]
@@ -198,6 +198,7 @@ def test_graph_vs_offline_rates_with_hand_computed_wilson_intervals():
     assert differing['a1']['graph'] == 'reached'
     assert differing['b0']['graph'] == 'not reached, collision, margin violation'
     assert differing['b0']['run_dir'] == '/runs/b0'
+    assert differing['b0']['starved'] == '3 stale inputs' and differing['a1']['starved'] is None
 
 
 def test_reached_at_the_graph_tolerance():
@@ -216,11 +217,13 @@ def test_the_report_section_has_the_comparison_table_and_the_time_per_case():
     assert section['error_cases'] == 1 and section['finished_cases'] == 7
     assert section['timing']['per_case_s'] == pytest.approx(15.0)   # 90 s over 6 cases run now
     assert section['timing']['case_wall_median_s'] == pytest.approx(30.0)
-    assert section['timing']['stale_input_cases'] == section['timing']['slow_clock_cases'] == 1
+    assert section['timing']['stale_input_cases'] == 2     # b0, b1
+    assert section['timing']['slow_clock_cases'] == 1      # b1: 1.8x of 2x
     text = '\n'.join(graph_markdown(section))
     assert '## Graph vs offline' in text
     assert 'Time per case: 15.0 s of wall time per case over the 6 cases run now' in text
-    assert 'Starved graph runs: 1 cases logged a stale input' in text
+    assert 'Starved graph runs: 2 cases logged a stale input' in text
+    assert '| 0.100 / -0.010 | 0.010 / 0.300 | 3 stale inputs | `/runs/b0` |' in text
     assert ('| **all** | 5 | 1 | 100.0 % [56.6, 100.0] | 80.0 % [37.6, 96.4] | 0.0 % [0.0, 43.4] '
             '| 20.0 % [3.6, 62.4] | 20.0 % [3.6, 62.4] | 20.0 % [3.6, 62.4] | 5.0 / 5.0 | 2 |'
             in text)

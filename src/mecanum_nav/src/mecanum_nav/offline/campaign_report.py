@@ -181,6 +181,18 @@ def loop_outcomes(graph, offline) -> Tuple[dict, dict]:
                     or reached_within(offline, tolerance_m, tolerance_rad)))
 
 
+def starvation(record) -> Optional[str]:
+    """Why a graph run looks starved (None: it does not): stale inputs during the mission, or a
+    simulated clock below SLOW_CLOCK_FRACTION of the requested speed."""
+    reasons = []
+    if record.get('stale_input_messages'):
+        reasons.append('%d stale inputs' % record['stale_input_messages'])
+    factor, speed = record.get('real_time_factor'), record.get('speed')
+    if factor is not None and speed and factor < SLOW_CLOCK_FRACTION * speed:
+        reasons.append('clock at %.2fx' % factor)
+    return ', '.join(reasons) or None
+
+
 def _describe(outcome) -> str:
     words = ['reached' if outcome['reached'] else 'not reached']
     if outcome['collision']:
@@ -242,7 +254,7 @@ def compare_loops(graph_records: Sequence[dict], offline_records: Sequence[dict]
                                        'graph': graph['time_to_goal_s']},
                     'final_position_error_m': {'offline': twin['final_position_error_m'],
                                                'graph': graph['final_position_error_m']},
-                    'run_dir': graph.get('run_dir')})
+                    'starved': starvation(graph), 'run_dir': graph.get('run_dir')})
         result[controller] = {
             'overall': compare_group(pairs, len(errors)),
             'families': {family: compare_group([p for p in pairs if p[0]['family'] == family],
@@ -268,8 +280,7 @@ def graph_timing(graph_records: Sequence[dict], ran: int, wall_time_s: float) ->
             'mission_simulated_median_s': _percentiles(missions, 50)[0],
             # Signs of a starved graph (too many workers or too fast a clock for the machine).
             'stale_input_cases': sum(1 for r in ok if r.get('stale_input_messages')),
-            'slow_clock_cases': sum(1 for r in ok if r.get('real_time_factor') is not None
-                                    and r['real_time_factor'] < SLOW_CLOCK_FRACTION * r['speed'])}
+            'slow_clock_cases': sum(1 for r in ok if 'clock at' in (starvation(r) or ''))}
 
 
 def graph_section(graph: dict, offline_records: Sequence[dict]) -> dict:
@@ -378,15 +389,16 @@ def graph_markdown(section: dict) -> List[str]:
                 len(differing), ', first %d listed' % DIFFERING_CASES_LISTED
                 if len(differing) > DIFFERING_CASES_LISTED else ''), '',
                 '| Case | Family | Offline | Graph | Min clearance offline / graph [m] | '
-                'Final position error offline / graph [m] | Graph run |',
-                '|---|---|---|---|---|---|---|']
+                'Final position error offline / graph [m] | Graph run starved | Graph run |',
+                '|---|---|---|---|---|---|---|---|']
             for d in differing[:DIFFERING_CASES_LISTED]:
-                lines.append('| %s | %s | %s | %s | %s / %s | %s / %s | `%s` |' % (
+                lines.append('| %s | %s | %s | %s | %s / %s | %s / %s | %s | `%s` |' % (
                     d['case_id'], d['family'], d['offline'], d['graph'],
                     _num(d['min_clearance_m']['offline'], '%.3f'),
                     _num(d['min_clearance_m']['graph'], '%.3f'),
                     _num(d['final_position_error_m']['offline'], '%.3f'),
-                    _num(d['final_position_error_m']['graph'], '%.3f'), d['run_dir']))
+                    _num(d['final_position_error_m']['graph'], '%.3f'), d['starved'] or 'no',
+                    d['run_dir']))
             lines.append('')
         if comparison['error_cases']:
             lines += ['Graph errors:', '']
