@@ -192,11 +192,13 @@ class RunLogRecorder:
 
     def append(self, t, x, u, x_ref, obstacles: Sequence = (), result=None, x_measured=None,
                cost=float('nan'), solve_time=float('nan'), slack=0.0, success=True,
-               wall_time=float('nan'), control_step=True, constrained=None):
+               wall_time=float('nan'), control_step=True, constrained=None, fallback=None):
         """One row. ``obstacles``: ObstacleState-like objects (x, y, radius, id, is_static).
         ``result``: a controller StepResult; when given it supplies cost, solve time, slack,
         success, per-obstacle activity and fallback. ``constrained``: the obstacles the result's
-        columns refer to (matched by id) when they are not ``obstacles`` in order."""
+        columns refer to (matched by id) when they are not ``obstacles`` in order. Without a
+        result, ``fallback`` names the fallback the controller reported for this step (None:
+        none)."""
         columns = []
         for obstacle in obstacles:
             if obstacle.id not in self.obstacle_columns:
@@ -204,7 +206,6 @@ class RunLogRecorder:
                 self.obstacle_static.append(bool(getattr(obstacle, 'is_static', False)))
             columns.append((self.obstacle_columns[obstacle.id], obstacle))
         active = {}
-        fallback = None
         if result is not None:
             cost, solve_time = float(result.cost), float(result.solve_time)
             slack, success = float(result.max_slack), bool(result.success)

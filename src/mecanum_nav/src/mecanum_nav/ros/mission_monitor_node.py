@@ -84,15 +84,17 @@ class MissionMonitorNode:
         self.updater = make_updater('simulation')
         self.updater.add('mission', self.diagnose)
         self.summary = None
+        self.safety_counts = {}   # ControllerStatus.safety of the latest status, per recorded row
+        # The tracker's moving obstacles against the ground truth: the tracking error in the report.
+        # (Set before any subscriber: on_obstacle may run at once.)
+        self.truth_stamp = {}
+        self.tracking_pairs = deque(maxlen=TRACKING_PAIRS_KEPT)
         rospy.Subscriber('/sim/ground_truth', Odometry, self.on_truth, queue_size=5)
         rospy.Subscriber('/sim/obstacle_odometry', Odometry, self.on_obstacle, queue_size=20)
         rospy.Subscriber('/robot/odometry', Odometry, self.on_estimate, queue_size=5)
         rospy.Subscriber('/cmd_vel', Twist, self.on_cmd, queue_size=5)
         rospy.Subscriber('/mpc_dcbf/status', ControllerStatus, self.on_status, queue_size=5)
         rospy.Subscriber('/mission/start', Time, self.on_start, queue_size=1)
-        # The tracker's moving obstacles against the ground truth: the tracking error in the report.
-        self.truth_stamp = {}
-        self.tracking_pairs = deque(maxlen=TRACKING_PAIRS_KEPT)
         rospy.Subscriber('/obstacles', ObstacleArray, self.on_tracked, queue_size=5)
         rospy.loginfo('%s: scenario %s, time limit %.0f s, goal tolerance %.3f m / %.3f rad, '
                       'report to %s', NODE, scenario.name, options['time_limit_s'],
@@ -182,7 +184,10 @@ class MissionMonitorNode:
         extra = {}
         if status is not None:
             extra = dict(cost=status.cost, solve_time=status.solve_time, slack=status.max_slack,
-                         success=status.success)
+                         success=status.success,
+                         fallback=status.solver_status if status.fallback_used else None)
+            safety = status.safety or 'none'
+            self.safety_counts[safety] = self.safety_counts.get(safety, 0) + 1
         self.recorder.append(t, x, self.u, self.reference.pose_at(t), obstacles,
                              x_measured=self.estimate if self.estimate is not None else x,
                              wall_time=time.monotonic() - self.wall_start, **extra)
@@ -203,7 +208,8 @@ class MissionMonitorNode:
                                          goal_tolerance_m=self.options['goal_tolerance_m'],
                                          goal_tolerance_rad=self.options['goal_tolerance_rad'])
             plots = self.options['write_plots']
-            metrics = save_run(self.recorder.to_log(), judged, out, run_log=plots)
+            # the raw series are kept either way (graph campaigns read inputs and solve times)
+            metrics = save_run(self.recorder.to_log(), judged, out, run_log=True)
             if plots:
                 draw_figures(out, judged)
         except Exception as error:   # the verdict must still come out
@@ -213,6 +219,10 @@ class MissionMonitorNode:
         summary['collisions'] = metrics.get('collisions')
         summary['control_steps'] = metrics.get('control_steps')
         summary['solve_time_mean_ms'] = metrics.get('solve_time_mean_ms')
+        summary['mission_start_s'] = self.mission_start.to_sec()
+        summary['goal_tolerance_m'] = self.options['goal_tolerance_m']
+        summary['goal_tolerance_rad'] = self.options['goal_tolerance_rad']
+        summary['safety_counts'] = dict(sorted(self.safety_counts.items()))
         errors = tracking_errors(list(self.tracking_pairs))
         summary['obstacle_tracking'] = dict(
             samples=errors.samples, rms_position_m=_rounded(errors.position_rms_m),
