@@ -9,8 +9,12 @@ controller:                      # ControllerSettings overrides for every scenar
   d_safe: 0.03                   # [m]
   gamma: 0.1                     # [-]
   solver: qpoases
+mode: shipped                    # a goal gets what mpc_dcbf gives a clicked goal (path layer,
+                                 # three candidates); paper | both (campaign --mode / --paper)
 plant:                           # plant imperfections of every family (a family's own win)
   integration: exact             # closed-form arcs: model error as on a robot
+  localisation: marvelmind       # the navigator sees simulated Marvelmind samples through the
+                                 # bridge's EKF and the tracker (as in sim.launch); ideal = truth
 defaults:                        # family parameters every family starts from
   duration_s: 15.0               # [s] simulated time of each scenario
   goal_tolerance_m: 0.05         # [m]
@@ -31,6 +35,7 @@ families:
   noisy_lag:                     # random set-point tasks with Marvelmind-like noise and lag
     count: 35
     plant:
+      localisation: ideal        # raw noise straight into the navigator (no EKF): harsher
       position_noise_std_m: [0.005, 0.03]         # [m]
       heading_noise_std_rad: [0.0, 0.03]          # [rad]
       obstacle_position_noise_std_m: [0.0, 0.02]  # [m]

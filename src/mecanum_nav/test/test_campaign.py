@@ -12,11 +12,12 @@ import pytest
 import yaml
 
 from mecanum_nav.offline.campaign import (CONTROLLERS, SpecError, build_cases, check_spec,
-                                          run_campaign, run_case, scaled_counts)
+                                          run_campaign, run_case)
+from mecanum_nav.offline.campaign_records import scaled_counts
 from mecanum_nav.offline.campaign_report import summarise_group, wilson_interval
 from mecanum_nav.offline.simulator import ClosedLoopSimulator
 from mecanum_nav.runlog import compute_metrics
-from mecanum_nav.scenario import load_scenario
+from mecanum_nav.scenario import load_scenario, scenario_from_dict
 
 SHORT_SPEC = {
     'name': 'short', 'seed': 4,
@@ -229,3 +230,24 @@ def test_a_failing_case_or_worker_becomes_an_error_record_and_is_retried_later(t
     with open(tmp_path / 'results' / (case.case_id + '.json'), 'w') as stream:
         json.dump(dict(lost, case_sha=case.sha), stream)
     assert read_finished(str(tmp_path), [case]) == {}  # an error is not a finished case
+
+
+def test_mode_both_runs_each_goal_in_the_shipped_and_the_paper_mode_side_by_side(tmp_path):
+    both = spec(mode='both')
+    cases = build_cases(both)
+    shipped = [c for c in cases if c.mode == 'shipped']
+    paper = [c for c in cases if c.mode == 'paper']
+    assert len(shipped) == len(paper) == len(build_cases(spec()))
+    assert all(c.scenario_name.endswith('__paper') for c in paper)
+    for case in cases:
+        scenario = scenario_from_dict(yaml.safe_load(case.scenario_yaml))
+        if scenario.is_setpoint:   # a goal: the path layer and K = 3, or the paper's controller
+            assert scenario.uses_planner == (case.mode == 'shipped')
+            assert scenario.controller.homotopy_candidates == (3 if case.mode == 'shipped' else 1)
+    with pytest.raises(SpecError, match='^mode'):
+        spec(mode='clicked')
+    outcome = run_campaign(both, str(tmp_path / 'out'), count=2, workers=1, progress=False)
+    overall = outcome['summary']['overall']
+    assert set(overall) == {'mpc-dcbf', 'mpc-dcbf (paper mode)'}
+    assert all(group['runs'] == 2 for group in overall.values())
+    assert 'mpc-dcbf (paper mode)' in (tmp_path / 'out' / 'report.md').read_text()

@@ -14,8 +14,8 @@ import pytest
 import yaml
 
 from mecanum_nav.offline import graph_campaign
-from mecanum_nav.offline.campaign import (METRICS_KEPT, build_cases, case_metrics, check_spec,
-                                          is_margin_violation)
+from mecanum_nav.offline.campaign import build_cases, case_metrics, check_spec
+from mecanum_nav.offline.campaign_records import METRICS_KEPT, is_margin_violation
 from mecanum_nav.offline.campaign_report import (compare_loops, graph_markdown, graph_section,
                                                  reached_within)
 from mecanum_nav.offline.graph_campaign import (GraphOptions, died_nodes, graph_record,

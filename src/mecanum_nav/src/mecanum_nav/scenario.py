@@ -29,6 +29,7 @@ from mecanum_nav.reference import PathReference, Reference, SetpointReference
 SCENARIO_DIR_ENV = 'MECANUM_NAV_SCENARIO_DIR'
 PATH_TYPES = ('square', 'line', 'circle', 'waypoints')
 PLANT_INTEGRATIONS = ('exact', 'euler')
+PLANT_LOCALISATIONS = ('ideal', 'marvelmind')   # offline.feed.FEEDS
 DEFAULT_ARENA = (-0.5, 2.5, -0.5, 2.5)
 DEFAULT_GOAL_TOLERANCE_M = 0.02
 DEFAULT_GOAL_TOLERANCE_DEG = 2.0
@@ -56,6 +57,11 @@ class PlantSettings:
     integration: str = 'exact'
     """'exact': closed-form arc of a constant body twist per sub-step (a real robot); 'euler':
     the paper's eq. 3 per sub-step (with substeps 1 and no lag: the controller's own model)."""
+    localisation: str = 'ideal'
+    """What the navigator sees offline (``offline.feed``): 'ideal' (the true pose plus the noise
+    above, ground-truth obstacles: the paper's simulation) or 'marvelmind' (simulated Marvelmind
+    samples through the bridge's and the tracker's cores, seeded by ``seed``, as in sim.launch;
+    the noise fields above are then not used)."""
 
     def validate(self, prefix='plant'):
         for name in ('actuator_time_constant_s', 'position_noise_std_m', 'heading_noise_std_rad',
@@ -65,6 +71,9 @@ class PlantSettings:
                 raise ValueError('%s.%s: expected a finite number >= 0, got %r' % (prefix, name, value))
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ValueError('%s.seed: expected an integer >= 0, got %r' % (prefix, self.seed))
+        if self.localisation not in PLANT_LOCALISATIONS:
+            raise ValueError('%s.localisation: expected one of %s, got %r'
+                             % (prefix, ', '.join(PLANT_LOCALISATIONS), self.localisation))
         if self.integration not in PLANT_INTEGRATIONS:
             raise ValueError('%s.integration: expected one of %s, got %r'
                              % (prefix, ', '.join(PLANT_INTEGRATIONS), self.integration))

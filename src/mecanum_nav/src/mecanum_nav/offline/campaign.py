@@ -28,7 +28,6 @@ import concurrent.futures
 import hashlib
 import importlib
 import json
-import math
 import multiprocessing
 import os
 import shutil
@@ -42,14 +41,16 @@ import time
 from dataclasses import dataclass
 from typing import Dict, List, Optional
 
-import numpy as np
 import yaml
+
+from mecanum_nav.offline.campaign_records import record_from_metrics, scaled_counts
 
 CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
 SPEC_KEYS = ('name', 'description', 'seed', 'arena', 'controller', 'plant', 'defaults',
-             'families')
+             'families', 'mode')
+SPEC_MODES = ('shipped', 'paper', 'both')   # families.MODES, or both side by side
+CASE_FIELDS = ('case_id', 'scenario_name', 'family', 'index', 'controller', 'mode', 'case_sha')
 MAX_CACHED_CONTROLLERS = 8  # per worker thread; a campaign uses one per --compare controller
-MARGIN_VIOLATION_TOLERANCE_M = 0.005  # clearance < d_safe - this counts as a margin violation
 INTERRUPTED_EXIT_CODE = 130
 
 
@@ -67,6 +68,9 @@ class Case:
     index: int
     controller: str
     scenario_yaml: str
+    mode: str = 'shipped'
+    """'shipped' (a goal gets the path layer and the candidates, as a clicked goal) or 'paper'
+    (the paper's controller); ``families.generate_scenario``."""
 
     @property
     def sha(self) -> str:
@@ -77,7 +81,7 @@ class Case:
         """What a worker needs (plain data, cheap to pickle to a remote Dask worker)."""
         return {'case_id': self.case_id, 'scenario_name': self.scenario_name,
                 'family': self.family, 'index': self.index, 'controller': self.controller,
-                'scenario_yaml': self.scenario_yaml, 'case_sha': self.sha}
+                'mode': self.mode, 'scenario_yaml': self.scenario_yaml, 'case_sha': self.sha}
 
 
 # ------------------------------------------------------------------------------------------ spec
@@ -124,6 +128,9 @@ def check_spec(spec, default_name='campaign') -> dict:
     spec = dict(spec)
     spec.setdefault('name', default_name)
     spec.setdefault('seed', 0)
+    spec.setdefault('mode', 'shipped')
+    if spec['mode'] not in SPEC_MODES:
+        raise SpecError('mode: expected one of %s, got %r' % (', '.join(SPEC_MODES), spec['mode']))
     if not isinstance(spec['seed'], int) or isinstance(spec['seed'], bool) or spec['seed'] < 0:
         raise SpecError('seed: expected an integer >= 0, got %r' % (spec['seed'],))
     spec['arena'] = list(spec.get('arena') or DEFAULT_ARENA)
@@ -147,18 +154,6 @@ def _family_overrides(spec, overrides):
     return merged
 
 
-def scaled_counts(counts: Dict[str, int], total: int) -> Dict[str, int]:
-    """Family counts scaled to ``total`` in proportion (largest remainder; ties by order)."""
-    spec_total = sum(counts.values())
-    if spec_total == 0:
-        return {name: 0 for name in counts}
-    exact = {name: total * count / spec_total for name, count in counts.items()}
-    scaled = {name: int(math.floor(value)) for name, value in exact.items()}
-    order = sorted(counts, key=lambda name: -(exact[name] - scaled[name]))
-    for name in order[:total - sum(scaled.values())]:
-        scaled[name] += 1
-    return scaled
-
 
 def build_cases(spec: dict, count: Optional[int] = None, compare: bool = False) -> List[Case]:
     """Every (scenario, controller) case of the campaign, scenarios generated from the seed."""
@@ -169,18 +164,24 @@ def build_cases(spec: dict, count: Optional[int] = None, compare: bool = False) 
     if count is not None:
         counts = scaled_counts(counts, count)
     controllers = CONTROLLERS if compare else (None,)
+    modes = ('shipped', 'paper') if spec.get('mode', 'shipped') == 'both' else \
+        (spec.get('mode', 'shipped'),)
     cases = []
     for family, p in params.items():
         for index in range(counts[family]):
-            data = generate_scenario(family, index, p, spec['seed'], controller=spec['controller'],
-                                     arena=spec['arena'])
-            text = scenario_yaml(data)
-            for controller in controllers:
-                name = case_name(family, index)
-                chosen = controller or data['controller']['controller']
-                case_id = name if controller is None else '%s__%s' % (name, controller)
-                cases.append(Case(case_id=case_id, scenario_name=name, family=family, index=index,
-                                  controller=chosen, scenario_yaml=text))
+            for mode in modes:
+                data = generate_scenario(family, index, p, spec['seed'],
+                                         controller=spec['controller'], arena=spec['arena'],
+                                         mode=mode)
+                text = scenario_yaml(data)
+                # a paper-mode scenario is another file (no path layer, one candidate)
+                name = case_name(family, index) + ('' if mode == 'shipped' else '__paper')
+                for controller in controllers:
+                    chosen = controller or data['controller']['controller']
+                    case_id = name if controller is None else '%s__%s' % (name, controller)
+                    cases.append(Case(case_id=case_id, scenario_name=name, family=family,
+                                      index=index, controller=chosen, scenario_yaml=text,
+                                      mode=mode))
     return cases
 
 
@@ -217,8 +218,7 @@ def run_case(task: dict) -> dict:
     does not end a campaign of thousands.
     """
     started = time.perf_counter()
-    record = {key: task[key] for key in ('case_id', 'scenario_name', 'family', 'index',
-                                         'controller', 'case_sha')}
+    record = {key: task[key] for key in CASE_FIELDS}
     record.update(host=socket.gethostname(), pid=os.getpid(), error=None)
     try:
         record.update(_simulate_case(task))
@@ -248,12 +248,6 @@ def _simulate_case(task):
 
 
 # The fields of ``compute_metrics`` a campaign record keeps (offline and graph loops alike).
-METRICS_KEPT = ('reached', 'time_to_goal_s', 'final_position_error_m', 'final_heading_error_deg',
-                'rms_tracking_error_m', 'min_clearance_m', 'min_margin_to_d_safe_m', 'collisions',
-                'collision_steps', 'slack_active_steps', 'max_slack', 'infeasible_steps',
-                'fallback_steps', 'solve_time_p50_ms', 'solve_time_p95_ms', 'solve_time_max_ms',
-                'control_steps', 'simulated_time_s', 'solver', 'd_safe_m')
-
 
 def case_metrics(log, scenario, safety_counts=None) -> dict:
     """The campaign's per-case record: ``compute_metrics`` plus the paper's Table I/II velocity
@@ -264,33 +258,6 @@ def case_metrics(log, scenario, safety_counts=None) -> dict:
                                safety_counts)
 
 
-def record_from_metrics(metrics, scenario, u, solve_time_s, safety_counts=None) -> dict:
-    """A campaign record from a run's metrics (``compute_metrics``, or a ``metrics.json``), its
-    scenario, the inputs (K, 3) and solve times [s] (K,) of its control steps."""
-    u = np.asarray(u, dtype=float).reshape(-1, 3)
-    solve_ms = np.asarray(solve_time_s, dtype=float).reshape(-1) * 1e3
-    min_clearance = metrics['min_clearance_m']
-    record = {key: metrics[key] for key in METRICS_KEPT}
-    record.update(
-        margin_violation=is_margin_violation(min_clearance, metrics['d_safe_m']),
-        mean_abs_linear_velocity_m_s=round(float(np.mean(np.hypot(u[:, 0], u[:, 1]))), 6)
-        if u.size else 0.0,
-        mean_abs_angular_velocity_rad_s=round(float(np.mean(np.abs(u[:, 2]))), 6)
-        if u.size else 0.0,
-        start=[round(float(v), 4) for v in scenario.start],
-        goal=[round(float(v), 4) for v in scenario.final_pose()],
-        num_static=len(scenario.static_obstacles), num_moving=len(scenario.moving_obstacles),
-        safety_counts=dict(sorted((safety_counts or {}).items())),
-        solve_times_ms=[round(float(v), 3) for v in solve_ms if math.isfinite(v)])
-    return record
-
-
-def is_margin_violation(min_clearance_m, d_safe_m) -> bool:
-    """Minimum clearance below d_safe - MARGIN_VIOLATION_TOLERANCE_M (False without obstacles)."""
-    return bool(min_clearance_m is not None
-                and min_clearance_m < d_safe_m - MARGIN_VIOLATION_TOLERANCE_M)
-
-
 def _result_or_error(future, task):
     """The worker's record, or an error record when the worker itself failed (a crashed process,
     a lost Dask worker): run_case never raises, so this is the executor's failure."""
@@ -298,7 +265,7 @@ def _result_or_error(future, task):
         return future.result()
     except Exception as error:  # recorded per case; the campaign goes on with the others
         record = {key: task[key] for key in ('case_id', 'scenario_name', 'family', 'index',
-                                             'controller', 'case_sha', 'loop', 'graph_sha')
+                                             'controller', 'mode', 'case_sha', 'loop', 'graph_sha')
                   if key in task}
         record.update(host=None, pid=None, wall_time_s=None,
                       error='worker failed: %s: %s' % (type(error).__name__, error))
@@ -689,8 +656,22 @@ def _parse_args(argv):
                         help='wall-clock limit of one graph case [s]; the launch is stopped and '
                              'the case becomes an error (default: %.0f + %.0f x duration / speed)'
                              % (graph.TIMEOUT_BASE_S, graph.TIMEOUT_PER_MISSION_S))
+    parser.add_argument('--mode', choices=SPEC_MODES, default=None,
+                        help="what a goal gets (default: the spec's mode, 'shipped'): 'shipped' "
+                        "= what mpc_dcbf gives a clicked goal (path layer, three homotopy "
+                        "candidates), 'paper' = the paper's controller, 'both' = both side by "
+                        "side")
+    parser.add_argument('--paper', action='store_true',
+                        help="the paper's controller for the whole campaign (= --mode paper)")
+    parser.add_argument('--feed', choices=('ideal', 'marvelmind'), default=None,
+                        help="what the navigator sees in every case (default: the spec's "
+                        "plant.localisation; the shipped spec: marvelmind, as in sim.launch)")
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     args = parser.parse_args(argv)
+    if args.paper:
+        if args.mode not in (None, 'paper'):
+            parser.error('--paper is --mode paper; drop one')
+        args.mode = 'paper'
     for name in ('graph_sample', 'graph_speed', 'graph_timeout'):
         if getattr(args, name) is not None and not args.graph:
             parser.error('--%s needs --graph' % name.replace('_', '-'))
@@ -719,6 +700,10 @@ def run(argv) -> int:
         spec = load_spec(args.spec)
         if args.seed is not None:
             spec['seed'] = args.seed
+        if args.mode is not None:
+            spec['mode'] = args.mode
+        if args.feed is not None:
+            spec['plant'] = dict(spec['plant'], localisation=args.feed)
         build_cases(spec, count=args.count, compare=args.compare)  # fail here, not in a worker
     except ValueError as error:
         sys.stderr.write('campaign: %s\n' % error)

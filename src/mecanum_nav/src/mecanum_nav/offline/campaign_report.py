@@ -34,6 +34,14 @@ def wilson_interval(successes: int, trials: int, z: float = WILSON_Z_95) -> Tupl
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def variant(record) -> str:
+    """The group a record is summarised in: its controller, with ' (paper mode)' for the
+    paper-mode twin of a case (``campaign --mode both``): the mode is a column of the report."""
+    mode = record.get('mode', 'shipped')
+    return record['controller'] if mode == 'shipped' else '%s (%s mode)' % (
+        record['controller'], mode)
+
+
 def _rate(count, runs):
     low, high = wilson_interval(count, runs)
     return {'count': int(count), 'value': round(count / runs, 6) if runs else None,
@@ -125,7 +133,7 @@ def summarise(records: Sequence[dict], out_dir: str, spec: Optional[dict] = None
     """summary.json content: per controller, ``overall`` and per ``families``; the worst ten;
     with ``graph`` (records, options, timing of a graph phase) also ``graph_vs_offline``."""
     ok = [r for r in records if not r.get('error')]
-    controllers = sorted({r['controller'] for r in records})
+    controllers = sorted({variant(r) for r in records})
     summary = {
         'campaign': (spec or {}).get('name', ''), 'seed': (spec or {}).get('seed'),
         'expected_cases': expected_cases, 'finished_cases': len(records),
@@ -136,7 +144,7 @@ def summarise(records: Sequence[dict], out_dir: str, spec: Optional[dict] = None
         'overall': {}, 'families': {}, 'worst_cases': {},
     }
     for controller in controllers:
-        mine = [r for r in ok if r['controller'] == controller]
+        mine = [r for r in ok if variant(r) == controller]
         summary['overall'][controller] = summarise_group(mine)
         summary['families'][controller] = {
             family: summarise_group([r for r in mine if r['family'] == family])
@@ -229,8 +237,8 @@ def compare_loops(graph_records: Sequence[dict], offline_records: Sequence[dict]
     without an error-free offline twin is listed under ``unpaired``."""
     offline = {r['case_id']: r for r in offline_records}
     result = {}
-    for controller in sorted({r['controller'] for r in graph_records}):
-        mine = [r for r in graph_records if r['controller'] == controller]
+    for controller in sorted({variant(r) for r in graph_records}):
+        mine = [r for r in graph_records if variant(r) == controller]
         pairs, errors, unpaired = [], [], []
         for graph in mine:
             twin = offline.get(graph['case_id'])
@@ -459,7 +467,7 @@ def _pyplot():
 def write_figures(records: Sequence[dict], out_dir: str, arena=None):
     plt = _pyplot()
     ok = [r for r in records if not r.get('error')]
-    controllers = sorted({r['controller'] for r in ok})
+    controllers = sorted({variant(r) for r in ok})
     d_safe = next((r['d_safe_m'] for r in ok), None)
     def shared_bins(values):
         # One set of bin edges for every controller, so their bars compare.
@@ -469,7 +477,7 @@ def write_figures(records: Sequence[dict], out_dir: str, arena=None):
     bins = shared_bins([r['min_clearance_m'] for r in ok if r['min_clearance_m'] is not None])
     for controller in controllers:
         values = [r['min_clearance_m'] for r in ok
-                  if r['controller'] == controller and r['min_clearance_m'] is not None]
+                  if variant(r) == controller and r['min_clearance_m'] is not None]
         if values:
             axis.hist(values, bins=bins, alpha=0.5,
                       label='%s (%d runs)' % (controller, len(values)))
@@ -488,7 +496,7 @@ def write_figures(records: Sequence[dict], out_dir: str, arena=None):
     figure, axis = plt.subplots(figsize=(8, 4))
     bins = shared_bins([r['time_to_goal_s'] for r in ok if r['reached']])
     for controller in controllers:
-        values = [r['time_to_goal_s'] for r in ok if r['controller'] == controller and r['reached']]
+        values = [r['time_to_goal_s'] for r in ok if variant(r) == controller and r['reached']]
         if values:
             axis.hist(values, bins=bins, alpha=0.5,
                       label='%s (%d reached)' % (controller, len(values)))

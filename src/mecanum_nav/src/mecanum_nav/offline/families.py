@@ -36,7 +36,7 @@ MODE_PAPER = 'paper'       # the paper's controller: bare goal, one candidate
 MODES = (MODE_SHIPPED, MODE_PAPER)
 PLANT_RANGE_KEYS = ('actuator_time_constant_s', 'position_noise_std_m', 'heading_noise_std_rad',
                     'obstacle_position_noise_std_m')
-PLANT_FIXED_KEYS = ('substeps', 'integration')
+PLANT_FIXED_KEYS = ('substeps', 'integration', 'localisation')
 
 # Keys every family takes, with their defaults.
 COMMON_PARAMETERS = {

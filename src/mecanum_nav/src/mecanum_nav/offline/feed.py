@@ -32,8 +32,9 @@ from mecanum_nav.obstacle_tracker import ObstacleTracker, ObstacleTrackerSetting
     scenario_obstacles
 from mecanum_nav.obstacles import ObstacleState, worst_axis_std
 from mecanum_nav.offline.launch_helpers import ROBOT_HEDGEHOGS, localisation_timeout_s
+from mecanum_nav.scenario import PLANT_LOCALISATIONS
 
-FEEDS = ('ideal', 'marvelmind')
+FEEDS = PLANT_LOCALISATIONS   # PlantSettings.localisation
 SIM_INITIAL_YAW_STD_RAD = 0.05   # sim.launch's initial_yaw_std: the start heading is exact
 
 

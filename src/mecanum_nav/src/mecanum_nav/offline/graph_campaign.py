@@ -51,7 +51,7 @@ TIMEOUT_BASE_S = 90.0
 TIMEOUT_PER_MISSION_S = 3.0
 SHUTDOWN_GRACE_S = 10.0   # after SIGINT, before SIGKILL (a node busy in a CasADi build ends late)
 LOG_TAIL_LINES = 15
-CASE_KEYS = ('case_id', 'scenario_name', 'family', 'index', 'controller', 'case_sha')
+CASE_KEYS = ('case_id', 'scenario_name', 'family', 'index', 'controller', 'mode', 'case_sha')
 DIED = re.compile(r'\[([A-Za-z0-9_]+)-\d+\] process has died \[pid \d+, exit code (-?\d+)')
 ROSOUT_LINE = re.compile(r'^(\d+\.\d+) (WARN|ERROR|FATAL) (/\S+) ')
 STALE_MARK = "Haven't received"
@@ -82,7 +82,7 @@ def select_sample(cases: List, count: int) -> List:
     remainder, as ``--count`` spreads scenarios), the lowest scenario indices of each family
     first (with ``--compare`` the controllers of one scenario come together); in campaign order.
     Deterministic: the same campaign and count always give the same sample."""
-    from mecanum_nav.offline.campaign import scaled_counts
+    from mecanum_nav.offline.campaign_records import scaled_counts
     by_family = OrderedDict()
     for case in cases:
         by_family.setdefault(case.family, []).append(case)
@@ -435,7 +435,7 @@ def graph_record(metrics: dict, mission: dict, scenario, run_log=None) -> dict:
     """The campaign record of one graph run, from mission_monitor's ``metrics.json`` and
     ``mission.json`` (and ``run_log.npz``'s arrays, for the inputs and per-step solve times).
 
-    Every offline field keeps its meaning (``campaign.record_from_metrics``, the same code):
+    Every offline field keeps its meaning (``campaign_records.record_from_metrics``, the same code):
     ``metrics.json`` is ``compute_metrics`` over the monitor's ground-truth log. Differences:
     ``reached`` and ``time_to_goal_s`` are judged with the monitor's goal tolerances (kept as
     ``goal_tolerance_m`` / ``goal_tolerance_rad``: max(scenario, 0.10 m / 0.25 rad), since the
@@ -445,7 +445,7 @@ def graph_record(metrics: dict, mission: dict, scenario, run_log=None) -> dict:
     is empty. Graph-only fields: ``outcome`` ('reached' | 'timeout'), ``mission_success``,
     ``obstacle_tracking``, ``real_time_factor`` (simulated over wall time of the mission).
     """
-    from mecanum_nav.offline.campaign import record_from_metrics
+    from mecanum_nav.offline.campaign_records import record_from_metrics
     if run_log is not None:
         control = np.asarray(run_log['control_step'], dtype=bool)
         u = np.asarray(run_log['u'], dtype=float)[control]

@@ -34,9 +34,11 @@ def _parse_args(argv):
                         help='robot position noise standard deviation [m] (default: the scenario\'s)')
     parser.add_argument('--lag-s', type=float, dest='lag_s',
                         help='actuator first-order time constant [s] (default: the scenario\'s)')
-    parser.add_argument('--feed', choices=FEEDS, default='ideal',
-                        help="what the navigator sees: 'ideal' (ground truth plus the plant's "
-                        "noise, the paper's figures; default) or 'marvelmind' (simulated "
+    parser.add_argument('--feed', choices=FEEDS, default=None,
+                        help="what the navigator sees (default: the scenario's "
+                        "plant.localisation, 'ideal' unless it says otherwise): 'ideal' (ground "
+                        "truth plus the plant's noise, the paper's figures) or 'marvelmind' ("
+                        "simulated "
                         "Marvelmind samples through the bridge's and the tracker's cores, as in "
                         "sim.launch; --seed seeds its noise)")
     parser.add_argument('--compare', action='store_true',
@@ -100,7 +102,7 @@ class Progress(object):
 
 
 def run_one(scenario, out_dir, controller=None, solver=None, plant=None, quiet=False,
-            feed='ideal', seed=0):
+            feed=None, seed=None):
     """Simulate once and write the report; returns the metrics dictionary (with the run's
     ``outcome``, ``mission.run_outcome``)."""
     from mecanum_nav.offline.report import write_report

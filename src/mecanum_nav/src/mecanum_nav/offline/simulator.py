@@ -129,8 +129,9 @@ class ClosedLoopSimulator:
     reuse (a campaign runs thousands of scenarios with one configuration and builds the problem
     once); ``run()`` resets it first, so the run is the same as with a fresh controller.
 
-    ``feed``: 'ideal' or 'marvelmind' (``offline.feed``); ``seed`` and ``noise`` seed and switch
-    the marvelmind feed's noise, dropouts and outliers. ``use_path_layer``: override the
+    ``feed``: 'ideal' or 'marvelmind' (``offline.feed``; default: the plant's
+    ``localisation``); ``seed`` (default: the plant's) and ``noise`` seed and switch the
+    marvelmind feed's noise, dropouts and outliers. ``use_path_layer``: override the
     scenario's choice (``Scenario.uses_planner``); ``path_layer_from_s``: the bare goal until then
     (to reproduce a robot parked at the safety circles before the path layer takes over).
     ``navigator``: ``MpcDcbfSettings`` of the navigator (default: config/mpc_dcbf.yaml).
@@ -141,7 +142,8 @@ class ClosedLoopSimulator:
                  progress: Optional[Callable] = None,
                  prebuilt_controller: Optional[MpcController] = None,
                  use_path_layer: Optional[bool] = None, path_layer_from_s: float = 0.0,
-                 feed: str = 'ideal', seed: int = 0, noise: bool = True, navigator=None,
+                 feed: Optional[str] = None, seed: Optional[int] = None, noise: bool = True,
+                 navigator=None,
                  commands: bool = False, **settings_overrides):
         if use_path_layer is not None and use_path_layer != scenario.uses_planner:
             if use_path_layer and not scenario.is_setpoint:
@@ -156,10 +158,12 @@ class ClosedLoopSimulator:
         self.plant_settings = plant_settings or scenario.plant
         self.progress = progress
         self.path_layer_from_s = float(path_layer_from_s)
-        self.feed, self.seed, self.noise = feed, int(seed), bool(noise)
-        make_feed(feed, scenario, self.plant_settings, self.seed, self.noise)   # validates
+        self.feed = feed or self.plant_settings.localisation
+        self.seed = int(self.plant_settings.seed if seed is None else seed)
+        self.noise = bool(noise)
+        make_feed(self.feed, scenario, self.plant_settings, self.seed, self.noise)   # validates
         self.navigator_settings = navigator or navigator_settings()
-        self.judged = judged_scenario(scenario, feed)
+        self.judged = judged_scenario(scenario, self.feed)
         self.keep_commands = commands
         self.commands = []
         self.navigator = None
@@ -269,7 +273,7 @@ class ClosedLoopSimulator:
 
 
 def simulate(scenario: Scenario, progress=None, plant_settings=None, use_path_layer=None,
-             feed='ideal', **settings_overrides):
+             feed=None, **settings_overrides):
     """Convenience: build the closed loop for ``scenario`` and run it; returns the ``RunLog``."""
     return ClosedLoopSimulator(scenario, plant_settings=plant_settings, progress=progress,
                                use_path_layer=use_path_layer, feed=feed,
