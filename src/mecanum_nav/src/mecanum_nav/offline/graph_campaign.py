@@ -123,6 +123,33 @@ def graph_task(case, out_dir, options: GraphOptions) -> dict:
     return task
 
 
+def scenario_task(scenario_file, run_dir, seed=0, speed=DEFAULT_SPEED, noise=True,
+                  timeout_s=0.0) -> dict:
+    """A graph task (``run_graph_case``) for any scenario file, outside a campaign (the parity
+    test of offline against the graph runs shipped scenarios so)."""
+    with open(scenario_file) as stream:
+        text = stream.read()
+    data = yaml.safe_load(text)
+    name = str(data.get('name') or os.path.splitext(os.path.basename(scenario_file))[0])
+    duration = float(data['duration'])
+    return {'case_id': name, 'scenario_name': name, 'family': 'scenario', 'index': 0,
+            'controller': str((data.get('controller') or {}).get('controller', 'mpc-dcbf')),
+            'mode': 'shipped', 'case_sha': hashlib.sha256(text.encode()).hexdigest()[:16],
+            'scenario_yaml': text, 'loop': 'graph', 'run_dir': os.path.abspath(run_dir),
+            'seed': int(seed), 'speed': float(speed), 'noise': bool(noise),
+            'duration_s': duration, 'graph_sha': '',
+            'timeout_s': float(timeout_s or case_timeout_s(duration, speed))}
+
+
+def read_mission(record) -> dict:
+    """mission.json of a finished graph run (``record['run_dir']``), or {}."""
+    try:
+        with open(os.path.join(record['run_dir'], 'report', 'mission.json')) as stream:
+            return json.load(stream)
+    except (OSError, TypeError, ValueError):
+        return {}
+
+
 def read_finished_graph(out_dir, tasks) -> dict:
     """Graph results in ``<out>/graph/results`` for exactly these tasks (same ``graph_sha``, no
     error): a re-run skips them."""

@@ -98,6 +98,12 @@ def goal_errors(pose, goal):
             abs(float(angle_difference(pose[2], goal[2]))))
 
 
+def sim_base_time_constant_s():
+    """sim_base's wheel lag [s] (mecanum_base config/sim_base.yaml ``time_constant_s``)."""
+    from mecanum_base.settings import SimBaseSettings
+    return float(SimBaseSettings.defaults()['time_constant_s'])
+
+
 def navigator_settings(**overrides):
     """The mpc_dcbf node's settings (config/mpc_dcbf.yaml), for the offline navigator."""
     return MpcDcbfSettings.from_dict(overrides)
@@ -156,6 +162,11 @@ class ClosedLoopSimulator:
         self.settings = scenario.controller.replace(**settings_overrides) if settings_overrides \
             else scenario.controller
         self.plant_settings = plant_settings or scenario.plant
+        if (feed or self.plant_settings.localisation) == 'marvelmind' and \
+                self.plant_settings.actuator_time_constant_s == 0.0:
+            # sim.launch's wheels follow their commands with sim_base's first-order lag
+            self.plant_settings = dataclasses.replace(
+                self.plant_settings, actuator_time_constant_s=sim_base_time_constant_s())
         self.progress = progress
         self.path_layer_from_s = float(path_layer_from_s)
         self.feed = feed or self.plant_settings.localisation
