@@ -42,7 +42,7 @@ from mecanum_nav.reference import PathReference, SetpointReference
 
 LOG = logging.getLogger('rosout')
 # [m] beyond twice the distance v_max covers between two steps: a jump of the estimate
-ESTIMATE_JUMP_MARGIN_M = 0.05
+ESTIMATE_JUMP_MARGIN_M = 0.15
 
 
 @dataclass
@@ -463,7 +463,7 @@ class Navigator:
             self._log(logging.ERROR, reason, now, 2.0,
                       'navigator: %s. Stopping robot until it continues.' % text)
         elif reason in (Reason.NO_POSE, Reason.NO_OBSTACLES):   # start-up: not an error yet
-            self._log(logging.WARNING, reason, now, 10.0,
+            self._log(logging.INFO, reason, now, 10.0,
                       'navigator: waiting for inputs (%s); commanding zero' % text)
         self._pause(now)
         self.hold_pose = None
