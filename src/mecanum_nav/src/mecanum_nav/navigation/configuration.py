@@ -67,4 +67,13 @@ def controller_settings(options, namespace=''):
     return settings, scenario
 
 
-__all__ = ['controller_parameter_error', 'controller_settings']
+
+def goal_tolerance_m(options, scenario, explicit):
+    """The navigator's goal tolerance [m]: a scenario's own when larger than the node's, unless
+    ``~goal_tolerance_m`` was set ``explicit``-ly; None = the node's setting."""
+    if scenario is None or explicit:
+        return None
+    return max(scenario.goal_tolerance_m, options.goal_tolerance_m)
+
+
+__all__ = ['controller_parameter_error', 'controller_settings', 'goal_tolerance_m']

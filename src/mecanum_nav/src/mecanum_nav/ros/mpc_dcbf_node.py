@@ -26,7 +26,7 @@ from mecanum_common.conversions import quaternion_to_yaw, yaw_to_quaternion
 from mecanum_common.ros.node import make_updater, or_exit, private_parameters, read_settings
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.msg import ControllerStatus, ObstacleArray
-from mecanum_nav.navigation.configuration import controller_settings
+from mecanum_nav.navigation.configuration import controller_settings, goal_tolerance_m
 from mecanum_nav.navigation.modes import Action
 from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
 from mecanum_nav.node_settings import MpcDcbfSettings
@@ -336,12 +336,9 @@ def main():
     rospy.init_node(NODE)
     options = read_settings(MpcDcbfSettings)
     settings, scenario = or_exit(controller_settings, options, rospy.get_name() + '/')
-    goal_tolerance_m = None
-    if scenario is not None and 'goal_tolerance_m' not in private_parameters():
-        # a scenario's own tolerance when larger, unless ~goal_tolerance_m is set explicitly
-        goal_tolerance_m = max(scenario.goal_tolerance_m, options.goal_tolerance_m)
+    tolerance = goal_tolerance_m(options, scenario, 'goal_tolerance_m' in private_parameters())
     controller = MpcController(settings)   # builds the CasADi problem once
-    node = MpcDcbfNode(controller, options, scenario, goal_tolerance_m)
+    node = MpcDcbfNode(controller, options, scenario, tolerance)
     if options.dynamic_reconfigure:
         node.reconfigure = start_reconfigure(node)
     rospy.spin()
