@@ -38,6 +38,9 @@ ALLOWED = {
 }
 UPPER_LAYERS = ('ros', 'offline', 'controller')
 NOT_FROM_ROS = ('offline',)  # layers that ros/ and nodes/ may not import
+# The navigator and the planner are ROS-free cores the node and the offline tools both call:
+# neither reaches into them.
+NOT_FROM_CORES = {'navigation': ('ros', 'offline'), 'planning': ('ros', 'offline', 'controller')}
 
 
 def _library_files(pkg):
@@ -84,6 +87,10 @@ def _violations(pkg):
             if folder.startswith('ros') and _reaches_into(parts, NOT_FROM_ROS):
                 found.append('%s:%d: the ros layer imports the %s layer (%s)'
                              % (rel, line, parts[1], module))
+            for core, layers in NOT_FROM_CORES.items():
+                if folder.startswith(core) and _reaches_into(parts, layers):
+                    found.append('%s:%d: the %s core imports the %s layer (%s)'
+                                 % (rel, line, core, parts[1], module))
             if (folder == '' and parts[0] == pkg and len(parts) > 1 and parts[1] in UPPER_LAYERS
                     and module != pkg + '.controller.settings'):
                 found.append('%s:%d: plain-data top level imports the %s layer (%s)'
