@@ -34,6 +34,20 @@ def test_time_parameterised_without_advance_and_ends_at_the_goal_pose():
     assert np.all(samples[:, 2] == samples[0, 2]) and samples[0, 2] == pytest.approx(0.3)
 
 
+@pytest.mark.parametrize('t0', [0.0, 1.0, 5.0, 11.0, 30.0])
+def test_sampling_in_one_pass_equals_pose_by_pose(t0):
+    """The MPC's reference each step (``sample``, path points in one pass through
+    ``PlannedPath.points_at``) is the poses ``pose_at`` gives one by one, across pieces, before
+    the start and past the end."""
+    ref = ProgressPathReference(_l_path(), speed=0.2, goal_heading=0.3, t_start=1.0)
+    ref.advance(2.0, (0.2, 0.01, 0.0))
+    one_by_one = np.array([ref.pose_at(t0 + 0.1 * i) for i in range(21)])
+    assert np.allclose(ref.sample(t0, 0.1, 21), one_by_one, atol=1e-12)
+    path = _l_path()
+    s = np.linspace(-0.5, path.length + 0.5, 57)
+    assert np.allclose(path.points_at(s), [path.point_at(v) for v in s], atol=1e-12)
+
+
 def test_tangent_heading_is_continuous_and_turns_to_the_goal_heading_at_the_end():
     ref = ProgressPathReference(_l_path(), speed=0.2, goal_heading=math.pi, heading='tangent',
                                 tangent_blend_m=0.3)

@@ -256,6 +256,23 @@ class ProgressPathReference(Reference):
         heading = self.goal_heading if self.heading_mode == 'goal' else wrap_angle(self._heading(s))
         return np.array([p[0], p[1], heading])
 
+    def sample(self, t0, Ts, n):
+        """Poses (n, 3) at t0, t0 + Ts, ... (the MPC's reference every step): the same poses as
+        ``pose_at`` one by one, with the path points in one pass when the path can
+        (``points_at``)."""
+        n = int(n)
+        if self.heading_mode != 'goal' or not hasattr(self.path, 'points_at'):
+            return super().sample(t0, Ts, n)
+        s = self.s_anchor + self.speed * np.maximum(float(t0) + Ts * np.arange(n) -
+                                                     self.t_anchor, 0.0)
+        out = np.empty((n, 3))
+        out[:, 2] = self.goal_heading
+        on_path = int(np.searchsorted(s, self.length, side='left'))   # s ascends with t
+        out[on_path:, :2] = self.goal[:2]
+        if on_path:
+            out[:on_path, :2] = self.path.points_at(s[:on_path])
+        return out
+
     def final_pose(self):
         return self.goal.copy()
 

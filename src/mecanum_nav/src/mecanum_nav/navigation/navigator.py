@@ -163,11 +163,20 @@ class Navigator:
         self._throttle = {}
         self._last_now = 0.0
         self._last_state = None         # (time, state) of the last step's pose
+        self._settings = None           # the controller's settings, cached (see settings)
 
     @property
     def settings(self):
-        """The controller's settings (Ts, N, limits, robot radius, d_safe)."""
-        return self.controller.settings
+        """The controller's settings (Ts, N, limits, robot radius, d_safe), as of the last change
+        made through the navigator (``MpcController.settings`` copies on every access: too dear
+        several times a step)."""
+        if self._settings is None:
+            self._settings = self.controller.settings
+        return self._settings
+
+    def _update_controller(self, **changes):
+        self._settings = None
+        self.controller.update_settings(**changes)
 
     # -- intake ---------------------------------------------------------------------------------
 
@@ -207,8 +216,7 @@ class Navigator:
         self.acquisition.reset()   # a new goal gets new heading-acquisition attempts
         if self.settings.homotopy_candidates != self.options.goal_homotopy_candidates:
             # a clicked goal gets the candidates (no rebuild: not a structural setting)
-            self.controller.update_settings(
-                homotopy_candidates=self.options.goal_homotopy_candidates)
+            self._update_controller(homotopy_candidates=self.options.goal_homotopy_candidates)
         if self.path_layer is None:
             self.path_layer = self.goal_path_layer
         if self.path_layer is not None:
@@ -262,7 +270,7 @@ class Navigator:
         """Apply validated controller setting changes; returns '' or the error (then nothing
         changes)."""
         try:
-            self.controller.update_settings(**changes)
+            self._update_controller(**changes)
         except (TypeError, ValueError) as error:
             LOG.error('navigator: rejected tuning %s: %s', changes, error)
             return str(error)

@@ -4,6 +4,7 @@
 Arcs are kept exact (centre, radius, start angle, signed sweep) instead of being sampled into
 chords, so a path that wraps around an inflated circle never cuts into it. numpy only.
 """
+import bisect
 import math
 from dataclasses import dataclass
 from typing import List, Sequence
@@ -59,6 +60,10 @@ class LinePiece:
     def point_at(self, s):
         return self.start + min(max(s, 0.0), self.length) * self.direction
 
+    def points_at(self, s):
+        """Points (k, 2) at the arc lengths s (k,) [m] (each clamped to the piece)."""
+        return self.start + np.minimum(np.maximum(s, 0.0), self.length)[:, None] * self.direction
+
     def heading_at(self, s):
         return math.atan2(self.direction[1], self.direction[0])
 
@@ -95,6 +100,13 @@ class ArcPiece:
     def point_at(self, s):
         angle = self._angle(s)
         return self.center + self.radius * np.array([math.cos(angle), math.sin(angle)])
+
+    def points_at(self, s):
+        """Points (k, 2) at the arc lengths s (k,) [m] (each clamped to the piece)."""
+        fraction = np.zeros(len(s)) if self.length == 0.0 else \
+            np.minimum(np.maximum(s, 0.0), self.length) / self.length
+        angle = self.start_angle + fraction * self.sweep
+        return self.center + self.radius * np.column_stack((np.cos(angle), np.sin(angle)))
 
     def heading_at(self, s):
         return self._angle(s) + math.copysign(0.5 * math.pi, self.sweep)
@@ -146,6 +158,7 @@ class PlannedPath:
             raise ValueError('a path needs at least one piece longer than 1e-12 m')
         self.pieces: List = kept
         self.cumulative = np.concatenate(([0.0], np.cumsum([p.length for p in kept])))
+        self._bounds = [float(v) for v in self.cumulative]   # for bisect
         self.length = float(self.cumulative[-1])
 
     @property
@@ -170,6 +183,24 @@ class PlannedPath:
         index, local = self._piece(min(max(float(s), 0.0), self.length))
         return self.pieces[index].point_at(local)
 
+    def points_at(self, s):
+        """Points (k, 2) at the arc lengths s (k,) [m], ascending (clamped to [0, length]), in
+        one pass per piece: the same points as ``point_at`` one by one."""
+        s = np.minimum(np.maximum(np.asarray(s, dtype=float).reshape(-1), 0.0), self.length)
+        last = len(self.pieces) - 1
+        first = min(max(bisect.bisect_right(self._bounds, float(s[0])) - 1, 0), last)
+        final = min(max(bisect.bisect_right(self._bounds, float(s[-1])) - 1, 0), last)
+        if first == final:   # the usual case: the horizon within one piece
+            return self.pieces[first].points_at(s - self._bounds[first])
+        out = np.empty((len(s), 2))
+        cuts = np.searchsorted(s, self.cumulative[first + 1:final + 1], side='left')
+        starts = [0] + [int(c) for c in cuts]
+        ends = [int(c) for c in cuts] + [len(s)]
+        for i, begin, end in zip(range(first, final + 1), starts, ends):
+            if end > begin:
+                out[begin:end] = self.pieces[i].points_at(s[begin:end] - self._bounds[i])
+        return out
+
     def heading_at(self, s):
         """Direction of travel [rad] at arc length s [m] (unwrapped; wrap it where needed)."""
         index, local = self._piece(min(max(float(s), 0.0), self.length))
@@ -189,7 +220,8 @@ class PlannedPath:
             if end < s_min or begin > s_max:
                 continue
             s = min(max(begin + piece.project(point), s_min), s_max)
-            distance = float(np.linalg.norm(self.point_at(s) - point))
+            nearest = piece.point_at(s - begin)
+            distance = math.hypot(nearest[0] - point[0], nearest[1] - point[1])
             if distance < best_distance - 1e-12:
                 best_s, best_distance = s, distance
         return best_s, best_distance
