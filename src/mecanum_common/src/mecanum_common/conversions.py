@@ -10,7 +10,7 @@ import numpy as np
 
 def wrap_angle(angle):
     """Wrap an angle [rad] (scalar or array) into (-pi, pi]."""
-    if np.ndim(angle) == 0:
+    if isinstance(angle, float) or np.ndim(angle) == 0:
         wrapped = (float(angle) + math.pi) % (2.0 * math.pi) - math.pi
         return wrapped + 2.0 * math.pi if wrapped <= -math.pi else wrapped
     wrapped = np.mod(np.asarray(angle, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
@@ -20,6 +20,8 @@ def wrap_angle(angle):
 
 def angle_difference(a, b):
     """Shortest signed angle a - b [rad], in (-pi, pi] (scalars or arrays)."""
+    if isinstance(a, float) and isinstance(b, float):   # hot path (np.ndim costs microseconds)
+        return wrap_angle(a - b)
     if np.ndim(a) == 0 and np.ndim(b) == 0:
         return wrap_angle(float(a) - float(b))
     return wrap_angle(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))

@@ -218,6 +218,7 @@ class ProgressPathReference(Reference):
         self.s_anchor = 0.0
         end = np.asarray(path.point_at(path.length), dtype=float)
         self.goal = np.array([end[0], end[1], self.goal_heading])
+        self._offsets = None   # ((Ts, n), Ts * arange(n)) of the last sample()
 
     @property
     def length(self):
@@ -263,8 +264,10 @@ class ProgressPathReference(Reference):
         n = int(n)
         if self.heading_mode != 'goal' or not hasattr(self.path, 'points_at'):
             return super().sample(t0, Ts, n)
-        s = self.s_anchor + self.speed * np.maximum(float(t0) + Ts * np.arange(n) -
-                                                     self.t_anchor, 0.0)
+        if self._offsets is None or self._offsets[0] != (Ts, n):
+            self._offsets = ((Ts, n), Ts * np.arange(n))
+        s = self.s_anchor + self.speed * np.maximum(
+            self._offsets[1] + (float(t0) - self.t_anchor), 0.0)
         out = np.empty((n, 3))
         out[:, 2] = self.goal_heading
         on_path = int(np.searchsorted(s, self.length, side='left'))   # s ascends with t

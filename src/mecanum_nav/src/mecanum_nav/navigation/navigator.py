@@ -316,9 +316,11 @@ class Navigator:
         o = self.options
         dt = min(max(now - report.stamp, 0.0), o.obstacles_timeout_s + o.obstacles_grace_s)
         grow = 0.0
-        if self.pose is not None and grown:
+        if self.pose is not None and grown and any(self.pose.position_covariance):
             grow = inflation(self.pose.position_covariance, o.robot_uncertainty_sigmas,
                              o.max_robot_inflation_m)
+        if dt == 0.0 and grow == 0.0:
+            return list(report.obstacles)   # as reported (nobody mutates an ObstacleState)
         return [ObstacleState(x=b.x + b.vx * dt, y=b.y + b.vy * dt, vx=b.vx, vy=b.vy,
                               radius=b.radius + grow, id=b.id, is_static=b.is_static,
                               velocity_std=b.velocity_std) for b in report.obstacles]
@@ -602,7 +604,7 @@ class Navigator:
                       'navigator: solver failed (%s), fallback %s; %d fallbacks so far'
                       % (result.status, result.fallback, self.counts['fallbacks']))
         u = np.asarray(result.u, dtype=float)
-        if u.shape != (3,) or not np.all(np.isfinite(u)):
+        if u.shape != (3,) or not math.isfinite(u[0] + u[1] + u[2]):
             self.counts['failures'] += 1
             u = np.zeros(3)
         safety = str(result.safety)
@@ -616,6 +618,7 @@ class Navigator:
         if state is None or self.reference is None:
             return math.nan
         target = x_ref[0] if x_ref is not None and mode == Mode.TRAJECTORY \
+            else self.reference.goal if hasattr(self.reference, 'goal') \
             else self.reference.final_pose()
         return math.hypot(state[0] - target[0], state[1] - target[1])
 

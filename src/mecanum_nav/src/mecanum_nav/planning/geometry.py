@@ -56,6 +56,14 @@ class LinePiece:
         delta = self.end - self.start
         self.length = float(np.linalg.norm(delta))
         self.direction = delta / self.length if self.length > 0.0 else np.array([1.0, 0.0])
+        # plain floats for the per-step projection (numpy's per-call cost dominates there)
+        self._sx, self._sy = float(self.start[0]), float(self.start[1])
+        self._dx, self._dy = float(self.direction[0]), float(self.direction[1])
+
+    def xy_at(self, s):
+        """(x, y) at arc length s [m] (clamped), as floats."""
+        s = min(max(s, 0.0), self.length)
+        return self._sx + s * self._dx, self._sy + s * self._dy
 
     def point_at(self, s):
         return self.start + min(max(s, 0.0), self.length) * self.direction
@@ -69,8 +77,8 @@ class LinePiece:
 
     def project(self, point):
         """Arc length along the piece of the point nearest to ``point``."""
-        return min(max(float((np.asarray(point, dtype=float) - self.start) @ self.direction), 0.0),
-                   self.length)
+        along = (float(point[0]) - self._sx) * self._dx + (float(point[1]) - self._sy) * self._dy
+        return min(max(along, 0.0), self.length)
 
     def distance_to(self, point):
         return point_segment_distance(point, self.start, self.end)
@@ -100,6 +108,12 @@ class ArcPiece:
     def point_at(self, s):
         angle = self._angle(s)
         return self.center + self.radius * np.array([math.cos(angle), math.sin(angle)])
+
+    def xy_at(self, s):
+        """(x, y) at arc length s [m] (clamped), as floats."""
+        angle = self._angle(s)
+        return (float(self.center[0]) + self.radius * math.cos(angle),
+                float(self.center[1]) + self.radius * math.sin(angle))
 
     def points_at(self, s):
         """Points (k, 2) at the arc lengths s (k,) [m] (each clamped to the piece)."""
@@ -213,15 +227,15 @@ class PlannedPath:
         s_min, s_max = max(0.0, float(s_min)), min(self.length, float(s_max))
         if s_max < s_min:
             s_min = s_max
-        point = np.asarray(point, dtype=float).reshape(2)
+        point = (float(point[0]), float(point[1]))
         best_s, best_distance = s_min, math.inf
         for index, piece in enumerate(self.pieces):
             begin, end = self.cumulative[index], self.cumulative[index + 1]
             if end < s_min or begin > s_max:
                 continue
             s = min(max(begin + piece.project(point), s_min), s_max)
-            nearest = piece.point_at(s - begin)
-            distance = math.hypot(nearest[0] - point[0], nearest[1] - point[1])
+            x, y = piece.xy_at(s - begin)
+            distance = math.hypot(x - point[0], y - point[1])
             if distance < best_distance - 1e-12:
                 best_s, best_distance = s, distance
         return best_s, best_distance
