@@ -24,7 +24,3 @@ controller:
   gamma: 0.1
   Q: [1000.0, 900.0, 10.0]
   R: [0.20, 0.20, 0.15]
-# Runs the candidates without the path layer, the mode it was designed for (a goal elsewhere
-# gets the path layer too; that mode trails a slow obstacle on this line today).
-planner:
-  enabled: false

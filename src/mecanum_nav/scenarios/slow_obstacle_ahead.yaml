@@ -19,7 +19,3 @@ moving_obstacles:
     t_stop: 40.0                # [s] never rests within the run
 controller:
   homotopy_candidates: 3        # [-] K warm starts: own plan, the other side, wait
-# Runs the candidates without the path layer, the mode it was designed for (a goal elsewhere
-# gets the path layer too; that mode trails a slow obstacle on this line today).
-planner:
-  enabled: false

@@ -25,7 +25,3 @@ moving_obstacles:
     t_stop: 20.0                # [s] rests at (1.4, -0.4)
 controller:
   homotopy_candidates: 3        # [-] K warm starts: own plan, the other side, wait
-# Runs the candidates without the path layer, the mode it was designed for (a goal elsewhere
-# gets the path layer too; that mode trails a slow obstacle on this line today).
-planner:
-  enabled: false

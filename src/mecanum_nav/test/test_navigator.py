@@ -227,7 +227,26 @@ def test_path_layer_goal_boxed_in_by_parked_movers_stalls(controller):
            enumerate(((0.45, 0.0), (-0.45, 0.0), (0.0, 0.45), (0.0, -0.45)))]
     drive(nav, state, 0.0, 1, box)
     assert nav.submit_goal(0.1, (2.2, 2.2, 0.0)) == ''
-    command, state, now = drive(nav, state, 0.1, 30, box)
+    # it edges toward the goal inside the box (progress), then makes none for stall_timeout_s
+    command, state, now = drive(nav, state, 0.1, 60, box)
     assert (command.mode, command.reason) == (Mode.STALLED, Reason.STALLED)
     assert 'no progress toward the goal' in command.text and command.level == Level.WARN
     assert command.controller_ran   # still trying, barrier active
+
+
+def test_a_free_straight_line_is_tracked_as_the_bare_goal_a_bent_path_as_the_path(controller):
+    goal = (2.0, 1.0, 0.0)
+    for posts, straight in (([], True), ([post(1.0, 1.0, radius=0.15)], False)):
+        nav = make(controller, path_layer={'enabled': True})
+        drive(nav, np.array([0.0, 1.0, 0.0]), 0.0, 1, posts)
+        nav.submit_goal(0.1, goal)
+        command, _, _ = drive(nav, np.array([0.0, 1.0, 0.0]), 0.1, 1, posts)
+        assert command.mode == Mode.SETPOINT and nav.path_layer.status.plan.path.is_straight == \
+            straight
+        at_goal = np.allclose(command.x_ref, np.tile(goal, (len(command.x_ref), 1)))
+        assert at_goal == straight   # the bare goal, or the planned path around the post
+    nav = make(controller, path_layer={'enabled': True, 'free_line_setpoint': False})
+    drive(nav, np.array([0.0, 1.0, 0.0]), 0.0, 1)
+    nav.submit_goal(0.1, goal)
+    command, _, _ = drive(nav, np.array([0.0, 1.0, 0.0]), 0.1, 1)
+    assert command.x_ref[1, 0] < 0.1   # switched off: the path reference, 0.8 v_max from the start

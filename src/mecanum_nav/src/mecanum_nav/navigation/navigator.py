@@ -164,6 +164,7 @@ class Navigator:
         self._last_now = 0.0
         self._last_state = None         # (time, state) of the last step's pose
         self._settings = None           # the controller's settings, cached (see settings)
+        self._free_line = None          # (path goal, its SetpointReference): see _tracked
 
     @property
     def settings(self):
@@ -525,7 +526,7 @@ class Navigator:
         if self.path_goal is not None and self.path_layer is not None and \
                 not self._follow_path_layer(t, state, obstacles):
             return self._hold(now, state, obstacles, Reason.GOAL_REFUSED, self.rejection)
-        x_ref = self.reference.sample(t, s.Ts, s.N + 1)
+        x_ref = self._tracked().sample(t, s.Ts, s.N + 1)
         slots = self.controller_obstacles(state, obstacles)
         result = self.controller.step(state, x_ref, slots)
         self.counts['steps'] += 1
@@ -547,6 +548,21 @@ class Navigator:
             elif self.mode == Mode.STALLED:
                 self.mode = Mode.SETPOINT   # progress again
         return self._command(state, obstacles, slots, result, x_ref, self.mode, reason, text)
+
+    def _tracked(self):
+        """The reference the MPC tracks: the current one, except that a path-layer goal whose
+        plan is a free straight line is tracked as the bare goal (``free_line_setpoint``): the
+        path reference (0.8 v_max, waiting for the robot's progress) would keep the robot behind
+        a slow mover on the line, where the bare goal lets the candidates pass it."""
+        layer = self.path_layer
+        if self.path_goal is None or layer is None or not layer.settings.free_line_setpoint:
+            return self.reference
+        plan = layer.status.plan
+        if plan is None or plan.path is None or not plan.path.is_straight:
+            return self.reference
+        if self._free_line is None or self._free_line[0] is not self.path_goal:
+            self._free_line = (self.path_goal, SetpointReference(self.path_goal))
+        return self._free_line[1]
 
     def _drives_to_goal(self):
         """A goal pose (bare, or along the path layer's path), not a time-parameterised path."""
