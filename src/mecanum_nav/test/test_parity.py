@@ -5,8 +5,11 @@ ROS master of its own, judged by mission_monitor on ground truth).
 The two loops share the navigator but not their random streams (sim_hedgehogs' noise is drawn in
 another order than the offline feed's), the wheel dynamics (sim_base against the plant's
 first-order lag) or their timing (ROS timers against fixed steps), so the tolerances are stated:
-the same outcome (reached / refused / stalled / not reached), the same collision verdict, minimum
-clearance within ``CLEARANCE_TOLERANCE_M`` and time to goal within ``TIME_TOLERANCE_S``.
+the same outcome (reached / refused / stalled / not reached), the same collision and margin
+verdicts (clearance below d_safe - 5 mm), minimum clearance within ``CLEARANCE_TOLERANCE_M`` plus
+``CLEARANCE_TOLERANCE_FRACTION`` of the offline clearance (a close call must agree to a few
+centimetres; a wide dodge, whose width depends on when the noisy estimate shows the obstacle
+coming, to a fifth of itself) and time to goal within ``TIME_TOLERANCE_S``.
 """
 import math
 import re
@@ -21,6 +24,8 @@ from mecanum_nav.scenario import load_scenario, scenario_path
 
 SEED = 1
 CLEARANCE_TOLERANCE_M = 0.03
+CLEARANCE_TOLERANCE_FRACTION = 0.2
+MARGIN_M = 0.005   # a margin violation: clearance below d_safe - this
 TIME_TOLERANCE_S = 2.0
 # (scenario, the outcome both loops must give)
 CASES = [
@@ -65,8 +70,11 @@ def test_offline_and_graph_end_the_same_way(name, expected, tmp_path, graph_read
     assert offline_outcome == graph_outcome == expected, (offline_text, graph_text)
     assert (offline['collisions'] > 0) == (graph['collisions'] > 0)
     if offline['min_clearance_m'] is not None:
-        assert graph['min_clearance_m'] == pytest.approx(offline['min_clearance_m'],
-                                                         abs=CLEARANCE_TOLERANCE_M)
+        limit = load_scenario(name).controller.d_safe - MARGIN_M
+        assert (offline['min_clearance_m'] < limit) == (graph['min_clearance_m'] < limit)
+        assert graph['min_clearance_m'] == pytest.approx(
+            offline['min_clearance_m'], abs=CLEARANCE_TOLERANCE_M + CLEARANCE_TOLERANCE_FRACTION *
+            abs(offline['min_clearance_m']))
     if expected == 'reached':
         assert graph['time_to_goal_s'] == pytest.approx(offline['time_to_goal_s'],
                                                         abs=TIME_TOLERANCE_S)
