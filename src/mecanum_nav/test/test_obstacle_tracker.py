@@ -201,3 +201,15 @@ def test_worst_axis_std_of_a_velocity_covariance():
     assert worst_axis_std([0.0, 0.0, 0.0, -1e-18]) == 0.0
     assert math.isnan(worst_axis_std([float('nan'), 0, 0, 0]))
     assert math.isnan(worst_axis_std([1.0, 0.0, 0.0]))
+
+
+def test_reported_obstacle_is_what_the_controller_sees_of_an_obstacles_entry():
+    import math as _math
+    from mecanum_nav.obstacles import reported_obstacle
+    moving = reported_obstacle(11, 1.0, 2.0, 0.1, 0.0, 0.10, 0.14, False, (0.04, 0.0, 0.0, 0.01))
+    assert (moving.radius, moving.velocity_std, moving.id, moving.is_static) == \
+        (0.14, pytest.approx(0.2), 11, False)             # sqrt(0.04): the worst axis
+    static = reported_obstacle(1000, 0.0, 0.0, 0.0, 0.0, 0.2, 0.1, True, (1.0, 0.0, 0.0, 1.0))
+    assert (static.radius, static.velocity_std) == (0.2, 0.0)   # never below the physical radius
+    bad = reported_obstacle(12, 0.0, 0.0, 0.0, 0.0, 0.1, 0.1, False, (float('nan'), 0, 0, 0))
+    assert _math.isnan(bad.velocity_std)

@@ -40,3 +40,16 @@ def worst_axis_std(covariance):
     slightly negative eigenvalue from rounding counts as 0."""
     largest = largest_eigenvalue(covariance)
     return math.nan if math.isnan(largest) else math.sqrt(max(largest, 0.0))
+
+
+def reported_obstacle(obstacle_id, x, y, vx, vy, radius, effective_radius, is_static,
+                      velocity_covariance):
+    """The ObstacleState an obstacle tracker's obstacle (an /obstacles entry) stands for: radius
+    the larger of its effective (inflated) and physical radius, velocity_std the worst-axis std
+    of its velocity covariance (0 for a static one; NaN for a malformed covariance, which the
+    caller handles)."""
+    return ObstacleState(
+        x=x, y=y, vx=vx, vy=vy, radius=max(effective_radius, radius), id=int(obstacle_id),
+        is_static=bool(is_static),
+        velocity_std=0.0 if is_static else worst_axis_std(velocity_covariance))
+

@@ -305,6 +305,16 @@ class HedgeIngest:
             return True
         return False
 
+    def drop_silent_tracks(self, now: float) -> List[int]:
+        """Forget the tracks of hedgehogs silent for longer than the track timeout, with their
+        validation and clock-sync state (a hedgehog that reports again starts afresh); returns
+        their addresses."""
+        dropped = self.tracks.drop_silent(now)
+        for address in dropped:
+            self.validator.forget(address)
+            self.clock.forget(address)
+        return dropped
+
     def track_addresses(self) -> List[int]:
         return sorted(self.tracks.tracks)
 

@@ -220,10 +220,7 @@ class HedgeBridgeNode:
         stamp = rospy.Time.now()
         now = stamp.to_sec()
         with self.lock:
-            dropped = self.ingest.tracks.drop_silent(now)
-            for address in dropped:
-                self.ingest.validator.forget(address)
-                self.ingest.clock.forget(address)
+            dropped = self.ingest.drop_silent_tracks(now)
             states = [(a, tr.predict_to(now)) for a, tr in self.ingest.tracks.tracks.items()]
         for address in dropped:
             rospy.loginfo('hedge_bridge: hedgehog %d silent for more than %.1f s: track dropped'

@@ -30,7 +30,7 @@ from marvelmind_bridge.sim.hedge_sim import HedgehogSimulator
 from mecanum_nav.navigation.navigator import ObstacleReport, PoseEstimate
 from mecanum_nav.obstacle_tracker import ObstacleTracker, ObstacleTrackerSettings, \
     scenario_obstacles
-from mecanum_nav.obstacles import ObstacleState, worst_axis_std
+from mecanum_nav.obstacles import reported_obstacle
 from mecanum_nav.offline.launch_helpers import ROBOT_HEDGEHOGS, localisation_timeout_s
 from mecanum_nav.scenario import PLANT_LOCALISATIONS
 
@@ -109,22 +109,17 @@ class MarvelmindFeed:
                 pose = PoseEstimate(t, state, (P[IX, IX], P[IX, IY], P[IY, IX], P[IY, IY]),
                                     math.sqrt(max(P[ITH, ITH], 0.0)))
                 self.estimate = state
-        tracks = self.ingest.tracks
-        for address in tracks.drop_silent(t):
-            self.ingest.validator.forget(address)
-            self.ingest.clock.forget(address)
-        for address, track in tracks.tracks.items():
+        self.ingest.drop_silent_tracks(t)
+        for address, track in self.ingest.tracks.tracks.items():
             x, P = track.predict_to(t)
             if address in self.tracker.config.radius_by_address:
                 self.tracker.update(address, t, x[0], x[1], x[2], x[3],
                                     (P[0, 0], P[0, 1], P[1, 0], P[1, 1]),
                                     (P[2, 2], P[2, 3], P[3, 2], P[3, 3]))
         robot_xy = None if self.estimate is None else self.estimate[:2]
-        obstacles = [ObstacleState(
-            x=o.x, y=o.y, vx=o.vx, vy=o.vy, radius=max(o.effective_radius, o.radius), id=o.id,
-            is_static=o.is_static,
-            velocity_std=0.0 if o.is_static else worst_axis_std(o.velocity_covariance))
-            for o in self.tracker.obstacles(t, robot_xy)]
+        obstacles = [reported_obstacle(o.id, o.x, o.y, o.vx, o.vy, o.radius, o.effective_radius,
+                                       o.is_static, o.velocity_covariance)
+                     for o in self.tracker.obstacles(t, robot_xy)]
         measured = self.estimate if self.estimate is not None else plant.pose
         return pose, ObstacleReport(t, t, obstacles), measured
 

@@ -30,7 +30,7 @@ from mecanum_nav.navigation.configuration import controller_settings, goal_toler
 from mecanum_nav.navigation.modes import Action
 from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
 from mecanum_nav.node_settings import MpcDcbfSettings
-from mecanum_nav.obstacles import ObstacleState, worst_axis_std
+from mecanum_nav.obstacles import reported_obstacle
 from mecanum_nav.ros import marker_msgs
 
 NODE = 'mpc_dcbf'
@@ -143,15 +143,14 @@ class MpcDcbfNode:
             if not all(math.isfinite(v) for v in values) or o.effective_radius < 0:
                 self.ignore('malformed obstacle %d' % o.id)
                 continue
-            velocity_std = 0.0 if o.is_static else worst_axis_std(o.velocity_covariance)
-            if not math.isfinite(velocity_std):
+            obstacle = reported_obstacle(o.id, o.position.x, o.position.y, o.velocity.x,
+                                         o.velocity.y, o.radius, o.effective_radius,
+                                         o.is_static, o.velocity_covariance)
+            if not math.isfinite(obstacle.velocity_std):
                 self.ignore('the malformed velocity covariance of obstacle %d (using its '
                             'position only)' % o.id)
-                velocity_std = 0.0
-            obstacles.append(ObstacleState(
-                x=o.position.x, y=o.position.y, vx=o.velocity.x, vy=o.velocity.y,
-                radius=max(o.effective_radius, o.radius), id=int(o.id),
-                is_static=bool(o.is_static), velocity_std=velocity_std))
+                obstacle.velocity_std = 0.0
+            obstacles.append(obstacle)
         with self.lock:
             self.report = ObstacleReport(msg.header.stamp.to_sec(), rospy.Time.now().to_sec(),
                                          obstacles)
