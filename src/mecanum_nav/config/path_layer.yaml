@@ -2,8 +2,10 @@
 # The single source of the defaults of mecanum_nav.planning.settings.PathLayerSettings.
 enabled: false                 # [-] plan a path around static obstacles instead of a bare set-point
 clearance_margin_m: 0.05       # [m] planned clearance beyond robot_radius + d_safe
-free_line_setpoint: true       # [-] a free straight line to the goal: the MPC gets the bare goal
-                               #   (full speed, the candidates pass slow movers) instead of the path
+line_of_sight: true            # [-] the MPC tracks the farthest path point in free line of sight
+                               #   (the bare goal once in sight), then the path beyond it at v_max;
+                               #   false: the progress reference at speed_fraction
+sight_margin_m: 0.02           # [m] clearance beyond robot_radius + d_safe a line of sight keeps
 speed_fraction: 0.8            # [-] reference speed along the path as a fraction of v_max
 heading: goal                  # [-] 'goal' (hold the goal heading) or 'tangent' (face along the path)
 tangent_blend_m: 0.3           # [m] 'tangent': turn to the goal heading over this last stretch

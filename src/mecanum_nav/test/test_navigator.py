@@ -245,7 +245,7 @@ def test_a_free_straight_line_is_tracked_as_the_bare_goal_a_bent_path_as_the_pat
             straight
         at_goal = np.allclose(command.x_ref, np.tile(goal, (len(command.x_ref), 1)))
         assert at_goal == straight   # the bare goal, or the planned path around the post
-    nav = make(controller, path_layer={'enabled': True, 'free_line_setpoint': False})
+    nav = make(controller, path_layer={'enabled': True, 'line_of_sight': False})
     drive(nav, np.array([0.0, 1.0, 0.0]), 0.0, 1)
     nav.submit_goal(0.1, goal)
     command, _, _ = drive(nav, np.array([0.0, 1.0, 0.0]), 0.1, 1)

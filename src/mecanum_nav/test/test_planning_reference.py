@@ -7,7 +7,8 @@ import pytest
 
 from mecanum_nav.planning.geometry import ArcPiece, Circle, LinePiece, PlannedPath
 from mecanum_nav.planning.visibility import plan_path
-from mecanum_nav.reference import ProgressPathReference, Reference
+from mecanum_nav.reference import (ProgressPathReference, Reference, SightReference,
+                                   free_sight)
 
 
 def _l_path():
@@ -105,3 +106,76 @@ def test_bad_arguments_are_refused(kwargs, message):
     args.update(kwargs)
     with pytest.raises(ValueError, match=message):
         ProgressPathReference(**args)
+
+
+# -- line of sight (SightReference) ------------------------------------------------------------
+
+def _corner_path():
+    """(0, 0) -> (2, 0) -> (2, 2): an L with its corner at (2, 0)."""
+    return PlannedPath([LinePiece([0, 0], [2, 0]), LinePiece([2, 0], [2, 2])])
+
+
+def test_free_sight_blocks_a_disc_across_the_segment_and_not_one_beside_it():
+    points = np.array([[2.0, 0.0], [2.0, 2.0]])
+    # A disc at (1, 0.5) is 0.5 m from the x axis and, from the diagonal
+    # (0,0)-(2,2) at distance |1 - 0.5| / sqrt(2) = 0.354 m > 0.3: free; radius 0.4: blocked.
+    assert free_sight([0, 0], points, [[1.0, 0.5]], [0.3]).tolist() == [True, True]
+    assert free_sight([0, 0], points, [[1.0, 0.5]], [0.4]).tolist() == [True, False]
+    assert free_sight([0, 0], points, np.zeros((0, 2)), np.zeros(0)).tolist() == [True, True]
+
+
+def test_free_sight_lets_the_robot_leave_a_disc_it_stands_in_but_not_go_deeper():
+    # Robot 0.2 m from a disc centre of radius 0.3 (inside its margin).
+    assert free_sight([0.2, 0.0], [[1.0, 0.0]], [[0.0, 0.0]], [0.3]).tolist() == [True]
+    assert free_sight([0.2, 0.0], [[-1.0, 0.0]], [[0.0, 0.0]], [0.3]).tolist() == [False]
+
+
+def test_sight_target_is_the_corner_when_the_leg_beyond_is_hidden():
+    base = ProgressPathReference(_corner_path(), 0.2, 0.0)
+    # A post at (1.6, 0.6), inflated radius 0.5: hides (2, y) for y > ~0.1 from (0, 0) and
+    # leaves the first leg free (0.6 m > 0.5 m from it).
+    ref = SightReference(base, [0.0, 0.0], (np.array([[1.6, 0.6]]), np.array([0.5])), 0.25)
+    # (2, 0.1) is 0.519 m from the post's centre line, (2, 0.15) 0.479 m: the target is (2, 0.1).
+    assert ref.target_s == pytest.approx(2.1) and not ref.goal_in_sight
+    np.testing.assert_allclose(ref.target, [2.0, 0.1], atol=1e-12)
+    x_ref = ref.sample(0.0, 0.1, 21)
+    # The robot needs ~2 m / 0.25 m/s = 8 s to reach the target: every step of a 2 s horizon
+    # holds the target, at the goal heading.
+    np.testing.assert_allclose(x_ref[:, :2], np.tile(ref.target, (21, 1)))
+    np.testing.assert_allclose(x_ref[:, 2], 0.0)
+
+
+def test_sight_reference_runs_on_past_a_near_target_at_speed():
+    base = ProgressPathReference(_corner_path(), 0.2, math.pi / 2)
+    base.advance(20.0, [1.5, 0.0])   # anchor s = 1.5 (the window has run far enough)
+    # Post (1.6, 0.6), inflated radius 0.38: from (1.5, 0) the point (2, 0.40) is 0.406 m from
+    # it, (2, 0.45) 0.379 m: the target is (2, 0.4), 0.640 m away, at s = 2.4.
+    ref = SightReference(base, [1.5, 0.0], (np.array([[1.6, 0.6]]), np.array([0.38])), 0.25)
+    assert ref.target_s == pytest.approx(2.4)
+    np.testing.assert_allclose(ref.target, [2.0, 0.4], atol=1e-12)
+    x_ref = ref.sample(20.0, 0.1, 41)
+    # The target until the robot could be there at 0.25 m/s (step 26), then along the leg.
+    expected_y = 0.4 + np.maximum(0.025 * np.arange(41) - math.hypot(0.5, 0.4), 0.0)
+    np.testing.assert_allclose(x_ref[:, 1], expected_y, atol=1e-12)
+    np.testing.assert_allclose(x_ref[:, 0], 2.0, atol=1e-12)
+    np.testing.assert_allclose(x_ref[:, 2], math.pi / 2)
+    assert x_ref[25, 1] == pytest.approx(0.4) and x_ref[40, 1] > 0.75
+
+
+def test_sight_reference_is_the_bare_goal_once_the_goal_is_in_sight():
+    base = ProgressPathReference(_corner_path(), 0.2, 1.0)
+    base.advance(20.0, [2.0, 0.3])
+    ref = SightReference(base, [2.0, 0.3], (np.array([[1.0, 1.0]]), np.array([0.3])), 0.25)
+    assert ref.goal_in_sight
+    np.testing.assert_allclose(ref.sample(3.0, 0.1, 5), np.tile([2.0, 2.0, 1.0], (5, 1)))
+    np.testing.assert_allclose(ref.final_pose(), [2.0, 2.0, 1.0])
+
+
+def test_sight_reference_falls_back_to_the_progress_reference_when_nothing_is_in_sight():
+    base = ProgressPathReference(_corner_path(), 0.2, 0.0)
+    base.advance(20.0, [1.0, 0.0])
+    # Robot pushed 0.4 m off the path, a disc (1, -0.2) of radius 0.15 hides every path point
+    # within 0.45 m ahead of its projection (1, 0), the first tried.
+    ref = SightReference(base, [1.0, -0.4], (np.array([[1.0, -0.2]]), np.array([0.15])), 0.25)
+    assert ref.target_s is None
+    np.testing.assert_allclose(ref.sample(20.5, 0.1, 4), base.sample(20.5, 0.1, 4))

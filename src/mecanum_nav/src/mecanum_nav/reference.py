@@ -282,3 +282,95 @@ class ProgressPathReference(Reference):
     def duration(self):
         """When the reference reaches the goal if the robot keeps up from the anchor on [s]."""
         return self.t_anchor + (self.length - self.s_anchor) / self.speed
+
+
+SIGHT_SPACING_M = 0.05
+"""Arc-length spacing [m] of the path points tried as the line-of-sight target."""
+
+
+def free_sight(origin, points, centers, radii):
+    """Per point of ``points`` (S, 2): is the straight segment origin -> point clear of every disc
+    (centres (M, 2), radii (M,))? A disc the origin already lies in blocks only a segment that
+    goes deeper into it (the robot may leave the margin it stands in, never enter further)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    centers = np.asarray(centers, dtype=float).reshape(-1, 2)
+    if centers.shape[0] == 0:
+        return np.ones(points.shape[0], dtype=bool)
+    a = np.asarray(origin, dtype=float).reshape(2)
+    ab = points - a                                   # (S, 2)
+    ac = centers - a                                  # (M, 2)
+    length2 = np.einsum('ij,ij->i', ab, ab)[:, None]  # (S, 1)
+    t = np.clip((ab @ ac.T) / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)   # (S, M)
+    dx = a[0] + t * ab[:, 0:1] - centers[:, 0]
+    dy = a[1] + t * ab[:, 1:2] - centers[:, 1]
+    nearest = np.hypot(dx, dy)
+    limit = np.minimum(np.asarray(radii, dtype=float).reshape(-1), np.hypot(ac[:, 0], ac[:, 1]))
+    return np.all(nearest >= limit - 1e-9, axis=1)
+
+
+class SightReference(Reference):
+    """A planned path as a pursuit target: the MPC tracks the farthest point of the path in free
+    line of sight from the robot (the sight target), and, for the prediction steps the robot
+    could reach it by at ``speed`` [m/s], the path beyond it.
+
+    ``base`` is the path layer's ``ProgressPathReference`` (its anchor: the robot's projection on
+    the path); ``discs`` the static obstacles as (centres (M, 2), radii (M,)) already inflated by
+    the robot radius, d_safe and the sight margin. The target is searched from the anchor
+    forward every ``SIGHT_SPACING_M`` along the path, up to the first point hidden behind a disc.
+    When the goal itself is in sight this is the bare goal (what the paper's controller gets),
+    so a slow mover on the way is passed by the candidates, not trailed at the path speed.
+    ``target_s`` is None (and ``sample`` the base reference's) when not even the anchor is in
+    sight: the robot has been pushed behind an obstacle, and the progress reference leads it back.
+    """
+
+    def __init__(self, base, robot_xy, discs, speed):
+        if not (np.isfinite(speed) and speed > 0):
+            raise ValueError('speed must be a finite number > 0 m/s, got %r' % (speed,))
+        self.base = base
+        self.speed = float(speed)
+        self.origin = np.asarray(robot_xy, dtype=float).reshape(2)
+        path, length = base.path, base.length
+        start = min(max(base.s_anchor, 0.0), length)
+        count = max(int(math.ceil((length - start) / SIGHT_SPACING_M)), 0) + 1
+        s = np.minimum(start + SIGHT_SPACING_M * np.arange(count), length)
+        s[-1] = length
+        points = path.points_at(s)
+        visible = free_sight(self.origin, points, discs[0], discs[1])
+        hidden = np.flatnonzero(~visible)
+        last = (count - 1) if hidden.size == 0 else int(hidden[0]) - 1
+        if last < 0:
+            self.target_s, self.target = None, None
+        else:
+            self.target_s = float(s[last])
+            self.target = points[last]
+
+    @property
+    def goal_in_sight(self):
+        return self.target_s is not None and self.target_s >= self.base.length - 1e-9
+
+    def sample(self, t0, Ts, n):
+        base = self.base
+        if self.target_s is None:
+            return base.sample(t0, Ts, n)
+        n = int(n)
+        if self.goal_in_sight:
+            return np.tile(base.goal, (n, 1))
+        reach = float(np.hypot(*(self.target - self.origin)))
+        s = self.target_s + np.maximum(self.speed * Ts * np.arange(n) - reach, 0.0)
+        out = np.empty((n, 3))
+        on_path = int(np.searchsorted(s, base.length, side='left'))
+        out[on_path:] = base.goal
+        if on_path:
+            out[:on_path, :2] = base.path.points_at(s[:on_path])
+            out[:on_path, 2] = base.goal_heading if base.heading_mode == 'goal' else \
+                [wrap_angle(base._heading(v)) for v in s[:on_path]]
+        return out
+
+    def pose_at(self, t):
+        return self.sample(t, 1.0, 1)[0]
+
+    def final_pose(self):
+        return self.base.final_pose()
+
+    def duration(self):
+        return self.base.duration()

@@ -38,7 +38,8 @@ from mecanum_nav.navigation.modes import SAFETY_LEVELS, Level, Mode, Reason
 from mecanum_nav.obstacle_tracker import inflation
 from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.planning.layer import STATE_STALLED, PathLayer
-from mecanum_nav.reference import PathReference, SetpointReference
+from mecanum_nav.reference import (PathReference, ProgressPathReference, SetpointReference,
+                                   SightReference)
 
 LOG = logging.getLogger('rosout')
 # [m] beyond twice the distance v_max covers between two steps: a jump of the estimate
@@ -164,7 +165,6 @@ class Navigator:
         self._last_now = 0.0
         self._last_state = None         # (time, state) of the last step's pose
         self._settings = None           # the controller's settings, cached (see settings)
-        self._free_line = None          # (path goal, its SetpointReference): see _tracked
 
     @property
     def settings(self):
@@ -526,7 +526,7 @@ class Navigator:
         if self.path_goal is not None and self.path_layer is not None and \
                 not self._follow_path_layer(t, state, obstacles):
             return self._hold(now, state, obstacles, Reason.GOAL_REFUSED, self.rejection)
-        x_ref = self._tracked().sample(t, s.Ts, s.N + 1)
+        x_ref = self._tracked(state).sample(t, s.Ts, s.N + 1)
         slots = self.controller_obstacles(state, obstacles)
         result = self.controller.step(state, x_ref, slots)
         self.counts['steps'] += 1
@@ -549,20 +549,26 @@ class Navigator:
                 self.mode = Mode.SETPOINT   # progress again
         return self._command(state, obstacles, slots, result, x_ref, self.mode, reason, text)
 
-    def _tracked(self):
-        """The reference the MPC tracks: the current one, except that a path-layer goal whose
-        plan is a free straight line is tracked as the bare goal (``free_line_setpoint``): the
-        path reference (0.8 v_max, waiting for the robot's progress) would keep the robot behind
-        a slow mover on the line, where the bare goal lets the candidates pass it."""
+    def _tracked(self, state):
+        """The reference the MPC tracks: the current one, except that a path-layer goal is tracked
+        by line of sight (``line_of_sight``, ``reference.SightReference``): the farthest point of
+        the planned path in free sight past the static obstacles (and the movers the last stall
+        replan parked), the bare goal once the goal is in sight, then the path beyond the target
+        at v_max. The path reference alone (speed_fraction v_max, waiting for the robot's
+        progress) would keep the robot behind a slow mover on the path, where a target ahead lets
+        the candidates pass it."""
         layer = self.path_layer
-        if self.path_goal is None or layer is None or not layer.settings.free_line_setpoint:
-            return self.reference
-        plan = layer.status.plan
-        if plan is None or plan.path is None or not plan.path.is_straight:
-            return self.reference
-        if self._free_line is None or self._free_line[0] is not self.path_goal:
-            self._free_line = (self.path_goal, SetpointReference(self.path_goal))
-        return self._free_line[1]
+        reference = self.reference
+        if self.path_goal is None or layer is None or not layer.settings.line_of_sight or \
+                not isinstance(reference, ProgressPathReference):
+            return reference
+        s = self.settings
+        blocking = list(policy.statics(self.known_obstacles(self._last_now, grown=False))) + \
+            list(layer.parked)
+        reach = s.robot_radius + s.d_safe + layer.settings.sight_margin_m
+        discs = (np.array([(o.x, o.y) for o in blocking], dtype=float).reshape(-1, 2),
+                 np.array([o.radius + reach for o in blocking], dtype=float))
+        return SightReference(reference, state[:2], discs, s.v_max)
 
     def _drives_to_goal(self):
         """A goal pose (bare, or along the path layer's path), not a time-parameterised path."""

@@ -82,6 +82,12 @@ class PathLayer:
         self._stall_replanned = False
         self._last_result = None
 
+    @property
+    def parked(self):
+        """The movers the last stall replan planned around as static (snapshots with x, y,
+        radius, id)."""
+        return list(self._parked)
+
     @classmethod
     def for_controller(cls, settings: PathLayerSettings, controller_settings):
         c = controller_settings

@@ -17,9 +17,12 @@ class PathLayerSettings(NodeSettings):
     enabled: bool = setting('-', 'plan a path around the static obstacles instead of a bare set-point')
     clearance_margin_m: float = setting('m', 'planned clearance beyond robot_radius + d_safe',
                                         low=0.0, high=1.0)
-    free_line_setpoint: bool = setting(
-        '-', 'a collision-free straight line to the goal: the MPC tracks the bare goal (full '
-        'speed; the candidates decide around movers) instead of the path reference')
+    line_of_sight: bool = setting(
+        '-', 'the MPC tracks the farthest point of the path in free line of sight (the bare goal '
+        'once it is in sight; the candidates decide around movers), then the path beyond it at '
+        'v_max, instead of the progress reference at speed_fraction')
+    sight_margin_m: float = setting('m', 'clearance beyond robot_radius + d_safe a line of sight '
+                                    'keeps from the static obstacles', low=0.0, high=1.0)
     speed_fraction: float = setting('-', 'reference speed along the path as a fraction of v_max',
                                     low=0.0, high=1.0, low_open=True)
     heading: str = setting('-', "'goal' holds the goal heading, 'tangent' faces along the path",
