@@ -250,4 +250,13 @@ def test_mode_both_runs_each_goal_in_the_shipped_and_the_paper_mode_side_by_side
     overall = outcome['summary']['overall']
     assert set(overall) == {'mpc-dcbf', 'mpc-dcbf (paper mode)'}
     assert all(group['runs'] == 2 for group in overall.values())
-    assert 'mpc-dcbf (paper mode)' in (tmp_path / 'out' / 'report.md').read_text()
+    report = (tmp_path / 'out' / 'report.md').read_text()
+    assert 'mpc-dcbf (paper mode)' in report
+    # the modes as columns of one per-family table: a row per family, a cell per mode
+    table = report[report.index('## Modes side by side, per family'):].split('\n\n')[1]
+    rows = table.splitlines()
+    assert 'mpc-dcbf: reached' in rows[0] and 'mpc-dcbf (paper mode): reached' in rows[0]
+    families = set(outcome['summary']['families']['mpc-dcbf'])
+    assert {row.split(' | ')[0].lstrip('| ') for row in rows[2:]} == {'**all**'} | families
+    for row in rows[2:]:
+        assert row.count(' / ') == 6   # reached / collisions / margin / time, twice

@@ -30,7 +30,8 @@ def test_candidates_are_solved_only_near_obstacles():
 
 def test_alternatives_in_turn_one_per_step_none_on_the_cold_start():
     controller = MpcController(ControllerSettings(homotopy_candidates=3))
-    obstacle = [ObstacleState(x=0.8, y=1.0, radius=0.1, id=7)]
+    # a person standing on the line (a mover: the candidates are topologies around movers)
+    obstacle = [ObstacleState(x=0.8, y=1.0, radius=0.1, id=7, is_static=False)]
     first = controller.step([0.0, 1.0, 0.0], [2.0, 1.0, 0.0], obstacle)
     assert len(first.candidates) == 1      # the cold start solves the own plan only
     seen, state = set(), np.array([0.0, 1.0, 0.0])

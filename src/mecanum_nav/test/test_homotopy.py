@@ -103,15 +103,48 @@ def test_choose_cheapest_feasible():
     assert H.choose(c, None, 0.2).label == 'right 1'
 
 
+L1, R1 = ((1, H.LEFT),), ((1, H.RIGHT),)
+
+
 def test_choose_keeps_previous_side_within_hysteresis():
-    c = [H.Candidate('left 1', True, 4.5), H.Candidate('right 1', True, 4.0)]
-    assert H.choose(c, 'left 1', 0.2).label == 'left 1'      # 4.5 <= 1.2 * 4.0
-    assert H.choose(c, 'left 1', 0.1).label == 'right 1'     # 4.5 > 1.1 * 4.0
+    c = [H.Candidate('left 1', True, 4.5, None, L1), H.Candidate('right 1', True, 4.0, None, R1)]
+    assert H.choose(c, L1, 0.2).label == 'left 1'      # 4.5 <= 1.2 * 4.0
+    assert H.choose(c, L1, 0.1).label == 'right 1'     # 4.5 > 1.1 * 4.0
 
 
 def test_choose_never_keeps_an_infeasible_previous():
-    c = [H.Candidate('left 1', False, 1.0), H.Candidate('right 1', True, 4.0)]
-    assert H.choose(c, 'left 1', 10.0).label == 'right 1'
+    c = [H.Candidate('left 1', False, 1.0, None, L1), H.Candidate('right 1', True, 4.0, None, R1)]
+    assert H.choose(c, L1, 10.0).label == 'right 1'
+
+
+def test_choose_keeps_the_topology_when_the_nearest_obstacle_changes():
+    # The applied plan passed 1 on the left; now 2 is nearer: the same plan (left of 1, right of
+    # 2) is the previous topology still, an alternative passing 1 on the right is not.
+    previous = ((1, H.LEFT),)
+    same = H.Candidate('right 2, left 1', True, 4.6, None, ((1, H.LEFT), (2, H.RIGHT)))
+    other = H.Candidate('right 1, right 2', True, 4.0, None, ((1, H.RIGHT), (2, H.RIGHT)))
+    assert H.choose([same, other], previous, 0.2) is same     # 4.6 <= 4.8
+    assert H.choose([same, other], previous, 0.1) is other    # 4.6 > 4.4
+
+
+def test_same_topology_waiting_agrees_with_either_side_and_unknown_obstacles_do_not_count():
+    assert H.same_topology(((1, H.LEFT),), ((1, H.WAIT),))
+    assert H.same_topology(((1, H.LEFT), (2, H.RIGHT)), ((1, H.LEFT), (3, H.LEFT)))
+    assert not H.same_topology(((1, H.LEFT), (2, H.RIGHT)), ((2, H.LEFT),))
+    assert not H.same_topology(None, ((1, H.LEFT),))
+    assert H.topology_label(((1, H.LEFT), (12, H.WAIT))) == 'left 1, wait 12'
+
+
+def test_topology_of_keeps_a_side_through_the_undecided_band():
+    # The robot drives along y = 1.01 past an obstacle standing at (1, 1): 1 cm to its left,
+    # inside the 2 cm band, so undecided on its own, and left if it was left before.
+    X = np.column_stack([np.linspace(0.0, 2.0, 21), np.full(21, 1.01), np.zeros(21)])
+    rows = np.array([[1.0, 1.0, 0.0, 0.0, 0.1]])
+    direction = np.array([1.0, 0.0])
+    assert H.topology_of(X, rows, [0], [7], 0.1, direction) == ((7, H.WAIT),)
+    assert H.topology_of(X, rows, [0], [7], 0.1, direction, ((7, H.RIGHT),)) == ((7, H.RIGHT),)
+    X[:, 1] = 1.2   # 20 cm to the left: left, whatever it was
+    assert H.topology_of(X, rows, [0], [7], 0.1, direction, ((7, H.RIGHT),)) == ((7, H.LEFT),)
 
 
 def test_choose_without_feasible_takes_cheapest_and_needs_candidates():

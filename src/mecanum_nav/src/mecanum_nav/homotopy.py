@@ -83,12 +83,15 @@ def side_of(X, row, Ts, direction, tolerance_m=0.02):
     return LEFT if lateral > 0 else RIGHT
 
 
-def threatening_obstacles(X, rows, Ts, trigger_distance_m, limit):
+def threatening_obstacles(X, rows, Ts, trigger_distance_m, limit, among=None):
     """Indices of the obstacles whose predicted positions come within ``trigger_distance_m`` of
     the plan X (robot centre to obstacle edge), nearest first, at most ``limit``. An obstacle
-    already passed (closest now, and the plan moving away from it) is no encounter any more."""
+    already passed (closest now, and the plan moving away from it) is no encounter any more.
+    ``among``: consider only these indices (the controller passes the moving obstacles)."""
     found = []
-    for i, row in enumerate(_rows(rows)):
+    rows = _rows(rows)
+    for i in (range(rows.shape[0]) if among is None else among):
+        row = rows[i]
         k_star, dist = closest_approach(X, row, Ts)
         if k_star == 0 and X.shape[0] > 1:
             ahead = np.hypot(*(X[1, :2] - predicted_obstacle(row, 1, Ts)))
@@ -162,28 +165,61 @@ def wait_guess(state, x_ref, rows, Ts, v_max, omega_max, clearance_m):
     return np.zeros((N, 3))
 
 
+def topology_of(X, rows, indices, ids, Ts, direction, previous=()):
+    """The topology of plan X among the obstacles ``indices`` (rows, with ``ids`` per row): which
+    side of each it passes, as ((id, side), ...) sorted by id. A side inside the undecided band
+    (WAIT) keeps the side ``previous`` (a topology) gave that obstacle: a plan that brushes an
+    obstacle's centre line, or waits behind it, has not changed sides."""
+    before = dict(previous or ())
+    out = []
+    for i in indices:
+        side = side_of(X, rows[i], Ts, direction)
+        if side == WAIT and before.get(ids[i], WAIT) != WAIT:
+            side = before[ids[i]]
+        out.append((ids[i], side))
+    return tuple(sorted(out))
+
+
+def same_topology(a, b):
+    """Two topologies agree: no obstacle both know is passed on opposite sides (WAIT agrees with
+    either side; an obstacle only one of them knows does not count)."""
+    if a is None or b is None:
+        return False
+    sides = dict(a)
+    return all(sides.get(key, WAIT) == WAIT or side == WAIT or sides[key] == side
+               for key, side in b)
+
+
+def topology_label(topology):
+    """'left 11', 'left 11, right 12', ... ('' for none): for ~status and the markers."""
+    return ', '.join('%s %s' % (LABELS[side], key) for key, side in topology)
+
+
 @dataclass
 class Candidate:
-    """One solved candidate: its label (e.g. 'left 11'), whether its applied step satisfies the
-    barrier without slack, and the plan's cost."""
+    """One solved candidate: its topology (``topology_of``) and label, whether its applied step
+    satisfies the barrier without slack, and the plan's cost."""
     label: str
     feasible: bool
     cost: float
     result: object = None
+    topology: tuple = ()
 
 
-def choose(candidates: Sequence[Candidate], previous_label: Optional[str], hysteresis: float):
-    """The candidate to apply: the cheapest feasible one, except that the previously chosen label
-    is kept while it is feasible and costs at most (1 + hysteresis) times the cheapest. With no
-    feasible candidate, the cheapest of all (the controller reports its slack)."""
+def choose(candidates: Sequence[Candidate], previous: Optional[tuple], hysteresis: float):
+    """The candidate to apply: the cheapest feasible one, except that a candidate in the previous
+    topology (``same_topology``) is kept while it is feasible and costs at most
+    (1 + hysteresis) times the cheapest. With no feasible candidate, the cheapest of all (the
+    controller reports its slack)."""
     if not candidates:
         raise ValueError('choose() needs at least one candidate')
     pool = [c for c in candidates if c.feasible] or list(candidates)
     best = min(pool, key=lambda c: c.cost)
-    if previous_label is not None:
-        for c in pool:
-            if c.label == previous_label and c.cost <= best.cost * (1.0 + hysteresis) + 1e-9:
-                return c
+    if previous:
+        keep = [c for c in pool if same_topology(c.topology, previous)
+                and c.cost <= best.cost * (1.0 + hysteresis) + 1e-9]
+        if keep:
+            return min(keep, key=lambda c: c.cost)
     return best
 
 
@@ -211,5 +247,6 @@ def candidate_topologies(X, rows, Ts, direction, trigger_distance_m, num_candida
 
 
 __all__ = ['LEFT', 'RIGHT', 'WAIT', 'LABELS', 'Candidate', 'choose', 'candidate_topologies',
+           'same_topology', 'topology_label', 'topology_of',
            'closest_approach', 'detour_guess', 'side_of', 'threatening_obstacles',
            'travel_direction', 'wait_guess', 'predicted_obstacle']

@@ -251,14 +251,51 @@ def scenario_parameter(value: str, namespace: str = '', parameter: str = 'scenar
                              namespace)
 
 
-def load_scenario(name_or_path: str) -> Scenario:
-    """Load and validate a scenario file; ``ValueError`` names the offending field."""
+MODE_SHIPPED = 'shipped'
+MODE_PAPER = 'paper'
+MODES = (MODE_SHIPPED, MODE_PAPER)
+"""How a scenario's goal is run: 'shipped' = what mpc_dcbf gives any goal (a clicked one, a
+scenario's without a ``planner:`` section): the path layer and ``goal_homotopy_candidates``
+candidates (``goal_defaults``); 'paper' = the paper's controller (bare goal, one candidate)."""
+
+
+def mapping_in_mode(data: Dict[str, Any], mode: str) -> Dict[str, Any]:
+    """A copy of the scenario mapping ``data`` with its goal run in ``mode`` (``MODES``): 'shipped'
+    drops ``planner`` and ``controller.homotopy_candidates`` so the goal defaults apply, 'paper'
+    sets ``planner: {enabled: false}`` and one candidate. A path-tracking scenario is returned
+    unchanged (both modes run a trajectory alike)."""
+    if mode not in MODES:
+        raise ValueError('mode: expected one of %s, got %r' % (', '.join(MODES), mode))
+    data = dict(data)
+    if data.get('goal') is None:
+        return data
+    controller = dict(data.get('controller') or {})
+    controller.pop('homotopy_candidates', None)
+    data.pop('planner', None)
+    if mode == MODE_PAPER:
+        controller['homotopy_candidates'] = 1
+        data['planner'] = {'enabled': False}
+    data['controller'] = controller
+    return data
+
+
+def read_scenario_mapping(name_or_path: str):
+    """(path, the scenario file's mapping as read from YAML) of a shipped name or a path."""
     path = scenario_path(name_or_path)
     try:
         with open(path) as stream:
             data = yaml.safe_load(stream)
     except yaml.YAMLError as error:
         raise ValueError('%s: not valid YAML: %s' % (path, error)) from None
+    return path, data
+
+
+def load_scenario(name_or_path: str, mode: Optional[str] = None) -> Scenario:
+    """Load and validate a scenario file; ``ValueError`` names the offending field. ``mode``
+    (``MODES``): run its goal in that mode instead of as the file says (``mapping_in_mode``)."""
+    path, data = read_scenario_mapping(name_or_path)
+    if mode is not None and isinstance(data, dict):
+        data = mapping_in_mode(data, mode)
     default_name = os.path.splitext(os.path.basename(path))[0]
     scenario = scenario_from_dict(data, default_name=default_name)
     scenario.source = path

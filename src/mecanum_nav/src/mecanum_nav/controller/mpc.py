@@ -110,7 +110,8 @@ class MpcController(object):
 
     def reset(self):
         """Forget the warm start and the previous plan."""
-        self._topology = None
+        self._topology = None         # the applied plan's topology (homotopy.topology_of)
+        self.topology_switches = 0    # applied topology changed sides (homotopy.same_topology)
         self._candidate_plans = {}    # (side, obstacle id) -> (its last plan U, step index)
         self._candidate_step = 0
         self._candidate_lanes = {}    # (side, obstacle id) -> back-end lane
@@ -451,22 +452,28 @@ class MpcController(object):
         s = self._settings
         X_main = sol.X if sol.success and sol.X is not None else rollout(state, U_guess, s.Ts)
         direction = homotopy.travel_direction(state, x_ref)
+        # Candidates are topologies around the moving obstacles: the side of a static one is the
+        # path layer's decision (a goal's planned path), not a per-step choice.
+        movers = [i for i, ob in enumerate(obstacles) if not getattr(ob, 'is_static', False)]
         near = homotopy.threatening_obstacles(X_main, rows, s.Ts, s.homotopy_trigger_m,
-                                              max(s.homotopy_candidates - 1, 1))
+                                              max(s.homotopy_candidates - 1, 1), among=movers)
         if not near:
             self._topology, self._candidate_plans = None, {}
             return sol, [], ''
         first = near[0]
-        obstacle_id = getattr(obstacles[first], 'id', first)
+        ids = [getattr(ob, 'id', i) for i, ob in enumerate(obstacles)]
+        applied = self._topology
 
         def label(X):
+            """(label, topology) of plan X among the threatening movers."""
             if X is None:
-                return 'failed'
-            side = homotopy.side_of(X, rows[first], s.Ts, direction)
-            return '%s %s' % (homotopy.LABELS[side], obstacle_id)
+                return 'failed', ()
+            topology = homotopy.topology_of(X, rows, near, ids, s.Ts, direction, applied)
+            return homotopy.topology_label(topology), topology
 
         feasible, cost, X = self._score(sol, state, x_ref, slot_rows, gamma_eff)
-        pool = [homotopy.Candidate(label(X), feasible, cost, (sol, X))]
+        name, topology = label(X)
+        pool = [homotopy.Candidate(name, feasible, cost, (sol, X), topology)]
         iterations, solver_time = sol.iterations, sol.solver_time
         clearance = s.robot_radius + s.d_safe + 0.05
         bounds = np.asarray(s.input_bounds)
@@ -502,13 +509,17 @@ class MpcController(object):
             feasible, cost, X = self._score(candidate, state, x_ref, slot_rows, gamma_eff)
             if candidate.success:
                 self._candidate_plans[key] = (candidate.U.copy(), self._candidate_step)
-            pool.append(homotopy.Candidate(label(X), feasible, cost, (candidate, X)))
+            name, topology = label(X)
+            pool.append(homotopy.Candidate(name, feasible, cost, (candidate, X), topology))
         alive = {self._topology_key(side, i, topologies) for side, i in topologies}
         self._candidate_plans = {k: v for k, v in self._candidate_plans.items() if k in alive}
-        chosen = homotopy.choose(pool, self._topology, s.homotopy_hysteresis)
+        chosen = homotopy.choose(pool, applied, s.homotopy_hysteresis)
         if len(pool) > 1 and chosen is pool[1]:
             self._adopt_alternative(key, pool[0].result[1], sol, rows[first], direction)
-        self._topology = chosen.label
+        if applied and chosen.topology and not homotopy.same_topology(chosen.topology, applied):
+            self.topology_switches += 1
+        if chosen.topology:
+            self._topology = chosen.topology
         best = chosen.result[0]
         best.iterations, best.solver_time = iterations, solver_time
         return best, [(c.label, c.result[1], c.feasible, c.cost) for c in pool], chosen.label

@@ -41,6 +41,9 @@ from mecanum_nav.planning.layer import STATE_STALLED, PathLayer
 from mecanum_nav.reference import (PathReference, ProgressPathReference, SetpointReference,
                                    SightReference)
 
+SIGHT_AHEAD_MIN_M = 0.1
+"""[m] less of the path ahead than this in line of sight: the path layer replans from the robot."""
+
 LOG = logging.getLogger('rosout')
 # [m] beyond twice the distance v_max covers between two steps: a jump of the estimate
 ESTIMATE_JUMP_MARGIN_M = 0.15
@@ -526,7 +529,7 @@ class Navigator:
         if self.path_goal is not None and self.path_layer is not None and \
                 not self._follow_path_layer(t, state, obstacles):
             return self._hold(now, state, obstacles, Reason.GOAL_REFUSED, self.rejection)
-        x_ref = self._tracked(state).sample(t, s.Ts, s.N + 1)
+        x_ref = self._tracked(t, state).sample(t, s.Ts, s.N + 1)
         slots = self.controller_obstacles(state, obstacles)
         result = self.controller.step(state, x_ref, slots)
         self.counts['steps'] += 1
@@ -549,26 +552,42 @@ class Navigator:
                 self.mode = Mode.SETPOINT   # progress again
         return self._command(state, obstacles, slots, result, x_ref, self.mode, reason, text)
 
-    def _tracked(self, state):
+    def _tracked(self, t, state):
         """The reference the MPC tracks: the current one, except that a path-layer goal is tracked
         by line of sight (``line_of_sight``, ``reference.SightReference``): the farthest point of
         the planned path in free sight past the static obstacles (and the movers the last stall
         replan parked), the bare goal once the goal is in sight, then the path beyond the target
         at v_max. The path reference alone (speed_fraction v_max, waiting for the robot's
         progress) would keep the robot behind a slow mover on the path, where a target ahead lets
-        the candidates pass it."""
+        the candidates pass it. When less than ``SIGHT_AHEAD_MIN_M`` of the path ahead is in
+        sight (a mover pushed the robot to the other side of a static obstacle than its path
+        takes), the path layer replans from the robot (reason 'sight', at most once a second)."""
         layer = self.path_layer
-        reference = self.reference
         if self.path_goal is None or layer is None or not layer.settings.line_of_sight or \
-                not isinstance(reference, ProgressPathReference):
-            return reference
-        s = self.settings
-        blocking = list(policy.statics(self.known_obstacles(self._last_now, grown=False))) + \
-            list(layer.parked)
+                not isinstance(self.reference, ProgressPathReference):
+            return self.reference
+        statics = policy.statics(self.known_obstacles(self._last_now, grown=False))
+        sight = self._sight(state, statics)
+        if sight.target_s is None or (not sight.goal_in_sight and sight.target_s
+                                      - self.reference.s_anchor < SIGHT_AHEAD_MIN_M):
+            if layer.replan(t, state, statics, 'sight'):
+                self.counts['replans'] += 1
+                self.reference = layer.reference
+                self._new_reference = (self.reference, t)
+                LOG.info('navigator: path layer replanned from the robot (the path ahead was out '
+                         'of sight): %.2f m to the goal', layer.status.remaining_m)
+                if not isinstance(self.reference, ProgressPathReference):
+                    return self.reference
+                sight = self._sight(state, statics)
+        return sight
+
+    def _sight(self, state, statics):
+        s, layer = self.settings, self.path_layer
+        blocking = list(statics) + layer.parked
         reach = s.robot_radius + s.d_safe + layer.settings.sight_margin_m
         discs = (np.array([(o.x, o.y) for o in blocking], dtype=float).reshape(-1, 2),
                  np.array([o.radius + reach for o in blocking], dtype=float))
-        return SightReference(reference, state[:2], discs, s.v_max)
+        return SightReference(self.reference, state[:2], discs, s.v_max)
 
     def _drives_to_goal(self):
         """A goal pose (bare, or along the path layer's path), not a time-parameterised path."""

@@ -418,6 +418,33 @@ def graph_markdown(section: dict) -> List[str]:
     return lines
 
 
+def modes_markdown(summary: dict) -> List[str]:
+    """Per family, every variant of the campaign side by side (``--mode both``: the shipped mode
+    and the paper's mode as columns): reached, collision and margin-violation rates and the
+    median time to goal. Nothing when the campaign ran one variant."""
+    variants = list(summary['overall'])
+    if len(variants) < 2:
+        return []
+    families = sorted({f for v in variants for f in summary['families'][v]})
+    head = '| Family | ' + ' | '.join('%s: reached / collisions / margin / time [s]' % v
+                                       for v in variants) + ' |'
+    lines = ['## Modes side by side, per family', '', head,
+             '|---|' + '---|' * len(variants)]
+
+    def cell(group):
+        if group is None:
+            return '-'
+        return ' / '.join(['n/a' if rate['value'] is None else '%.1f %%' % (100 * rate['value'])
+                           for rate in (group['reached_rate'], group['collision_rate'],
+                                        group['margin_violation_rate'])]
+                          + [_num(group['time_to_goal_median_s'], '%.1f')])
+    for family in ['**all**'] + families:
+        groups = [summary['overall'][v] if family == '**all**' else
+                  summary['families'][v].get(family) for v in variants]
+        lines.append('| %s | %s |' % (family, ' | '.join(cell(g) for g in groups)))
+    return lines + ['']
+
+
 def report_markdown(summary: dict) -> str:
     lines = ['# Campaign %s' % summary['campaign'], '',
              'Seed %s; %d of %s cases finished%s; %d errors. Rates with Wilson 95 %% confidence '
@@ -446,6 +473,7 @@ def report_markdown(summary: dict) -> str:
         lines += ['## Controllers side by side (paper Table III at scale)', '', SAFETY_HEADER]
         lines += [_group_rows(name, group)[0] for name, group in summary['overall'].items()]
         lines.append('')
+    lines += modes_markdown(summary)
     if 'graph_vs_offline' in summary:
         lines += graph_markdown(summary['graph_vs_offline'])
     if summary['error_cases']:

@@ -41,6 +41,10 @@ def _parse_args(argv):
                         "simulated "
                         "Marvelmind samples through the bridge's and the tracker's cores, as in "
                         "sim.launch; --seed seeds its noise)")
+    parser.add_argument('--mode', choices=('shipped', 'paper'), default=None,
+                        help="how a goal is run (default: as the scenario file says): 'shipped' "
+                        "= what mpc_dcbf gives any goal (path layer, three homotopy "
+                        "candidates), 'paper' = the paper's controller (bare goal, one candidate)")
     parser.add_argument('--compare', action='store_true',
                         help='run mpc-dcbf, mpc-dc and mpc and write comparison.md')
     parser.add_argument('--list', action='store_true', help='list the shipped scenarios and exit')
@@ -142,7 +146,7 @@ def run(argv):
             print(name)
         return 0
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(args.scenario, mode=args.mode)
         plant = scenario.plant
         changes = {}
         if args.seed is not None:

@@ -10,7 +10,8 @@ It plans once per goal with the visibility-graph planner and then only replans w
 - the robot is farther from the path than ``off_path_distance_m``       -> reason 'off_path',
 - no progress toward the goal for ``stall_time_s`` while not at it      -> reason 'stall'
   (from where the robot is; moving obstacles slower than
-  ``parked_obstacle_speed_m_s`` are then planned around as if static).
+  ``parked_obstacle_speed_m_s`` are then planned around as if static),
+- the navigator asks (``replan``: the path ahead is hidden from the robot) -> reason 'sight'.
 
 Progress is the remaining path length to the goal: it must fall by ``progress_min_m``. Without
 progress for ``stall_timeout_s`` (the stall replan included) the state becomes 'stalled' with a
@@ -233,6 +234,24 @@ class PathLayer:
                                   'replanned at t = %.1f s)'
                                   % (waited, remaining, self.status.last_replan_time))
         return self.reference
+
+    def replan(self, t, robot_pose, static_obstacles, reason, min_interval_s=1.0):
+        """Plan again from where the robot is, for the current goal (around the same parked
+        movers), at most once per ``min_interval_s`` [s]: the navigator asks when the path
+        ahead is hidden from the robot (it was pushed to the other side of a static obstacle
+        than its path takes). True when a new reference was planned; on failure the current
+        one is kept."""
+        t = float(t)
+        if self._goal is None or self.reference is None or \
+                t - self.status.last_replan_time < min_interval_s:
+            return False
+        previous, previous_parked, previous_plan = self.reference, self._parked, self.status.plan
+        if self._plan(t, np.asarray(robot_pose, dtype=float).reshape(3), list(static_obstacles),
+                      self._goal, reason, self._parked).ok:
+            self._best_remaining = self._remaining()
+            return True
+        self.reference, self._parked, self.status.plan = previous, previous_parked, previous_plan
+        return False
 
     def _stall_replan(self, t, pose, static_obstacles, goal, moving_obstacles):
         """Plan again from where the robot is, around parked movers too; on failure keep the
