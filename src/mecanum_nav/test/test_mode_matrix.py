@@ -86,29 +86,31 @@ def test_shipped_mode_passes_what_the_paper_mode_passes(name):
 
 
 def overtaking_task(speed, offset, bend, feed):
-    """The robot from (0, 1) to (2.2, 1); an obstacle (radius 0.1 m) 0.45 m ahead on its line
-    (``offset`` [m] to the side) walking the same way at ``speed`` [m/s]; with ``bend`` a post
-    the path layer must plan around (at (1.5, 0.78)), so the path is not a straight line."""
+    """The robot from (0, 1) to (2.2, 1) (goal tolerance 5 cm, as the campaign's); an obstacle
+    (radius 0.1 m) 0.45 m ahead on its line (``offset`` [m] to the side) walking the same way at
+    ``speed`` [m/s] until it is 0.8 m short of the goal (it does not take the goal); with ``bend``
+    a post the path layer must plan around (at (1.5, 0.78)), so the path is not a line."""
     data = {
         'name': 'overtake', 'start': [0.0, 1.0, 0.0], 'goal': [2.2, 1.0, 0.0],
-        'arena': [-0.5, 2.5, -0.5, 2.5], 'duration': 30.0,
+        'arena': [-0.5, 2.5, -0.5, 2.5], 'duration': 30.0, 'goal_tolerance_m': 0.05,
         'static_obstacles': [{'position': [1.5, 0.78], 'radius': 0.08}] if bend else [],
         'moving_obstacles': [] if speed is None else [
             {'address': 11, 'radius': 0.1, 'start': [0.45, 1.0 + offset],
-             'velocity': [speed, 0.0]}],
+             'velocity': [speed, 0.0], 't_stop': round((2.2 - 0.8 - 0.45) / speed, 3)}],
         'plant': {'localisation': feed},
     }
     return scenario_from_dict(data)
 
 
-# Known to miss the factor today (closing note of issue 21): exactly on the line at 0.06 m/s with
-# the ideal feed (the plan stays undecided behind it, 18.4 s against 8.4 s), and a post the path
-# bends around with a 0.04 m/s mover and the Marvelmind feed (13.5-14 s against 6.4 s: the
-# off-path replan takes the post's side the mover walks on; the planner does not see movers).
+# Known to miss the factor today (closing note of issue 21): a post the path bends around with a
+# 0.04 m/s mover and the Marvelmind feed (13.5-14 s against 6.4 s empty: the robot dodges the
+# mover to the post's far side, and the replan from there takes the post's side the mover walks
+# on; the planner does not see movers).
 @pytest.mark.parametrize('speed,offset,bend,feed', [
-    (0.02, 0.0, False, 'ideal'), (0.04, 0.03, False, 'ideal'), (0.06, -0.03, False, 'ideal'),
-    (0.06, 0.0, True, 'ideal'), (0.02, 0.03, True, 'ideal'), (0.06, 0.0, False, 'marvelmind'),
-    (0.02, 0.03, True, 'marvelmind'), (0.06, -0.03, True, 'marvelmind')])
+    (0.02, 0.0, False, 'ideal'), (0.04, 0.03, False, 'ideal'), (0.06, 0.0, False, 'ideal'),
+    (0.06, -0.03, False, 'ideal'), (0.06, 0.0, True, 'ideal'), (0.02, 0.03, True, 'ideal'),
+    (0.06, 0.0, False, 'marvelmind'), (0.02, 0.03, True, 'marvelmind'),
+    (0.06, -0.03, True, 'marvelmind')])
 def test_a_slow_obstacle_ahead_is_overtaken(speed, offset, bend, feed):
     scenario = overtaking_task(speed, offset, bend, feed)
     assert speed < scenario.controller.v_max / 4.0
@@ -120,9 +122,8 @@ def test_a_slow_obstacle_ahead_is_overtaken(speed, offset, bend, feed):
     assert metrics['time_to_goal_s'] <= OVERTAKE_FACTOR * empty['time_to_goal_s'], \
         '%s: %.1f s against %.1f s empty' % (label, metrics['time_to_goal_s'],
                                              empty['time_to_goal_s'])
-    # it passed the obstacle: at the goal the obstacle is behind the robot
-    obstacle_x = 0.45 + speed * metrics['time_to_goal_s']
-    assert obstacle_x < 2.2 - 0.1
+    # it passed the obstacle: it arrived before the obstacle could be 0.3 m short of the goal
+    assert 0.45 + speed * metrics['time_to_goal_s'] < 2.2 - 0.3
 
 
 @pytest.fixture(scope='module')
