@@ -16,6 +16,8 @@ off_path_distance_m: 0.5       # [m] replan when the robot is farther than this 
 progress_min_m: 0.05           # [m] less progress toward the goal than this counts as none
 stall_time_s: 5.0              # [s] no progress this long: replan from where the robot is
 stall_timeout_s: 15.0          # [s] no progress this long: state 'stalled'
+topology_hysteresis: 0.2       # [-] statics changed: a path round the other side of an obstacle
+                               #   replaces a still-clear current path only if 20 % shorter
 parked_obstacle_speed_m_s: 0.05  # [m/s] at a stall replan, moving obstacles slower than this count as static
 reached_tolerance_m: 0.05      # [m] within this of the goal the layer is 'reached' (no stall watch)
 window_back_m: 0.3             # [m] robot projection searched this far behind the last one

@@ -7,7 +7,8 @@ passes:
   ``TIME_FACTOR`` times the paper's time; reached also where the paper mode parks or stalls
   (local minima the path layer exists for), except the scenarios built to have no path
   (``NO_PATH``), which must be refused;
-* no collision and clearance >= d_safe - ``MARGIN_M`` (ground truth);
+* no collision and clearance >= d_safe - ``MARGIN_M`` (ground truth), and at most two changes of
+  side (``topology_switches``: no chatter);
 * an obstacle slower than a quarter of the robot's speed on the robot's way is overtaken: the
   goal is reached in at most ``OVERTAKE_FACTOR`` times an empty run of the same task.
 
@@ -74,6 +75,8 @@ def test_shipped_mode_passes_what_the_paper_mode_passes(name):
     outcome, shipped = run(shipped_scenario)
     d_safe = shipped_scenario.controller.d_safe
     assert_safe(shipped, d_safe, name)
+    # no chatter: the navigator changes sides (movers' candidates, replanned paths) at most twice
+    assert shipped['topology_switches'] <= 2 and not shipped['topology_chatter'], name
     if name in NO_PATH:
         assert outcome == 'refused', (name, NO_PATH[name])
         assert paper_outcome != 'reached'

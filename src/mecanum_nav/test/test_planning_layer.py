@@ -119,6 +119,80 @@ def test_stall_replan_plans_around_a_parked_moving_obstacle():
     assert ref.path.distance_to([1.0, 1.0]) >= 0.1 + 0.315 - 1e-9
 
 
+def _parked_layer():
+    layer = _layer(stall_time_s=2.0, stall_timeout_s=5.0, parked_obstacle_speed_m_s=0.05)
+    layer.update(0.0, START, [], GOAL)
+    parked = ObstacleState(x=1.0, y=1.0, vx=0.01, vy=0.0, radius=0.1, id=7, is_static=False)
+    held = np.array([0.5, 1.0, 0.0])
+    for t in np.arange(0.1, 2.35, 0.1):
+        layer.update(t, held, [], GOAL, moving_obstacles=[parked])
+    assert layer.status.last_replan_reason == 'stall' and len(layer.parked) == 1
+    return layer, held
+
+
+@pytest.mark.parametrize('moved', [
+    ObstacleState(x=1.0, y=1.0, vx=0.2, vy=0.0, radius=0.1, id=7, is_static=False),   # walks on
+    ObstacleState(x=1.0, y=1.4, vx=0.0, vy=0.0, radius=0.1, id=7, is_static=False),   # stepped aside
+    None])                                                                             # gone
+def test_a_parked_mover_that_moves_on_is_forgotten_and_the_detour_dropped(moved):
+    layer, held = _parked_layer()
+    ref = layer.update(2.4, held, [], GOAL, moving_obstacles=[] if moved is None else [moved])
+    assert layer.parked == [] and layer.status.last_replan_reason == 'parked'
+    assert ref.path.is_straight                     # no detour round the ghost
+    # and it stays forgotten: no replan on the next tick
+    replans = layer.status.replans
+    layer.update(2.5, held, [], GOAL, moving_obstacles=[] if moved is None else [moved])
+    assert layer.status.replans == replans
+
+
+def test_a_mover_still_parked_is_kept():
+    layer, held = _parked_layer()
+    still = ObstacleState(x=1.02, y=1.0, vx=0.01, vy=0.0, radius=0.1, id=7, is_static=False)
+    layer.update(2.4, held, [], GOAL, moving_obstacles=[still])   # 2 cm < obstacle_tolerance_m
+    assert len(layer.parked) == 1 and layer.status.last_replan_reason == 'stall'
+
+
+def test_path_sides_and_a_replan_that_flips_a_side_counts_as_a_switch():
+    from mecanum_nav.planning.layer import path_sides
+    from mecanum_nav.planning.geometry import LinePiece, PlannedPath
+    line = PlannedPath([LinePiece([0.0, 1.0], [2.0, 1.0])])   # along +x
+    above = ObstacleState(x=1.0, y=1.3, radius=0.1, id=1)       # 0.2 m from the path's edge: left
+    below = ObstacleState(x=1.0, y=0.75, radius=0.1, id=2)      # 0.15 m: right
+    far = ObstacleState(x=1.0, y=2.0, radius=0.1, id=3)         # 0.9 m: no side
+    assert path_sides(line, [far, below, above], 0.3) == ((1, -1), (2, 1))
+    layer = _layer()
+    layer.update(0.0, START, [BLOCK], GOAL)
+    first = dict(layer.status.sides)[BLOCK.id]
+    assert layer.status.topology_switches == 0
+    # The block moves 0.25 m to the side the path took: the replan goes round the other side.
+    # (side -1: the block on the path's left, the path below it; move the block down)
+    shifted = ObstacleState(x=1.0, y=1.0 + 0.25 * first, radius=0.1, id=BLOCK.id)
+    layer.update(0.1, START, [shifted], GOAL)
+    assert layer.status.last_replan_reason == 'obstacles'
+    assert dict(layer.status.sides)[BLOCK.id] == -first
+    assert layer.status.topology_switches == 1
+    layer.update(0.2, START, [shifted], np.array([2.0, 1.5, 0.0]))   # a new goal: counted afresh
+    assert layer.status.topology_switches == 0
+
+
+def test_a_still_clear_path_keeps_its_side_when_the_other_side_is_only_a_little_shorter():
+    layer = _layer(obstacle_tolerance_m=0.01)
+    ref = layer.update(0.0, START, [BLOCK], GOAL)
+    first = dict(layer.status.sides)[BLOCK.id]
+    # The block moves 4 cm toward the path: the path (0.05 m clearance margin) is still clear
+    # (0.375 m >= 0.365 m from the centre), the other side is now the shorter one, by ~1 %.
+    nudged = ObstacleState(x=1.0, y=1.0 + 0.04 * first, radius=0.1, id=BLOCK.id)
+    kept = layer.update(0.1, START, [nudged], GOAL)
+    assert layer.status.last_replan_reason == 'obstacles'
+    assert kept is ref and dict(layer.status.sides)[BLOCK.id] == first
+    assert layer.status.topology_switches == 0
+    # With no hysteresis the shorter side wins, and that is a switch.
+    layer = _layer(obstacle_tolerance_m=0.01, topology_hysteresis=0.0)
+    layer.update(0.0, START, [BLOCK], GOAL)
+    layer.update(0.1, START, [nudged], GOAL)
+    assert dict(layer.status.sides)[BLOCK.id] == -first and layer.status.topology_switches == 1
+
+
 def test_no_path_refuses_the_goal_once_and_retries_when_the_obstacles_change():
     wall = [ObstacleState(x=1.0, y=y, radius=0.1, id=1000 + i)
             for i, y in enumerate(np.arange(-0.3, 2.6, 0.5))]

@@ -56,6 +56,9 @@ class RunLog:
     fallback: Optional[List[Optional[str]]] = None
     obstacle_ids: Optional[List[int]] = None
     obstacle_static: Optional[List[bool]] = None
+    topology_switches: Optional[int] = None
+    """Side changes of the navigator during the run (``Navigator.topology_switches``); None when
+    the source does not count them."""
     scenario_name: str = ''
     controller: str = ''
     solver: str = ''
@@ -284,6 +287,10 @@ def control_smoothness(u, robot_radius):
     return float(np.sqrt(np.mean(np.sum(increments ** 2, axis=1))))
 
 
+MAX_TOPOLOGY_SWITCHES = 2
+"""A run whose navigator changed sides more often than this is flagged (``topology_chatter``)."""
+
+
 def compute_metrics(log: RunLog, scenario) -> dict:
     """The metrics of one run (see the README, section "Reports/metrics", for each field)."""
     position_error, heading_error, at_goal = goal_tracking(log, scenario)
@@ -355,6 +362,9 @@ def compute_metrics(log: RunLog, scenario) -> dict:
         'max_abs_input': {name: _finite_or_none(np.max(np.abs(u[:, i])) if u.size else 0.0)
                           for i, name in enumerate(('v_long_m_s', 'v_lat_m_s', 'omega_rad_s'))},
         'control_steps': int(np.sum(control)),
+        'topology_switches': log.topology_switches,
+        'topology_chatter': None if log.topology_switches is None else
+        bool(log.topology_switches > MAX_TOPOLOGY_SWITCHES),
         'simulated_time_s': _finite_or_none(log.t[-1], 3),
         'obstacles': per_obstacle,
     }

@@ -170,6 +170,16 @@ class Navigator:
         self._settings = None           # the controller's settings, cached (see settings)
 
     @property
+    def topology_switches(self):
+        """Side changes since the current goal or path was set: the applied candidate passing a
+        mover on the other side than before (the controller's count) plus replanned paths
+        passing a static obstacle on the other side (the path layer's)."""
+        layer = self.path_layer
+        planned = layer.status.topology_switches if layer is not None and \
+            self.path_goal is not None else 0
+        return int(getattr(self.controller, 'topology_switches', 0)) + planned
+
+    @property
     def settings(self):
         """The controller's settings (Ts, N, limits, robot radius, d_safe), as of the last change
         made through the navigator (``MpcController.settings`` copies on every access: too dear

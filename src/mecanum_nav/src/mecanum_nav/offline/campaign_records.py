@@ -11,7 +11,8 @@ METRICS_KEPT = ('reached', 'time_to_goal_s', 'final_position_error_m', 'final_he
                 'rms_tracking_error_m', 'min_clearance_m', 'min_margin_to_d_safe_m', 'collisions',
                 'collision_steps', 'slack_active_steps', 'max_slack', 'infeasible_steps',
                 'fallback_steps', 'solve_time_p50_ms', 'solve_time_p95_ms', 'solve_time_max_ms',
-                'control_steps', 'simulated_time_s', 'solver', 'd_safe_m')
+                'control_steps', 'simulated_time_s', 'solver', 'd_safe_m', 'topology_switches',
+                'topology_chatter')
 
 
 def scaled_counts(counts: Dict[str, int], total: int) -> Dict[str, int]:

@@ -106,6 +106,9 @@ def summarise_group(records: Sequence[dict]) -> dict:
         'fallback_runs': sum(1 for r in records if r['fallback_steps']),
         'fallback_steps': sum(r['fallback_steps'] for r in records),
         'infeasible_steps': sum(r['infeasible_steps'] for r in records),
+        'topology_chatter_runs': sum(1 for r in records if r.get('topology_chatter')),
+        'topology_switches_max': max([r['topology_switches'] for r in records
+                                      if r.get('topology_switches') is not None], default=None),
         'safety_steps': dict(sorted(safety.items())),
         'table_i_ii': {
             'positional_error_at_goal_mean_m': _mean([r['final_position_error_m']
@@ -315,14 +318,16 @@ def _num(value, fmt='%.3f'):
 
 def _group_rows(label, group):
     t = group['table_i_ii']
-    safety = ('| %s | %d | %s | %s | %s | %s / %s | %s / %s / %s | %d / %d | %d / %d |'
+    safety = ('| %s | %d | %s | %s | %s | %s / %s | %s / %s / %s | %d / %d | %d / %d | %s / %s |'
               % (label, group['runs'], _pct(group['collision_rate']),
                  _pct(group['margin_violation_rate']), _pct(group['reached_rate']),
                  _num(group['time_to_goal_median_s'], '%.1f'),
                  _num(group['time_to_goal_p95_s'], '%.1f'),
                  _num(group['solve_time_p50_ms'], '%.2f'), _num(group['solve_time_p95_ms'], '%.2f'),
                  _num(group['solve_time_max_ms'], '%.1f'), group['slack_runs'],
-                 group['slack_steps'], group['fallback_runs'], group['fallback_steps']))
+                 group['slack_steps'], group['fallback_runs'], group['fallback_steps'],
+                 group.get('topology_chatter_runs', 0), _num(group.get('topology_switches_max'),
+                                                             '%d')))
     paper = ('| %s | %s | %s | %s | %s | %s |'
              % (label, _num(t['positional_error_at_goal_mean_m'], '%.4f'),
                 _num(group['final_position_error_median_m'], '%.4f'),
@@ -334,8 +339,9 @@ def _group_rows(label, group):
 
 SAFETY_HEADER = ('| Group | Runs | Collision rate [95 % CI] | Margin violation rate [95 % CI] | '
                  'Reached [95 % CI] | Time to goal median / p95 [s] | '
-                 'Solve p50 / p95 / max [ms] | Slack runs / steps | Fallback runs / steps |\n'
-                 '|---|---|---|---|---|---|---|---|---|')
+                 'Solve p50 / p95 / max [ms] | Slack runs / steps | Fallback runs / steps | '
+                 'Runs switching sides > 2 times / most switches |\n'
+                 '|---|---|---|---|---|---|---|---|---|---|')
 PAPER_HEADER = ('| Group | Positional error at goal, mean [m] | median [m] | '
                 'Mean abs linear velocity [m/s] | Mean abs angular velocity [rad/s] | '
                 'Time to goal, mean [s] |\n|---|---|---|---|---|---|')

@@ -264,7 +264,9 @@ class ClosedLoopSimulator:
         # The final pose after the last input, so metrics see where the robot ended.
         recorder.append_final(t=t, x=plant.pose, x_ref=reference.sample(t, Ts, 1)[0],
                               obstacles=scenario.obstacles_at(t))
-        return recorder.to_log()
+        log = recorder.to_log()
+        log.topology_switches = navigator.topology_switches
+        return log
 
     @property
     def path_layer(self):

@@ -58,6 +58,11 @@ class PathLayerStatus:
     distance_from_path_m: float = math.nan
     replan_log: List[tuple] = field(default_factory=list)
     """(t, reason) of every plan."""
+    sides: tuple = ()
+    """The current plan's topology: ``path_sides`` of the obstacles it was planned around."""
+    topology_switches: int = 0
+    """Replans of the current goal whose path passes an obstacle the previous path also passed
+    on the other side."""
 
 
 class PathLayer:
@@ -137,6 +142,14 @@ class PathLayer:
         if not result.ok:
             return result
         status.plan = result
+        planner = self.planner
+        reach = planner.robot_radius + planner.d_safe + planner.clearance_margin + SIDE_REACH_M
+        sides = path_sides(result.path, list(obstacles) + list(parked), reach) \
+            if result.path is not None else ()
+        if reason != 'goal' and flipped(status.sides, sides):
+            status.topology_switches += 1
+            LOG.info('path layer: the new path (%s) passes an obstacle on the other side', reason)
+        status.sides = sides
         self._parked = list(parked)
         s = self.settings
         if result.status == STATUS_AT_GOAL:
@@ -188,14 +201,17 @@ class PathLayer:
         static_obstacles = list(static_obstacles)
         if self._goal_changed(goal):
             self._last_progress_time, self._stall_replanned = t, False
+            self.status.sides, self.status.topology_switches = (), 0
             self.reference = None
             if not self._plan(t, pose, static_obstacles, goal, 'goal').ok:
                 return self._refuse(self._last_result)
         elif self._obstacles_changed(static_obstacles):
-            if not self._plan(t, pose, static_obstacles, goal, 'obstacles', self._parked).ok:
+            if not self._replan_keeping_sides(t, pose, static_obstacles, goal):
                 return self._refuse(self._last_result)
         elif self.reference is None:
             return None  # refused before, and neither the goal nor the obstacles changed
+        if self._parked:
+            self._forget_parked(t, pose, static_obstacles, goal, moving_obstacles)
         reference = self.reference
         if isinstance(reference, SetpointReference):
             self.status.state, self.status.reason = STATE_REACHED, ''
@@ -253,6 +269,65 @@ class PathLayer:
         self.reference, self._parked, self.status.plan = previous, previous_parked, previous_plan
         return False
 
+    def _replan_keeping_sides(self, t, pose, static_obstacles, goal):
+        """The static obstacles changed: plan again, but keep the current path when the new one
+        passes an obstacle on the other side (``flipped``) while the current path is still clear
+        of the changed obstacles and the new one is not shorter than the current path's rest by
+        more than ``topology_hysteresis`` (a fraction). False when no path is left (refused)."""
+        previous, previous_plan = self.reference, self.status.plan
+        previous_sides, switches = self.status.sides, self.status.topology_switches
+        result = self._plan(t, pose, static_obstacles, goal, 'obstacles', self._parked)
+        if not result.ok:
+            return False
+        keep = (isinstance(previous, ProgressPathReference) and result.path is not None
+                and flipped(previous_sides, self.status.sides)
+                and result.path.length > (1.0 - self.settings.topology_hysteresis)
+                * (previous.length - previous.s_anchor)
+                and self._clear(previous, list(static_obstacles) + self._parked))
+        if keep:
+            LOG.info('path layer: kept the current path (its sides); the replan is not shorter '
+                     'by %.0f %%', 100.0 * self.settings.topology_hysteresis)
+            self.reference, self.status.plan = previous, previous_plan
+            self.status.sides, self.status.topology_switches = previous_sides, switches
+            self._best_remaining = self._remaining()
+        return True
+
+    def _clear(self, reference, obstacles):
+        """The rest of ``reference``'s path (from its anchor) keeps robot_radius + d_safe from
+        every obstacle (sampled every 2 cm)."""
+        planner = self.planner
+        rest = reference.length - reference.s_anchor
+        s = reference.s_anchor + np.linspace(0.0, rest, max(int(math.ceil(rest / 0.02)), 1) + 1)
+        points = reference.path.points_at(s)
+        for o in obstacles:
+            needed = float(o.radius) + planner.robot_radius + planner.d_safe
+            if np.min(np.hypot(points[:, 0] - o.x, points[:, 1] - o.y)) < needed:
+                return False
+        return True
+
+    def _forget_parked(self, t, pose, static_obstacles, goal, moving_obstacles):
+        """Parked movers (planned around as static at a stall replan) are forgotten once they
+        move again (faster than ``parked_obstacle_speed_m_s``), leave their parking place (by
+        more than ``obstacle_tolerance_m``) or are no longer reported; the path is then planned
+        again without them (reason 'parked'), so no detour is driven round a ghost."""
+        s = self.settings
+        movers = {int(getattr(o, 'id', -1)): o for o in moving_obstacles}
+        kept = []
+        for snapshot in self._parked:
+            mover = movers.get(snapshot.id)
+            if mover is not None and math.hypot(mover.vx, mover.vy) < s.parked_obstacle_speed_m_s \
+                    and math.hypot(mover.x - snapshot.x, mover.y - snapshot.y) <= \
+                    s.obstacle_tolerance_m:
+                kept.append(snapshot)
+        if len(kept) == len(self._parked):
+            return
+        LOG.info('path layer: %d parked mover(s) moved on: planning without them',
+                 len(self._parked) - len(kept))
+        previous, previous_plan = self.reference, self.status.plan
+        self._parked = kept
+        if not self._plan(t, pose, static_obstacles, goal, 'parked', kept).ok:
+            self.reference, self.status.plan = previous, previous_plan
+
     def _stall_replan(self, t, pose, static_obstacles, goal, moving_obstacles):
         """Plan again from where the robot is, around parked movers too; on failure keep the
         current reference (the robot goes on trying; the stall timeout reports it)."""
@@ -266,6 +341,33 @@ class PathLayer:
         if parked and self._plan(t, pose, static_obstacles, goal, 'stall').ok:
             return
         self.reference, self._parked = previous, previous_parked
+
+
+SIDE_REACH_M = 0.3
+"""[m] a path (the robot centre) passes an obstacle, and has a side of it, when it comes this close
+to its inflated circle (robot radius + d_safe + clearance margin beyond its edge)."""
+
+
+def path_sides(path, obstacles, reach_m):
+    """The topology of ``path`` among ``obstacles`` (objects with x, y, radius and id): for each
+    obstacle whose edge the path comes within ``reach_m`` of, on which side the path passes it,
+    as ((id, +1: the obstacle on the path's right / -1: on its left), ...) sorted by id."""
+    out = []
+    for obstacle in obstacles:
+        centre = (float(obstacle.x), float(obstacle.y))
+        s, distance = path.project(centre)
+        if distance - float(obstacle.radius) > reach_m:
+            continue
+        point, heading = path.point_at(s), float(path.heading_at(s))
+        cross = math.cos(heading) * (centre[1] - point[1]) - math.sin(heading) * (centre[0] - point[0])
+        out.append((int(getattr(obstacle, 'id', -1)), -1 if cross > 0.0 else 1))
+    return tuple(sorted(out))
+
+
+def flipped(before, after):
+    """True when some obstacle both topologies pass is passed on opposite sides."""
+    sides = dict(before)
+    return any(key in sides and sides[key] != side for key, side in after)
 
 
 @dataclass

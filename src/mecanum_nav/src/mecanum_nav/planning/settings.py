@@ -43,6 +43,10 @@ class PathLayerSettings(NodeSettings):
                                   low=0.0, high=3600.0, low_open=True)
     stall_timeout_s: float = setting('s', "no progress this long: state 'stalled'",
                                      low=0.0, high=3600.0, low_open=True)
+    topology_hysteresis: float = setting('-', 'when static obstacles change, a new path passing one '
+                                         'on the other side replaces a still-clear current path '
+                                         'only if shorter by this fraction of its rest',
+                                         low=0.0, high=1.0)
     parked_obstacle_speed_m_s: float = setting('m/s', 'at a stall replan, moving obstacles slower '
                                                'than this are planned around as static',
                                                low=0.0, high=10.0)

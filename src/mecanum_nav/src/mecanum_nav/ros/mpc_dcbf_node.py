@@ -284,6 +284,7 @@ class MpcDcbfNode:
                       yaw_std_rad='%.3f' % yaw_std, operator_stop=nav.operator_stopped)
         values.update(nav.counts)
         values['errors'] = nav.counts['errors'] + self.malformed
+        values['topology_switches'] = nav.topology_switches
         for key, value in values.items():
             stat.add(key, str(value))
         return stat
