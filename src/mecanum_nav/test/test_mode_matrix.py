@@ -105,15 +105,16 @@ def overtaking_task(speed, offset, bend, feed):
     return scenario_from_dict(data)
 
 
-# Known to miss the factor today (closing note of issue 21): a post the path bends around with a
-# 0.04 m/s mover and the Marvelmind feed (13.5-14 s against 6.4 s empty: the robot dodges the
-# mover to the post's far side, and the replan from there takes the post's side the mover walks
-# on; the planner does not see movers).
+# At the factor's edge today (closing note of issue 21): a post the path bends around, a
+# 0.04-0.06 m/s mover 3 cm to the post's side and the Marvelmind feed (12.2-12.8 s against 6.4 s
+# empty): the robot dodges the mover to the post's far side, the replan from there takes the
+# post's side the mover is about to walk past, and the robot waits for it until the path ahead
+# is out of its sight.
 @pytest.mark.parametrize('speed,offset,bend,feed', [
     (0.02, 0.0, False, 'ideal'), (0.04, 0.03, False, 'ideal'), (0.06, 0.0, False, 'ideal'),
     (0.06, -0.03, False, 'ideal'), (0.06, 0.0, True, 'ideal'), (0.02, 0.03, True, 'ideal'),
     (0.06, 0.0, False, 'marvelmind'), (0.02, 0.03, True, 'marvelmind'),
-    (0.06, -0.03, True, 'marvelmind')])
+    (0.04, 0.0, True, 'marvelmind'), (0.06, -0.03, True, 'marvelmind')])
 def test_a_slow_obstacle_ahead_is_overtaken(speed, offset, bend, feed):
     scenario = overtaking_task(speed, offset, bend, feed)
     assert speed < scenario.controller.v_max / 4.0

@@ -193,6 +193,31 @@ def test_a_still_clear_path_keeps_its_side_when_the_other_side_is_only_a_little_
     assert dict(layer.status.sides)[BLOCK.id] == -first and layer.status.topology_switches == 1
 
 
+def test_a_replan_from_off_the_path_routes_round_a_slow_mover_without_parking_it():
+    layer = _layer()
+    layer.update(0.0, START, [BLOCK], GOAL)
+    side = dict(layer.status.sides)[BLOCK.id]   # -1: the block on the path's left, path below
+    # The robot is pushed 0.65 m off the path, further to the path's side; from there the route
+    # on that side of the block is the short one, unless a slow cart (0.3 m radius, 0.03 m/s)
+    # standing beside the block seals it (its inflated circle overlaps the block's and reaches
+    # the arena bound).
+    pushed = np.array([0.2, 1.0 + 0.75 * side, 0.0])
+    cart = ObstacleState(x=1.0, y=1.0 + 0.65 * side, vx=0.03, vy=0.0, radius=0.3, id=11,
+                         is_static=False)
+    ref = layer.update(0.1, pushed, [BLOCK], GOAL, moving_obstacles=[cart])
+    assert layer.status.last_replan_reason == 'off_path'
+    assert dict(layer.status.sides)[BLOCK.id] == -side          # round the block's free side
+    assert ref.path.distance_to([cart.x, cart.y]) >= 0.3 + 0.315 - 1e-9
+    assert layer.parked == []                                   # planned round, not parked
+    # a fast one is the MPC's business: the short route, as without it
+    layer = _layer()
+    layer.update(0.0, START, [BLOCK], GOAL)
+    fast = ObstacleState(x=cart.x, y=cart.y, vx=0.3, vy=0.0, radius=0.3, id=12, is_static=False)
+    layer.update(0.1, pushed, [BLOCK], GOAL, moving_obstacles=[fast])
+    assert layer.status.last_replan_reason == 'off_path'
+    assert dict(layer.status.sides)[BLOCK.id] == side
+
+
 def test_no_path_refuses_the_goal_once_and_retries_when_the_obstacles_change():
     wall = [ObstacleState(x=1.0, y=y, radius=0.1, id=1000 + i)
             for i, y in enumerate(np.arange(-0.3, 2.6, 0.5))]

@@ -576,11 +576,12 @@ class Navigator:
         if self.path_goal is None or layer is None or not layer.settings.line_of_sight or \
                 not isinstance(self.reference, ProgressPathReference):
             return self.reference
-        statics = policy.statics(self.known_obstacles(self._last_now, grown=False))
+        nominal = self.known_obstacles(self._last_now, grown=False)
+        statics = policy.statics(nominal)
         sight = self._sight(state, statics)
         if sight.target_s is None or (not sight.goal_in_sight and sight.target_s
                                       - self.reference.s_anchor < SIGHT_AHEAD_MIN_M):
-            if layer.replan(t, state, statics, 'sight'):
+            if layer.replan(t, state, statics, 'sight', moving_obstacles=policy.movers(nominal)):
                 self.counts['replans'] += 1
                 self.reference = layer.reference
                 self._new_reference = (self.reference, t)

@@ -127,11 +127,16 @@ class PathLayer:
 
     # ------------------------------------------------------------------------------- planning
 
-    def _plan(self, t, pose, obstacles, goal, reason, parked=()):
-        """Plan for (goal, obstacles + parked) and, if that succeeds, build the new reference.
-        The goal and obstacles are recorded either way (so a refused goal is not retried every
-        tick, only when it or the obstacles change). Returns the PlanResult."""
-        result = self.planner.plan(pose[:2], goal[:2], list(obstacles) + list(parked))
+    def _plan(self, t, pose, obstacles, goal, reason, parked=(), transient=()):
+        """Plan for (goal, obstacles + parked + transient) and, if that succeeds, build the new
+        reference (``transient``: slow movers where they are now, for this route choice only,
+        not kept as parked). The goal and obstacles are recorded either way (so a refused goal
+        is not retried every tick, only when it or the obstacles change). Returns the
+        PlanResult."""
+        result = self.planner.plan(pose[:2], goal[:2],
+                                   list(obstacles) + list(parked) + list(transient))
+        if transient and not result.ok:   # a mover where the robot must pass: plan without it
+            result = self.planner.plan(pose[:2], goal[:2], list(obstacles) + list(parked))
         self._last_result = result
         status = self.status
         status.replans += 1
@@ -224,7 +229,8 @@ class PathLayer:
             self._last_progress_time, self._stall_replanned = t, False
             return reference
         if off > s.off_path_distance_m:
-            if not self._plan(t, pose, static_obstacles, goal, 'off_path', self._parked).ok:
+            if not self._plan(t, pose, static_obstacles, goal, 'off_path', self._parked,
+                              self._slow_movers(moving_obstacles)).ok:
                 return self._refuse(self._last_result)
             reference = self.reference
             if isinstance(reference, SetpointReference):
@@ -251,7 +257,16 @@ class PathLayer:
                                   % (waited, remaining, self.status.last_replan_time))
         return self.reference
 
-    def replan(self, t, robot_pose, static_obstacles, reason, min_interval_s=1.0):
+    def _slow_movers(self, moving_obstacles):
+        """The movers slower than ``parked_obstacle_speed_m_s``, as static snapshots: a replan
+        from where the robot is (off the path, or out of its sight) chooses the route round them
+        as they stand now (a slow walker beside a post closes that side for a while)."""
+        return [_as_static(o) for o in moving_obstacles
+                if math.hypot(getattr(o, 'vx', 0.0), getattr(o, 'vy', 0.0))
+                < self.settings.parked_obstacle_speed_m_s]
+
+    def replan(self, t, robot_pose, static_obstacles, reason, min_interval_s=1.0,
+               moving_obstacles=()):
         """Plan again from where the robot is, for the current goal (around the same parked
         movers), at most once per ``min_interval_s`` [s]: the navigator asks when the path
         ahead is hidden from the robot (it was pushed to the other side of a static obstacle
@@ -263,7 +278,7 @@ class PathLayer:
             return False
         previous, previous_parked, previous_plan = self.reference, self._parked, self.status.plan
         if self._plan(t, np.asarray(robot_pose, dtype=float).reshape(3), list(static_obstacles),
-                      self._goal, reason, self._parked).ok:
+                      self._goal, reason, self._parked, self._slow_movers(moving_obstacles)).ok:
             self._best_remaining = self._remaining()
             return True
         self.reference, self._parked, self.status.plan = previous, previous_parked, previous_plan
