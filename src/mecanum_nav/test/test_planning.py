@@ -1,7 +1,7 @@
 """Planner of the path layer (mecanum_nav.planning.visibility / geometry): hand-computed paths,
 the straight line without detour, refusals, start and goal inside the clearance margin, and on 200
 seeded random layouts the properties the MPC relies on: the path never enters an inflated circle,
-never leaves the shrunk arena, is continuous and smooth, is no longer than a real grid path, and
+never leaves the box, is continuous and smooth, is no longer than a real grid path, and
 'no path' is only said when a conservative grid finds none either."""
 import math
 
@@ -12,9 +12,9 @@ from scipy.sparse.csgraph import dijkstra
 
 from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.planning.geometry import ArcPiece, Circle, LinePiece, PlannedPath
-from mecanum_nav.planning.visibility import PathPlanner, plan_path, shrink_arena
+from mecanum_nav.planning.visibility import PathPlanner, plan_path
 
-BOX = (-0.265, 2.265, -0.265, 2.265)   # the paper arena shrunk by robot_radius 0.235
+BOX = (-0.265, 2.265, -0.265, 2.265)   # a box for plan_path (the core takes any box)
 
 
 def _angle_gap(a, b):
@@ -187,8 +187,22 @@ def test_start_inside_an_inflated_circle_escapes_radially_then_keeps_out():
     assert rest.distance_to(circle.center) >= circle.radius - 1e-9
 
 
-def test_start_boxed_in_by_overlapping_circles_reports_start_blocked():
-    circles = [Circle(1.0 + 0.3 * math.cos(a), 1.0 + 0.3 * math.sin(a), 0.6)
+def test_start_by_a_wall_inside_a_margin_escapes_to_where_the_circle_meets_the_wall():
+    # Circle (1.0, -0.3) r 0.415 crosses the wall y = -0.5 at x = 1 +- sqrt(0.415^2 - 0.2^2)
+    # = 1 +- 0.36363. The start (1.3, -0.49) lies inside it; the radial way out leaves the box,
+    # so the nearest free point is that crossing (1.36363, -0.5), 0.0644 m away (the old
+    # candidate set had no wall points and refused: 'start_blocked').
+    box = (-0.5, 2.5, -0.5, 2.5)
+    result = plan_path([1.3, -0.49], [2.0, 1.0], [Circle(1.0, -0.3, 0.415)], box)
+    assert result.ok and result.start_escape is not None
+    crossing = 1.0 + math.sqrt(0.415 ** 2 - 0.2 ** 2)
+    assert np.allclose(result.start_escape, [crossing, -0.5], atol=1e-4)
+    assert result.path.pieces[0].length == pytest.approx(math.hypot(crossing - 1.3, 0.01), abs=1e-4)
+
+
+def test_start_blocked_only_when_nothing_in_the_box_is_free():
+    # Overlapping circles covering the whole box (its corners 0.99 m from (1, 1)).
+    circles = [Circle(1.0 + 0.3 * math.cos(a), 1.0 + 0.3 * math.sin(a), 0.8)
                for a in np.linspace(0, 2 * math.pi, 6, endpoint=False)]
     circles.append(Circle(1.0, 1.0, 0.5))
     result = plan_path([1.0, 1.0], [2.2, 2.2], circles, (0.3, 1.7, 0.3, 1.7))
@@ -212,8 +226,16 @@ def test_projection_and_arc_length_on_a_planned_path():
     assert np.allclose(path.point_at(path.length), [1.0, 0.0])
 
 
-def test_shrink_arena():
-    assert shrink_arena((-0.5, 2.5, -0.5, 2.5), 0.235) == pytest.approx(BOX)
+def test_planner_box_is_the_arena_of_the_robot_centre_not_shrunk_again():
+    # The arena bounds the robot centre (the controller's arena rows constrain the centre), so
+    # the planner plans in the arena itself; shrinking it by the robot radius a second time
+    # closed the corridors along the walls (issue 19).
+    planner = PathPlanner((-0.5, 2.5, -0.5, 2.5), 0.235, 0.03, 0.05)
+    assert planner.bounds == (-0.5, 2.5, -0.5, 2.5)
+    # A goal 1 cm from the wall is planned to exactly, with no approach piece.
+    result = planner.plan([0.0, 0.0], [2.49, 1.0], [])
+    assert result.ok and result.goal_approach is None and result.path.is_straight
+    assert np.allclose(result.path.end, [2.49, 1.0])
 
 
 def test_200_random_layouts_never_enter_a_circle_nor_leave_the_box():

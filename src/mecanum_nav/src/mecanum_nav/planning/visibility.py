@@ -1,7 +1,7 @@
 """Shortest collision-free path among circles in a box: a tangent visibility graph (networkx).
 
 The robot is a point here: every static obstacle is a circle already inflated by robot radius +
-d_safe + clearance margin, and the arena is a box already shrunk by the robot radius. In the
+d_safe + clearance margin, and the box is the arena of the robot centre (not shrunk again). In the
 free plane between discs, a shortest path consists of straight pieces tangent to the circles and
 arcs of the circles between the tangent points (the arcs are where it bends). The graph's nodes
 are the start, the goal and every tangent point; its edges are
@@ -180,13 +180,44 @@ def _on_circle(center, radius, angle):
     return center + radius * np.array([math.cos(angle), math.sin(angle)])
 
 
+def _box_candidates(point, geometry):
+    """Boundary points of the box that may be nearest to ``point``: its clamp into the box, its
+    foot on each wall, the corners, and where each circle crosses a wall (pushed off the circle
+    along the wall, so they are strictly free of it)."""
+    x_min, x_max, y_min, y_max = geometry.bounds
+    x, y = float(point[0]), float(point[1])
+    clamp = geometry.clamp
+    candidates = [clamp(point), clamp((x_min, y)), clamp((x_max, y)), clamp((x, y_min)),
+                  clamp((x, y_max))]
+    candidates += [np.array(c, dtype=float) for c in ((x_min, y_min), (x_min, y_max),
+                                                       (x_max, y_min), (x_max, y_max))]
+    push = 10.0 * ESCAPE_OFFSET_M
+    for (cx, cy), r in zip(geometry.centers, geometry.radii):
+        for wall_x in (x_min, x_max):
+            half = r * r - (wall_x - cx) ** 2
+            if half > 0.0:
+                half = math.sqrt(half) + push
+                candidates += [np.array([wall_x, cy + half]), np.array([wall_x, cy - half])]
+        for wall_y in (y_min, y_max):
+            half = r * r - (wall_y - cy) ** 2
+            if half > 0.0:
+                half = math.sqrt(half) + push
+                candidates += [np.array([cx + half, wall_y]), np.array([cx - half, wall_y])]
+    return candidates
+
+
 def _nearest_free_point(point, geometry):
-    """``point`` itself when free, else the nearest of a few free candidates (radial projections
-    out of each circle, the circles' intersection points, the box clamp of each), else None."""
+    """``point`` itself when free, else the nearest free point (None when nothing is free).
+
+    The free set is closed and its boundary is made of circle arcs and wall segments, so the
+    nearest free point is the nearest free one of: the radial projection of ``point`` onto each
+    circle, its foot on each wall (and its clamp into the box), and the vertices of the free set
+    (two circles crossing, a circle crossing a wall, a box corner). Each candidate is put
+    ESCAPE_OFFSET_M (10x at vertices) on the free side, so the choice is exact to ~1e-5 m."""
     if geometry.is_free(point):
         return point
-    candidates = [geometry.clamp(point)]
     centers, radii = geometry.centers, geometry.radii
+    candidates = _box_candidates(point, geometry)
     for i in range(len(radii)):
         delta = point - centers[i]
         d = float(np.linalg.norm(delta))
@@ -230,14 +261,14 @@ def plan_path(start, goal, circles: Sequence[Circle], bounds) -> PlanResult:
     free_start = _nearest_free_point(start, geometry)
     if free_start is None:
         result.status = STATUS_START_BLOCKED
-        result.message = ('start (%.3f, %.3f) lies inside the inflated obstacles with no free point '
-                          'nearby' % tuple(start))
+        result.message = ('start (%.3f, %.3f) lies inside the inflated obstacles and no free point '
+                          'is left in the arena' % tuple(start))
         return result
     free_goal = _nearest_free_point(goal, geometry)
     if free_goal is None:
         result.status = STATUS_GOAL_BLOCKED
-        result.message = ('goal (%.3f, %.3f) lies inside the inflated obstacles with no free point '
-                          'nearby' % tuple(goal))
+        result.message = ('goal (%.3f, %.3f) lies inside the inflated obstacles and no free point '
+                          'is left in the arena' % tuple(goal))
         return result
     head, tail = [], []
     if free_start is not start:
@@ -330,16 +361,11 @@ def inflate(obstacles, inflation):
     return [Circle(float(o.x), float(o.y), float(o.radius) + float(inflation)) for o in obstacles]
 
 
-def shrink_arena(arena, margin):
-    """The box (x_min + margin, x_max - margin, y_min + margin, y_max - margin) [m]."""
-    x_min, x_max, y_min, y_max = (float(v) for v in arena)
-    return (x_min + margin, x_max - margin, y_min + margin, y_max - margin)
-
-
 class PathPlanner:
     """Plans for a robot of ``robot_radius`` [m] keeping ``d_safe`` [m] plus ``clearance_margin``
-    [m] from every static obstacle and ``robot_radius`` inside ``arena`` (x_min, x_max, y_min,
-    y_max) [m]. A goal inside an obstacle's safety circle (obstacle radius + robot_radius +
+    [m] from every static obstacle, its centre inside ``arena`` (x_min, x_max, y_min, y_max) [m]:
+    the arena bounds the robot centre (the controller's arena rows do the same), so the planner's
+    box is the arena itself. A goal inside an obstacle's safety circle (obstacle radius + robot_radius +
     d_safe) is refused ('goal_blocked'); one only inside the clearance margin is approached."""
 
     def __init__(self, arena, robot_radius, d_safe, clearance_margin):
@@ -351,7 +377,7 @@ class PathPlanner:
         self.robot_radius = float(robot_radius)
         self.d_safe = float(d_safe)
         self.clearance_margin = float(clearance_margin)
-        self.bounds = shrink_arena(self.arena, self.robot_radius)
+        self.bounds = self.arena
 
     @property
     def inflation(self):
