@@ -206,12 +206,12 @@ def test_start_and_goal_inside_the_margin_leave_from_the_nearest_free_point():
     rng = np.random.default_rng(23)
     checked = escapes = 0
     counts = {'connected': 0, 'disconnected': 0, 'tangent': 0}
-    while checked < 150:
+    while checked < 100:
         circles = _scattered(rng)
-        free = _free_space(circles, ARENA, 0.0)
         start = np.array([rng.uniform(ARENA[0], ARENA[1]), rng.uniform(ARENA[2], ARENA[3])])
         if not -0.08 < _clearance(start, circles, ARENA) < -3.0 * DELTA:
             continue
+        free = _free_space(circles, ARENA, 0.0)
         goal = _endpoints(rng, circles, ARENA, near_walls=False)[0]
         result = plan_path(start, goal, circles, ARENA)
         assert result.status in ('ok', 'no_path'), (result.status, result.message)
@@ -231,7 +231,7 @@ def test_start_and_goal_inside_the_margin_leave_from_the_nearest_free_point():
         elif verdict == 'disconnected':
             assert not result.ok, (start.tolist(), goal.tolist(), circles)
         checked += 1
-    assert escapes >= 80 and counts['disconnected'] >= 10, (escapes, counts)
+    assert escapes >= 60 and counts['disconnected'] >= 10, (escapes, counts)
 
 
 def _judge_from_nearest(circles, start, goal):

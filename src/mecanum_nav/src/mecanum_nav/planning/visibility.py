@@ -161,9 +161,9 @@ def _tangent_points(point, center, radius):
 
 def _common_tangents(c1, r1, c2, r2):
     """(angle on circle 1, angle on circle 2) of the outer and inner common tangents."""
-    delta = c2 - c1
-    d = float(np.linalg.norm(delta))
-    base = math.atan2(delta[1], delta[0])
+    dx, dy = float(c2[0] - c1[0]), float(c2[1] - c1[1])
+    d = math.hypot(dx, dy)
+    base = math.atan2(dy, dx)
     found = []
     if d > abs(r1 - r2) + 1e-12:
         # Outer: the same normal n at both touch points, n . (c2 - c1) = r1 - r2.
@@ -176,8 +176,9 @@ def _common_tangents(c1, r1, c2, r2):
     return found
 
 
-def _on_circle(center, radius, angle):
-    return center + radius * np.array([math.cos(angle), math.sin(angle)])
+def _on_circle_xy(center, radius, angle):
+    """The point of the circle at ``angle`` [rad], as a float pair (the graph builds thousands)."""
+    return (float(center[0]) + radius * math.cos(angle), float(center[1]) + radius * math.sin(angle))
 
 
 def _box_candidates(point, geometry):
@@ -307,8 +308,30 @@ def plan_path(start, goal, circles: Sequence[Circle], bounds) -> PlanResult:
     return result
 
 
+def _segments_free(geometry, a, b):
+    """For segments a[k] -> b[k] (arrays (S, 2)): True where the segment keeps out of every circle
+    and inside the box (the box is convex: both ends inside suffice); one numpy pass (S x M)."""
+    x_min, x_max, y_min, y_max = geometry.bounds
+    tol = CLEARANCE_TOLERANCE_M
+    ends = np.concatenate((a, b), axis=1)
+    free = ((ends[:, 0::2] >= x_min - tol) & (ends[:, 0::2] <= x_max + tol)
+            & (ends[:, 1::2] >= y_min - tol) & (ends[:, 1::2] <= y_max + tol)).all(axis=1)
+    if not len(geometry.radii) or not len(a):
+        return free
+    ab = b - a                                              # (S, 2)
+    denominator = np.einsum('ij,ij->i', ab, ab)             # (S,)
+    ac = geometry.centers[None, :, :] - a[:, None, :]       # (S, M, 2)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        t = np.einsum('smk,sk->sm', ac, ab) / denominator[:, None]
+    t = np.where(denominator[:, None] > 0.0, np.clip(t, 0.0, 1.0), 0.0)
+    nearest = a[:, None, :] + t[:, :, None] * ab[:, None, :]
+    distance = np.linalg.norm(geometry.centers[None, :, :] - nearest, axis=2)
+    return free & (distance >= geometry.radii[None, :] - tol).all(axis=1)
+
+
 def _visibility_graph(start, goal, geometry):
-    """The tangent visibility graph; returns (graph, {node id: (circle index, angle)})."""
+    """The tangent visibility graph; returns (graph, {node id: (circle index, angle)}). Every edge
+    carries its length and 'piece' (a LinePiece or ArcPiece from its 'origin' node)."""
     graph = nx.Graph()
     graph.add_node('start')
     graph.add_node('goal')
@@ -327,20 +350,28 @@ def _visibility_graph(start, goal, geometry):
         by_circle[i].append(node)
         return node
 
+    # Every candidate tangent segment first, then one vectorised clearance check of them all.
+    candidates = []          # (end u: name or (circle, angle), end v: (circle, angle))
+    a_points, b_points = [], []
     for i in range(len(radii)):
         for name, point in (('start', start), ('goal', goal)):
             for angle in _tangent_points(point, centers[i], radii[i]):
-                touch = _on_circle(centers[i], radii[i], angle)
-                if geometry.segment_is_free(point, touch):
-                    node = tangent_node(i, angle)
-                    add_edge(name, node, LinePiece(point, touch))
+                candidates.append((name, (i, angle)))
+                a_points.append((float(point[0]), float(point[1])))
+                b_points.append(_on_circle_xy(centers[i], radii[i], angle))
     for i, j in itertools.combinations(range(len(radii)), 2):
         for angle_i, angle_j in _common_tangents(centers[i], radii[i], centers[j], radii[j]):
-            a = _on_circle(centers[i], radii[i], angle_i)
-            b = _on_circle(centers[j], radii[j], angle_j)
-            if geometry.segment_is_free(a, b):
-                u, v = tangent_node(i, angle_i), tangent_node(j, angle_j)
-                add_edge(u, v, LinePiece(a, b))
+            candidates.append(((i, angle_i), (j, angle_j)))
+            a_points.append(_on_circle_xy(centers[i], radii[i], angle_i))
+            b_points.append(_on_circle_xy(centers[j], radii[j], angle_j))
+    if candidates:
+        free = _segments_free(geometry, np.array(a_points, dtype=float).reshape(-1, 2),
+                              np.array(b_points, dtype=float).reshape(-1, 2))
+        for (u, v), a, b, keep in zip(candidates, a_points, b_points, free):
+            if not keep:
+                continue
+            u = u if isinstance(u, str) else tangent_node(*u)
+            add_edge(u, tangent_node(*v), LinePiece(a, b))
     for i, members in by_circle.items():
         if len(members) < 2:
             continue
