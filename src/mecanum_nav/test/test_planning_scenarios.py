@@ -64,3 +64,36 @@ def test_robot_parked_at_the_safety_circles_replans_and_reaches_the_goal():
     assert np.hypot(parked[0] - goal[0], parked[1] - goal[1]) > 0.5
     assert metrics['reached'] and metrics['collisions'] == 0, metrics
     assert metrics['min_clearance_m'] >= scenario.controller.d_safe - 0.005
+
+
+def test_furnished_room_30_static_5_moving_is_reached_with_every_obstacle_used():
+    """Any number of obstacles (issue 19): 30 static and 5 moving in the 3 x 3 m arena, 8
+    controller slots. The planner plans around all 30 statics; every step the navigator hands
+    the controller its 8 slots, and no obstacle whose safety circle is within 0.1 m of the robot
+    is left out of them (the threat ranking keeps the near ones)."""
+    scenario = load_scenario('furnished_room')
+    assert (len(scenario.static_obstacles), len(scenario.moving_obstacles)) == (30, 5)
+    slots = scenario.controller.max_obstacles
+    assert slots == 8
+    simulator = ClosedLoopSimulator(scenario, commands=True)
+    log = simulator.run()
+    metrics = compute_metrics(log, scenario)
+    assert metrics['reached'] and metrics['collisions'] == 0, metrics
+    assert metrics['min_clearance_m'] >= scenario.controller.d_safe - 0.005
+    layer = simulator.path_layer
+    assert len(layer.status.plan.circles) == 30 and layer.status.plan.status == 'ok'
+    reach = scenario.controller.robot_radius + scenario.controller.d_safe
+    tracked = [c for c in simulator.commands if c.result is not None]
+    assert len(tracked) >= 100
+    close_steps = 0
+    for command, x in zip(simulator.commands, log.x):
+        if command.result is None:
+            continue
+        assert len(command.obstacles) == 35
+        kept = {o.id for o in command.controller_obstacles}
+        assert len(kept) == slots
+        near = [o.id for o in command.obstacles
+                if np.hypot(o.x - x[0], o.y - x[1]) - o.radius - reach < 0.1]
+        assert len(near) > slots or set(near) <= kept, (near, kept)
+        close_steps += bool(near)
+    assert close_steps >= 20   # the room is tight: the check bites on many steps

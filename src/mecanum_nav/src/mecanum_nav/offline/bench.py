@@ -179,6 +179,84 @@ def navigator_case(solver, N, M, steps, seed=SEED, path_layer=False, K=1):
             'reached': 'goal reached' in modes}
 
 
+# --------------------------------------------------------------- scene rows (issue 19)
+
+SCENES = ('furnished_room',)
+"""Shipped scenarios benched as a whole closed loop (``--scenes``)."""
+SCENE_STEP_P95_TARGET_MS = 5.0   # issue 19: a 30 + 5 obstacle room, step time p95
+
+
+def scene_case(name):
+    """The shipped scenario ``name``'s offline closed loop (``ClosedLoopSimulator``: the
+    navigator the node runs, its default K and slots): per control step the wall time of
+    ``Navigator.step`` (p50, p95, max), the controller's share (``MpcController.step``) and the
+    navigator's own beyond it (obstacle policy, threat ranking, path layer), and the planner's
+    time for the scenario's first plan. Returns a row with kind 'scene'."""
+    from mecanum_nav.offline.simulator import ClosedLoopSimulator
+    from mecanum_nav.planning.visibility import PathPlanner
+    from mecanum_nav.runlog import compute_metrics
+    from mecanum_nav.scenario import load_scenario
+    scenario = load_scenario(name)
+    simulator = ClosedLoopSimulator(scenario, commands=True)
+    gc.collect()
+    log = simulator.run()
+    metrics = compute_metrics(log, scenario)
+    step = 1e3 * np.asarray([w for w, c in zip(log.wall_time, simulator.commands)
+                             if c.result is not None and np.isfinite(w)])
+    solve = 1e3 * np.asarray([c.result.solve_time for c in simulator.commands
+                              if c.result is not None])
+    own = step - solve
+    c = scenario.controller
+    plan_ms = math.nan
+    if scenario.uses_planner:
+        planner = PathPlanner(c.arena, c.robot_radius, c.d_safe, scenario.planner.clearance_margin_m)
+        begin = time.perf_counter()
+        planner.plan(scenario.start, scenario.goal, scenario.static_obstacles)
+        plan_ms = 1e3 * (time.perf_counter() - begin)
+
+    def pct(values, q):
+        return round(float(np.percentile(values, q)), 3)
+    return {'kind': 'scene', 'scenario': name, 'solver': c.solver, 'N': c.N,
+            'M': c.max_obstacles, 'K': c.homotopy_candidates,
+            'static': len(scenario.static_obstacles), 'moving': len(scenario.moving_obstacles),
+            'steps': int(len(step)), 'step_p50_ms': pct(step, 50), 'step_p95_ms': pct(step, 95),
+            'step_max_ms': round(float(step.max()), 3), 'controller_p50_ms': pct(solve, 50),
+            'controller_p95_ms': pct(solve, 95), 'navigator_p50_ms': pct(own, 50),
+            'navigator_p95_ms': pct(own, 95), 'navigator_max_ms': round(float(own.max()), 3),
+            'plan_ms': round(plan_ms, 3), 'reached': bool(metrics['reached']),
+            'collisions': int(metrics['collisions']),
+            'min_clearance_m': round(float(metrics['min_clearance_m']), 4)}
+
+
+def format_scene_table(rows):
+    """The scene rows as a table, with the step-time target of each."""
+    head = ('scenario', 'static', 'moving', 'M', 'K', 'steps', 'p50_ms', 'p95_ms', 'max_ms',
+            'ctl_p50', 'ctl_p95', 'nav_p50', 'nav_p95', 'nav_max', 'plan_ms', 'reached', 'coll',
+            'clear_m', 'p95<=5ms')
+    lines = ['%-16s %6s %6s %2s %1s %5s %7s %7s %7s %7s %7s %7s %7s %7s %7s %7s %4s %7s %8s' % head]
+    for r in rows:
+        lines.append('%-16s %6d %6d %2d %1d %5d %7.2f %7.2f %7.1f %7.2f %7.2f %7.3f %7.3f %7.2f '
+                     '%7.1f %7s %4d %7.4f %8s'
+                     % (r['scenario'], r['static'], r['moving'], r['M'], r['K'], r['steps'],
+                        r['step_p50_ms'], r['step_p95_ms'], r['step_max_ms'],
+                        r['controller_p50_ms'], r['controller_p95_ms'], r['navigator_p50_ms'],
+                        r['navigator_p95_ms'], r['navigator_max_ms'], r['plan_ms'],
+                        'yes' if r['reached'] else 'no', r['collisions'], r['min_clearance_m'],
+                        'ok' if r['step_p95_ms'] <= SCENE_STEP_P95_TARGET_MS else 'MISSED'))
+    return '\n'.join(lines)
+
+
+def scene_rows(names):
+    """Run and print the scene rows of ``names`` (``--scenes``); returns the rows."""
+    rows = [scene_case(name) for name in names]
+    if rows:
+        print()
+        print('closed loop of shipped scenarios (Navigator.step per control step; ctl: the '
+              'controller, nav: the navigator beyond it; plan: first plan):')
+        print(format_scene_table(rows))
+    return rows
+
+
 def format_table(rows):
     head = ('solver', 'N', 'M', 'K', 'mean_ms', 'p50_ms', 'p95_ms', 'max_ms', 'misses', 'clear_m',
             'reached', 'cpu_p50', 'cpu_p95', 'cpu_max', 'steps', 'fallb', 'iters', 'maxit',
@@ -265,6 +343,11 @@ def main(argv=None):
                         'back-end at N=20, M=4 (default 3, the goal default of mpc_dcbf; '
                         "'' for none)")
     parser.add_argument('--markdown', action='store_true', help='also print a Markdown table')
+    parser.add_argument('--scenes', default=','.join(SCENES),
+                        help="shipped scenarios benched as a whole closed loop (default %s; '' "
+                        "for none)" % ','.join(SCENES))
+    parser.add_argument('--scenes-only', action='store_true',
+                        help='only the scene rows (no solver or navigator runs)')
     args = parser.parse_args(argv)
     try:
         solvers = args.solvers.split(',') if args.solvers else available_solvers()
@@ -276,6 +359,10 @@ def main(argv=None):
     unknown = [s for s in solvers if s not in available_solvers()]
     if unknown:
         parser.error('unknown solver(s) %s; available: %s' % (unknown, available_solvers()))
+    scenes = [v.strip() for v in args.scenes.split(',') if v.strip()]
+    if args.scenes_only:
+        print(json.dumps(scene_rows(scenes), indent=1))
+        return 0
     rows = []
     t0 = time.time()
     for N in horizons:
@@ -322,6 +409,7 @@ def main(argv=None):
     if args.markdown:
         print()
         print(markdown_table(rows))
+    navigator_rows += scene_rows(scenes)
     out_dir = os.path.dirname(os.path.abspath(args.out))
     os.makedirs(out_dir, exist_ok=True)
     with open(args.out, 'w') as f:
