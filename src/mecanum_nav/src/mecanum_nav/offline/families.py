@@ -73,6 +73,13 @@ FAMILY_PARAMETERS = {
                             'heading_noise_std_rad': [0.0, 0.03],
                             'obstacle_position_noise_std_m': [0.0, 0.02],
                             'actuator_time_constant_s': [0.02, 0.15]}},
+    # issue 19: a cluttered room; start and goal by the walls, statics half against the walls,
+    # each static kept only if the planner's model still connects start and goal with
+    # passage_extra_m to spare (beyond the path layer's clearance margin)
+    'clutter': {'static_obstacles': [10, 30], 'moving_obstacles': [0, 5],
+                'static_radius_m': [0.03, 0.08], 'travel_m': [1.2, 2.8],
+                'wall_offset_m': [0.02, 0.25], 'wall_static_fraction': 0.5,
+                'passage_extra_m': 0.03, 'duration_s': 45.0},
 }
 FAMILIES = tuple(FAMILY_PARAMETERS)
 INTEGER_KEYS = ('count', 'static_obstacles', 'moving_obstacles')
@@ -339,6 +346,63 @@ class _Builder(object):
             return placed
         self.repeat('a pincer pair', attempt)
 
+    # -- clutter (issue 19) -------------------------------------------------------------------
+
+    def near_wall_point(self, offset):
+        """A point ``offset`` [m] inside a random wall of the arena, anywhere along it."""
+        x_min, x_max, y_min, y_max = self.arena
+        wall = int(self.rng.integers(0, 4))
+        along_x = self.rng.uniform(x_min + offset, x_max - offset)
+        along_y = self.rng.uniform(y_min + offset, y_max - offset)
+        return np.array([(x_min + offset, along_y), (x_max - offset, along_y),
+                         (along_x, y_min + offset), (along_x, y_max - offset)][wall])
+
+    def draw_start_goal_by_walls(self):
+        """Start and goal each ``wall_offset_m`` from a wall, ``travel_m`` apart."""
+        low, high = (self.params['travel_m'] if isinstance(self.params['travel_m'], list)
+                     else (self.params['travel_m'],) * 2)
+        for _ in range(MAX_DRAWS):
+            start = self.near_wall_point(self.value('wall_offset_m'))
+            goal = self.near_wall_point(self.value('wall_offset_m'))
+            if low <= float(np.hypot(*(goal - start))) <= high:
+                self.start = np.array([_round(v) for v in (start[0], start[1],
+                                                           self.rng.uniform(-math.pi, math.pi))])
+                self.goal = np.array([_round(v) for v in (goal[0], goal[1],
+                                                          self.rng.uniform(-math.pi, math.pi))])
+                return
+        raise FamilyError('%s: no start/goal pair by the walls %r m apart fits the arena %r'
+                          % (self.family, self.params['travel_m'], self.arena))
+
+    def clutter_planner(self, planner_settings):
+        from mecanum_nav.planning.visibility import PathPlanner
+        margin = float(planner_settings.get('clearance_margin_m', 0.05)) + \
+            float(self.params['passage_extra_m'])
+        return PathPlanner(self.arena, self.settings.robot_radius, self.settings.d_safe, margin)
+
+    def connected(self, planner):
+        from mecanum_nav.obstacles import ObstacleState
+        statics = [ObstacleState(x=s['position'][0], y=s['position'][1], radius=s['radius'])
+                   for s in self.static]
+        return planner.plan(self.start, self.goal, statics).ok
+
+    def static_keeping_a_path(self, planner):
+        """A static obstacle (against a wall with probability wall_static_fraction, else
+        anywhere), drawn again while it would cut every path from start to goal in the planner's
+        model (complete: README "Path layer"), so every case has a way through."""
+        def attempt():
+            radius = self.value('static_radius_m')
+            if self.rng.uniform() < float(self.params['wall_static_fraction']):
+                position = self.near_wall_point(self.rng.uniform(0.0, 0.35))
+            else:
+                position = self.uniform_point()
+            if not self.add_static(position, radius):
+                return False
+            if self.connected(planner):
+                return True
+            self.static.pop()
+            return False
+        self.repeat('a static obstacle that leaves a way through', attempt)
+
 
 def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int,
                       controller: Dict[str, Any] = None, arena=DEFAULT_ARENA,
@@ -372,11 +436,16 @@ def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int
     builder = _Builder(family, index, params, settings, arena, seed)
     if family == 'tracking_crossers':
         builder.draw_path()
+    elif family == 'clutter':
+        builder.draw_start_goal_by_walls()
     else:
         builder.draw_start_goal()
+    clutter_planner = builder.clutter_planner(planner or {}) if family == 'clutter' else None
     for _ in range(builder.value('static_obstacles')):
         if family == 'dense_clutter':
             builder.static_anywhere()
+        elif family == 'clutter':
+            builder.static_keeping_a_path(clutter_planner)
         else:
             builder.static_near_route()
     movers = builder.value('moving_obstacles')
