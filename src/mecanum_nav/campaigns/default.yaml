@@ -1,4 +1,4 @@
-# Default Monte-Carlo safety campaign (make campaign): 245 short scenarios over every family.
+# Default Monte-Carlo safety campaign (make campaign): 275 scenarios over every family.
 # Schema: README section "Campaigns". A parameter is one value or [low, high] (uniform).
 name: default
 seed: 1                          # campaign seed: same seed -> identical scenario files
@@ -32,6 +32,9 @@ families:
     count: 30
   tracking_crossers:             # line or L-shaped path at 0.1-0.2 m/s, 1-2 crossing obstacles
     count: 30
+  clutter:                       # 10-30 small statics (half against the walls), 0-5 crossing,
+    count: 30                    # start and goal by the walls, always a way through
+    duration_s: 45.0             # [s] long detours round the furniture
   noisy_lag:                     # random set-point tasks with Marvelmind-like noise and lag
     count: 35
     plant:

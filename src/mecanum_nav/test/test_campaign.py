@@ -100,8 +100,11 @@ def test_the_shipped_default_spec_has_at_least_200_valid_scenarios():
     assert load_spec('default')['name'] == 'default'  # a shipped spec by name
     cases = build_cases(load_spec(os.path.join(here, '..', 'campaigns', 'default.yaml')))
     assert len(cases) >= 200
-    assert len({c.family for c in cases}) == 7
-    assert all(yaml.safe_load(c.scenario_yaml)['duration'] <= 20.0 for c in cases)
+    from mecanum_nav.offline.families import FAMILIES
+    assert {c.family for c in cases} == set(FAMILIES)   # every family
+    # short scenarios, but clutter's detours round the furniture take longer
+    assert all(yaml.safe_load(c.scenario_yaml)['duration'] <= (45.0 if c.family == 'clutter'
+                                                               else 20.0) for c in cases)
 
 
 # ------------------------------------------------------------------------------- running cases

@@ -142,3 +142,40 @@ def test_written_yaml_loads_from_a_file_path(tmp_path):
     path.write_text(scenario_yaml(_generate('head_on', 0)))
     scenario = load_scenario(str(path))
     assert scenario.name == 'head_on_0000' and len(scenario.moving_obstacles) == 1
+
+
+def test_clutter_family_by_the_walls_with_a_way_through():
+    """clutter (issue 19): 10-30 small statics, 0-5 movers, start and goal 2-25 cm from a wall,
+    statics often against the walls, and always a way through: the free space of the path
+    layer's model (robot-centre arena minus statics grown by robot_radius + d_safe + 0.05 m
+    clearance margin) connects start and goal, judged here by shapely, not the planner."""
+    from shapely.geometry import MultiPolygon, Point, box
+    from shapely.ops import unary_union
+    counts, by_wall = set(), 0
+    total = 0
+    for index in range(12):
+        data = _generate('clutter', index)
+        statics, movers = data['static_obstacles'], data['moving_obstacles']
+        assert 10 <= len(statics) <= 30 and 0 <= len(movers) <= 5
+        assert all(0.03 <= s['radius'] <= 0.08 for s in statics)
+        counts.add(len(statics))
+        x_min, x_max, y_min, y_max = data['arena']
+        for point in (data['start'], data['goal']):
+            wall = min(point[0] - x_min, x_max - point[0], point[1] - y_min, y_max - point[1])
+            assert 0.02 - 1e-4 <= wall <= 0.25 + 1e-4, (index, point)
+        assert 1.2 - 1e-3 <= math.dist(data['start'][:2], data['goal'][:2]) <= 2.8 + 1e-3
+        for s in statics:
+            x, y = s['position']
+            by_wall += min(x - x_min, x_max - x, y - y_min, y_max - y) <= 0.35 + 1e-4
+        total += len(statics)
+        settings = data['controller']
+        inflation = settings['robot_radius'] + settings['d_safe'] + 0.05
+        free = box(x_min, y_min, x_max, y_max).difference(unary_union(
+            [Point(*s['position']).buffer(s['radius'] + inflation, resolution=64)
+             for s in statics]))
+        pieces = list(free.geoms) if isinstance(free, MultiPolygon) else [free]
+        start, goal = Point(*data['start'][:2]), Point(*data['goal'][:2])
+        assert any(p.intersects(start) and p.intersects(goal) for p in pieces), index
+        assert data['planner']['enabled'] and data['duration'] == 45.0
+    assert len(counts) >= 5                 # the count varies over its range
+    assert by_wall >= 0.35 * total          # about half against the walls (+ random ones near)
