@@ -199,12 +199,15 @@ def test_planner_agrees_with_free_space_connectivity_on_600_layouts():
     assert verdicts['tangent'] <= 0.12 * sum(verdicts.values()), verdicts
 
 
-def test_start_and_goal_inside_the_margin_leave_from_the_nearest_free_point():
+def test_start_inside_the_margin_leaves_from_the_nearest_free_point_or_another_way_out():
     # A robot parked by an obstacle is inside its clearance margin. The plan leaves from the
-    # nearest free point (exact: shapely's distance from the start to the free space) and is
-    # then complete from there: connected from that point <=> a path.
+    # nearest free point (exact: shapely's distance from the start to the free space) whenever
+    # that point's piece of the free space holds the goal (connected from there => a path, and
+    # the escape is the nearest unless the path from it is much longer). When that piece does
+    # not (a pocket), the plan may leave from another free point the start reaches without
+    # going deeper into any disc; then the goal must be in that point's piece.
     rng = np.random.default_rng(23)
-    checked = escapes = 0
+    checked = nearest_escapes = other_escapes = 0
     counts = {'connected': 0, 'disconnected': 0, 'tangent': 0}
     while checked < 100:
         circles = _scattered(rng)
@@ -215,23 +218,29 @@ def test_start_and_goal_inside_the_margin_leave_from_the_nearest_free_point():
         goal = _endpoints(rng, circles, ARENA, near_walls=False)[0]
         result = plan_path(start, goal, circles, ARENA)
         assert result.status in ('ok', 'no_path'), (result.status, result.message)
-        escape = result.start_escape if result.ok else None
         nearest = free.distance(Point(*start))
+        verdict = _judge_from_nearest(circles, start, goal)
+        counts[verdict] += 1
+        context = (verdict, start.tolist(), goal.tolist(), circles)
+        if verdict == 'connected':
+            assert result.ok, context                      # no false refusal
         if result.ok:
-            escapes += 1
-            assert np.linalg.norm(escape - start) == pytest.approx(nearest, abs=1e-4)
+            escape = result.start_escape
             assert np.allclose(result.path.start, start)
             assert np.allclose(result.path.pieces[0].end, escape)
             rest = type(result.path)(result.path.pieces[1:])
             assert _path_violation(rest, circles, ARENA) <= 1e-9
-        verdict = _judge_from_nearest(circles, start, goal)
-        counts[verdict] += 1
-        if verdict == 'connected':
-            assert result.ok, (start.tolist(), goal.tolist(), circles)
-        elif verdict == 'disconnected':
-            assert not result.ok, (start.tolist(), goal.tolist(), circles)
+            assert _clearance(escape, circles, ARENA) >= -1e-9
+            length = np.linalg.norm(escape - start)
+            assert length >= nearest - 1e-4
+            if length <= nearest + 1e-4:
+                nearest_escapes += 1
+            else:
+                other_escapes += 1
+                assert _judge_from_nearest(circles, escape, goal) != 'disconnected', context
         checked += 1
-    assert escapes >= 60 and counts['disconnected'] >= 10, (escapes, counts)
+    assert nearest_escapes >= 60 and counts['disconnected'] >= 10, (nearest_escapes, counts)
+    assert other_escapes >= 1, other_escapes   # the pocket case occurs in the sample
 
 
 def _judge_from_nearest(circles, start, goal):

@@ -17,8 +17,13 @@ enters an inflated circle and is smooth (G1) wherever it leaves a circle. A free
 start->goal is returned as the one segment, without detour.
 
 Start or goal inside the inflated circles (a robot parked by an obstacle, a goal in the clearance
-margin): the plan runs from (to) the nearest free point, with one straight piece from the start
-(to the goal) added, and the result says so (``start_escape``, ``goal_approach``).
+margin): the plan runs from (to) the nearest free point (exact, ``_escape_points``), with one
+straight piece from the start (to the goal) added, and the result says so (``start_escape``,
+``goal_approach``); when that point is in a pocket cut off from the goal, a few other free points
+reached without going deeper into any circle are offered too (at ESCAPE_WEIGHT times their length).
+
+Complete on this model (README "Path layer", test_planning_completeness.py): when the free space
+(box minus discs, closed) connects start and goal, a path is found, else 'no_path'.
 """
 import itertools
 import math
@@ -37,6 +42,11 @@ ANGLE_TOLERANCE_RAD = 1e-9
 """An arc overlapping a blocked interval by less than this only grazes it."""
 ESCAPE_OFFSET_M = 1e-6
 """How far outside the circle an escape (approach) point is put, so it is strictly free."""
+ESCAPE_CANDIDATES = 6
+"""Escape (approach) points offered to the graph when the start (goal) is not free."""
+ESCAPE_WEIGHT = 10.0
+"""An escape (approach) segment counts this many times its length in the shortest-path search:
+the nearest escape wins unless it leads nowhere (a pocket) or to a much longer path."""
 
 STATUS_OK = 'ok'
 STATUS_AT_GOAL = 'at_goal'
@@ -207,8 +217,11 @@ def _box_candidates(point, geometry):
     return candidates
 
 
-def _nearest_free_point(point, geometry):
-    """``point`` itself when free, else the nearest free point (None when nothing is free).
+def _escape_points(point, geometry):
+    """``[point]`` when it is free, else the free points a plan may leave from (arrive at), nearest
+    first: the nearest free point, then up to ESCAPE_CANDIDATES - 1 more that the straight
+    segment from ``point`` reaches without getting deeper into any circle than ``point`` is
+    (closer to its centre than min(radius, the point's distance)). Empty when nothing is free.
 
     The free set is closed and its boundary is made of circle arcs and wall segments, so the
     nearest free point is the nearest free one of: the radial projection of ``point`` onto each
@@ -216,7 +229,7 @@ def _nearest_free_point(point, geometry):
     (two circles crossing, a circle crossing a wall, a box corner). Each candidate is put
     ESCAPE_OFFSET_M (10x at vertices) on the free side, so the choice is exact to ~1e-5 m."""
     if geometry.is_free(point):
-        return point
+        return [point]
     centers, radii = geometry.centers, geometry.radii
     candidates = _box_candidates(point, geometry)
     for i in range(len(radii)):
@@ -240,10 +253,21 @@ def _nearest_free_point(point, geometry):
             push /= max(float(np.linalg.norm(push)), 1e-12)
             candidates.append(corner + 10.0 * ESCAPE_OFFSET_M * push)
     candidates += [geometry.clamp(c) for c in candidates]
-    free = [c for c in candidates if geometry.is_free(c)]
+    free = sorted((c for c in candidates if geometry.is_free(c)),
+                  key=lambda c: float(np.linalg.norm(c - point)))
     if not free:
-        return None
-    return min(free, key=lambda c: float(np.linalg.norm(c - point)))
+        return []
+    chosen = [free[0]]
+    if len(radii):
+        depth = np.minimum(radii, np.linalg.norm(centers - point, axis=1)) - CLEARANCE_TOLERANCE_M
+        for c in free[1:]:
+            if len(chosen) >= ESCAPE_CANDIDATES:
+                break
+            if any(float(np.linalg.norm(c - other)) <= 1e-6 for other in chosen):
+                continue
+            if np.all(segment_distances(centers, point, c) >= depth):
+                chosen.append(c)
+    return chosen
 
 
 def plan_path(start, goal, circles: Sequence[Circle], bounds) -> PlanResult:
@@ -259,18 +283,19 @@ def plan_path(start, goal, circles: Sequence[Circle], bounds) -> PlanResult:
                           'than the robot)' % (bounds,), bounds=bounds)
     geometry = _Geometry(circles, bounds)
     result = PlanResult(STATUS_OK, '', circles=geometry.circles, bounds=bounds)
-    free_start = _nearest_free_point(start, geometry)
-    if free_start is None:
+    starts = _escape_points(start, geometry)
+    if not starts:
         result.status = STATUS_START_BLOCKED
         result.message = ('start (%.3f, %.3f) lies inside the inflated obstacles and no free point '
                           'is left in the arena' % tuple(start))
         return result
-    free_goal = _nearest_free_point(goal, geometry)
-    if free_goal is None:
+    goals = _escape_points(goal, geometry)
+    if not goals:
         result.status = STATUS_GOAL_BLOCKED
         result.message = ('goal (%.3f, %.3f) lies inside the inflated obstacles and no free point '
                           'is left in the arena' % tuple(goal))
         return result
+    free_start, free_goal = starts[0], goals[0]
     head, tail = [], []
     if free_start is not start:
         result.start_escape = free_start
@@ -288,7 +313,21 @@ def plan_path(start, goal, circles: Sequence[Circle], bounds) -> PlanResult:
         result.path = PlannedPath(head + [LinePiece(free_start, free_goal)] + tail)
         result.message = 'straight line'
         return result
-    graph, nodes = _visibility_graph(free_start, free_goal, geometry)
+    # The graph's ends: the start (goal) itself when free, else its escape (approach) points,
+    # each joined to it by its straight segment at ESCAPE_WEIGHT times its length.
+    start_ends = [('start', start)] if starts[0] is start else \
+        [(('escape', k), p) for k, p in enumerate(starts)]
+    goal_ends = [('goal', goal)] if goals[0] is goal else \
+        [(('approach', k), p) for k, p in enumerate(goals)]
+    graph, nodes = _visibility_graph(start_ends, goal_ends, geometry)
+    for name, ends, point in (('start', start_ends, start), ('goal', goal_ends, goal)):
+        if ends[0][0] == name:
+            continue
+        for node, p in ends:
+            piece = LinePiece(point, p) if name == 'start' else LinePiece(p, point)
+            origin = name if name == 'start' else node
+            graph.add_edge(name, node, length=ESCAPE_WEIGHT * piece.length, piece=piece,
+                           origin=origin)
     result.graph_nodes = graph.number_of_nodes()
     try:
         route = nx.dijkstra_path(graph, 'start', 'goal', weight='length')
@@ -303,7 +342,9 @@ def plan_path(start, goal, circles: Sequence[Circle], bounds) -> PlanResult:
         data = graph.edges[u, v]
         piece = data['piece']
         pieces.append(piece if data['origin'] == u else piece.reversed())
-    result.path = PlannedPath(head + pieces + tail)
+    result.start_escape = None if starts[0] is start else pieces[0].end.copy()
+    result.goal_approach = None if goals[0] is goal else pieces[-1].start.copy()
+    result.path = PlannedPath(pieces)
     result.message = 'around %d obstacle(s)' % len({nodes[n][0] for n in route if n in nodes})
     return result
 
@@ -329,9 +370,10 @@ def _segments_free(geometry, a, b):
     return free & (distance >= geometry.radii[None, :] - tol).all(axis=1)
 
 
-def _visibility_graph(start, goal, geometry):
-    """The tangent visibility graph; returns (graph, {node id: (circle index, angle)}). Every edge
-    carries its length and 'piece' (a LinePiece or ArcPiece from its 'origin' node)."""
+def _visibility_graph(start_ends, goal_ends, geometry):
+    """The tangent visibility graph between the ends (lists of (node name, point (2,))); returns
+    (graph, {node id: (circle index, angle)}). Every edge carries its length and 'piece' (a
+    LinePiece or ArcPiece from its 'origin' node)."""
     graph = nx.Graph()
     graph.add_node('start')
     graph.add_node('goal')
@@ -353,8 +395,13 @@ def _visibility_graph(start, goal, geometry):
     # Every candidate tangent segment first, then one vectorised clearance check of them all.
     candidates = []          # (end u: name or (circle, angle), end v: (circle, angle))
     a_points, b_points = [], []
+    for name_s, point_s in start_ends:       # straight between the ends (escape points)
+        for name_g, point_g in goal_ends:
+            candidates.append((name_s, name_g))
+            a_points.append((float(point_s[0]), float(point_s[1])))
+            b_points.append((float(point_g[0]), float(point_g[1])))
     for i in range(len(radii)):
-        for name, point in (('start', start), ('goal', goal)):
+        for name, point in start_ends + goal_ends:
             for angle in _tangent_points(point, centers[i], radii[i]):
                 candidates.append((name, (i, angle)))
                 a_points.append((float(point[0]), float(point[1])))
@@ -370,8 +417,9 @@ def _visibility_graph(start, goal, geometry):
         for (u, v), a, b, keep in zip(candidates, a_points, b_points, free):
             if not keep:
                 continue
-            u = u if isinstance(u, str) else tangent_node(*u)
-            add_edge(u, tangent_node(*v), LinePiece(a, b))
+            u = tangent_node(*u) if isinstance(u[0], (int, np.integer)) else u
+            v = tangent_node(*v) if isinstance(v[0], (int, np.integer)) else v
+            add_edge(u, v, LinePiece(a, b))
     for i, members in by_circle.items():
         if len(members) < 2:
             continue
