@@ -14,7 +14,10 @@ extra_iterations (QP solves beyond the settings' max_iterations, summed over the
 slack_now_steps (steps whose applied input still needed slack), time_to_goal_s). Then the same
 task through ``Navigator.step`` at N = 20, M = 4 (a bare goal with K = 1, and a clicked goal
 with the path layer and the candidates): rows of kind 'navigator' with the navigator's own time
-per step beyond the controller (overhead_p50_ms, overhead_p95_ms, overhead_max_ms).
+per step beyond the controller (overhead_p50_ms, overhead_p95_ms, overhead_max_ms). Last, rows
+of kind 'scene' (``scene_case``, ``--scenes``, ``--scenes-only``): the whole offline closed loop
+of a shipped scenario (default ``furnished_room``, 30 static + 5 moving obstacles) with the
+step time of ``Navigator.step`` and its controller / navigator shares.
 """
 import argparse
 import gc
