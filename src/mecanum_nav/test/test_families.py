@@ -135,6 +135,11 @@ def test_bad_family_parameters_are_rejected_with_their_path():
         family_parameters('pincer', {'obstacle_speed_m_s': [0.2, 0.1]})
     with pytest.raises(FamilyError, match=r'families.noisy_lag.plant.noise: unknown key'):
         family_parameters('noisy_lag', {'plant': {'noise': 0.1}})
+    with pytest.raises(FamilyError, match=r'families.clutter.wall_static_fraction: expected '
+                                          r'values in \[0, 1\], got 1.5'):
+        family_parameters('clutter', {'wall_static_fraction': 1.5})
+    with pytest.raises(FamilyError, match=r'families.clutter.passage_extra_m: expected'):
+        family_parameters('clutter', {'passage_extra_m': -0.01})
 
 
 def test_written_yaml_loads_from_a_file_path(tmp_path):

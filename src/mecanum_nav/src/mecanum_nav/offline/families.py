@@ -121,7 +121,21 @@ def family_parameters(family: str, overrides: Dict[str, Any], where: str = '') -
                               % (where, key, ', '.join(PLANT_RANGE_KEYS + PLANT_FIXED_KEYS)))
     if not isinstance(params['controller'], dict):
         raise FamilyError('%s.controller: expected a mapping of ControllerSettings fields' % where)
+    if family == 'clutter':
+        _check_clutter(params, where)
     return params
+
+
+def _check_clutter(params, where):
+    """clutter's own bounds: wall_static_fraction in [0, 1], passage_extra_m and wall_offset_m
+    >= 0 [m]."""
+    for key, low, high in (('wall_static_fraction', 0.0, 1.0), ('passage_extra_m', 0.0, 1.0),
+                           ('wall_offset_m', 0.0, 1.0)):
+        value = params[key]
+        values = value if isinstance(value, list) else [value]
+        if not all(low <= v <= high for v in values):
+            raise FamilyError('%s.%s: expected values in [%g, %g], got %r'
+                              % (where, key, low, high, value))
 
 
 def _check_range(value, where, integer=False):
