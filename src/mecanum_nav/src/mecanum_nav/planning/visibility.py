@@ -1,7 +1,7 @@
 """Shortest collision-free path among circles in a box: a tangent visibility graph (networkx).
 
 The robot is a point here: every static obstacle is a circle already inflated by robot radius +
-d_safe + clearance margin, and the arena is a box already shrunk by the robot radius. In the
+d_safe + clearance margin, and the box is the arena of the robot centre (not shrunk again). In the
 free plane between discs, a shortest path consists of straight pieces tangent to the circles and
 arcs of the circles between the tangent points (the arcs are where it bends). The graph's nodes
 are the start, the goal and every tangent point; its edges are
@@ -17,8 +17,13 @@ enters an inflated circle and is smooth (G1) wherever it leaves a circle. A free
 start->goal is returned as the one segment, without detour.
 
 Start or goal inside the inflated circles (a robot parked by an obstacle, a goal in the clearance
-margin): the plan runs from (to) the nearest free point, with one straight piece from the start
-(to the goal) added, and the result says so (``start_escape``, ``goal_approach``).
+margin): the plan runs from (to) the nearest free point (exact, ``_escape_points``), with one
+straight piece from the start (to the goal) added, and the result says so (``start_escape``,
+``goal_approach``); when that point is in a pocket cut off from the goal, a few other free points
+reached without going deeper into any circle are offered too (at ESCAPE_WEIGHT times their length).
+
+Complete on this model (README "Path layer", test_planning_completeness.py): when the free space
+(box minus discs, closed) connects start and goal, a path is found, else 'no_path'.
 """
 import itertools
 import math
@@ -37,6 +42,11 @@ ANGLE_TOLERANCE_RAD = 1e-9
 """An arc overlapping a blocked interval by less than this only grazes it."""
 ESCAPE_OFFSET_M = 1e-6
 """How far outside the circle an escape (approach) point is put, so it is strictly free."""
+ESCAPE_CANDIDATES = 6
+"""Escape (approach) points offered to the graph when the start (goal) is not free."""
+ESCAPE_WEIGHT = 10.0
+"""An escape (approach) segment counts this many times its length in the shortest-path search:
+the nearest escape wins unless it leads nowhere (a pocket) or to a much longer path."""
 
 STATUS_OK = 'ok'
 STATUS_AT_GOAL = 'at_goal'
@@ -161,9 +171,9 @@ def _tangent_points(point, center, radius):
 
 def _common_tangents(c1, r1, c2, r2):
     """(angle on circle 1, angle on circle 2) of the outer and inner common tangents."""
-    delta = c2 - c1
-    d = float(np.linalg.norm(delta))
-    base = math.atan2(delta[1], delta[0])
+    dx, dy = float(c2[0] - c1[0]), float(c2[1] - c1[1])
+    d = math.hypot(dx, dy)
+    base = math.atan2(dy, dx)
     found = []
     if d > abs(r1 - r2) + 1e-12:
         # Outer: the same normal n at both touch points, n . (c2 - c1) = r1 - r2.
@@ -176,17 +186,52 @@ def _common_tangents(c1, r1, c2, r2):
     return found
 
 
-def _on_circle(center, radius, angle):
-    return center + radius * np.array([math.cos(angle), math.sin(angle)])
+def _on_circle_xy(center, radius, angle):
+    """The point of the circle at ``angle`` [rad], as a float pair (the graph builds thousands)."""
+    return (float(center[0]) + radius * math.cos(angle), float(center[1]) + radius * math.sin(angle))
 
 
-def _nearest_free_point(point, geometry):
-    """``point`` itself when free, else the nearest of a few free candidates (radial projections
-    out of each circle, the circles' intersection points, the box clamp of each), else None."""
+def _box_candidates(point, geometry):
+    """Boundary points of the box that may be nearest to ``point``: its clamp into the box, its
+    foot on each wall, the corners, and where each circle crosses a wall (pushed off the circle
+    along the wall, so they are strictly free of it)."""
+    x_min, x_max, y_min, y_max = geometry.bounds
+    x, y = float(point[0]), float(point[1])
+    clamp = geometry.clamp
+    candidates = [clamp(point), clamp((x_min, y)), clamp((x_max, y)), clamp((x, y_min)),
+                  clamp((x, y_max))]
+    candidates += [np.array(c, dtype=float) for c in ((x_min, y_min), (x_min, y_max),
+                                                       (x_max, y_min), (x_max, y_max))]
+    push = 10.0 * ESCAPE_OFFSET_M
+    for (cx, cy), r in zip(geometry.centers, geometry.radii):
+        for wall_x in (x_min, x_max):
+            half = r * r - (wall_x - cx) ** 2
+            if half > 0.0:
+                half = math.sqrt(half) + push
+                candidates += [np.array([wall_x, cy + half]), np.array([wall_x, cy - half])]
+        for wall_y in (y_min, y_max):
+            half = r * r - (wall_y - cy) ** 2
+            if half > 0.0:
+                half = math.sqrt(half) + push
+                candidates += [np.array([cx + half, wall_y]), np.array([cx - half, wall_y])]
+    return candidates
+
+
+def _escape_points(point, geometry):
+    """``[point]`` when it is free, else the free points a plan may leave from (arrive at), nearest
+    first: the nearest free point, then up to ESCAPE_CANDIDATES - 1 more that the straight
+    segment from ``point`` reaches without getting deeper into any circle than ``point`` is
+    (closer to its centre than min(radius, the point's distance)). Empty when nothing is free.
+
+    The free set is closed and its boundary is made of circle arcs and wall segments, so the
+    nearest free point is the nearest free one of: the radial projection of ``point`` onto each
+    circle, its foot on each wall (and its clamp into the box), and the vertices of the free set
+    (two circles crossing, a circle crossing a wall, a box corner). Each candidate is put
+    ESCAPE_OFFSET_M (10x at vertices) on the free side, so the choice is exact to ~1e-5 m."""
     if geometry.is_free(point):
-        return point
-    candidates = [geometry.clamp(point)]
+        return [point]
     centers, radii = geometry.centers, geometry.radii
+    candidates = _box_candidates(point, geometry)
     for i in range(len(radii)):
         delta = point - centers[i]
         d = float(np.linalg.norm(delta))
@@ -208,10 +253,21 @@ def _nearest_free_point(point, geometry):
             push /= max(float(np.linalg.norm(push)), 1e-12)
             candidates.append(corner + 10.0 * ESCAPE_OFFSET_M * push)
     candidates += [geometry.clamp(c) for c in candidates]
-    free = [c for c in candidates if geometry.is_free(c)]
+    free = sorted((c for c in candidates if geometry.is_free(c)),
+                  key=lambda c: float(np.linalg.norm(c - point)))
     if not free:
-        return None
-    return min(free, key=lambda c: float(np.linalg.norm(c - point)))
+        return []
+    chosen = [free[0]]
+    if len(radii):
+        depth = np.minimum(radii, np.linalg.norm(centers - point, axis=1)) - CLEARANCE_TOLERANCE_M
+        for c in free[1:]:
+            if len(chosen) >= ESCAPE_CANDIDATES:
+                break
+            if any(float(np.linalg.norm(c - other)) <= 1e-6 for other in chosen):
+                continue
+            if np.all(segment_distances(centers, point, c) >= depth):
+                chosen.append(c)
+    return chosen
 
 
 def plan_path(start, goal, circles: Sequence[Circle], bounds) -> PlanResult:
@@ -227,18 +283,19 @@ def plan_path(start, goal, circles: Sequence[Circle], bounds) -> PlanResult:
                           'than the robot)' % (bounds,), bounds=bounds)
     geometry = _Geometry(circles, bounds)
     result = PlanResult(STATUS_OK, '', circles=geometry.circles, bounds=bounds)
-    free_start = _nearest_free_point(start, geometry)
-    if free_start is None:
+    starts = _escape_points(start, geometry)
+    if not starts:
         result.status = STATUS_START_BLOCKED
-        result.message = ('start (%.3f, %.3f) lies inside the inflated obstacles with no free point '
-                          'nearby' % tuple(start))
+        result.message = ('start (%.3f, %.3f) lies inside the inflated obstacles and no free point '
+                          'is left in the arena' % tuple(start))
         return result
-    free_goal = _nearest_free_point(goal, geometry)
-    if free_goal is None:
+    goals = _escape_points(goal, geometry)
+    if not goals:
         result.status = STATUS_GOAL_BLOCKED
-        result.message = ('goal (%.3f, %.3f) lies inside the inflated obstacles with no free point '
-                          'nearby' % tuple(goal))
+        result.message = ('goal (%.3f, %.3f) lies inside the inflated obstacles and no free point '
+                          'is left in the arena' % tuple(goal))
         return result
+    free_start, free_goal = starts[0], goals[0]
     head, tail = [], []
     if free_start is not start:
         result.start_escape = free_start
@@ -256,7 +313,21 @@ def plan_path(start, goal, circles: Sequence[Circle], bounds) -> PlanResult:
         result.path = PlannedPath(head + [LinePiece(free_start, free_goal)] + tail)
         result.message = 'straight line'
         return result
-    graph, nodes = _visibility_graph(free_start, free_goal, geometry)
+    # The graph's ends: the start (goal) itself when free, else its escape (approach) points,
+    # each joined to it by its straight segment at ESCAPE_WEIGHT times its length.
+    start_ends = [('start', start)] if starts[0] is start else \
+        [(('escape', k), p) for k, p in enumerate(starts)]
+    goal_ends = [('goal', goal)] if goals[0] is goal else \
+        [(('approach', k), p) for k, p in enumerate(goals)]
+    graph, nodes = _visibility_graph(start_ends, goal_ends, geometry)
+    for name, ends, point in (('start', start_ends, start), ('goal', goal_ends, goal)):
+        if ends[0][0] == name:
+            continue
+        for node, p in ends:
+            piece = LinePiece(point, p) if name == 'start' else LinePiece(p, point)
+            origin = name if name == 'start' else node
+            graph.add_edge(name, node, length=ESCAPE_WEIGHT * piece.length, piece=piece,
+                           origin=origin)
     result.graph_nodes = graph.number_of_nodes()
     try:
         route = nx.dijkstra_path(graph, 'start', 'goal', weight='length')
@@ -271,13 +342,38 @@ def plan_path(start, goal, circles: Sequence[Circle], bounds) -> PlanResult:
         data = graph.edges[u, v]
         piece = data['piece']
         pieces.append(piece if data['origin'] == u else piece.reversed())
-    result.path = PlannedPath(head + pieces + tail)
+    result.start_escape = None if starts[0] is start else pieces[0].end.copy()
+    result.goal_approach = None if goals[0] is goal else pieces[-1].start.copy()
+    result.path = PlannedPath(pieces)
     result.message = 'around %d obstacle(s)' % len({nodes[n][0] for n in route if n in nodes})
     return result
 
 
-def _visibility_graph(start, goal, geometry):
-    """The tangent visibility graph; returns (graph, {node id: (circle index, angle)})."""
+def _segments_free(geometry, a, b):
+    """For segments a[k] -> b[k] (arrays (S, 2)): True where the segment keeps out of every circle
+    and inside the box (the box is convex: both ends inside suffice); one numpy pass (S x M)."""
+    x_min, x_max, y_min, y_max = geometry.bounds
+    tol = CLEARANCE_TOLERANCE_M
+    ends = np.concatenate((a, b), axis=1)
+    free = ((ends[:, 0::2] >= x_min - tol) & (ends[:, 0::2] <= x_max + tol)
+            & (ends[:, 1::2] >= y_min - tol) & (ends[:, 1::2] <= y_max + tol)).all(axis=1)
+    if not len(geometry.radii) or not len(a):
+        return free
+    ab = b - a                                              # (S, 2)
+    denominator = np.einsum('ij,ij->i', ab, ab)             # (S,)
+    ac = geometry.centers[None, :, :] - a[:, None, :]       # (S, M, 2)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        t = np.einsum('smk,sk->sm', ac, ab) / denominator[:, None]
+    t = np.where(denominator[:, None] > 0.0, np.clip(t, 0.0, 1.0), 0.0)
+    nearest = a[:, None, :] + t[:, :, None] * ab[:, None, :]
+    distance = np.linalg.norm(geometry.centers[None, :, :] - nearest, axis=2)
+    return free & (distance >= geometry.radii[None, :] - tol).all(axis=1)
+
+
+def _visibility_graph(start_ends, goal_ends, geometry):
+    """The tangent visibility graph between the ends (lists of (node name, point (2,))); returns
+    (graph, {node id: (circle index, angle)}). Every edge carries its length and 'piece' (a
+    LinePiece or ArcPiece from its 'origin' node)."""
     graph = nx.Graph()
     graph.add_node('start')
     graph.add_node('goal')
@@ -296,20 +392,34 @@ def _visibility_graph(start, goal, geometry):
         by_circle[i].append(node)
         return node
 
+    # Every candidate tangent segment first, then one vectorised clearance check of them all.
+    candidates = []          # (end u: name or (circle, angle), end v: (circle, angle))
+    a_points, b_points = [], []
+    for name_s, point_s in start_ends:       # straight between the ends (escape points)
+        for name_g, point_g in goal_ends:
+            candidates.append((name_s, name_g))
+            a_points.append((float(point_s[0]), float(point_s[1])))
+            b_points.append((float(point_g[0]), float(point_g[1])))
     for i in range(len(radii)):
-        for name, point in (('start', start), ('goal', goal)):
+        for name, point in start_ends + goal_ends:
             for angle in _tangent_points(point, centers[i], radii[i]):
-                touch = _on_circle(centers[i], radii[i], angle)
-                if geometry.segment_is_free(point, touch):
-                    node = tangent_node(i, angle)
-                    add_edge(name, node, LinePiece(point, touch))
+                candidates.append((name, (i, angle)))
+                a_points.append((float(point[0]), float(point[1])))
+                b_points.append(_on_circle_xy(centers[i], radii[i], angle))
     for i, j in itertools.combinations(range(len(radii)), 2):
         for angle_i, angle_j in _common_tangents(centers[i], radii[i], centers[j], radii[j]):
-            a = _on_circle(centers[i], radii[i], angle_i)
-            b = _on_circle(centers[j], radii[j], angle_j)
-            if geometry.segment_is_free(a, b):
-                u, v = tangent_node(i, angle_i), tangent_node(j, angle_j)
-                add_edge(u, v, LinePiece(a, b))
+            candidates.append(((i, angle_i), (j, angle_j)))
+            a_points.append(_on_circle_xy(centers[i], radii[i], angle_i))
+            b_points.append(_on_circle_xy(centers[j], radii[j], angle_j))
+    if candidates:
+        free = _segments_free(geometry, np.array(a_points, dtype=float).reshape(-1, 2),
+                              np.array(b_points, dtype=float).reshape(-1, 2))
+        for (u, v), a, b, keep in zip(candidates, a_points, b_points, free):
+            if not keep:
+                continue
+            u = tangent_node(*u) if isinstance(u[0], (int, np.integer)) else u
+            v = tangent_node(*v) if isinstance(v[0], (int, np.integer)) else v
+            add_edge(u, v, LinePiece(a, b))
     for i, members in by_circle.items():
         if len(members) < 2:
             continue
@@ -330,16 +440,11 @@ def inflate(obstacles, inflation):
     return [Circle(float(o.x), float(o.y), float(o.radius) + float(inflation)) for o in obstacles]
 
 
-def shrink_arena(arena, margin):
-    """The box (x_min + margin, x_max - margin, y_min + margin, y_max - margin) [m]."""
-    x_min, x_max, y_min, y_max = (float(v) for v in arena)
-    return (x_min + margin, x_max - margin, y_min + margin, y_max - margin)
-
-
 class PathPlanner:
     """Plans for a robot of ``robot_radius`` [m] keeping ``d_safe`` [m] plus ``clearance_margin``
-    [m] from every static obstacle and ``robot_radius`` inside ``arena`` (x_min, x_max, y_min,
-    y_max) [m]. A goal inside an obstacle's safety circle (obstacle radius + robot_radius +
+    [m] from every static obstacle, its centre inside ``arena`` (x_min, x_max, y_min, y_max) [m]:
+    the arena bounds the robot centre (the controller's arena rows do the same), so the planner's
+    box is the arena itself. A goal inside an obstacle's safety circle (obstacle radius + robot_radius +
     d_safe) is refused ('goal_blocked'); one only inside the clearance margin is approached."""
 
     def __init__(self, arena, robot_radius, d_safe, clearance_margin):
@@ -351,7 +456,7 @@ class PathPlanner:
         self.robot_radius = float(robot_radius)
         self.d_safe = float(d_safe)
         self.clearance_margin = float(clearance_margin)
-        self.bounds = shrink_arena(self.arena, self.robot_radius)
+        self.bounds = self.arena
 
     @property
     def inflation(self):
