@@ -8,7 +8,120 @@ from mecanum_nav.controller.mpc import MpcController
 
 from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.controller.backend import pack_parameters, symbolic_step
-from mecanum_nav.controller.qp import build_qp_data_function, condensed_jacobian
+from mecanum_nav.barrier import predicted_safety_radii
+from mecanum_nav.model import rollout
+from mecanum_nav.controller.qp import build_qp_data_function
+
+
+def condensed_jacobian(x0, U_bar, Ts):
+    """X_bar (N+1, 3), the exact rollout of U_bar from x0, and S = dX/dU (N+1, 3, N, 3)."""
+    U_bar = np.asarray(U_bar, dtype=float).reshape(-1, 3)
+    N = U_bar.shape[0]
+    X_bar = rollout(x0, U_bar, Ts)
+    theta = X_bar[:N, 2]
+    c, s = np.cos(theta), np.sin(theta)
+    S = np.zeros((N + 1, 3, N, 3))
+    later = np.tril(np.ones((N + 1, N)), -1).astype(bool)  # later[i, m]: m < i
+    # Position of step i w.r.t. the linear inputs of step m < i: Ts R2(theta_m).
+    S[:, 0, :, 0] = np.where(later, Ts * c[None, :], 0.0)
+    S[:, 0, :, 1] = np.where(later, -Ts * s[None, :], 0.0)
+    S[:, 1, :, 0] = np.where(later, Ts * s[None, :], 0.0)
+    S[:, 1, :, 1] = np.where(later, Ts * c[None, :], 0.0)
+    # omega_l turns every later heading by Ts, which rotates the later displacements.
+    dxy = np.column_stack([-s * U_bar[:, 0] - c * U_bar[:, 1], c * U_bar[:, 0] - s * U_bar[:, 1]])
+    cum = np.vstack([np.zeros((1, 2)), np.cumsum(Ts * Ts * dxy, axis=0)])  # (N+1, 2)
+    for d in range(2):
+        S[:, d, :, 2] = np.where(later, cum[:, d][:, None] - cum[1:, d][None, :], 0.0)
+    S[:, 2, :, 2] = np.where(later, Ts, 0.0)
+    return X_bar, S
+
+
+def qp_matrices(backend, x0, x_ref, obstacle_rows, gamma_eff, settings, U_bar, w_bar):
+    """Dense H, g, A, lba, uba of the back-end's QP linearised around U_bar (and w_bar for
+    'decay'), in plain numpy and in U (not U - U_bar): the readable reference the CasADi data
+    Function is tested against."""
+    N, M, K, Ts = backend.N, backend.M, backend.K, backend.Ts
+    z, rows_layout = backend.z_layout, backend.rows
+    n_u = z.num_inputs
+    X_bar, S4 = condensed_jacobian(x0, U_bar.reshape(N, 3), Ts)
+    S = S4.reshape(3 * (N + 1), n_u)
+    u_bar = U_bar.reshape(-1)
+    H = np.zeros((z.size, z.size))
+    g = np.zeros(z.size)
+    # Tracking: e = X_lin - x_ref = c + S U with c = X_bar - x_ref - S U_bar.
+    weights = np.concatenate([np.tile(settings.Q, N), settings.Q_terminal])
+    c = (X_bar - x_ref).reshape(-1) - S @ u_bar
+    WS = S * weights[:, None]
+    H[z.inputs, z.inputs] = S.T @ WS
+    # Levenberg-Marquardt style proximal term sum_i rho_i (U_i - U_bar_i)^2 with rho_i a
+    # fraction of the Hessian diagonal: keeps each iterate where the linearisation is good
+    # (a trust region, scale-free) and vanishes at the SCP fixed point.
+    diag = np.arange(z.inputs.start, z.inputs.stop)
+    H[diag, diag] += np.tile(settings.R, N)
+    rho = settings.scp_proximal_weight * H[diag, diag] + settings.scp_proximal_floor
+    H[diag, diag] += 2.0 * rho
+    g[z.inputs] = WS.T @ c - 2.0 * rho * u_bar
+    idx = np.arange(z.slacks.start, z.slacks.stop)
+    H[idx, idx] = 2.0 * settings.slack_weight
+    g[idx] = settings.slack_linear_weight
+    H[z.arena_slack_index, z.arena_slack_index] = 2.0 * settings.arena_slack_weight
+    g[z.arena_slack_index] = settings.arena_slack_weight
+    idx = np.arange(z.decay.start, z.decay.stop)
+    H[idx, idx] = 2.0 * settings.P_w
+    g[idx] = -2.0 * settings.P_w
+
+    A = np.zeros((rows_layout.size, z.size))
+    lba = np.zeros(rows_layout.size)
+    uba = np.full(rows_layout.size, np.inf)
+    if M:
+        rows = obstacle_rows
+        k = np.arange(K + 1, dtype=float)[:, None]
+        ox = rows[None, :, 0] + k * Ts * rows[None, :, 2]          # (K+1, M)
+        oy = rows[None, :, 1] + k * Ts * rows[None, :, 3]
+        dx = X_bar[:K + 1, 0:1] - ox
+        dy = X_bar[:K + 1, 1:2] - oy
+        radius = predicted_safety_radii(settings.robot_radius + settings.d_safe + rows[:, 4],
+                                        rows[:, 6], Ts, K + 1, settings.max_velocity_inflation)
+        h_bar = dx * dx + dy * dy - radius * radius                  # (K+1, M)
+        S_pos = S4[:K + 1, 0:2].reshape(K + 1, 2, n_u)
+        a = 2.0 * (dx[:, :, None] * S_pos[:, None, 0, :] + dy[:, :, None] * S_pos[:, None, 1, :])
+        b = h_bar - a @ u_bar                                          # hlin_k = a_k U + b_k
+        enabled = rows[None, :, 5]
+        one_minus_gamma = 1.0 - gamma_eff
+        dcbf = np.arange(rows_layout.dcbf.start, rows_layout.dcbf.stop)
+        if backend.decay:
+            wb = w_bar.reshape(K, M)
+            coef = a[1:] - (one_minus_gamma * wb)[:, :, None] * a[:-1]
+            const = b[1:] - one_minus_gamma * wb * b[:-1] + one_minus_gamma * wb * h_bar[:-1]
+            decay_columns = [z.decay_index(kk, j) for kk in range(K) for j in range(M)]
+            A[dcbf, decay_columns] = -(one_minus_gamma * h_bar[:-1] * enabled).reshape(-1)
+        else:
+            coef = a[1:] - one_minus_gamma * a[:-1]
+            const = b[1:] - one_minus_gamma * b[:-1]
+        A[dcbf, z.inputs.start:z.inputs.stop] = (coef * enabled[:, :, None]).reshape(K * M, n_u)
+        slack_columns = [z.slack_index(kk, j) for kk in range(K) for j in range(M)]
+        A[dcbf, slack_columns] = 1.0
+        lba[dcbf] = -(const * enabled).reshape(-1)
+    # Arena: sign * x_lin + arena_slack >= sign * bound.
+    arena = settings.arena
+    bound = np.array([arena[0], -arena[1], arena[2], -arena[3]])
+    rows_a = np.arange(rows_layout.arena.start, rows_layout.arena.stop)
+    arena_sign = np.tile([1.0, -1.0, 1.0, -1.0], N)     # +x, -x, +y, -y per step
+    lin_rows = 3 * np.repeat(np.arange(1, N + 1), 4) + np.tile([0, 0, 1, 1], N)
+    S_rows = S[lin_rows]
+    x_lin0 = X_bar.reshape(-1)[lin_rows] - S_rows @ u_bar
+    A[rows_a, z.inputs.start:z.inputs.stop] = arena_sign[:, None] * S_rows
+    A[rows_a, z.arena_slack_index] = 1.0
+    lba[rows_a] = np.tile(bound, N) - arena_sign * x_lin0
+    # Wheel polytope: |W u_k| <= r w_max per wheel, W from the inverse kinematics.
+    if rows_layout.wheels.stop > rows_layout.wheels.start:
+        W = settings.wheel_rows()
+        for k in range(N):
+            wheel_rows = [rows_layout.wheel_row(k, i) for i in range(4)]
+            A[wheel_rows, z.input_index(k, 0):z.input_index(k, 0) + 3] = W
+            lba[wheel_rows] = -settings.rim_speed_limit
+            uba[wheel_rows] = settings.rim_speed_limit
+    return H, g, A, lba, uba
 
 
 def test_condensed_jacobian_matches_casadi_ad():
@@ -38,8 +151,7 @@ def test_qp_data_function_matches_numpy_reference(relaxation):
     u_bar = rng.normal(0, 0.2, 3 * N)
     w_bar = rng.uniform(0.5, 1.5, K * M) if relaxation == 'decay' else np.zeros(0)
     p = pack_parameters(backend.layout, x0, x_ref, rows, 0.1, s)
-    backend._x_ref = x_ref
-    H, g, A, lba, uba = backend.qp_matrices(x0, rows, 0.1, s, u_bar, w_bar)
+    H, g, A, lba, uba = qp_matrices(backend, x0, x_ref, rows, 0.1, s, u_bar, w_bar)
     f = build_qp_data_function(N, K, M, s.Ts, relaxation == 'decay', backend.layout, wheels=True)
     Hs, gs, As, lbas, ubas = (np.array(ca.densify(v)) for v in f(p, u_bar, w_bar))
     # The Function works in delta = U - U_bar; the numpy reference in U.

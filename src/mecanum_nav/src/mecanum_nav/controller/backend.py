@@ -14,7 +14,16 @@ Parameter vector p (one CasADi symbol, filled by pack_parameters):
 import casadi as ca
 import numpy as np
 
-OBSTACLE_FIELDS = 7  # o_x, o_y, v_x, v_y, r_obs, enabled, velocity_std
+class COL(object):
+    """Named columns of an obstacle row, the controller's obstacle data (one row per slot, in the
+    parameter vector and in numpy): centre, constant velocity, radius, whether the slot is
+    enabled (1) or switched off (0), and the standard deviation of its velocity estimate."""
+    X, Y, VX, VY, RADIUS, ENABLED, VELOCITY_STD = range(7)
+    POSITION = slice(X, Y + 1)
+    VELOCITY = slice(VX, VY + 1)
+
+
+OBSTACLE_FIELDS = 7  # the columns of COL
 
 
 class ParameterLayout(object):
@@ -202,8 +211,16 @@ def relaxation_penalty(settings, slack, arena_slack=0.0, decay=None):
 
 
 class BackendBase(object):
-    """What every back-end fixes at construction: horizon N, CBF horizon K, obstacle slots M,
-    Ts, the relaxation kind and the parameter layout; changing any of them means a new back-end."""
+    """The interface every solver back-end declares (qp.QpBackend, nlp.NlpBackend), and what it
+    fixes at construction: horizon N, CBF horizon K, obstacle slots M, Ts, the relaxation kind
+    and the parameter layout; changing any of them means a new back-end.
+
+    Lanes: a back-end may keep solver state per lane (QpBackend: one QP solver instance, with its
+    working set, per homotopy topology; lane 0 solves the applied plan). keeps_lane_state says
+    whether it does; the lane methods are no-ops for one that does not."""
+
+    keeps_lane_state = False
+    """True when solves on different lanes keep separate solver state (warm starts)."""
 
     def __init__(self, settings, num_slots):
         self.name = settings.solver
@@ -212,6 +229,27 @@ class BackendBase(object):
         self.Ts = settings.Ts
         self.decay = settings.relaxation == 'decay'
         self.layout = ParameterLayout(self.N, self.M)
+
+    def solve(self, p, settings, U_guess, w_guess, lane=0):
+        """Solve from the parameter vector p (pack_parameters: state, reference, obstacle slots,
+        gamma, weights), warm-started at the inputs U_guess (N, 3) and decay rates w_guess (K, M),
+        on ``lane``; returns a BackendSolution."""
+        raise NotImplementedError
+
+    def reset(self):
+        """Forget every warm start (the next solve on each lane is a cold one)."""
+        raise NotImplementedError
+
+    def prepare_lanes(self, count):
+        """Create the solver state of lanes 0 .. count-1 now, not on first use."""
+
+    def swap_lanes(self, a, b):
+        """Exchange the solver state of lanes a and b."""
+
+    def component_times(self, repeats=200):
+        """Wall time [s] of one evaluation of each compiled part of a solve ({} if none), for
+        the benchmark's profile (qp.QpBackend: 'qp_data', 'rollout_check')."""
+        return {}
 
 
 class BackendSolution(object):

@@ -22,7 +22,7 @@ import numpy as np
 
 from mecanum_nav.barrier import barrier, barrier_along, predicted_safety_radii
 from mecanum_nav.model import rollout, unwrap_relative, wrap_angle
-from mecanum_nav.controller.backend import (OBSTACLE_FIELDS, numeric_cost, pack_parameters,
+from mecanum_nav.controller.backend import (COL, OBSTACLE_FIELDS, numeric_cost, pack_parameters,
                                             relaxation_penalty, slot_residuals)
 from mecanum_nav import homotopy
 from mecanum_nav.controller.settings import QP_SOLVERS, STRUCTURAL_FIELDS, ControllerSettings
@@ -83,6 +83,9 @@ class StepResult:
     candidates: list = field(default_factory=list)
     """The candidates solved this step: (label, predicted states (N+1, 3) or None, feasible,
     cost); the one from the usual warm start first."""
+    candidates_time: float = 0.0
+    """Wall time of the homotopy candidates beyond their solver calls (guesses, scoring,
+    choice) [s]; their solver calls are in solver_time."""
     """h(x_{k+1}) - w (1 - gamma) h(x_k) per CBF step and obstacle (K, M) [m^2]; +inf for
     obstacles not constrained (controller 'mpc' or beyond max_obstacles)."""
 
@@ -102,6 +105,11 @@ class MpcController(object):
         self._template_settings = None
         self._prepare_lanes()
         self.reset()
+
+    @property
+    def backend(self):
+        """The solver back-end (controller.backend.Backend) built for the current settings."""
+        return self._backend
 
     @property
     def settings(self):
@@ -142,10 +150,7 @@ class MpcController(object):
     def _prepare_lanes(self):
         """Build the candidates' QP solver instances now, not on their first use inside a control
         step: lane 0 for the applied plan and one per alternative topology key (see _lane_for)."""
-        prepare = getattr(self._backend, 'prepare_lanes', None)
-        if prepare is None:
-            return
-        prepare(1 + self._lane_capacity())
+        self._backend.prepare_lanes(1 + self._lane_capacity())
 
     # -- input checking -------------------------------------------------------------------------
 
@@ -279,12 +284,17 @@ class MpcController(object):
             w_guess = self._prev_decay
         else:
             w_guess = np.ones((K, M))
-        sol = self._backend.solve(p, state, slot_rows, gamma_eff, s, U_guess, w_guess)
+        sol = self._backend.solve(p, s, U_guess, w_guess)
         candidates, topology = [], ''
         if s.homotopy_candidates > 1 and s.controller != 'mpc' and rows.shape[0]:
+            t_candidates, solver_time_main = time.perf_counter(), sol.solver_time
             sol, candidates, topology = self._homotopy(sol, p, state, x_ref, rows, obstacles,
                                                        slot_rows, gamma_eff, U_guess,
                                                        cold=cold_start)
+            candidates_time = time.perf_counter() - t_candidates - (sol.solver_time
+                                                                    - solver_time_main)
+        else:
+            candidates_time = 0.0
 
         fallback = None
         h_slots = None
@@ -336,7 +346,7 @@ class MpcController(object):
             active = (np.any(finite & (residual <= s.active_tolerance), axis=0) if n_obs
                       else np.zeros(0, dtype=bool))
             active = active | (slack > 0)
-        if fallback is None and getattr(sol, 'tracking_cost', None) is not None:
+        if fallback is None and sol.tracking_cost is not None:
             # The back-end evaluated the tracking part on this plan; add the relaxation terms.
             cost = sol.tracking_cost + relaxation_penalty(s, slack, arena_slack, decay)
         else:
@@ -367,7 +377,8 @@ class MpcController(object):
             solve_time=time.perf_counter() - t_start, cpu_time=time.process_time() - cpu_start,
             fallback=fallback, solver=s.solver,
             iterations=int(sol.iterations), solver_time=float(sol.solver_time), decay=decay_out,
-            dcbf_residual=residual, topology=topology, candidates=candidates)
+            dcbf_residual=residual, topology=topology, candidates=candidates,
+            candidates_time=candidates_time)
 
     # -- homotopy candidates ----------------------------------------------------------------------
 
@@ -417,10 +428,9 @@ class MpcController(object):
         as that alternative's warm start."""
         lane = self._candidate_lanes.pop(key, None)
         self._candidate_plans.pop(key, None)
-        swap = getattr(self._backend, 'swap_lanes', None)
-        if lane is None or swap is None:
+        if lane is None or not self._backend.keeps_lane_state:
             return
-        swap(0, lane)
+        self._backend.swap_lanes(0, lane)
         side = homotopy.side_of(X_left, nearest_row, self._settings.Ts, direction) \
             if X_left is not None else homotopy.WAIT
         left_key = (side, None) if side == homotopy.WAIT else (side, 0)
@@ -495,8 +505,7 @@ class MpcController(object):
                                               clearance + rows[i][4], s.Ts,
                                               min(bounds[0], bounds[1]), bounds[2])
             guess = s.fit_inputs(guess)
-            candidate = self._backend.solve(p, state, slot_rows, gamma_eff, s, guess, w_guess,
-                                            lane=self._lane_for(key))
+            candidate = self._backend.solve(p, s, guess, w_guess, lane=self._lane_for(key))
             iterations += candidate.iterations
             solver_time += candidate.solver_time
             feasible, cost, X = self._score(candidate, state, x_ref, slot_rows, gamma_eff)
@@ -579,34 +588,42 @@ def side_rule_guess(state, x_ref, slot_rows, U_guess, settings):
     nearest such obstacle counts; none whose safety circle holds the end of the reference. Returns U_guess itself when nothing is symmetric."""
     s = settings
     N, Ts = s.N, s.Ts
-    enabled = slot_rows[:, 5] > 0.5
-    if not np.any(enabled):
+    enabled = slot_rows[:, COL.ENABLED] > 0.5
+    if not enabled.any():
         return U_guess
     X = rollout(state, U_guess, Ts)
-    reach = 2.0 * max(s.input_bounds[0], s.input_bounds[1]) * N * Ts
+    bounds = s.input_bounds
+    reach = 2.0 * max(bounds[0], bounds[1]) * N * Ts
+    horizon_time = N * Ts
+    # Plain floats: only the first and last point of each path matter (numpy's per-call cost
+    # on 2-vectors was most of a control step's Python time).
+    x_first, y_first = float(X[0, 0]), float(X[0, 1])
+    x_last, y_last = float(X[-1, 0]), float(X[-1, 1])
+    goal_x, goal_y = float(x_ref[-1, 0]), float(x_ref[-1, 1])
     best = None
-    for row in slot_rows[enabled]:
-        obstacle_path = row[None, 0:2] + np.arange(N + 1)[:, None] * Ts * row[None, 2:4]
-        relative = X[:, :2] - obstacle_path
-        motion = relative[-1] - relative[0]
-        if np.hypot(motion[0], motion[1]) < 1e-3:
-            motion = (x_ref[-1, :2] - state[:2]) - (obstacle_path[-1] - obstacle_path[0])
-        length = float(np.hypot(motion[0], motion[1]))
-        distance = float(np.hypot(relative[0, 0], relative[0, 1]))
-        radius = s.robot_radius + s.d_safe + row[4]
-        goal_offset = x_ref[-1, :2] - obstacle_path[-1]
+    for row in slot_rows[enabled].tolist():
+        ox, oy, vx, vy = row[COL.X], row[COL.Y], row[COL.VX], row[COL.VY]
+        end_x, end_y = ox + horizon_time * vx, oy + horizon_time * vy
+        rel_x, rel_y = x_first - ox, y_first - oy
+        motion_x, motion_y = (x_last - end_x) - rel_x, (y_last - end_y) - rel_y
+        if math.hypot(motion_x, motion_y) < 1e-3:
+            motion_x = (goal_x - x_first) - (end_x - ox)
+            motion_y = (goal_y - y_first) - (end_y - oy)
+        length = math.hypot(motion_x, motion_y)
+        distance = math.hypot(rel_x, rel_y)
+        radius = s.robot_radius + s.d_safe + row[COL.RADIUS]
         if length < 1e-6 or distance > radius + reach or \
-                np.hypot(goal_offset[0], goal_offset[1]) <= radius:
+                math.hypot(goal_x - end_x, goal_y - end_y) <= radius:
             continue  # far away, or the reference ends inside its circle: nothing to pass
-        direction = motion / length
-        if np.dot(relative[0], direction) >= 0.0:
+        dir_x, dir_y = motion_x / length, motion_y / length
+        if rel_x * dir_x + rel_y * dir_y >= 0.0:
             continue  # moving away from it
         # Signed offset of the obstacle's centre from the line of relative motion (> 0: left).
-        offset = direction[0] * (-relative[0, 1]) - direction[1] * (-relative[0, 0])
+        offset = dir_x * (-rel_y) - dir_y * (-rel_x)
         if abs(offset) >= SIDE_RULE_OFFSET:
             continue
         if best is None or distance < best[0]:
-            best = (distance, direction, offset)
+            best = (distance, np.array([dir_x, dir_y]), offset)
     if best is None:
         return U_guess
     _, direction, offset = best

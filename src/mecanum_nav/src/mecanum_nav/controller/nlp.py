@@ -83,10 +83,11 @@ class NlpBackend(BackendBase):
         self._lam_x = np.zeros(self.z_layout.size)
         self._lam_g = np.zeros(self.n_g)
 
-    def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess, lane=0):
-        """``lane`` is accepted for the QP back-ends' interface: IPOPT keeps no state between
-        solves (warm start = U_guess only)."""
+    def solve(self, p, settings, U_guess, w_guess, lane=0):
+        """BackendBase.solve; IPOPT keeps no state per lane (warm start: U_guess and the
+        multipliers of the last solve)."""
         N, M, K = self.N, self.M, self.K
+        x0 = np.asarray(p[self.layout.slices['x0']], dtype=float)
         z_layout = self.z_layout
         inputs, states = z_layout.inputs, z_layout.states
         lbz = np.full(z_layout.size, -np.inf)

@@ -6,8 +6,8 @@ and every barrier is linearised at X_bar. The QP matrices come from one CasADi S
 parameter vector (built once, closed-form O(N^2) condensing) and go, inside one CasADi MX Function
 per SCP iteration (build_scp_iteration), into one conic solver built once (daqp or qpOASES),
 followed by an SX post-processing Function (exact rollout, nonlinear D-CBF residuals, cost): one
-call from Python per QP. A numpy version of the QP matrices (qp_matrices) is kept as the readable
-reference for the tests.
+call from Python per QP (test/test_controller_qp.py keeps a readable numpy version of the QP
+matrices as the reference the data Function is tested against).
 After each solve the nonlinear D-CBF inequality is checked on the exact rollout of the returned
 inputs; while it is violated beyond cbf_tolerance (or the inputs moved more than
 scp_step_tolerance from the linearisation point) the QP is re-linearised at the new solution, up to
@@ -29,8 +29,6 @@ from typing import Optional
 import casadi as ca
 import numpy as np
 
-from mecanum_nav.barrier import predicted_safety_radii
-from mecanum_nav.model import rollout
 from mecanum_nav.controller.backend import (BackendBase, BackendSolution, ConstraintLayout,
                                             DecisionLayout, ParameterLayout, relaxation_cost,
                                             symbolic_radius, tracking_cost)
@@ -62,29 +60,6 @@ def _conic_options(name, settings):
         if limit is not None:
             opts['daqp'] = {'iter_limit': int(limit)}
     return opts
-
-
-def condensed_jacobian(x0, U_bar, Ts):
-    """X_bar (N+1, 3), the exact rollout of U_bar from x0, and S = dX/dU (N+1, 3, N, 3)."""
-    U_bar = np.asarray(U_bar, dtype=float).reshape(-1, 3)
-    N = U_bar.shape[0]
-    X_bar = rollout(x0, U_bar, Ts)
-    theta = X_bar[:N, 2]
-    c, s = np.cos(theta), np.sin(theta)
-    S = np.zeros((N + 1, 3, N, 3))
-    later = np.tril(np.ones((N + 1, N)), -1).astype(bool)  # later[i, m]: m < i
-    # Position of step i w.r.t. the linear inputs of step m < i: Ts R2(theta_m).
-    S[:, 0, :, 0] = np.where(later, Ts * c[None, :], 0.0)
-    S[:, 0, :, 1] = np.where(later, -Ts * s[None, :], 0.0)
-    S[:, 1, :, 0] = np.where(later, Ts * s[None, :], 0.0)
-    S[:, 1, :, 1] = np.where(later, Ts * c[None, :], 0.0)
-    # omega_l turns every later heading by Ts, which rotates the later displacements.
-    dxy = np.column_stack([-s * U_bar[:, 0] - c * U_bar[:, 1], c * U_bar[:, 0] - s * U_bar[:, 1]])
-    cum = np.vstack([np.zeros((1, 2)), np.cumsum(Ts * Ts * dxy, axis=0)])  # (N+1, 2)
-    for d in range(2):
-        S[:, d, :, 2] = np.where(later, cum[:, d][:, None] - cum[1:, d][None, :], 0.0)
-    S[:, 2, :, 2] = np.where(later, Ts, 0.0)
-    return X_bar, S
 
 
 def _sx_matrix(n_rows, n_cols, entries):
@@ -579,6 +554,8 @@ class _Lane:
 class QpBackend(BackendBase):
     """Condensed SCP-QP of the MPC-DCBF problem for fixed N, Ts, slots and relaxation."""
 
+    keeps_lane_state = True
+
     def __init__(self, settings, num_slots):
         BackendBase.__init__(self, settings, num_slots)
         N, M, K = self.N, self.M, self.K
@@ -591,10 +568,6 @@ class QpBackend(BackendBase):
         self._post = post_function(N, K, M, self.Ts, self.decay, self.layout)
         self._lanes = []
         self._use_lane(0)
-        # Arena rows: +x, -x, +y, -y per step; the sign pattern and slack column never change.
-        self._arena_sign = np.tile([1.0, -1.0, 1.0, -1.0], N)
-        self._arena_coord = np.tile([0, 0, 1, 1], N)
-        self._arena_step = np.repeat(np.arange(1, N + 1), 4)
         self.reset()
 
     def _new_lane(self, number):
@@ -651,92 +624,37 @@ class QpBackend(BackendBase):
         for lane in self._lanes:
             lane.warm = False
 
-    def qp_matrices(self, x0, obstacle_rows, gamma_eff, settings, U_bar, w_bar):
-        """Dense H, g, A, lba, uba of the QP linearised around U_bar (and w_bar for 'decay'), in
-        plain numpy: the readable reference the CasADi data Function is tested against (numpy to
-        CasADi conversion of these dense matrices would cost more than the solve itself)."""
-        N, M, K, Ts = self.N, self.M, self.K, self.Ts
-        z, rows_layout = self.z_layout, self.rows
-        n_u = z.num_inputs
-        X_bar, S4 = condensed_jacobian(x0, U_bar.reshape(N, 3), Ts)
-        S = S4.reshape(3 * (N + 1), n_u)
-        u_bar = U_bar.reshape(-1)
-        H = np.zeros((z.size, z.size))
-        g = np.zeros(z.size)
-        # Tracking: e = X_lin - x_ref = c + S U with c = X_bar - x_ref - S U_bar.
-        weights = np.concatenate([np.tile(settings.Q, N), settings.Q_terminal])
-        x_ref = self._x_ref
-        c = (X_bar - x_ref).reshape(-1) - S @ u_bar
-        WS = S * weights[:, None]
-        H[z.inputs, z.inputs] = S.T @ WS
-        # Levenberg-Marquardt style proximal term sum_i rho_i (U_i - U_bar_i)^2 with rho_i a
-        # fraction of the Hessian diagonal: keeps each iterate where the linearisation is good
-        # (a trust region, scale-free) and vanishes at the SCP fixed point.
-        diag = np.arange(z.inputs.start, z.inputs.stop)
-        H[diag, diag] += np.tile(settings.R, N)
-        rho = settings.scp_proximal_weight * H[diag, diag] + settings.scp_proximal_floor
-        H[diag, diag] += 2.0 * rho
-        g[z.inputs] = WS.T @ c - 2.0 * rho * u_bar
-        idx = np.arange(z.slacks.start, z.slacks.stop)
-        H[idx, idx] = 2.0 * settings.slack_weight
-        g[idx] = settings.slack_linear_weight
-        H[z.arena_slack_index, z.arena_slack_index] = 2.0 * settings.arena_slack_weight
-        g[z.arena_slack_index] = settings.arena_slack_weight
-        idx = np.arange(z.decay.start, z.decay.stop)
-        H[idx, idx] = 2.0 * settings.P_w
-        g[idx] = -2.0 * settings.P_w
-
-        A = np.zeros((rows_layout.size, z.size))
-        lba = np.zeros(rows_layout.size)
-        uba = np.full(rows_layout.size, np.inf)
-        if M:
-            rows = obstacle_rows
-            k = np.arange(K + 1, dtype=float)[:, None]
-            ox = rows[None, :, 0] + k * Ts * rows[None, :, 2]          # (K+1, M)
-            oy = rows[None, :, 1] + k * Ts * rows[None, :, 3]
-            dx = X_bar[:K + 1, 0:1] - ox
-            dy = X_bar[:K + 1, 1:2] - oy
-            radius = predicted_safety_radii(settings.robot_radius + settings.d_safe + rows[:, 4],
-                                            rows[:, 6], Ts, K + 1, settings.max_velocity_inflation)
-            h_bar = dx * dx + dy * dy - radius * radius                  # (K+1, M)
-            S_pos = S4[:K + 1, 0:2].reshape(K + 1, 2, n_u)
-            a = 2.0 * (dx[:, :, None] * S_pos[:, None, 0, :] + dy[:, :, None] * S_pos[:, None, 1, :])
-            b = h_bar - a @ u_bar                                          # hlin_k = a_k U + b_k
-            enabled = rows[None, :, 5]
-            one_minus_gamma = 1.0 - gamma_eff
-            dcbf = np.arange(rows_layout.dcbf.start, rows_layout.dcbf.stop)
-            if self.decay:
-                wb = w_bar.reshape(K, M)
-                coef = a[1:] - (one_minus_gamma * wb)[:, :, None] * a[:-1]
-                const = b[1:] - one_minus_gamma * wb * b[:-1] + one_minus_gamma * wb * h_bar[:-1]
-                decay_columns = [z.decay_index(kk, j) for kk in range(K) for j in range(M)]
-                A[dcbf, decay_columns] = -(one_minus_gamma * h_bar[:-1] * enabled).reshape(-1)
-            else:
-                coef = a[1:] - one_minus_gamma * a[:-1]
-                const = b[1:] - one_minus_gamma * b[:-1]
-            A[dcbf, z.inputs.start:z.inputs.stop] = (coef * enabled[:, :, None]).reshape(K * M, n_u)
-            slack_columns = [z.slack_index(kk, j) for kk in range(K) for j in range(M)]
-            A[dcbf, slack_columns] = 1.0
-            lba[dcbf] = -(const * enabled).reshape(-1)
-        # Arena: sign * x_lin + arena_slack >= sign * bound.
-        arena = settings.arena
-        bound = np.array([arena[0], -arena[1], arena[2], -arena[3]])
-        rows_a = np.arange(rows_layout.arena.start, rows_layout.arena.stop)
-        lin_rows = 3 * self._arena_step + self._arena_coord
-        S_rows = S[lin_rows]
-        x_lin0 = X_bar.reshape(-1)[lin_rows] - S_rows @ u_bar
-        A[rows_a, z.inputs.start:z.inputs.stop] = self._arena_sign[:, None] * S_rows
-        A[rows_a, z.arena_slack_index] = 1.0
-        lba[rows_a] = np.tile(bound, N) - self._arena_sign * x_lin0
-        # Wheel polytope: |W u_k| <= r w_max per wheel, W from the inverse kinematics.
-        if rows_layout.wheels.stop > rows_layout.wheels.start:
-            W = settings.wheel_rows()
-            for k in range(N):
-                wheel_rows = [rows_layout.wheel_row(k, i) for i in range(4)]
-                A[wheel_rows, z.input_index(k, 0):z.input_index(k, 0) + 3] = W
-                lba[wheel_rows] = -settings.rim_speed_limit
-                uba[wheel_rows] = settings.rim_speed_limit
-        return H, g, A, lba, uba
+    def component_times(self, repeats=200):
+        """Median wall time [s] of one evaluation of the QP data Function ('qp_data') and of the
+        rollout / nonlinear D-CBF check Function ('rollout_check') on lane 0's current inputs,
+        each on a buffer of its own (the fused iteration evaluates both inside one call, so the
+        benchmark's profile subtracts them from the iteration's time to get the solve's)."""
+        lane = self._lanes[0]
+        n_p, n_u, n_w = self.layout.size, self.z_layout.num_inputs, self.z_layout.num_decay
+        inputs = lane.inputs
+        bounds = inputs[-4:]
+        umax = np.tile([bounds[0], bounds[0], bounds[1]], self.N)
+        u_bar = np.clip(inputs[n_p:n_p + n_u], -umax, umax)
+        data_args = [inputs[:n_p].copy(), u_bar, np.clip(inputs[n_p + n_u:n_p + n_u + n_w], 0, 1)]
+        data_out = [np.zeros(self._data.nnz_out(i)) for i in range(self._data.n_out())]
+        post_args = [inputs[:n_p].copy(), u_bar, lane.out[self._post_layout.z].copy(), umax]
+        post_out = [np.zeros(self._post.nnz_out(0))]
+        times = {}
+        for name, function, args, out in (('qp_data', self._data, data_args, data_out),
+                                          ('rollout_check', self._post, post_args, post_out)):
+            buffer, evaluate = function.buffer()
+            for i, value in enumerate(args):
+                buffer.set_arg(i, memoryview(value))
+            for i, value in enumerate(out):
+                buffer.set_res(i, memoryview(value))
+            evaluate()
+            samples = []
+            for _ in range(int(repeats)):
+                t0 = time.perf_counter()
+                evaluate()
+                samples.append(time.perf_counter() - t0)
+            times[name] = float(np.median(samples))
+        return times
 
     def _evaluate_iteration(self, u_bar, w_bar):
         """One fused SCP iteration at the linearisation point; returns (success, status)."""
@@ -772,7 +690,8 @@ class QpBackend(BackendBase):
             violation=float(violation), step=float(step), merit=float(merit),
             tracking_cost=float(tracking), tolerance=tolerance)
 
-    def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess, lane=0):
+    def solve(self, p, settings, U_guess, w_guess, lane=0):
+        """BackendBase.solve: SCP iterations on ``lane``'s QP solver instance."""
         if lane != self._lane_index:
             self._use_lane(lane)
         self._bounds(settings)

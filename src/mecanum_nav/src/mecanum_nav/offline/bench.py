@@ -93,6 +93,7 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
     all_obstacles = bench_obstacles(seed)[:M]
     x = START.copy()
     times, cpu_times, iterations, fallbacks, slack_now = [], [], [], 0, 0
+    solver_times, candidate_times = [], []
     min_clearance = math.inf
     time_to_goal = None
     gc.collect()
@@ -107,6 +108,8 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
         times.append(res.solve_time)
         cpu_times.append(res.cpu_time)
         iterations.append(res.iterations)
+        solver_times.append(res.solver_time)
+        candidate_times.append(res.candidates_time)
         fallbacks += res.fallback is not None
         slack_now += res.safety == 'slack-now'
         x = step_kinematics(x, res.u, settings.Ts)
@@ -137,7 +140,51 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
                                                       - settings.max_iterations, 0)))
             if solver != 'ipopt' else 0,
             'slack_now_steps': int(slack_now),
-            'time_to_goal_s': time_to_goal}
+            'time_to_goal_s': time_to_goal,
+            'profile_ms': step_profile(controller.backend, times, solver_times, iterations,
+                                       candidate_times)}
+
+
+PROFILE_PHASES = ('qp_data', 'qp_solve', 'rollout_check', 'candidates', 'glue')
+"""Where a step's time goes (mean per step [ms], profile_ms of a result row): building the QP data
+(the data Function), solving the QP (the conic solver inside the fused iteration; IPOPT's whole
+solve for ipopt), the nonlinear rollout / D-CBF check of each solution (the post Function), the
+homotopy candidates' own Python (guesses, scoring, choice; their solves are in the phases
+before), and the rest of MpcController.step (input checks, slots, guesses, result)."""
+
+
+def step_profile(backend, times, solver_times, iterations, candidate_times):
+    """Mean time per step of each PROFILE_PHASES phase [ms] (and 'total'). The fused SCP
+    iteration is one CasADi call, timed as a whole in solver_time; its data and rollout-check
+    parts are the component Functions' own evaluation times (backend.component_times) times
+    the QPs solved, and the QP solve is the remainder."""
+    steps = max(len(times), 1)
+    parts = backend.component_times()
+    qps = float(np.sum(iterations)) if parts else 0.0
+    data = qps * parts.get('qp_data', 0.0)
+    check = qps * parts.get('rollout_check', 0.0)
+    solver = float(np.sum(solver_times))
+    candidates = float(np.sum(candidate_times))
+    total = float(np.sum(times))
+    values = {'qp_data': data, 'qp_solve': max(solver - data - check, 0.0),
+              'rollout_check': check, 'candidates': candidates,
+              'glue': max(total - solver - candidates, 0.0), 'total': total}
+    return {name: round(1e3 * value / steps, 4) for name, value in values.items()}
+
+
+def format_profile(rows):
+    """The profile_ms of each row as a table (mean ms per step and share of the step)."""
+    lines = ['%-8s %3s %2s %1s ' % ('solver', 'N', 'M', 'K') + ' '.join(
+        '%15s' % name for name in PROFILE_PHASES) + ' %8s' % 'total']
+    for r in rows:
+        prof = r.get('profile_ms')
+        if not prof:
+            continue
+        total = max(prof['total'], 1e-12)
+        lines.append('%-8s %3d %2d %1d ' % (r['solver'], r['N'], r['M'], r.get('K', 1)) + ' '.join(
+            '%7.3f (%4.0f%%)' % (prof[name], 100.0 * prof[name] / total)
+            for name in PROFILE_PHASES) + ' %8.3f' % prof['total'])
+    return '\n'.join(lines)
 
 
 def navigator_case(solver, N, M, steps, seed=SEED, path_layer=False, K=1):
@@ -311,6 +358,9 @@ def main(argv=None):
                   flush=True)
     print()
     print(format_table(rows))
+    print()
+    print('profile: mean ms per step (share of the step)')
+    print(format_profile(rows))
     print()
     print('\n'.join(target_check(rows, solvers[0])))
     for row in navigator_rows:
