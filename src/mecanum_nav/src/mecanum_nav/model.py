@@ -45,6 +45,18 @@ def step_kinematics(x, u, Ts):
     return x + Ts * (rotation(x[2]) @ np.asarray(u, dtype=float))
 
 
+def end_position(x0, U, Ts):
+    """(x, y) of the last state of rollout(x0, U, Ts), on plain floats (equal to rollout's up to
+    rounding; no arrays for the one point a caller needs)."""
+    x, y, theta = float(x0[0]), float(x0[1]), float(x0[2])
+    for v_long, v_lat, omega in np.asarray(U, dtype=float).reshape(-1, 3).tolist():
+        c, s = math.cos(theta), math.sin(theta)
+        x += Ts * (c * v_long - s * v_lat)
+        y += Ts * (s * v_long + c * v_lat)
+        theta += Ts * omega
+    return x, y
+
+
 def rollout(x0, U, Ts):
     """Predicted states (N+1, 3) of applying the inputs U (N, 3) from x0 with eq. 3 (vectorised;
     the heading is not wrapped)."""

@@ -39,14 +39,19 @@ ROBOT_STATUS = 'robot localisation'     # published as "hedge_bridge: robot loca
 TRACKS_STATUS = 'hedgehog tracks'
 
 
+PLANAR_INDEX = (0, 1, 5)   # x, y, yaw in the 6 x 6 (x, y, z, roll, pitch, yaw) covariance
+
+
 def planar_covariance(cov3: np.ndarray) -> list:
-    """6x6 row-major covariance (x, y, z, roll, pitch, yaw) from a (x, y, yaw) 3x3 block."""
-    full = np.diag([0.0, 0.0, UNOBSERVED_VARIANCE, UNOBSERVED_VARIANCE, UNOBSERVED_VARIANCE, 0.0])
-    idx = [0, 1, 5]
-    for i in range(3):
-        for j in range(3):
-            full[idx[i], idx[j]] = cov3[i, j]
-    return full.flatten().tolist()
+    """6x6 row-major covariance (x, y, z, roll, pitch, yaw) from a (x, y, yaw) 3x3 block (the
+    unobserved z, roll, pitch get UNOBSERVED_VARIANCE), on plain floats (50 Hz, twice a tick)."""
+    block = np.asarray(cov3, dtype=float).tolist()
+    full = [0.0] * 36
+    full[14] = full[21] = full[28] = UNOBSERVED_VARIANCE
+    for i, row in zip(PLANAR_INDEX, block):
+        for j, value in zip(PLANAR_INDEX, row):
+            full[6 * i + j] = value
+    return full
 
 
 class HedgeBridgeNode:
@@ -194,10 +199,11 @@ class HedgeBridgeNode:
         odom.twist.covariance = planar_covariance(Pm[np.ix_([IVL, IVT, IW], [IVL, IVT, IW])])
         self.pub_odom.publish(odom)
         self.odometry_rate.tick()
-        msg = PoseWithCovarianceStamped()
-        msg.header = odom.header
-        msg.pose = odom.pose
-        self.pub_pose.publish(msg)
+        if self.pub_pose.get_num_connections() > 0:   # for RViz: built only when watched
+            msg = PoseWithCovarianceStamped()
+            msg.header = odom.header
+            msg.pose = odom.pose
+            self.pub_pose.publish(msg)
         self.published += 1
         if self.tf_broadcaster is not None and at_odom is not None:
             self._publish_map_to_odom(stamp, at_odom)

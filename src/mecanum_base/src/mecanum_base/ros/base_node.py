@@ -30,6 +30,8 @@ WATCHDOG_REJECTED = 'last command rejected (non-finite), robot stopped'
 WATCHDOG_LEVELS = {WATCHDOG_ACTIVE: DiagnosticStatus.OK, WATCHDOG_WAITING: DiagnosticStatus.OK,
                    WATCHDOG_REJECTED: DiagnosticStatus.WARN, WATCHDOG_TIMEOUT: DiagnosticStatus.ERROR}
 WATCHDOG_TASK = 'command watchdog and odometry'
+DIAGNOSTICS_CHECK_S = 0.1
+"""How often the publication loop asks the diagnostic updater whether its period is due [s]."""
 # /wheel_cmd may run this much off rate_hz before its diagnostic warns (timer jitter under load).
 RATE_TOLERANCE = 0.1
 
@@ -87,6 +89,7 @@ class BaseNode:
                 {'min': settings.rate_hz, 'max': settings.rate_hz}, RATE_TOLERANCE, 10))
         rospy.Subscriber('/cmd_vel', Twist, self.on_cmd_vel, queue_size=10)
         rospy.Subscriber('/wheel_states', JointState, self.on_wheel_states, queue_size=20)
+        self._diagnostics_due = None
         self._timer = rospy.Timer(rospy.Duration(self.period_s), self.on_tick)
 
     # ---- commands -------------------------------------------------------------------------
@@ -149,8 +152,14 @@ class BaseNode:
         msg.velocity = [float(w) for w in wheels]
         self.wheel_cmd_pub.publish(msg)
         self.wheel_cmd_diagnostic.tick()
-        # The publication loop drives the updater, which publishes every ~diagnostic_period.
-        self.updater.update()
+        # The publication loop drives the updater, which publishes every ~diagnostic_period;
+        # asking it every DIAGNOSTICS_CHECK_S instead of every tick keeps that period to within
+        # DIAGNOSTICS_CHECK_S at a tenth of the cost (its own check builds ROS time objects).
+        t = now.to_sec()
+        if self._diagnostics_due is None or t >= self._diagnostics_due or \
+                t < self._diagnostics_due - DIAGNOSTICS_CHECK_S:   # time jumped back
+            self._diagnostics_due = t + DIAGNOSTICS_CHECK_S
+            self.updater.update()
 
     # ---- odometry -------------------------------------------------------------------------
     def on_wheel_states(self, msg: JointState):

@@ -154,16 +154,30 @@ def symbolic_step(x, u, Ts):
 def symbolic_radius(obstacle, k, Ts, inflation, max_inflation):
     """Safety radius of the obstacle row at prediction step k: robot radius + d_safe + r_obs,
     grown by min(velocity_std k Ts, max_inflation) (barrier.predicted_safety_radii)."""
-    growth = obstacle[6] * (k * Ts)
-    return inflation + obstacle[4] + (ca.fmin(growth, max_inflation) if k else 0)
+    growth = obstacle[COL.VELOCITY_STD] * (k * Ts)
+    return inflation + obstacle[COL.RADIUS] + (ca.fmin(growth, max_inflation) if k else 0)
+
+
+def symbolic_offset(px, py, obstacle, k, Ts):
+    """(p - o(k)) of the robot centre from the obstacle row's constant-velocity prediction at
+    step k: the barrier's argument, and half its position gradient."""
+    return (px - (obstacle[COL.X] + k * Ts * obstacle[COL.VX]),
+            py - (obstacle[COL.Y] + k * Ts * obstacle[COL.VY]))
 
 
 def symbolic_barrier(px, py, obstacle, k, Ts, inflation, max_inflation):
-    """h of the obstacle row (o_x, o_y, v_x, v_y, r_obs, enabled, velocity_std) at step k."""
-    ox = obstacle[0] + k * Ts * obstacle[2]
-    oy = obstacle[1] + k * Ts * obstacle[3]
+    """h = ||p - o(k)||^2 - r(k)^2 of the obstacle row at step k (barrier.barrier on symbols):
+    the one barrier definition of both back-ends (NLP constraints, QP linearisation, rollout
+    check)."""
+    dx, dy = symbolic_offset(px, py, obstacle, k, Ts)
     radius = symbolic_radius(obstacle, k, Ts, inflation, max_inflation)
-    return (px - ox) ** 2 + (py - oy) ** 2 - radius ** 2
+    return dx * dx + dy * dy - radius * radius
+
+
+def dcbf_expression(h_next, h_now, gamma, decay=1):
+    """The D-CBF residual h(x_{k+1}) - w (1 - gamma) h(x_k) (barrier.dcbf_residual on
+    symbols); >= 0 where the condition holds."""
+    return h_next - decay * (1 - gamma) * h_now
 
 
 def tracking_cost(X, U, parts, N):
@@ -278,9 +292,9 @@ def slot_residuals(X, obstacle_rows, inflation, gamma_eff, Ts, horizon, decay=No
     if rows.shape[0] == 0:
         r, h = np.zeros((horizon, 0)), np.zeros((X.shape[0], 0))
     else:
-        radii = predicted_safety_radii(inflation + rows[:, 4], rows[:, 6], Ts, X.shape[0],
+        radii = predicted_safety_radii(inflation + rows[:, COL.RADIUS], rows[:, COL.VELOCITY_STD], Ts, X.shape[0],
                                        max_inflation)
-        h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], radii, Ts)
+        h = barrier_along(X, rows[:, COL.POSITION], rows[:, COL.VELOCITY], radii, Ts)
         r = dcbf_residual(h, gamma_eff, decay=decay, horizon=horizon)
-        r = np.where(rows[None, :, 5] > 0.5, r, np.inf)
+        r = np.where(rows[None, :, COL.ENABLED] > 0.5, r, np.inf)
     return (r, h) if return_barrier else r

@@ -21,7 +21,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from mecanum_nav.barrier import barrier, barrier_along, predicted_safety_radii
-from mecanum_nav.model import rollout, unwrap_relative, wrap_angle
+from mecanum_nav.model import end_position, rollout, unwrap_relative
 from mecanum_nav.controller.backend import (COL, OBSTACLE_FIELDS, numeric_cost, pack_parameters,
                                             relaxation_penalty, slot_residuals)
 from mecanum_nav import homotopy
@@ -174,14 +174,14 @@ class MpcController(object):
         if state is None or state.shape != (3,):
             raise ValueError('state must have shape (3,) (x, y, theta), got %r' % (
                 None if state is None else state.shape,))
-        if not np.all(np.isfinite(state)):
+        if not np.isfinite(state).all():
             raise ValueError('state must be finite, got %s' % state)
         x_ref = np.asarray(x_ref, dtype=float)
         if x_ref.ndim == 1 and x_ref.shape == (3,):
             x_ref = np.tile(x_ref, (N + 1, 1))
         if x_ref.shape != (N + 1, 3):
             raise ValueError('x_ref must have shape (N+1, 3) = (%d, 3), got %s' % (N + 1, x_ref.shape))
-        if not np.all(np.isfinite(x_ref)):
+        if not np.isfinite(x_ref).all():
             raise ValueError('x_ref must be finite')
         if obstacles is None:
             obstacles = []
@@ -223,7 +223,8 @@ class MpcController(object):
             rows = np.array(values, dtype=float).reshape(len(values), OBSTACLE_FIELDS)
         except (TypeError, ValueError):
             return None
-        if not np.all(np.isfinite(rows)) or np.any(rows[:, 4] < 0) or np.any(rows[:, 6] < 0):
+        if not np.all(np.isfinite(rows)) or np.any(rows[:, COL.RADIUS] < 0) \
+                or np.any(rows[:, COL.VELOCITY_STD] < 0):
             return None
         return rows
 
@@ -233,7 +234,7 @@ class MpcController(object):
         s = self._settings
         M = s.max_obstacles
         slot_rows = np.zeros((M, OBSTACLE_FIELDS))
-        slot_rows[:, 0:2] = 1.0e3  # switched off, and far away so linearisations stay benign
+        slot_rows[:, COL.POSITION] = 1.0e3  # switched off, and far away so linearisations stay benign
         slot_of = np.full(rows.shape[0], -1, dtype=int)
         if s.controller == 'mpc' or rows.shape[0] == 0 or M == 0:
             return slot_rows, slot_of
@@ -242,7 +243,8 @@ class MpcController(object):
             return slot_rows, np.arange(rows.shape[0])
         order = np.arange(rows.shape[0])
         if rows.shape[0] > M:
-            h_now = barrier(state[None, :2], rows[:, :2], s.robot_radius + s.d_safe + rows[:, 4])
+            h_now = barrier(state[None, :2], rows[:, COL.POSITION],
+                             s.robot_radius + s.d_safe + rows[:, COL.RADIUS])
             order = np.argsort(h_now)[:M]
             if not self._obstacles_warned:
                 LOG.warning('MPC-DCBF: %d obstacles but only %d slots (max_obstacles); the %d '
@@ -324,9 +326,9 @@ class MpcController(object):
         elif h_slots is not None and np.all(slotted):
             h = h_slots[:, slot_of]
         elif n_obs:
-            radii = predicted_safety_radii(inflation + rows[:, 4], rows[:, 6], s.Ts, N + 1,
+            radii = predicted_safety_radii(inflation + rows[:, COL.RADIUS], rows[:, COL.VELOCITY_STD], s.Ts, N + 1,
                                            s.max_velocity_inflation)
-            h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], radii, s.Ts)
+            h = barrier_along(X, rows[:, COL.POSITION], rows[:, COL.VELOCITY], radii, s.Ts)
         else:
             h = np.zeros((N + 1, 0))
         if in_order and n_obs and s.controller != 'mpc' and np.all(np.isfinite(r_slots[:, :n_obs])):
@@ -352,7 +354,7 @@ class MpcController(object):
         else:
             cost = numeric_cost(X, U, x_ref, s, slack, arena_slack, decay)
         X_out = X.copy()
-        X_out[:, 2] = wrap_angle(X_out[:, 2])
+        X_out[:, 2] = _wrap_array(X_out[:, 2])
         decay_out = None
         if decay is not None:
             decay_out = np.ones((K, n_obs))
@@ -591,14 +593,13 @@ def side_rule_guess(state, x_ref, slot_rows, U_guess, settings):
     enabled = slot_rows[:, COL.ENABLED] > 0.5
     if not enabled.any():
         return U_guess
-    X = rollout(state, U_guess, Ts)
     bounds = s.input_bounds
     reach = 2.0 * max(bounds[0], bounds[1]) * N * Ts
     horizon_time = N * Ts
     # Plain floats: only the first and last point of each path matter (numpy's per-call cost
     # on 2-vectors was most of a control step's Python time).
-    x_first, y_first = float(X[0, 0]), float(X[0, 1])
-    x_last, y_last = float(X[-1, 0]), float(X[-1, 1])
+    x_first, y_first = float(state[0]), float(state[1])
+    x_last, y_last = end_position(state, U_guess, Ts)
     goal_x, goal_y = float(x_ref[-1, 0]), float(x_ref[-1, 1])
     best = None
     for row in slot_rows[enabled].tolist():
@@ -627,6 +628,7 @@ def side_rule_guess(state, x_ref, slot_rows, U_guess, settings):
     if best is None:
         return U_guess
     _, direction, offset = best
+    X = rollout(state, U_guess, Ts)
     side = 1.0 if offset >= -1e-9 else -1.0   # obstacle on the left (or dead centre): go right
     sideways = side * np.array([direction[1], -direction[0]]) * (
         SIDE_RULE_SPEED_FRACTION * min(s.input_bounds[0], s.input_bounds[1]))
@@ -664,8 +666,8 @@ def fallback_candidates(state, slot_rows, settings):
         for fraction in (1.0, 0.5):
             candidates.append(np.array([math.cos(angle), math.sin(angle), 0.0]) * speed * fraction)
     c, sn = math.cos(state[2]), math.sin(state[2])
-    for row in slot_rows[slot_rows[:, 5] > 0.5]:
-        away = state[:2] - row[:2]
+    for row in slot_rows[slot_rows[:, COL.ENABLED] > 0.5]:
+        away = state[:2] - row[COL.POSITION]
         norm = float(np.hypot(away[0], away[1]))
         if norm <= 1e-9:
             continue
@@ -703,6 +705,13 @@ def fallback_search(state, slot_rows, settings, gamma_eff):
     else:
         kind = 'stop' if not np.any(best_u) else 'escape'
     return best_u.copy(), kind, violation
+
+
+def _wrap_array(angles):
+    """model.wrap_angle for a float array (the same operations, fewer temporaries)."""
+    wrapped = np.mod(angles + math.pi, 2.0 * math.pi) - math.pi
+    wrapped[wrapped <= -math.pi] += 2.0 * math.pi
+    return wrapped
 
 
 def _wrap_scalar(angle):

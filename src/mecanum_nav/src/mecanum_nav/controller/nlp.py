@@ -11,7 +11,8 @@ import casadi as ca
 import numpy as np
 
 from mecanum_nav.model import rollout
-from mecanum_nav.controller.backend import (BackendBase, BackendSolution, DecisionLayout,
+from mecanum_nav.controller.backend import (COL, BackendBase, BackendSolution, DecisionLayout,
+                                            dcbf_expression,
                                             relaxation_cost, symbolic_barrier, symbolic_step,
                                             tracking_cost)
 
@@ -47,7 +48,7 @@ class NlpBackend(BackendBase):
                                   parts['max_inflation']) for k in range(K + 1)]
             for k in range(K):
                 w = z[z_layout.decay_index(k, j)] if self.decay else 1
-                inequalities.append(obstacle[5] * (h[k + 1] - w * (1 - gamma) * h[k])
+                inequalities.append(obstacle[COL.ENABLED] * dcbf_expression(h[k + 1], h[k], gamma, w)
                                     + z[z_layout.slack_index(k, j)])
         xmin, xmax, ymin, ymax = (parts['arena'][i] for i in range(4))
         for k in range(1, N + 1):

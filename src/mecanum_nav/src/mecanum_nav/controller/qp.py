@@ -29,9 +29,10 @@ from typing import Optional
 import casadi as ca
 import numpy as np
 
-from mecanum_nav.controller.backend import (BackendBase, BackendSolution, ConstraintLayout,
-                                            DecisionLayout, ParameterLayout, relaxation_cost,
-                                            symbolic_radius, tracking_cost)
+from mecanum_nav.controller.backend import (COL, BackendBase, BackendSolution, ConstraintLayout,
+                                            DecisionLayout, ParameterLayout, dcbf_expression,
+                                            relaxation_cost, symbolic_barrier, symbolic_offset,
+                                            symbolic_step, tracking_cost)
 
 
 QPOASES_SUCCESS = 'Successful return.'  # qpOASES' message for SUCCESSFUL_RETURN
@@ -244,13 +245,12 @@ def _dcbf_rows(A, lba, nominal, parts, w_bar, z_layout, rows, N, K, M, Ts, decay
     dpos_dv, lever = nominal.dpos_dv, nominal.lever
     for j in range(M):
         obstacle = parts['obstacles'][j, :]
-        enabled = obstacle[5]
+        enabled = obstacle[COL.ENABLED]
         h_bar, grad = [], []  # barrier and its position gradient 2 (p_k - o_j(k)) at the nominal
         for k in range(K + 1):
-            radius = symbolic_radius(obstacle, k, Ts, inflation, max_inflation)
-            dx = nominal.px[k] - (obstacle[0] + k * Ts * obstacle[2])
-            dy = nominal.py[k] - (obstacle[1] + k * Ts * obstacle[3])
-            h_bar.append(dx * dx + dy * dy - radius * radius)
+            h_bar.append(symbolic_barrier(nominal.px[k], nominal.py[k], obstacle, k, Ts, inflation,
+                                          max_inflation))
+            dx, dy = symbolic_offset(nominal.px[k], nominal.py[k], obstacle, k, Ts)
             grad.append([2 * dx, 2 * dy])
         for k in range(K):
             row = rows.dcbf_row(k, j)
@@ -260,7 +260,7 @@ def _dcbf_rows(A, lba, nominal, parts, w_bar, z_layout, rows, N, K, M, Ts, decay
                 constant = h_bar[k + 1]
             else:
                 factor = one_minus_gamma
-                constant = h_bar[k + 1] - one_minus_gamma * h_bar[k]
+                constant = dcbf_expression(h_bar[k + 1], h_bar[k], parts['gamma'])
             # Per input column, with the common factors of both steps pulled out: the inputs of
             # step k reach only p_{k+1} (weights next), earlier ones reach both (weights both).
             next_weights = [enabled * grad[k + 1][d] for d in range(2)]
@@ -377,15 +377,9 @@ def build_post_function(N, K, M, Ts, decay_mode, layout):
     slack = ca.fmax(ca.fmax(z[z_layout.slack_now], z[z_layout.slack_later]), 0)
     arena_slack = ca.fmax(z[z_layout.arena_slack_index], 0)
     decay = ca.fmin(ca.fmax(z[z_layout.decay], 0), 1)
-    x0 = parts['x0']
-    X = [x0]
+    X = [parts['x0']]
     for k in range(N):
-        x = X[-1]
-        c, s = ca.cos(x[2]), ca.sin(x[2])
-        u = U[3 * k:3 * k + 3]
-        X.append(ca.vertcat(x[0] + Ts * (c * u[0] - s * u[1]), x[1] + Ts * (s * u[0] + c * u[1]),
-                            x[2] + Ts * u[2]))
-    one_minus_gamma = 1 - parts['gamma']
+        X.append(symbolic_step(X[-1], U[3 * k:3 * k + 3], Ts))
     h = [[None] * M for _ in range(N + 1)]
     r = [[None] * M for _ in range(K)]
     violation = ca.SX(0)
@@ -393,17 +387,16 @@ def build_post_function(N, K, M, Ts, decay_mode, layout):
     for j in range(M):
         ob = parts['obstacles'][j, :]
         for k in range(N + 1):
-            radius = symbolic_radius(ob, k, Ts, parts['inflation'], parts['max_inflation'])
-            dx = X[k][0] - (ob[0] + k * Ts * ob[2])
-            dy = X[k][1] - (ob[1] + k * Ts * ob[3])
-            h[k][j] = dx * dx + dy * dy - radius * radius
+            h[k][j] = symbolic_barrier(X[k][0], X[k][1], ob, k, Ts, parts['inflation'],
+                                       parts['max_inflation'])
         needed = ca.SX(0)
+        enabled = ob[COL.ENABLED] > 0.5
         for k in range(K):
-            factor = one_minus_gamma * (decay[k * M + j] if decay_mode else 1)
-            residual = h[k + 1][j] - factor * h[k][j]
-            needed = ca.fmax(needed, ca.if_else(ob[5] > 0.5, -residual, 0))
-            violation = ca.fmax(violation, ca.if_else(ob[5] > 0.5, -residual - slack[j], 0))
-            r[k][j] = ca.if_else(ob[5] > 0.5, residual, ca.inf)
+            residual = dcbf_expression(h[k + 1][j], h[k][j], parts['gamma'],
+                                       decay[k * M + j] if decay_mode else 1)
+            needed = ca.fmax(needed, ca.if_else(enabled, -residual, 0))
+            violation = ca.fmax(violation, ca.if_else(enabled, -residual - slack[j], 0))
+            r[k][j] = ca.if_else(enabled, residual, ca.inf)
         true_slack.append(ca.fmax(slack[j], needed))
     true_slack = ca.vertcat(*true_slack) if M else ca.SX(0, 1)
     tracking = tracking_cost(X, [U[3 * k:3 * k + 3] for k in range(N)], parts, N)
@@ -723,7 +716,7 @@ class QpBackend(BackendBase):
             success, status = self._evaluate_iteration(u_bar, w_bar)
             solver_time += time.perf_counter() - t0
             out = self._lane.out.copy()  # the buffer is overwritten by the next iteration
-            if not success or not np.all(np.isfinite(out[self._post_layout.z])):
+            if not success or not np.isfinite(out[self._post_layout.z]).all():
                 if iterates:
                     # A later QP failed: an earlier iterate is still a valid plan.
                     status = 'QP %s failed at iteration %d (%s); earlier iterate kept' % (

@@ -208,7 +208,8 @@ class MpcDcbfNode:
         self.pub_cmd.publish(cmd)
         self.cmd_diagnostic.tick()
         result = command.result
-        if result is not None:
+        if result is not None and self.pub_predicted.get_num_connections() > 0:
+            # For RViz and tools: the 21-pose message is built only while someone listens.
             self.pub_predicted.publish(path_msg(self.frame_id, now, result.X))
         status = self.status_msg(now, command)
         self.pub_status.publish(status)
