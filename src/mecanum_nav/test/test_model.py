@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from mecanum_nav.model import (angle_difference, body_to_world, rollout, rotation,
+from mecanum_nav.model import (angle_difference, body_to_world, end_position, rollout, rotation,
                                step_kinematics, unwrap_relative, world_to_body, wrap_angle)
 
 
@@ -74,3 +74,15 @@ def test_rollout_matches_repeated_steps():
         np.testing.assert_allclose(X[k], x, atol=1e-12)
         x = step_kinematics(x, U[k], 0.1)
     np.testing.assert_allclose(X[-1], x, atol=1e-12)
+
+
+def test_end_position_is_the_last_rollout_point():
+    # Hand-computed: 1 s at 0.2 m/s forward from heading pi/2 (straight up in y), then 1 s at
+    # 0.1 m/s lateral (body left = -x in the map) with no rotation: ends at (-0.1, 0.2).
+    U = np.array([[0.2, 0.0, 0.0]] * 10 + [[0.0, 0.1, 0.0]] * 10)
+    x, y = end_position([0.0, 0.0, math.pi / 2], U, 0.1)
+    assert x == pytest.approx(-0.1, abs=1e-12) and y == pytest.approx(0.2, abs=1e-12)
+    rng = np.random.default_rng(4)
+    x0, U = rng.normal(size=3), rng.normal(size=(20, 3))
+    np.testing.assert_allclose(end_position(x0, U, 0.1), rollout(x0, U, 0.1)[-1, :2],
+                               atol=1e-12)

@@ -205,7 +205,8 @@ class HedgeBridgeNode:
             msg.pose = odom.pose
             self.pub_pose.publish(msg)
         self.published += 1
-        if self.tf_broadcaster is not None and at_odom is not None:
+        if self.tf_broadcaster is not None and at_odom is not None and \
+                self.tf_broadcaster.pub_tf.get_num_connections() > 0:   # no listener: no work
             self._publish_map_to_odom(stamp, at_odom)
 
     def _publish_map_to_odom(self, stamp, est):

@@ -200,7 +200,8 @@ class BaseNode:
         msg.twist.twist.angular.z = float(odo.twist[2])
         msg.twist.covariance = odo.twist_covariance()
         self.odom_pub.publish(msg)
-        if self.tf_broadcaster is not None:
+        if self.tf_broadcaster is not None and \
+                self.tf_broadcaster.pub_tf.get_num_connections() > 0:   # no listener: no work
             tf = TransformStamped()
             tf.header = msg.header
             tf.child_frame_id = self.base_frame

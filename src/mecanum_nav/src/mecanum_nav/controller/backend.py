@@ -143,12 +143,18 @@ def pack_parameters(layout, x0, x_ref, obstacle_rows, gamma_eff, settings):
     return p
 
 
+def planar_step(px, py, theta, v_long, v_lat, omega, Ts, c, s):
+    """Paper eq. 3 on scalars (CasADi or float) with c, s = cos, sin of theta given (shared
+    with the Jacobian of a condensed rollout): (px, py, theta) one step later."""
+    return (px + Ts * (c * v_long - s * v_lat), py + Ts * (s * v_long + c * v_lat),
+            theta + Ts * omega)
+
+
 def symbolic_step(x, u, Ts):
-    """Paper eq. 3 on CasADi symbols."""
+    """Paper eq. 3 on CasADi symbols: the one kinematic step of both back-ends (NLP dynamics,
+    QP nominal rollout, rollout check)."""
     c, s = ca.cos(x[2]), ca.sin(x[2])
-    return ca.vertcat(x[0] + Ts * (c * u[0] - s * u[1]),
-                      x[1] + Ts * (s * u[0] + c * u[1]),
-                      x[2] + Ts * u[2])
+    return ca.vertcat(*planar_step(x[0], x[1], x[2], u[0], u[1], u[2], Ts, c, s))
 
 
 def symbolic_radius(obstacle, k, Ts, inflation, max_inflation):

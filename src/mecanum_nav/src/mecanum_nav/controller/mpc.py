@@ -23,7 +23,7 @@ import numpy as np
 from mecanum_nav.barrier import barrier, barrier_along, predicted_safety_radii
 from mecanum_nav.model import end_position, rollout, unwrap_relative
 from mecanum_nav.controller.backend import (COL, OBSTACLE_FIELDS, numeric_cost, pack_parameters,
-                                            relaxation_penalty, slot_residuals)
+                                            planar_step, relaxation_penalty, slot_residuals)
 from mecanum_nav import homotopy
 from mecanum_nav.controller.settings import QP_SOLVERS, STRUCTURAL_FIELDS, ControllerSettings
 from mecanum_nav.controller.solvers import make_backend
@@ -223,8 +223,8 @@ class MpcController(object):
             rows = np.array(values, dtype=float).reshape(len(values), OBSTACLE_FIELDS)
         except (TypeError, ValueError):
             return None
-        if not np.all(np.isfinite(rows)) or np.any(rows[:, COL.RADIUS] < 0) \
-                or np.any(rows[:, COL.VELOCITY_STD] < 0):
+        if not np.isfinite(rows).all() or (rows[:, COL.RADIUS] < 0).any() \
+                or (rows[:, COL.VELOCITY_STD] < 0).any():
             return None
         return rows
 
@@ -266,7 +266,7 @@ class MpcController(object):
         state, x_ref, rows = self._check_inputs(state, x_ref, obstacles)
         x_ref = x_ref.copy()
         heading = x_ref[:, 2]
-        if heading[0] == heading[-1] and np.all(heading == heading[0]):
+        if heading[0] == heading[-1] and (heading == heading[0]).all():
             # Constant reference heading (a set-point): unwrap_relative reduces to one scalar.
             heading[:] = state[2] + _wrap_scalar(heading[0] - state[2])
         else:
@@ -320,7 +320,7 @@ class MpcController(object):
         # Per given obstacle: barrier along the plan, residuals, slack needed, activity.
         n_obs = rows.shape[0]
         slotted = slot_of >= 0
-        in_order = n_obs <= M and bool(np.all(slotted))  # obstacle i in slot i (see _slots)
+        in_order = n_obs <= M and bool(slotted.all())  # obstacle i in slot i (see _slots)
         if h_slots is not None and in_order:
             h = h_slots[:, :n_obs]  # the back-end already evaluated them along this plan
         elif h_slots is not None and np.all(slotted):
@@ -331,7 +331,7 @@ class MpcController(object):
             h = barrier_along(X, rows[:, COL.POSITION], rows[:, COL.VELOCITY], radii, s.Ts)
         else:
             h = np.zeros((N + 1, 0))
-        if in_order and n_obs and s.controller != 'mpc' and np.all(np.isfinite(r_slots[:, :n_obs])):
+        if in_order and n_obs and s.controller != 'mpc' and np.isfinite(r_slots[:, :n_obs]).all():
             # Every given obstacle is constrained (all residuals finite): the general
             # expressions below reduce to one column minimum.
             residual = r_slots[:, :n_obs].copy()
@@ -365,9 +365,9 @@ class MpcController(object):
             safety = 'unsafe'
         elif fallback is not None:
             safety = 'fallback-plan' if fallback == 'shifted-plan' else 'fallback-stop'
-        elif residual.size and np.any(-residual[0] > s.cbf_tolerance):
+        elif residual.size and (-residual[0] > s.cbf_tolerance).any():
             safety = 'slack-now'
-        elif np.any(slack > 0):
+        elif (slack > 0).any():
             safety = 'slack-later'
         else:
             safety = 'none'
@@ -542,7 +542,7 @@ class MpcController(object):
             if s.uses_wheel_polytope:
                 u = s.fit_input(u)
             U[k] = u
-            x = x + s.Ts * np.array([c * u[0] - sn * u[1], sn * u[0] + c * u[1], u[2]])
+            x = np.array(planar_step(x[0], x[1], x[2], u[0], u[1], u[2], s.Ts, c, sn))
         return U
 
     def _fallback(self, state, slot_rows, gamma_eff):

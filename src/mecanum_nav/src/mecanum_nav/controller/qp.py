@@ -31,8 +31,8 @@ import numpy as np
 
 from mecanum_nav.controller.backend import (COL, BackendBase, BackendSolution, ConstraintLayout,
                                             DecisionLayout, ParameterLayout, dcbf_expression,
-                                            relaxation_cost, symbolic_barrier, symbolic_offset,
-                                            symbolic_step, tracking_cost)
+                                            planar_step, relaxation_cost, symbolic_barrier,
+                                            symbolic_offset, symbolic_step, tracking_cost)
 
 
 QPOASES_SUCCESS = 'Successful return.'  # qpOASES' message for SUCCESSFUL_RETURN
@@ -102,9 +102,11 @@ class _NominalRollout(object):
             c, s = ca.cos(self.theta[m]), ca.sin(self.theta[m])
             self.cos_theta.append(c)
             self.sin_theta.append(s)
-            self.px.append(self.px[m] + Ts * (c * self.v_long[m] - s * self.v_lat[m]))
-            self.py.append(self.py[m] + Ts * (s * self.v_long[m] + c * self.v_lat[m]))
-            self.theta.append(self.theta[m] + Ts * self.omega[m])
+            px, py, theta = planar_step(self.px[m], self.py[m], self.theta[m], self.v_long[m],
+                                        self.v_lat[m], self.omega[m], Ts, c, s)
+            self.px.append(px)
+            self.py.append(py)
+            self.theta.append(theta)
         c, s = self.cos_theta, self.sin_theta
         self.dpos_dv = [[[Ts * c[m], -Ts * s[m]], [Ts * s[m], Ts * c[m]]] for m in range(N)]
         self.lever = [[0, 0]]

@@ -258,12 +258,19 @@ def markdown_table(rows):
     return '\n'.join(lines)
 
 
+TARGETS = {'p50_ms': 0.5, 'p95_ms': 1.2, 'p50_ms_M8': 0.8, 'p95_ms_K3': 2.5, 'speedup': 20.0}
+"""Issue 22's targets for the production back-end at N = 20 [ms]: M = 4, K = 1 p50 and p95;
+M = 8 p50; the clicked-goal configuration (K = 3) p95; and at least this many times IPOPT's p50
+in the same run, with the same minimum clearance."""
+
+
 def target_check(rows, production, N=20, M=4):
-    """Lines stating whether the production back-end meets the issue's targets at N, M: with one
-    candidate (the paper's controller) and with each K > 1 benched (homotopy candidates)."""
-    def find(solver, K=1):
+    """Lines stating whether the production back-end meets TARGETS at N (M = 4 and 8, K = 1 and
+    each K > 1 benched)."""
+    def find(solver, K=1, obstacles=M):
         for r in rows:
-            if r['solver'] == solver and r['N'] == N and r['M'] == M and r.get('K', 1) == K:
+            if r['solver'] == solver and r['N'] == N and r['M'] == obstacles and \
+                    r.get('K', 1) == K:
                 return r
         return None
     lines = []
@@ -272,18 +279,26 @@ def target_check(rows, production, N=20, M=4):
             lines += ['targets for %s at N=%d, M=%d with K=%d candidates:' % (
                 production, N, M, r['K'])] + ['  [%s] %s' % ('ok' if ok else 'MISSED', text)
                                               for text, ok in (
-                ('p95 <= 5 ms', r['p95_ms'] <= 5.0), ('max <= 15 ms', r['max_ms'] <= 15.0),
+                ('p95 <= %.1f ms (%.3f)' % (TARGETS['p95_ms_K3'], r['p95_ms']),
+                 r['p95_ms'] <= TARGETS['p95_ms_K3']),
                 ('no deadline miss', r['deadline_misses'] == 0))]
     prod, ref = find(production), find('ipopt')
     if prod is None:
         return ['targets: no %s run at N=%d, M=%d' % (production, N, M)]
-    checks = [('p50 <= 1 ms', prod['p50_ms'] <= 1.0), ('p95 <= 3 ms', prod['p95_ms'] <= 3.0),
-              ('max <= 10 ms', prod['max_ms'] <= 10.0),
+    checks = [('p50 <= %.1f ms (%.3f)' % (TARGETS['p50_ms'], prod['p50_ms']),
+               prod['p50_ms'] <= TARGETS['p50_ms']),
+              ('p95 <= %.1f ms (%.3f)' % (TARGETS['p95_ms'], prod['p95_ms']),
+               prod['p95_ms'] <= TARGETS['p95_ms']),
               ('no deadline miss', prod['deadline_misses'] == 0)]
+    eight = find(production, obstacles=8)
+    if eight is not None:
+        checks.append(('M = 8: p50 <= %.1f ms (%.3f)' % (TARGETS['p50_ms_M8'], eight['p50_ms']),
+                       eight['p50_ms'] <= TARGETS['p50_ms_M8']))
     if ref is not None:
         speedup = ref['p50_ms'] / max(prod['p50_ms'], 1e-9)
-        checks.append(('>= 10x faster than IPOPT (p50: %.1fx; CPU time p50: %.1fx)' % (
-            speedup, ref['cpu_p50_ms'] / max(prod['cpu_p50_ms'], 1e-9)), speedup >= 10.0))
+        checks.append(('>= %.0fx faster than IPOPT (p50: %.1fx; CPU time p50: %.1fx)' % (
+            TARGETS['speedup'], speedup, ref['cpu_p50_ms'] / max(prod['cpu_p50_ms'], 1e-9)),
+            speedup >= TARGETS['speedup']))
         checks.append(('clearance >= IPOPT (%.4f vs %.4f m)' % (
             prod['min_clearance_m'], ref['min_clearance_m']),
             prod['min_clearance_m'] >= ref['min_clearance_m'] - 1e-6))
