@@ -30,5 +30,6 @@ progress_min_m: 0.05           # ... less progress toward the goal than this cou
 goal_homotopy_candidates: 3    # K homotopy candidates (controller homotopy_candidates) for goals from RViz [-]; 1 = the paper's controller
 path_layer: {enabled: true}    # goals from RViz: plan around static obstacles (README "Path layer"; keys of config/path_layer.yaml)
 publish_markers: true          # ~markers for RViz (only built while someone subscribes)
+marker_rate_hz: 5.0            # ~markers at most this often [Hz] (0 = every control step)
 prediction_marker_every: 4     # draw every k-th predicted obstacle position [-]
 dynamic_reconfigure: true      # live tuning server on ~ (gamma, d_safe, weights, limits)

@@ -89,6 +89,9 @@ class MpcDcbfSettings(NodeSettings):
     path_layer: dict = setting('', 'path layer for goals from /move_base_simple/goal: keys of '
                                'config/path_layer.yaml (PathLayerSettings) over its defaults')
     publish_markers: bool = setting('', '~markers for RViz')
+    marker_rate_hz: float = setting('Hz', '~markers at most this often (a lower rate than the '
+                                    'control steps; 0 = every control step)', low=0.0,
+                                    high=1000.0)
     prediction_marker_every: int = setting('-', 'draw every k-th predicted obstacle position',
                                            low=1, high=1000)
     dynamic_reconfigure: bool = setting('', 'live tuning server on ~')

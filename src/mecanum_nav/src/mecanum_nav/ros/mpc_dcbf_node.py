@@ -105,6 +105,9 @@ class MpcDcbfNode:
                           '%.3f s: the prediction assumes one step per Ts', NODE, rate_hz,
                           self.settings.Ts)
         self.period_s = 1.0 / rate_hz
+        self.marker_period_s = 1.0 / options.marker_rate_hz if options.marker_rate_hz > 0 \
+            else 0.0
+        self.markers_due = None           # sim time of the next ~markers [s]
         rospy.loginfo('%s: %s with solver %s, Ts %.3f s, N %d, control at %.1f Hz', NODE,
                       self.settings.controller, self.settings.solver, self.settings.Ts,
                       self.settings.N, rate_hz)
@@ -290,10 +293,19 @@ class MpcDcbfNode:
         return stat
 
     def publish_markers(self, now, command, status):
-        if self.options.publish_markers and self.pub_markers.get_num_connections() > 0:
-            self.pub_markers.publish(marker_msgs.navigation_markers(
-                command, status, self.settings, self.navigator.reference, self.frame_id, now,
-                3.0 * self.period_s, self.options.prediction_marker_every))
+        """~markers, at most every marker period (~marker_rate_hz: below the control rate, the
+        MarkerArray is the node's largest message) and only while someone subscribes; each
+        marker lives three marker periods."""
+        if not self.options.publish_markers or self.pub_markers.get_num_connections() == 0:
+            return
+        t = now.to_sec()
+        due = self.markers_due
+        if due is not None and due - self.marker_period_s <= t < due:
+            return
+        self.markers_due = t + self.marker_period_s - 0.5 * self.period_s   # timer jitter
+        self.pub_markers.publish(marker_msgs.navigation_markers(
+            command, status, self.settings, self.navigator.reference, self.frame_id, now,
+            3.0 * max(self.marker_period_s, self.period_s), self.options.prediction_marker_every))
 
 
 def start_reconfigure(node):
