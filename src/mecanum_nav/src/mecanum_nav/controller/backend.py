@@ -298,8 +298,8 @@ def slot_residuals(X, obstacle_rows, inflation, gamma_eff, Ts, horizon, decay=No
     if rows.shape[0] == 0:
         r, h = np.zeros((horizon, 0)), np.zeros((X.shape[0], 0))
     else:
-        radii = predicted_safety_radii(inflation + rows[:, COL.RADIUS], rows[:, COL.VELOCITY_STD], Ts, X.shape[0],
-                                       max_inflation)
+        radii = predicted_safety_radii(inflation + rows[:, COL.RADIUS], rows[:, COL.VELOCITY_STD],
+                                       Ts, X.shape[0], max_inflation)
         h = barrier_along(X, rows[:, COL.POSITION], rows[:, COL.VELOCITY], radii, Ts)
         r = dcbf_residual(h, gamma_eff, decay=decay, horizon=horizon)
         r = np.where(rows[None, :, COL.ENABLED] > 0.5, r, np.inf)

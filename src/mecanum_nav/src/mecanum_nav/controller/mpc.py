@@ -234,7 +234,7 @@ class MpcController(object):
         s = self._settings
         M = s.max_obstacles
         slot_rows = np.zeros((M, OBSTACLE_FIELDS))
-        slot_rows[:, COL.POSITION] = 1.0e3  # switched off, and far away so linearisations stay benign
+        slot_rows[:, COL.POSITION] = 1.0e3  # switched off, far away: linearisations stay benign
         slot_of = np.full(rows.shape[0], -1, dtype=int)
         if s.controller == 'mpc' or rows.shape[0] == 0 or M == 0:
             return slot_rows, slot_of
@@ -326,7 +326,8 @@ class MpcController(object):
         elif h_slots is not None and np.all(slotted):
             h = h_slots[:, slot_of]
         elif n_obs:
-            radii = predicted_safety_radii(inflation + rows[:, COL.RADIUS], rows[:, COL.VELOCITY_STD], s.Ts, N + 1,
+            radii = predicted_safety_radii(inflation + rows[:, COL.RADIUS],
+                                           rows[:, COL.VELOCITY_STD], s.Ts, N + 1,
                                            s.max_velocity_inflation)
             h = barrier_along(X, rows[:, COL.POSITION], rows[:, COL.VELOCITY], radii, s.Ts)
         else:

@@ -48,7 +48,8 @@ class NlpBackend(BackendBase):
                                   parts['max_inflation']) for k in range(K + 1)]
             for k in range(K):
                 w = z[z_layout.decay_index(k, j)] if self.decay else 1
-                inequalities.append(obstacle[COL.ENABLED] * dcbf_expression(h[k + 1], h[k], gamma, w)
+                inequalities.append(obstacle[COL.ENABLED]
+                                    * dcbf_expression(h[k + 1], h[k], gamma, w)
                                     + z[z_layout.slack_index(k, j)])
         xmin, xmax, ymin, ymax = (parts['arena'][i] for i in range(4))
         for k in range(1, N + 1):
