@@ -183,7 +183,10 @@ class HedgeBridgeNode:
                 return    # no fresh-looking estimate while stale; diagnostics says ERROR
             x, Pm = self.ingest.robot_estimate(now)
             at_odom = None
-            if self.odom_pose is not None:
+            # The estimate at the odometry's time is for tf only: predicted only when a /tf
+            # listener will receive it (robot_estimate does not modify the filter).
+            if self.odom_pose is not None and self.tf_broadcaster is not None and \
+                    self.tf_broadcaster.pub_tf.get_num_connections() > 0:
                 at_odom = self.ingest.robot_estimate(self.odom_pose[0])[0]
         o = self.opts
         odom = Odometry()
@@ -205,8 +208,7 @@ class HedgeBridgeNode:
             msg.pose = odom.pose
             self.pub_pose.publish(msg)
         self.published += 1
-        if self.tf_broadcaster is not None and at_odom is not None and \
-                self.tf_broadcaster.pub_tf.get_num_connections() > 0:   # no listener: no work
+        if at_odom is not None:
             self._publish_map_to_odom(stamp, at_odom)
 
     def _publish_map_to_odom(self, stamp, est):
