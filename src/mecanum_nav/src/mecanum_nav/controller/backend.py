@@ -14,6 +14,7 @@ Parameter vector p (one CasADi symbol, filled by pack_parameters):
 import casadi as ca
 import numpy as np
 
+
 class COL(object):
     """Named columns of an obstacle row, the controller's obstacle data (one row per slot, in the
     parameter vector and in numpy): centre, constant velocity, radius, whether the slot is
