@@ -54,7 +54,7 @@ moving_obstacles:
   - {address: 11, radius: 0.10, start: [-0.4, 1.0], velocity: [0.08, 0.0], bounce: true,
      bounds: [-0.45, 0.5, 0.95, 1.05]}
   - {address: 12, radius: 0.10, start: [1.4, 2.4], velocity: [0.0, -0.06], bounce: true,
-     bounds: [1.35, 1.45, 1.75, 2.45]}
+     bounds: [1.35, 1.45, 1.5, 2.45]}
   - {address: 13, radius: 0.10, start: [2.3, -0.3], velocity: [-0.12, 0.0], bounce: true,
      bounds: [0.3, 2.4, -0.35, -0.25]}
   - {address: 14, radius: 0.10, start: [2.35, 1.0], velocity: [0.0, -0.1], bounce: true,

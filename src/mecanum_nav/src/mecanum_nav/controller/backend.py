@@ -14,7 +14,17 @@ Parameter vector p (one CasADi symbol, filled by pack_parameters):
 import casadi as ca
 import numpy as np
 
-OBSTACLE_FIELDS = 7  # o_x, o_y, v_x, v_y, r_obs, enabled, velocity_std
+
+class COL(object):
+    """Named columns of an obstacle row, the controller's obstacle data (one row per slot, in the
+    parameter vector and in numpy): centre, constant velocity, radius, whether the slot is
+    enabled (1) or switched off (0), and the standard deviation of its velocity estimate."""
+    X, Y, VX, VY, RADIUS, ENABLED, VELOCITY_STD = range(7)
+    POSITION = slice(X, Y + 1)
+    VELOCITY = slice(VX, VY + 1)
+
+
+OBSTACLE_FIELDS = 7  # the columns of COL
 
 
 class ParameterLayout(object):
@@ -134,27 +144,47 @@ def pack_parameters(layout, x0, x_ref, obstacle_rows, gamma_eff, settings):
     return p
 
 
+def planar_step(px, py, theta, v_long, v_lat, omega, Ts, c, s):
+    """Paper eq. 3 on scalars (CasADi or float) with c, s = cos, sin of theta given (shared
+    with the Jacobian of a condensed rollout): (px, py, theta) one step later."""
+    return (px + Ts * (c * v_long - s * v_lat), py + Ts * (s * v_long + c * v_lat),
+            theta + Ts * omega)
+
+
 def symbolic_step(x, u, Ts):
-    """Paper eq. 3 on CasADi symbols."""
+    """Paper eq. 3 on CasADi symbols: the one kinematic step of both back-ends (NLP dynamics,
+    QP nominal rollout, rollout check)."""
     c, s = ca.cos(x[2]), ca.sin(x[2])
-    return ca.vertcat(x[0] + Ts * (c * u[0] - s * u[1]),
-                      x[1] + Ts * (s * u[0] + c * u[1]),
-                      x[2] + Ts * u[2])
+    return ca.vertcat(*planar_step(x[0], x[1], x[2], u[0], u[1], u[2], Ts, c, s))
 
 
 def symbolic_radius(obstacle, k, Ts, inflation, max_inflation):
     """Safety radius of the obstacle row at prediction step k: robot radius + d_safe + r_obs,
     grown by min(velocity_std k Ts, max_inflation) (barrier.predicted_safety_radii)."""
-    growth = obstacle[6] * (k * Ts)
-    return inflation + obstacle[4] + (ca.fmin(growth, max_inflation) if k else 0)
+    growth = obstacle[COL.VELOCITY_STD] * (k * Ts)
+    return inflation + obstacle[COL.RADIUS] + (ca.fmin(growth, max_inflation) if k else 0)
+
+
+def symbolic_offset(px, py, obstacle, k, Ts):
+    """(p - o(k)) of the robot centre from the obstacle row's constant-velocity prediction at
+    step k: the barrier's argument, and half its position gradient."""
+    return (px - (obstacle[COL.X] + k * Ts * obstacle[COL.VX]),
+            py - (obstacle[COL.Y] + k * Ts * obstacle[COL.VY]))
 
 
 def symbolic_barrier(px, py, obstacle, k, Ts, inflation, max_inflation):
-    """h of the obstacle row (o_x, o_y, v_x, v_y, r_obs, enabled, velocity_std) at step k."""
-    ox = obstacle[0] + k * Ts * obstacle[2]
-    oy = obstacle[1] + k * Ts * obstacle[3]
+    """h = ||p - o(k)||^2 - r(k)^2 of the obstacle row at step k (barrier.barrier on symbols):
+    the one barrier definition of both back-ends (NLP constraints, QP linearisation, rollout
+    check)."""
+    dx, dy = symbolic_offset(px, py, obstacle, k, Ts)
     radius = symbolic_radius(obstacle, k, Ts, inflation, max_inflation)
-    return (px - ox) ** 2 + (py - oy) ** 2 - radius ** 2
+    return dx * dx + dy * dy - radius * radius
+
+
+def dcbf_expression(h_next, h_now, gamma, decay=1):
+    """The D-CBF residual h(x_{k+1}) - w (1 - gamma) h(x_k) (barrier.dcbf_residual on
+    symbols); >= 0 where the condition holds."""
+    return h_next - decay * (1 - gamma) * h_now
 
 
 def tracking_cost(X, U, parts, N):
@@ -202,8 +232,16 @@ def relaxation_penalty(settings, slack, arena_slack=0.0, decay=None):
 
 
 class BackendBase(object):
-    """What every back-end fixes at construction: horizon N, CBF horizon K, obstacle slots M,
-    Ts, the relaxation kind and the parameter layout; changing any of them means a new back-end."""
+    """The interface every solver back-end declares (qp.QpBackend, nlp.NlpBackend), and what it
+    fixes at construction: horizon N, CBF horizon K, obstacle slots M, Ts, the relaxation kind
+    and the parameter layout; changing any of them means a new back-end.
+
+    Lanes: a back-end may keep solver state per lane (QpBackend: one QP solver instance, with its
+    working set, per homotopy topology; lane 0 solves the applied plan). keeps_lane_state says
+    whether it does; the lane methods are no-ops for one that does not."""
+
+    keeps_lane_state = False
+    """True when solves on different lanes keep separate solver state (warm starts)."""
 
     def __init__(self, settings, num_slots):
         self.name = settings.solver
@@ -212,6 +250,27 @@ class BackendBase(object):
         self.Ts = settings.Ts
         self.decay = settings.relaxation == 'decay'
         self.layout = ParameterLayout(self.N, self.M)
+
+    def solve(self, p, settings, U_guess, w_guess, lane=0):
+        """Solve from the parameter vector p (pack_parameters: state, reference, obstacle slots,
+        gamma, weights), warm-started at the inputs U_guess (N, 3) and decay rates w_guess (K, M),
+        on ``lane``; returns a BackendSolution."""
+        raise NotImplementedError
+
+    def reset(self):
+        """Forget every warm start (the next solve on each lane is a cold one)."""
+        raise NotImplementedError
+
+    def prepare_lanes(self, count):
+        """Create the solver state of lanes 0 .. count-1 now, not on first use."""
+
+    def swap_lanes(self, a, b):
+        """Exchange the solver state of lanes a and b."""
+
+    def component_times(self, repeats=200):
+        """Wall time [s] of one evaluation of each compiled part of a solve ({} if none), for
+        the benchmark's profile (qp.QpBackend: 'qp_data', 'rollout_check')."""
+        return {}
 
 
 class BackendSolution(object):
@@ -240,9 +299,9 @@ def slot_residuals(X, obstacle_rows, inflation, gamma_eff, Ts, horizon, decay=No
     if rows.shape[0] == 0:
         r, h = np.zeros((horizon, 0)), np.zeros((X.shape[0], 0))
     else:
-        radii = predicted_safety_radii(inflation + rows[:, 4], rows[:, 6], Ts, X.shape[0],
-                                       max_inflation)
-        h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], radii, Ts)
+        radii = predicted_safety_radii(inflation + rows[:, COL.RADIUS], rows[:, COL.VELOCITY_STD],
+                                       Ts, X.shape[0], max_inflation)
+        h = barrier_along(X, rows[:, COL.POSITION], rows[:, COL.VELOCITY], radii, Ts)
         r = dcbf_residual(h, gamma_eff, decay=decay, horizon=horizon)
-        r = np.where(rows[None, :, 5] > 0.5, r, np.inf)
+        r = np.where(rows[None, :, COL.ENABLED] > 0.5, r, np.inf)
     return (r, h) if return_barrier else r

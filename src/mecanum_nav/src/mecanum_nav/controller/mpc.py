@@ -21,9 +21,9 @@ from typing import Optional, Tuple
 import numpy as np
 
 from mecanum_nav.barrier import barrier, barrier_along, predicted_safety_radii
-from mecanum_nav.model import rollout, unwrap_relative, wrap_angle
-from mecanum_nav.controller.backend import (OBSTACLE_FIELDS, numeric_cost, pack_parameters,
-                                            relaxation_penalty, slot_residuals)
+from mecanum_nav.model import end_position, rollout, unwrap_relative
+from mecanum_nav.controller.backend import (COL, OBSTACLE_FIELDS, numeric_cost, pack_parameters,
+                                            planar_step, relaxation_penalty, slot_residuals)
 from mecanum_nav import homotopy
 from mecanum_nav.controller.settings import QP_SOLVERS, STRUCTURAL_FIELDS, ControllerSettings
 from mecanum_nav.controller.solvers import make_backend
@@ -83,6 +83,9 @@ class StepResult:
     candidates: list = field(default_factory=list)
     """The candidates solved this step: (label, predicted states (N+1, 3) or None, feasible,
     cost); the one from the usual warm start first."""
+    candidates_time: float = 0.0
+    """Wall time of the homotopy candidates beyond their solver calls (guesses, scoring,
+    choice) [s]; their solver calls are in solver_time."""
     """h(x_{k+1}) - w (1 - gamma) h(x_k) per CBF step and obstacle (K, M) [m^2]; +inf for
     obstacles not constrained (controller 'mpc' or beyond max_obstacles)."""
 
@@ -102,6 +105,11 @@ class MpcController(object):
         self._template_settings = None
         self._prepare_lanes()
         self.reset()
+
+    @property
+    def backend(self):
+        """The solver back-end (controller.backend.Backend) built for the current settings."""
+        return self._backend
 
     @property
     def settings(self):
@@ -143,10 +151,7 @@ class MpcController(object):
     def _prepare_lanes(self):
         """Build the candidates' QP solver instances now, not on their first use inside a control
         step: lane 0 for the applied plan and one per alternative topology key (see _lane_for)."""
-        prepare = getattr(self._backend, 'prepare_lanes', None)
-        if prepare is None:
-            return
-        prepare(1 + self._lane_capacity())
+        self._backend.prepare_lanes(1 + self._lane_capacity())
 
     # -- input checking -------------------------------------------------------------------------
 
@@ -170,14 +175,14 @@ class MpcController(object):
         if state is None or state.shape != (3,):
             raise ValueError('state must have shape (3,) (x, y, theta), got %r' % (
                 None if state is None else state.shape,))
-        if not np.all(np.isfinite(state)):
+        if not np.isfinite(state).all():
             raise ValueError('state must be finite, got %s' % state)
         x_ref = np.asarray(x_ref, dtype=float)
         if x_ref.ndim == 1 and x_ref.shape == (3,):
             x_ref = np.tile(x_ref, (N + 1, 1))
         if x_ref.shape != (N + 1, 3):
             raise ValueError('x_ref must have shape (N+1, 3) = (%d, 3), got %s' % (N + 1, x_ref.shape))
-        if not np.all(np.isfinite(x_ref)):
+        if not np.isfinite(x_ref).all():
             raise ValueError('x_ref must be finite')
         if obstacles is None:
             obstacles = []
@@ -219,7 +224,8 @@ class MpcController(object):
             rows = np.array(values, dtype=float).reshape(len(values), OBSTACLE_FIELDS)
         except (TypeError, ValueError):
             return None
-        if not np.all(np.isfinite(rows)) or np.any(rows[:, 4] < 0) or np.any(rows[:, 6] < 0):
+        if not np.isfinite(rows).all() or (rows[:, COL.RADIUS] < 0).any() \
+                or (rows[:, COL.VELOCITY_STD] < 0).any():
             return None
         return rows
 
@@ -229,7 +235,7 @@ class MpcController(object):
         s = self._settings
         M = s.max_obstacles
         slot_rows = np.zeros((M, OBSTACLE_FIELDS))
-        slot_rows[:, 0:2] = 1.0e3  # switched off, and far away so linearisations stay benign
+        slot_rows[:, COL.POSITION] = 1.0e3  # switched off, far away: linearisations stay benign
         slot_of = np.full(rows.shape[0], -1, dtype=int)
         if s.controller == 'mpc' or rows.shape[0] == 0 or M == 0:
             return slot_rows, slot_of
@@ -238,7 +244,8 @@ class MpcController(object):
             return slot_rows, np.arange(rows.shape[0])
         order = np.arange(rows.shape[0])
         if rows.shape[0] > M:
-            h_now = barrier(state[None, :2], rows[:, :2], s.robot_radius + s.d_safe + rows[:, 4])
+            h_now = barrier(state[None, :2], rows[:, COL.POSITION],
+                             s.robot_radius + s.d_safe + rows[:, COL.RADIUS])
             order = np.argsort(h_now)[:M]
             if not self._obstacles_warned:
                 LOG.warning('MPC-DCBF: %d obstacles but only %d slots (max_obstacles); the %d '
@@ -260,7 +267,7 @@ class MpcController(object):
         state, x_ref, rows = self._check_inputs(state, x_ref, obstacles)
         x_ref = x_ref.copy()
         heading = x_ref[:, 2]
-        if heading[0] == heading[-1] and np.all(heading == heading[0]):
+        if heading[0] == heading[-1] and (heading == heading[0]).all():
             # Constant reference heading (a set-point): unwrap_relative reduces to one scalar.
             heading[:] = state[2] + _wrap_scalar(heading[0] - state[2])
         else:
@@ -280,12 +287,17 @@ class MpcController(object):
             w_guess = self._prev_decay
         else:
             w_guess = np.ones((K, M))
-        sol = self._backend.solve(p, state, slot_rows, gamma_eff, s, U_guess, w_guess)
+        sol = self._backend.solve(p, s, U_guess, w_guess)
         candidates, topology = [], ''
         if s.homotopy_candidates > 1 and s.controller != 'mpc' and rows.shape[0]:
+            t_candidates, solver_time_main = time.perf_counter(), sol.solver_time
             sol, candidates, topology = self._homotopy(sol, p, state, x_ref, rows, obstacles,
                                                        slot_rows, gamma_eff, U_guess,
                                                        cold=cold_start)
+            candidates_time = time.perf_counter() - t_candidates - (sol.solver_time
+                                                                    - solver_time_main)
+        else:
+            candidates_time = 0.0
 
         fallback = None
         h_slots = None
@@ -309,18 +321,19 @@ class MpcController(object):
         # Per given obstacle: barrier along the plan, residuals, slack needed, activity.
         n_obs = rows.shape[0]
         slotted = slot_of >= 0
-        in_order = n_obs <= M and bool(np.all(slotted))  # obstacle i in slot i (see _slots)
+        in_order = n_obs <= M and bool(slotted.all())  # obstacle i in slot i (see _slots)
         if h_slots is not None and in_order:
             h = h_slots[:, :n_obs]  # the back-end already evaluated them along this plan
         elif h_slots is not None and np.all(slotted):
             h = h_slots[:, slot_of]
         elif n_obs:
-            radii = predicted_safety_radii(inflation + rows[:, 4], rows[:, 6], s.Ts, N + 1,
+            radii = predicted_safety_radii(inflation + rows[:, COL.RADIUS],
+                                           rows[:, COL.VELOCITY_STD], s.Ts, N + 1,
                                            s.max_velocity_inflation)
-            h = barrier_along(X, rows[:, 0:2], rows[:, 2:4], radii, s.Ts)
+            h = barrier_along(X, rows[:, COL.POSITION], rows[:, COL.VELOCITY], radii, s.Ts)
         else:
             h = np.zeros((N + 1, 0))
-        if in_order and n_obs and s.controller != 'mpc' and np.all(np.isfinite(r_slots[:, :n_obs])):
+        if in_order and n_obs and s.controller != 'mpc' and np.isfinite(r_slots[:, :n_obs]).all():
             # Every given obstacle is constrained (all residuals finite): the general
             # expressions below reduce to one column minimum.
             residual = r_slots[:, :n_obs].copy()
@@ -337,13 +350,13 @@ class MpcController(object):
             active = (np.any(finite & (residual <= s.active_tolerance), axis=0) if n_obs
                       else np.zeros(0, dtype=bool))
             active = active | (slack > 0)
-        if fallback is None and getattr(sol, 'tracking_cost', None) is not None:
+        if fallback is None and sol.tracking_cost is not None:
             # The back-end evaluated the tracking part on this plan; add the relaxation terms.
             cost = sol.tracking_cost + relaxation_penalty(s, slack, arena_slack, decay)
         else:
             cost = numeric_cost(X, U, x_ref, s, slack, arena_slack, decay)
         X_out = X.copy()
-        X_out[:, 2] = wrap_angle(X_out[:, 2])
+        X_out[:, 2] = _wrap_array(X_out[:, 2])
         decay_out = None
         if decay is not None:
             decay_out = np.ones((K, n_obs))
@@ -354,9 +367,9 @@ class MpcController(object):
             safety = 'unsafe'
         elif fallback is not None:
             safety = 'fallback-plan' if fallback == 'shifted-plan' else 'fallback-stop'
-        elif residual.size and np.any(-residual[0] > s.cbf_tolerance):
+        elif residual.size and (-residual[0] > s.cbf_tolerance).any():
             safety = 'slack-now'
-        elif np.any(slack > 0):
+        elif (slack > 0).any():
             safety = 'slack-later'
         else:
             safety = 'none'
@@ -368,7 +381,8 @@ class MpcController(object):
             solve_time=time.perf_counter() - t_start, cpu_time=time.process_time() - cpu_start,
             fallback=fallback, solver=s.solver,
             iterations=int(sol.iterations), solver_time=float(sol.solver_time), decay=decay_out,
-            dcbf_residual=residual, topology=topology, candidates=candidates)
+            dcbf_residual=residual, topology=topology, candidates=candidates,
+            candidates_time=candidates_time)
 
     # -- homotopy candidates ----------------------------------------------------------------------
 
@@ -418,10 +432,9 @@ class MpcController(object):
         as that alternative's warm start."""
         lane = self._candidate_lanes.pop(key, None)
         self._candidate_plans.pop(key, None)
-        swap = getattr(self._backend, 'swap_lanes', None)
-        if lane is None or swap is None:
+        if lane is None or not self._backend.keeps_lane_state:
             return
-        swap(0, lane)
+        self._backend.swap_lanes(0, lane)
         side = homotopy.side_of(X_left, nearest_row, self._settings.Ts, direction) \
             if X_left is not None else homotopy.WAIT
         left_key = (side, None) if side == homotopy.WAIT else (side, 0)
@@ -502,8 +515,7 @@ class MpcController(object):
                                               clearance + rows[i][4], s.Ts,
                                               min(bounds[0], bounds[1]), bounds[2])
             guess = s.fit_inputs(guess)
-            candidate = self._backend.solve(p, state, slot_rows, gamma_eff, s, guess, w_guess,
-                                            lane=self._lane_for(key))
+            candidate = self._backend.solve(p, s, guess, w_guess, lane=self._lane_for(key))
             iterations += candidate.iterations
             solver_time += candidate.solver_time
             feasible, cost, X = self._score(candidate, state, x_ref, slot_rows, gamma_eff)
@@ -542,7 +554,7 @@ class MpcController(object):
             if s.uses_wheel_polytope:
                 u = s.fit_input(u)
             U[k] = u
-            x = x + s.Ts * np.array([c * u[0] - sn * u[1], sn * u[0] + c * u[1], u[2]])
+            x = np.array(planar_step(x[0], x[1], x[2], u[0], u[1], u[2], s.Ts, c, sn))
         return U
 
     def _fallback(self, state, slot_rows, gamma_eff):
@@ -590,37 +602,45 @@ def side_rule_guess(state, x_ref, slot_rows, U_guess, settings):
     nearest such obstacle counts; none whose safety circle holds the end of the reference. Returns U_guess itself when nothing is symmetric."""
     s = settings
     N, Ts = s.N, s.Ts
-    enabled = slot_rows[:, 5] > 0.5
-    if not np.any(enabled):
+    enabled = slot_rows[:, COL.ENABLED] > 0.5
+    if not enabled.any():
         return U_guess
-    X = rollout(state, U_guess, Ts)
-    reach = 2.0 * max(s.input_bounds[0], s.input_bounds[1]) * N * Ts
+    bounds = s.input_bounds
+    reach = 2.0 * max(bounds[0], bounds[1]) * N * Ts
+    horizon_time = N * Ts
+    # Plain floats: only the first and last point of each path matter (numpy's per-call cost
+    # on 2-vectors was most of a control step's Python time).
+    x_first, y_first = float(state[0]), float(state[1])
+    x_last, y_last = end_position(state, U_guess, Ts)
+    goal_x, goal_y = float(x_ref[-1, 0]), float(x_ref[-1, 1])
     best = None
-    for row in slot_rows[enabled]:
-        obstacle_path = row[None, 0:2] + np.arange(N + 1)[:, None] * Ts * row[None, 2:4]
-        relative = X[:, :2] - obstacle_path
-        motion = relative[-1] - relative[0]
-        if np.hypot(motion[0], motion[1]) < 1e-3:
-            motion = (x_ref[-1, :2] - state[:2]) - (obstacle_path[-1] - obstacle_path[0])
-        length = float(np.hypot(motion[0], motion[1]))
-        distance = float(np.hypot(relative[0, 0], relative[0, 1]))
-        radius = s.robot_radius + s.d_safe + row[4]
-        goal_offset = x_ref[-1, :2] - obstacle_path[-1]
+    for row in slot_rows[enabled].tolist():
+        ox, oy, vx, vy = row[COL.X], row[COL.Y], row[COL.VX], row[COL.VY]
+        end_x, end_y = ox + horizon_time * vx, oy + horizon_time * vy
+        rel_x, rel_y = x_first - ox, y_first - oy
+        motion_x, motion_y = (x_last - end_x) - rel_x, (y_last - end_y) - rel_y
+        if math.hypot(motion_x, motion_y) < 1e-3:
+            motion_x = (goal_x - x_first) - (end_x - ox)
+            motion_y = (goal_y - y_first) - (end_y - oy)
+        length = math.hypot(motion_x, motion_y)
+        distance = math.hypot(rel_x, rel_y)
+        radius = s.robot_radius + s.d_safe + row[COL.RADIUS]
         if length < 1e-6 or distance > radius + reach or \
-                np.hypot(goal_offset[0], goal_offset[1]) <= radius:
+                math.hypot(goal_x - end_x, goal_y - end_y) <= radius:
             continue  # far away, or the reference ends inside its circle: nothing to pass
-        direction = motion / length
-        if np.dot(relative[0], direction) >= 0.0:
+        dir_x, dir_y = motion_x / length, motion_y / length
+        if rel_x * dir_x + rel_y * dir_y >= 0.0:
             continue  # moving away from it
         # Signed offset of the obstacle's centre from the line of relative motion (> 0: left).
-        offset = direction[0] * (-relative[0, 1]) - direction[1] * (-relative[0, 0])
+        offset = dir_x * (-rel_y) - dir_y * (-rel_x)
         if abs(offset) >= SIDE_RULE_OFFSET:
             continue
         if best is None or distance < best[0]:
-            best = (distance, direction, offset)
+            best = (distance, np.array([dir_x, dir_y]), offset)
     if best is None:
         return U_guess
     _, direction, offset = best
+    X = rollout(state, U_guess, Ts)
     side = 1.0 if offset >= -1e-9 else -1.0   # obstacle on the left (or dead centre): go right
     sideways = side * np.array([direction[1], -direction[0]]) * (
         SIDE_RULE_SPEED_FRACTION * min(s.input_bounds[0], s.input_bounds[1]))
@@ -658,8 +678,8 @@ def fallback_candidates(state, slot_rows, settings):
         for fraction in (1.0, 0.5):
             candidates.append(np.array([math.cos(angle), math.sin(angle), 0.0]) * speed * fraction)
     c, sn = math.cos(state[2]), math.sin(state[2])
-    for row in slot_rows[slot_rows[:, 5] > 0.5]:
-        away = state[:2] - row[:2]
+    for row in slot_rows[slot_rows[:, COL.ENABLED] > 0.5]:
+        away = state[:2] - row[COL.POSITION]
         norm = float(np.hypot(away[0], away[1]))
         if norm <= 1e-9:
             continue
@@ -697,6 +717,13 @@ def fallback_search(state, slot_rows, settings, gamma_eff):
     else:
         kind = 'stop' if not np.any(best_u) else 'escape'
     return best_u.copy(), kind, violation
+
+
+def _wrap_array(angles):
+    """model.wrap_angle for a float array (the same operations, fewer temporaries)."""
+    wrapped = np.mod(angles + math.pi, 2.0 * math.pi) - math.pi
+    wrapped[wrapped <= -math.pi] += 2.0 * math.pi
+    return wrapped
 
 
 def _wrap_scalar(angle):

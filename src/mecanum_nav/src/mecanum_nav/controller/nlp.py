@@ -11,7 +11,8 @@ import casadi as ca
 import numpy as np
 
 from mecanum_nav.model import rollout
-from mecanum_nav.controller.backend import (BackendBase, BackendSolution, DecisionLayout,
+from mecanum_nav.controller.backend import (COL, BackendBase, BackendSolution, DecisionLayout,
+                                            dcbf_expression,
                                             relaxation_cost, symbolic_barrier, symbolic_step,
                                             tracking_cost)
 
@@ -47,7 +48,8 @@ class NlpBackend(BackendBase):
                                   parts['max_inflation']) for k in range(K + 1)]
             for k in range(K):
                 w = z[z_layout.decay_index(k, j)] if self.decay else 1
-                inequalities.append(obstacle[5] * (h[k + 1] - w * (1 - gamma) * h[k])
+                inequalities.append(obstacle[COL.ENABLED]
+                                    * dcbf_expression(h[k + 1], h[k], gamma, w)
                                     + z[z_layout.slack_index(k, j)])
         xmin, xmax, ymin, ymax = (parts['arena'][i] for i in range(4))
         for k in range(1, N + 1):
@@ -83,10 +85,11 @@ class NlpBackend(BackendBase):
         self._lam_x = np.zeros(self.z_layout.size)
         self._lam_g = np.zeros(self.n_g)
 
-    def solve(self, p, x0, obstacle_rows, gamma_eff, settings, U_guess, w_guess, lane=0):
-        """``lane`` is accepted for the QP back-ends' interface: IPOPT keeps no state between
-        solves (warm start = U_guess only)."""
+    def solve(self, p, settings, U_guess, w_guess, lane=0):
+        """BackendBase.solve; IPOPT keeps no state per lane (warm start: U_guess and the
+        multipliers of the last solve)."""
         N, M, K = self.N, self.M, self.K
+        x0 = np.asarray(p[self.layout.slices['x0']], dtype=float)
         z_layout = self.z_layout
         inputs, states = z_layout.inputs, z_layout.states
         lbz = np.full(z_layout.size, -np.inf)

@@ -96,6 +96,7 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
     all_obstacles = bench_obstacles(seed)[:M]
     x = START.copy()
     times, cpu_times, iterations, fallbacks, slack_now = [], [], [], 0, 0
+    solver_times, candidate_times = [], []
     min_clearance = math.inf
     time_to_goal = None
     gc.collect()
@@ -110,6 +111,8 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
         times.append(res.solve_time)
         cpu_times.append(res.cpu_time)
         iterations.append(res.iterations)
+        solver_times.append(res.solver_time)
+        candidate_times.append(res.candidates_time)
         fallbacks += res.fallback is not None
         slack_now += res.safety == 'slack-now'
         x = step_kinematics(x, res.u, settings.Ts)
@@ -140,7 +143,51 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
                                                       - settings.max_iterations, 0)))
             if solver != 'ipopt' else 0,
             'slack_now_steps': int(slack_now),
-            'time_to_goal_s': time_to_goal}
+            'time_to_goal_s': time_to_goal,
+            'profile_ms': step_profile(controller.backend, times, solver_times, iterations,
+                                       candidate_times)}
+
+
+PROFILE_PHASES = ('qp_data', 'qp_solve', 'rollout_check', 'candidates', 'glue')
+"""Where a step's time goes (mean per step [ms], profile_ms of a result row): building the QP data
+(the data Function), solving the QP (the conic solver inside the fused iteration; IPOPT's whole
+solve for ipopt), the nonlinear rollout / D-CBF check of each solution (the post Function), the
+homotopy candidates' own Python (guesses, scoring, choice; their solves are in the phases
+before), and the rest of MpcController.step (input checks, slots, guesses, result)."""
+
+
+def step_profile(backend, times, solver_times, iterations, candidate_times):
+    """Mean time per step of each PROFILE_PHASES phase [ms] (and 'total'). The fused SCP
+    iteration is one CasADi call, timed as a whole in solver_time; its data and rollout-check
+    parts are the component Functions' own evaluation times (backend.component_times) times
+    the QPs solved, and the QP solve is the remainder."""
+    steps = max(len(times), 1)
+    parts = backend.component_times()
+    qps = float(np.sum(iterations)) if parts else 0.0
+    data = qps * parts.get('qp_data', 0.0)
+    check = qps * parts.get('rollout_check', 0.0)
+    solver = float(np.sum(solver_times))
+    candidates = float(np.sum(candidate_times))
+    total = float(np.sum(times))
+    values = {'qp_data': data, 'qp_solve': max(solver - data - check, 0.0),
+              'rollout_check': check, 'candidates': candidates,
+              'glue': max(total - solver - candidates, 0.0), 'total': total}
+    return {name: round(1e3 * value / steps, 4) for name, value in values.items()}
+
+
+def format_profile(rows):
+    """The profile_ms of each row as a table (mean ms per step and share of the step)."""
+    lines = ['%-8s %3s %2s %1s ' % ('solver', 'N', 'M', 'K') + ' '.join(
+        '%15s' % name for name in PROFILE_PHASES) + ' %8s' % 'total']
+    for r in rows:
+        prof = r.get('profile_ms')
+        if not prof:
+            continue
+        total = max(prof['total'], 1e-12)
+        lines.append('%-8s %3d %2d %1d ' % (r['solver'], r['N'], r['M'], r.get('K', 1)) + ' '.join(
+            '%7.3f (%4.0f%%)' % (prof[name], 100.0 * prof[name] / total)
+            for name in PROFILE_PHASES) + ' %8.3f' % prof['total'])
+    return '\n'.join(lines)
 
 
 def navigator_case(solver, N, M, steps, seed=SEED, path_layer=False, K=1):
@@ -292,12 +339,19 @@ def markdown_table(rows):
     return '\n'.join(lines)
 
 
+TARGETS = {'p50_ms': 0.5, 'p95_ms': 1.2, 'p50_ms_M8': 0.8, 'p95_ms_K3': 2.5, 'speedup': 20.0}
+"""Issue 22's targets for the production back-end at N = 20 [ms]: M = 4, K = 1 p50 and p95;
+M = 8 p50; the clicked-goal configuration (K = 3) p95; and at least this many times IPOPT's p50
+in the same run, with the same minimum clearance."""
+
+
 def target_check(rows, production, N=20, M=4):
-    """Lines stating whether the production back-end meets the issue's targets at N, M: with one
-    candidate (the paper's controller) and with each K > 1 benched (homotopy candidates)."""
-    def find(solver, K=1):
+    """Lines stating whether the production back-end meets TARGETS at N (M = 4 and 8, K = 1 and
+    each K > 1 benched)."""
+    def find(solver, K=1, obstacles=M):
         for r in rows:
-            if r['solver'] == solver and r['N'] == N and r['M'] == M and r.get('K', 1) == K:
+            if r['solver'] == solver and r['N'] == N and r['M'] == obstacles and \
+                    r.get('K', 1) == K:
                 return r
         return None
     lines = []
@@ -306,18 +360,26 @@ def target_check(rows, production, N=20, M=4):
             lines += ['targets for %s at N=%d, M=%d with K=%d candidates:' % (
                 production, N, M, r['K'])] + ['  [%s] %s' % ('ok' if ok else 'MISSED', text)
                                               for text, ok in (
-                ('p95 <= 5 ms', r['p95_ms'] <= 5.0), ('max <= 15 ms', r['max_ms'] <= 15.0),
+                ('p95 <= %.1f ms (%.3f)' % (TARGETS['p95_ms_K3'], r['p95_ms']),
+                 r['p95_ms'] <= TARGETS['p95_ms_K3']),
                 ('no deadline miss', r['deadline_misses'] == 0))]
     prod, ref = find(production), find('ipopt')
     if prod is None:
         return ['targets: no %s run at N=%d, M=%d' % (production, N, M)]
-    checks = [('p50 <= 1 ms', prod['p50_ms'] <= 1.0), ('p95 <= 3 ms', prod['p95_ms'] <= 3.0),
-              ('max <= 10 ms', prod['max_ms'] <= 10.0),
+    checks = [('p50 <= %.1f ms (%.3f)' % (TARGETS['p50_ms'], prod['p50_ms']),
+               prod['p50_ms'] <= TARGETS['p50_ms']),
+              ('p95 <= %.1f ms (%.3f)' % (TARGETS['p95_ms'], prod['p95_ms']),
+               prod['p95_ms'] <= TARGETS['p95_ms']),
               ('no deadline miss', prod['deadline_misses'] == 0)]
+    eight = find(production, obstacles=8)
+    if eight is not None:
+        checks.append(('M = 8: p50 <= %.1f ms (%.3f)' % (TARGETS['p50_ms_M8'], eight['p50_ms']),
+                       eight['p50_ms'] <= TARGETS['p50_ms_M8']))
     if ref is not None:
         speedup = ref['p50_ms'] / max(prod['p50_ms'], 1e-9)
-        checks.append(('>= 10x faster than IPOPT (p50: %.1fx; CPU time p50: %.1fx)' % (
-            speedup, ref['cpu_p50_ms'] / max(prod['cpu_p50_ms'], 1e-9)), speedup >= 10.0))
+        checks.append(('>= %.0fx faster than IPOPT (p50: %.1fx; CPU time p50: %.1fx)' % (
+            TARGETS['speedup'], speedup, ref['cpu_p50_ms'] / max(prod['cpu_p50_ms'], 1e-9)),
+            speedup >= TARGETS['speedup']))
         checks.append(('clearance >= IPOPT (%.4f vs %.4f m)' % (
             prod['min_clearance_m'], ref['min_clearance_m']),
             prod['min_clearance_m'] >= ref['min_clearance_m'] - 1e-6))
@@ -401,6 +463,9 @@ def main(argv=None):
                   flush=True)
     print()
     print(format_table(rows))
+    print()
+    print('profile: mean ms per step (share of the step)')
+    print(format_profile(rows))
     print()
     print('\n'.join(target_check(rows, solvers[0])))
     for row in navigator_rows:
