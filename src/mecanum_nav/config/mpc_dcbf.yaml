@@ -8,9 +8,12 @@ controller: {}                 # ControllerSettings fields over controller_confi
 controller_overrides: {}       # ControllerSettings fields applied last
 control_rate_hz: 0.0           # timer rate [Hz]; 0 = 1 / Ts (the prediction assumes one step per Ts)
 odometry_timeout_s: 0.15       # older /robot/odometry -> zero command + ERROR [s]
-obstacles_timeout_s: 0.5       # older /obstacles -> hold the pose with the last obstacles [s] (tracker at 10 Hz)
-obstacles_grace_s: 1.0         # ... for this long more, then zero command + ERROR [s]
+obstacles_timeout_s: 0.5       # older /obstacles -> hold the pose with the last obstacles, movers grown [s] (tracker at 10 Hz)
+obstacles_grace_s: 1.0         # ... for this long more, then the hold reports ERROR [s]
 require_obstacles: true        # false: run without an obstacle_tracker (no obstacles known)
+stale_growth_speed_m_s: 0.5    # stale /obstacles: a mover's disc at its last position grows by max(this, its speed) x age [m/s]
+stale_growth_max_m: 1.0        # ... at most by this [m]
+heading_cone_sigmas: 3.0       # heading uncertain: translate only if safe for every heading within k yaw std [-]
 goal_tolerance_m: 0.05         # goal reached within this distance [m] (a scenario's own tolerance if larger)
 goal_tolerance_rad: 0.1        # ... and this heading error [rad]
 frame_id: map                  # frame of odometry, obstacles, goals and published paths

@@ -9,7 +9,8 @@ from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.model import step_kinematics
 from mecanum_nav.navigation import policy
 from mecanum_nav.navigation.modes import Action, Level, Mode, Reason
-from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
+from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate, \
+    grown_discs, translation_safe
 from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.offline.simulator import navigator_settings
 
@@ -250,3 +251,107 @@ def test_a_free_straight_line_is_tracked_as_the_bare_goal_a_bent_path_as_the_pat
     nav.submit_goal(0.1, goal)
     command, _, _ = drive(nav, np.array([0.0, 1.0, 0.0]), 0.1, 1)
     assert command.x_ref[1, 0] < 0.1   # switched off: the path reference, 0.8 v_max from the start
+
+
+# -- the barrier in every mode (issue 18 part 4) --------------------------------------------------
+
+def test_before_the_first_obstacles_the_hold_keeps_the_static_obstacles(controller):
+    nav = make(controller)
+    # 0.3 m from a post of radius 0.1: inside its safety circle (0.235 + 0.1 + 0.03 = 0.365 m)
+    nav.static_obstacles = [post(0.3, 0.0)]
+    command = nav.step(0.0, PoseEstimate(0.0, np.zeros(3)), None)
+    assert (command.mode, command.reason, command.reason.action) == (
+        Mode.STOPPED, Reason.NO_OBSTACLES, Action.HOLD)
+    assert command.controller_ran and [o.id for o in command.controller_obstacles] == [1000]
+    assert command.twist[0] < -0.01   # the barrier backs it away from the post (at +x)
+    nav = make(controller)            # nothing configured: held still, barrier with no obstacle
+    command = nav.step(0.0, PoseEstimate(0.0, np.zeros(3)), None)
+    assert command.controller_ran and np.allclose(command.twist, 0.0, atol=1e-4)
+
+
+def test_grown_discs_by_hand():
+    report = ObstacleReport(1.0, 1.0, [post(1.0, 0.0, vx=-0.2), post(0.0, 2.0, vx=0.8, id=8),
+                                       post(2.0, 2.0, id=1000)])
+    # age 0.6 s: 0.1 + max(0.5, 0.2) * 0.6 = 0.4 (still, at the last position); 0.1 + 0.8 * 0.6
+    # = 0.58 (its own speed is the larger); the static post unchanged; + 0.02 robot inflation
+    discs = grown_discs(report, 1.6, 0.5, 1.0, 0.02)
+    assert [(d.x, d.y, d.vx, d.vy) for d in discs] == [(1.0, 0.0, 0.0, 0.0), (0.0, 2.0, 0.0, 0.0),
+                                                     (2.0, 2.0, 0.0, 0.0)]
+    assert [d.radius for d in discs] == pytest.approx([0.42, 0.60, 0.12])
+    assert grown_discs(report, 11.0, 0.5, 1.0)[0].radius == pytest.approx(1.1)   # the cap
+
+
+def test_a_lost_array_holds_with_grown_discs(controller):
+    nav = make(controller)
+    mover = post(0.6, 0.0, vx=-0.1, id=5)
+    nav.step(0.0, PoseEstimate(0.0, np.zeros(3)), ObstacleReport(0.0, 0.0, [mover]))
+    now = nav.options.obstacles_timeout_s + nav.options.obstacles_grace_s + 0.1   # 1.6 s
+    command = nav.step(now, PoseEstimate(now, np.zeros(3)), None)
+    assert (command.mode, command.reason, command.level) == (Mode.STOPPED, Reason.OBSTACLES_LOST,
+                                                             Level.ERROR)
+    assert command.controller_ran
+    disc = command.controller_obstacles[0]
+    # 0.1 + 0.5 m/s * 1.6 s = 0.9 m round (0.6, 0): the robot at 0.6 m is inside; it backs off
+    assert (disc.x, disc.y, disc.vx) == (0.6, 0.0, 0.0) and disc.radius == pytest.approx(0.9)
+    assert command.twist[0] < -0.01
+
+
+class FailingOnce:
+    """The real controller, except that its next step raises (a bug in a step, as in issue 18)."""
+
+    def __init__(self, controller):
+        self.inner, self.fail = controller, True
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def step(self, *args):
+        if self.fail:
+            self.fail = False
+            raise RuntimeError('injected failure')
+        return self.inner.step(*args)
+
+
+def test_a_failed_step_holds_through_the_fallback_search_and_keeps_running(controller):
+    make(controller)
+    nav = Navigator(FailingOnce(controller), navigator_settings(path_layer={'enabled': False}))
+    # the robot inside a post's safety circle: standing still violates the barrier; the
+    # search's escape moves it away
+    near = post(0.3, 0.0)
+    command = nav.step(0.0, PoseEstimate(0.0, np.zeros(3)), ObstacleReport(0.0, 0.0, [near]))
+    assert (command.mode, command.reason, command.level) == (Mode.STOPPED, Reason.STEP_FAILED,
+                                                             Level.ERROR)
+    assert 'injected failure' in command.text and 'fallback search: escape' in command.text
+    assert command.twist[0] < -0.01 and nav.counts['errors'] == 1
+    command = nav.step(0.1, PoseEstimate(0.1, np.zeros(3)), ObstacleReport(0.1, 0.1, [near]))
+    assert command.mode == Mode.IDLE and command.controller_ran   # running again
+
+
+def test_translation_safe_for_every_heading_of_the_cone_by_hand(controller):
+    s = controller.settings
+    reach = s.robot_radius + s.d_safe + 0.1
+    at_edge = [post(reach, 0.0)]     # the robot on the safety circle: h = 0, so h+ >= 0
+    sideways = np.array([0.0, 0.2])  # world +y at heading 0: tangential, h+ = (0.02)^2 > 0
+    assert translation_safe(np.zeros(3), sideways, 0.0, at_edge, s, s.gamma)
+    # a cone of +-1 rad: its worst heading turns the step 1 rad toward the post:
+    # h+ = (reach - 0.02 sin 1)^2 + (0.02 cos 1)^2 - reach^2 < 0
+    assert not translation_safe(np.zeros(3), sideways, 1.0, at_edge, s, s.gamma)
+    away = np.array([-0.2, 0.0])     # straight away: safe for every heading within 90 deg
+    assert translation_safe(np.zeros(3), away, 0.5 * math.pi - 1e-6, at_edge, s, s.gamma)
+    assert not translation_safe(np.zeros(3), away, 0.5 * math.pi + 0.1, at_edge, s, s.gamma)
+    # the arena (x_max 2.5): 0.02 m from the wall, a step of 0.026 m can cross it at +-60 deg
+    wall = np.array([2.48, 1.0, 0.0])
+    assert translation_safe(wall, np.array([0.0, 0.26]), 1.0, [], s, s.gamma) is False
+    assert translation_safe(wall, np.array([0.0, 0.26]), 0.5, [], s, s.gamma)   # 0.013 < 0.02
+
+
+def test_an_uncertain_heading_keeps_only_rotation_when_no_translation_is_safe(controller):
+    inside = [post(0.3, 0.0)]
+    nav = make(controller)
+    command, _, _ = drive(nav, np.zeros(3), 0.0, 1, inside)
+    assert command.reason == Reason.NO_GOAL and command.twist[0] < -0.01   # heading known
+    nav = make(controller)
+    command, _, _ = drive(nav, np.zeros(3), 0.0, 1, inside, yaw_std=1.0)
+    # a cone of +-pi: every translation approaches the post for some heading
+    assert command.controller_ran and command.twist[0] == 0.0 == command.twist[1]
+    assert 'translation x0' in command.text and nav.counts['cone_limited'] == 1

@@ -42,11 +42,20 @@ class MpcDcbfSettings(NodeSettings):
                                         low=0.0, high=10.0, low_open=True)
     obstacles_timeout_s: float = setting(
         's', 'older /obstacles: the robot stops tracking and holds its pose (barrier on the last '
-        'obstacles, extrapolated at constant velocity)', low=0.0, high=10.0, low_open=True)
+        'obstacles, the moving ones grown: stale_growth_speed_m_s)', low=0.0, high=10.0, low_open=True)
     obstacles_grace_s: float = setting(
-        's', 'after obstacles_timeout_s, hold this long more, then zero command and ERROR',
+        's', 'after obstacles_timeout_s, hold this long more, then hold with level ERROR',
         low=0.0, high=10.0)
     require_obstacles: bool = setting('', 'false: run without an obstacle_tracker')
+    stale_growth_speed_m_s: float = setting(
+        'm/s', '/obstacles older than obstacles_timeout_s: each moving obstacle becomes a disc at '
+        'its last position whose radius grows by max(this, its own speed) times the age of the '
+        'array (a plausible speed: 0.5 m/s, a walking person)', low=0.0, high=5.0)
+    stale_growth_max_m: float = setting('m', 'cap of that growth', low=0.0, high=10.0)
+    heading_cone_sigmas: float = setting(
+        '-', 'heading uncertain (yaw std > max_yaw_std_rad): a translation is commanded only if '
+        'it satisfies the one-step barrier for every heading within this many yaw std (plus '
+        'the rotation of the step) of the estimate', low=0.0, high=100.0)
     goal_tolerance_m: float = setting('m', 'goal reached within this distance', low=0.0,
                                       high=1.0, low_open=True)
     goal_tolerance_rad: float = setting('rad', 'goal reached within this heading error',

@@ -33,7 +33,7 @@ class Action(enum.Enum):
     TRACK = 'track'          # the controller tracks the reference
     HOLD = 'hold'            # the controller holds a set-point, barrier active
     ACQUIRE = 'acquire'      # a heading-acquisition move (heading_acquisition checked its disc)
-    STOP = 'stop'            # zero command without the controller
+    STOP = 'stop'            # zero command without the controller (unknown pose, operator)
 
 
 class Reason(enum.Enum):
@@ -43,9 +43,11 @@ class Reason(enum.Enum):
     NO_POSE = (Action.STOP, Level.WARN, 'no /robot/odometry received yet')
     POSE_STALE = (Action.STOP, Level.ERROR, "Haven't received /robot/odometry")
     OPERATOR_STOP = (Action.STOP, Level.WARN, 'operator stop')
-    NO_OBSTACLES = (Action.STOP, Level.WARN, 'no /obstacles received yet')
-    OBSTACLES_LOST = (Action.STOP, Level.ERROR, "Haven't received /obstacles")
-    STEP_FAILED = (Action.STOP, Level.ERROR, 'control step failed')
+    # Only an unknown pose and the operator stop command zero without the barrier; every other
+    # stop holds the current estimate through the controller (issue 18 part 4).
+    NO_OBSTACLES = (Action.HOLD, Level.WARN, 'no /obstacles received yet')
+    OBSTACLES_LOST = (Action.HOLD, Level.ERROR, "Haven't received /obstacles")
+    STEP_FAILED = (Action.HOLD, Level.ERROR, 'control step failed')
     OBSTACLES_STALE = (Action.HOLD, Level.WARN, "Haven't received /obstacles")
     GOAL_REFUSED = (Action.HOLD, Level.WARN, 'goal rejected')
     NO_GOAL = (Action.HOLD, Level.OK, 'no goal')

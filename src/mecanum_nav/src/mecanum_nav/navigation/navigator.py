@@ -11,9 +11,12 @@ and feed it goals (``submit_goal``), paths (``submit_path``), a scenario's refer
 * goal and path intake with validation and refusal (frame, finite, arena, safety circles, the path
   layer finding no collision-free path);
 * the mode machine (``modes.Mode``) with a typed ``modes.Reason`` for every step that is not plain
-  tracking: zero command without the controller only while the pose is unknown or stale, the
-  obstacles unknown beyond the grace, the operator stopped or a step failed; otherwise the
-  controller runs, tracking or holding a set-point with the barrier active;
+  tracking: zero command without the barrier only while the pose is unknown or stale or the
+  operator stopped; otherwise the barrier acts: the controller tracks, or holds a set-point (no
+  /obstacles yet: with the scenario's static obstacles; a stale array: with grown discs,
+  ``grown_discs``); a step that raised holds through the controller's fallback search
+  (``_failed_hold``); while the heading is uncertain a translation is commanded only if it is
+  safe for every heading in the uncertainty cone (``cone_limited``);
 * the path layer (``planning.PathLayer``) for goals, the homotopy candidates of clicked goals,
   heading acquisition while the heading is uncertain;
 * the stall watch: the path layer's, a progress watch for goals without it, and after arrival
@@ -34,7 +37,8 @@ import numpy as np
 from mecanum_common.conversions import angle_difference
 from mecanum_nav.heading_acquisition import AcquisitionSettings, HeadingAcquisition
 from mecanum_nav.navigation import policy
-from mecanum_nav.navigation.modes import SAFETY_LEVELS, Level, Mode, Reason
+from mecanum_nav.controller.mpc import fallback_search
+from mecanum_nav.navigation.modes import SAFETY_LEVELS, Action, Level, Mode, Reason
 from mecanum_nav.obstacle_tracker import inflation
 from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.planning.layer import STATE_STALLED, PathLayer
@@ -43,6 +47,10 @@ from mecanum_nav.reference import PathReference, SetpointReference
 LOG = logging.getLogger('rosout')
 # [m] beyond twice the distance v_max covers between two steps: a jump of the estimate
 ESTIMATE_JUMP_MARGIN_M = 0.15
+# Translation scales tried by cone_limited, largest first (0: rotation only).
+CONE_SCALES = (1.0, 0.5, 0.25, 0.125, 0.0)
+# StepResult.safety of a command from the fallback search after a failed step, by its kind.
+SEARCH_SAFETY = {'stop': 'fallback-stop', 'escape': 'fallback-plan', 'unsafe': 'unsafe'}
 
 
 @dataclass
@@ -138,7 +146,7 @@ class Navigator:
         self.progress = ProgressWatch(settings.progress_min_m, settings.stall_timeout_s)
         self.counts = dict(steps=0, holds=0, fallbacks=0, failures=0, stale_stops=0,
                            rejected_goals=0, errors=0, acquisition_steps=0, replans=0,
-                           pushed_off=0)
+                           pushed_off=0, cone_limited=0)
         self.goal_path_layer = None     # the path layer of clicked goals (None: bare goals)
         if settings.path_layer_settings.enabled:
             self.goal_path_layer = PathLayer.for_controller(settings.path_layer_settings,
@@ -158,6 +166,8 @@ class Navigator:
         self.goal_reported = False
         self.covered_since = None       # time the goal's been inside an obstacle's safety circle
         self.pose = None                # the last PoseEstimate
+        self.static_obstacles = []      # the configured static obstacles (held with before the
+        #                                 first /obstacles): the scenario's (load_scenario)
         self.report = None              # the last ObstacleReport
         self._new_reference = None      # (reference, t_from) to report with the next command
         self._throttle = {}
@@ -185,6 +195,7 @@ class Navigator:
         """Track a scenario's reference (its goal through its path layer when it has one); with
         ``wait_for_start`` the reference starts at ``start_mission``."""
         self.waits_for_start = bool(wait_for_start)
+        self.static_obstacles = [o for o in scenario.obstacles_at(0.0) if o.is_static]
         self._set_reference(scenario.reference(), 'scenario %s' % scenario.name, None)
         if scenario.uses_planner:
             self.path_layer = PathLayer.for_controller(scenario.planner, self.settings)
@@ -315,11 +326,13 @@ class Navigator:
         if report is None:
             return []
         o = self.options
-        dt = min(max(now - report.stamp, 0.0), o.obstacles_timeout_s + o.obstacles_grace_s)
         grow = 0.0
         if self.pose is not None and grown and any(self.pose.position_covariance):
             grow = inflation(self.pose.position_covariance, o.robot_uncertainty_sigmas,
                              o.max_robot_inflation_m)
+        if now - report.received > o.obstacles_timeout_s:
+            return grown_discs(report, now, o.stale_growth_speed_m_s, o.stale_growth_max_m, grow)
+        dt = min(max(now - report.stamp, 0.0), o.obstacles_timeout_s)
         if dt == 0.0 and grow == 0.0:
             return list(report.obstacles)   # as reported (nobody mutates an ObstacleState)
         return [ObstacleState(x=b.x + b.vx * dt, y=b.y + b.vy * dt, vx=b.vx, vy=b.vy,
@@ -345,12 +358,12 @@ class Navigator:
         self._last_now = now
         try:
             command = self._step(now)
-        except Exception as error:   # never die with the wheels turning: stop and report
+        except Exception as error:   # never die with the wheels turning: hold and report
             self.counts['errors'] += 1
             self._log(logging.ERROR, 'step failed', now, 2.0,
-                      'navigator: control step failed: %r; commanding zero' % (error,))
-            command = self._stop(now, Reason.STEP_FAILED, '%s: %r' % (Reason.STEP_FAILED.text,
-                                                                      error))
+                      'navigator: control step failed: %r; holding through the fallback search'
+                      % (error,))
+            command = self._failed_hold(now, '%s: %r' % (Reason.STEP_FAILED.text, error))
         if self._new_reference is not None:
             command.replanned, self._new_reference = self._new_reference, None
         return command
@@ -397,7 +410,9 @@ class Navigator:
     def _step(self, now):
         stop = self._stop_needed(now)
         if stop is not None:
-            return self._stop(now, *stop)
+            if stop[0].action == Action.STOP:
+                return self._stop(now, *stop)
+            return self._blind_hold(now, *stop)
         if self.stop_reason is not None:
             LOG.info('navigator: %s is over, resuming', self.stop_reason.text)
             self.stop_reason = None
@@ -464,24 +479,99 @@ class Navigator:
             text='%s: %s' % (text, self.acquisition.reason), level=Level.WARN, state=state,
             obstacles=obstacles, distance_to_goal=self._distance_to_goal(state, None))
 
-    def _stop(self, now, reason, text):
-        """Zero command without the controller."""
+    def _enter_stop(self, now, reason, text, action):
         if reason != self.stop_reason:
             if reason.stale_input:
                 self.counts['stale_stops'] += 1
             self.stop_reason = reason
         if reason.stale_input:
             self._log(logging.ERROR, reason, now, 2.0,
-                      'navigator: %s. Stopping robot until it continues.' % text)
+                      'navigator: %s. %s until it continues.' % (text, action))
         elif reason in (Reason.NO_POSE, Reason.NO_OBSTACLES):   # start-up: not an error yet
             self._log(logging.INFO, reason, now, 10.0,
-                      'navigator: waiting for inputs (%s); commanding zero' % text)
+                      'navigator: waiting for inputs (%s); %s' % (text, action.lower()))
         self._pause(now)
         self.hold_pose = None
+
+    def _stop(self, now, reason, text):
+        """Zero command without the controller (only an unknown pose, the operator stop)."""
+        self._enter_stop(now, reason, text, 'Commanding zero')
         state = None if self.pose is None else np.array(self.pose.state, dtype=float)
         return NavigationCommand(twist=np.zeros(3), mode=Mode.STOPPED, reason=reason, text=text,
                                  level=reason.level, state=state,
                                  distance_to_goal=self._distance_to_goal(state, None))
+
+    def _blind_hold(self, now, reason, text):
+        """Hold the current estimate through the controller's barrier while the obstacles are
+        not known (mode STOPPED): before the first /obstacles with the configured static
+        obstacles; with the array lost, with the grown discs of its last report."""
+        self._enter_stop(now, reason, text, 'Holding with the barrier')
+        state = np.array(self.pose.state, dtype=float)
+        obstacles = list(self.static_obstacles) if self.report is None \
+            else self.known_obstacles(now)
+        x_ref = np.tile(state, (self.settings.N + 1, 1))
+        slots = self.controller_obstacles(state, obstacles)
+        result = self.controller.step(state, x_ref, slots)
+        self.counts['holds'] += 1
+        return self._command(state, obstacles, slots, result, x_ref, Mode.STOPPED, reason, text)
+
+    def _failed_hold(self, now, text):
+        """A step that raised: the input the controller's fallback search picks from the
+        current estimate among the known obstacles (zero when standing still is safe), cone
+        limited; zero only when that fails too (e.g. a non-finite estimate)."""
+        self._pause(now)
+        self.hold_pose = None
+        self.stop_reason = Reason.STEP_FAILED
+        state, safety, twist, obstacles = None, 'none', np.zeros(3), []
+        try:
+            state = np.array(self.pose.state, dtype=float)
+            obstacles = self.known_obstacles(now) if self.report is not None \
+                else list(self.static_obstacles)
+            s = self.settings
+            # fallback_search's slot rows: (x, y, vx, vy, radius, enabled, velocity_std)
+            rows = np.array([(b.x, b.y, b.vx, b.vy, b.radius, 1.0, b.velocity_std)
+                             for b in self.controller_obstacles(state, obstacles)],
+                            dtype=float).reshape(-1, 7)
+            u, kind, _ = fallback_search(state, rows, s, 1.0 if s.controller == 'mpc-dc'
+                                         else s.gamma)
+            u = np.asarray(u, dtype=float)
+            if u.shape == (3,) and np.all(np.isfinite(u)) and np.all(np.isfinite(state)):
+                twist, _ = self.cone_limited(state, u, obstacles)
+                safety = SEARCH_SAFETY.get(kind, 'unsafe')
+                text = '%s; fallback search: %s' % (text, kind)
+        except Exception as error:   # nothing else to do: zero, reported
+            text = '%s; the fallback search failed too (%r): zero command' % (text, error)
+        level = max(Reason.STEP_FAILED.level, SAFETY_LEVELS.get(safety, Level.WARN))
+        return NavigationCommand(twist=twist, mode=Mode.STOPPED, reason=Reason.STEP_FAILED,
+                                 text=text, level=level, safety=safety, state=state,
+                                 obstacles=obstacles,
+                                 distance_to_goal=self._distance_to_goal(state, None))
+
+    def cone_limited(self, state, u, obstacles):
+        """(twist, note) for the command ``u`` while the heading is uncertain (yaw std >
+        max_yaw_std_rad; else ``u`` unchanged): the body translation is kept only if, for every
+        heading in the cone theta +- (heading_cone_sigmas * yaw std + |omega| Ts), capped at pi,
+        the step satisfies the one-step D-CBF h(x+) >= (1 - gamma) h(x) for every obstacle and
+        does not leave the arena farther; else the largest of CONE_SCALES that does, down to
+        rotation only (rotation in place cannot change a round robot's clearance). The worst
+        heading is exact: the distance to a point is monotone in the angle from it, so it is the
+        cone's heading nearest the direction to the obstacle."""
+        o, s = self.options, self.settings
+        yaw_std = self.pose.yaw_std if self.pose is not None else math.inf
+        if not yaw_std > o.max_yaw_std_rad:
+            return u, ''
+        half = math.pi if not math.isfinite(yaw_std) else \
+            min(o.heading_cone_sigmas * yaw_std + abs(float(u[2])) * s.Ts, math.pi)
+        gamma = 1.0 if s.controller == 'mpc-dc' else s.gamma
+        for scale in CONE_SCALES:
+            v = np.asarray(u[:2], dtype=float) * scale
+            if scale == 0.0 or translation_safe(state, v, half, obstacles, s, gamma):
+                break
+        twist = np.array([v[0], v[1], float(u[2])])
+        if scale == 1.0:
+            return twist, ''
+        return twist, 'translation x%.3g: safe for every heading within +-%.0f deg' % (
+            scale, math.degrees(half))
 
     def _hold_setpoint(self, state):
         """The pose held: the goal once reached, else the pose where the hold began. Within the
@@ -623,6 +713,10 @@ class Navigator:
         if u.shape != (3,) or not math.isfinite(u[0] + u[1] + u[2]):
             self.counts['failures'] += 1
             u = np.zeros(3)
+        u, note = self.cone_limited(state, u, obstacles)
+        if note:
+            self.counts['cone_limited'] += 1
+            text = '%s; %s' % (text, note) if text else note
         safety = str(result.safety)
         level = max(reason.level, SAFETY_LEVELS.get(safety, Level.WARN))
         return NavigationCommand(twist=u, mode=mode, reason=reason, text=text, level=level,
@@ -661,4 +755,55 @@ class Navigator:
             LOG.log(level, message)
 
 
-__all__ = ['NavigationCommand', 'Navigator', 'ObstacleReport', 'PoseEstimate', 'ProgressWatch']
+def grown_discs(report, now, growth_speed_m_s, growth_max_m, robot_inflation_m=0.0):
+    """The obstacles of a stale report at ``now`` [s]: each moving one a still disc at its last
+    reported position whose radius grows by max(growth_speed_m_s, its own speed) times the
+    report's age (at most growth_max_m [m]), so it covers wherever the obstacle may have gone at
+    that speed, its constant-velocity prediction included; static ones unchanged. Every radius
+    plus ``robot_inflation_m`` (the robot's own position uncertainty)."""
+    age = max(float(now) - report.stamp, 0.0)
+    result = []
+    for b in report.obstacles:
+        grow = 0.0 if b.is_static else min(max(growth_speed_m_s, math.hypot(b.vx, b.vy)) * age,
+                                            growth_max_m)
+        result.append(ObstacleState(x=b.x, y=b.y, vx=0.0, vy=0.0,
+                                    radius=b.radius + grow + robot_inflation_m, id=b.id,
+                                    is_static=b.is_static, velocity_std=0.0))
+    return result
+
+
+def translation_safe(state, v, half, obstacles, settings, gamma):
+    """True when the body translation ``v`` (v_long, v_lat) [m/s] held for Ts satisfies, for
+    every heading within ``half`` [rad] of state[2], the one-step D-CBF condition for every
+    obstacle (moving at its velocity) and does not take the robot farther out of the arena
+    (see Navigator.cone_limited)."""
+    s = settings
+    length = s.Ts * math.hypot(v[0], v[1])
+    if length == 0.0:
+        return True
+    px, py = float(state[0]), float(state[1])
+    course = float(state[2]) + math.atan2(v[1], v[0])
+
+    def worst(direction):   # the cone's course nearest ``direction``
+        return course + min(max(angle_difference(direction, course), -half), half)
+
+    for b in obstacles:
+        ox, oy = b.x + s.Ts * b.vx, b.y + s.Ts * b.vy
+        reach = s.robot_radius + s.d_safe + b.radius
+        h = (px - b.x) ** 2 + (py - b.y) ** 2 - reach ** 2
+        psi = worst(math.atan2(oy - py, ox - px))
+        h_next = (px + length * math.cos(psi) - ox) ** 2 + \
+            (py + length * math.sin(psi) - oy) ** 2 - reach ** 2
+        if h_next < (1.0 - gamma) * h - 1e-12:
+            return False
+    x_min, x_max, y_min, y_max = s.arena
+    for direction, along, bound in ((0.0, px, x_max), (math.pi, -px, -x_min),
+                                    (0.5 * math.pi, py, y_max), (-0.5 * math.pi, -py, -y_min)):
+        outward = length * math.cos(worst(direction) - direction)   # the most, over the cone
+        if outward > 0.0 and along + outward > bound + 1e-9:
+            return False
+    return True
+
+
+__all__ = ['NavigationCommand', 'Navigator', 'ObstacleReport', 'PoseEstimate', 'ProgressWatch',
+           'grown_discs', 'translation_safe']
