@@ -1,4 +1,4 @@
-# Default Monte-Carlo safety campaign (make campaign): 245 short scenarios over every family.
+# Default Monte-Carlo safety campaign (make campaign): 305 short scenarios over every family.
 # Schema: README section "Campaigns". A parameter is one value or [low, high] (uniform).
 name: default
 seed: 1                          # campaign seed: same seed -> identical scenario files
@@ -16,7 +16,8 @@ plant:                           # plant imperfections of every family (a family
   localisation: marvelmind       # the navigator sees simulated Marvelmind samples through the
                                  # bridge's EKF and the tracker (as in sim.launch); ideal = truth
 defaults:                        # family parameters every family starts from
-  duration_s: 15.0               # [s] simulated time of each scenario
+  duration_s: 15.0               # [s] simulated time of each scenario (plus dwell_s)
+  dwell_s: 3.0                   # [s] keep simulating after arrival (a ram after it counts)
   goal_tolerance_m: 0.05         # [m]
   goal_tolerance_deg: 5.0        # [deg]
 families:
@@ -32,6 +33,10 @@ families:
     count: 30
   tracking_crossers:             # line or L-shaped path at 0.1-0.2 m/s, 1-2 crossing obstacles
     count: 30
+  fast_crossers:                 # 1-2 obstacles crossing the route at 0.3-1.0 m/s (faster
+    count: 30                    # than the robot's 0.26 m/s: the barrier can be infeasible)
+  cornering:                     # start in a corner pocket, goal along a wall; 1-2 obstacles
+    count: 30                    # drive diagonally into the corner at 0.1-0.25 m/s
   noisy_lag:                     # random set-point tasks with Marvelmind-like noise and lag
     count: 35
     plant:

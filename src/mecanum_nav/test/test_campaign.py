@@ -67,6 +67,31 @@ def test_group_rates_count_collisions_and_margin_violations():
     assert group['time_to_goal_median_s'] == pytest.approx(6.0)  # 4 x 4 s and 5 x 6 s
     assert group['solve_time_max_ms'] == pytest.approx(3.0)
     assert group['slack_runs'] == 10
+    assert group['error_runs'] == 0
+    # failures: the collision (also a violation, not reached) + the 5 violations = 6 of 10
+    assert group['failure_rate']['count'] == 6
+
+
+def test_errors_are_failures_in_every_rate_never_left_out():
+    def record(**fields):
+        base = {'collisions': 0, 'margin_violation': False, 'reached': True,
+                'time_to_goal_s': 5.0, 'final_position_error_m': 0.01, 'min_clearance_m': 0.1,
+                'slack_active_steps': 0, 'fallback_steps': 0, 'infeasible_steps': 0,
+                'mean_abs_linear_velocity_m_s': 0.2, 'mean_abs_angular_velocity_rad_s': 0.1,
+                'solve_times_ms': [1.0], 'arena_excursions': 0, 'arena_excursion_max_m': 0.0}
+        base.update(fields)
+        return base
+    error = {'case_id': 'x', 'error': 'ValueError: boom'}
+    group = summarise_group([record()] * 6 + [record(arena_excursions=2,
+                                                     arena_excursion_max_m=0.04)] + [error] * 3)
+    # 10 runs: 3 errors (not reached, failures), 1 arena excursion (a failure), 6 clean
+    assert group['runs'] == 10 and group['error_runs'] == 3
+    assert group['error_rate']['value'] == pytest.approx(0.3)
+    assert group['reached_rate']['value'] == pytest.approx(0.7)
+    assert group['failure_rate']['count'] == 4
+    assert group['arena_excursion_rate']['count'] == 1
+    assert group['arena_excursion_max_m'] == pytest.approx(0.04)
+    assert group['collision_rate']['value'] == 0.0
 
 
 # ------------------------------------------------------------------------------------------ spec

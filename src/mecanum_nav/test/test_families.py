@@ -142,3 +142,35 @@ def test_written_yaml_loads_from_a_file_path(tmp_path):
     path.write_text(scenario_yaml(_generate('head_on', 0)))
     scenario = load_scenario(str(path))
     assert scenario.name == 'head_on_0000' and len(scenario.moving_obstacles) == 1
+
+
+def test_every_family_dwells_after_arrival():
+    for family in FAMILIES:
+        data = _generate(family, 0, dwell_s=2.5, duration_s=10.0)
+        assert (data['duration'], data['settle_time_s']) == (12.5, 2.5)
+
+
+def test_fast_crossers_are_faster_than_the_robot():
+    for index in range(PER_FAMILY):
+        data = _generate('fast_crossers', index)
+        assert 1 <= len(data['moving_obstacles']) <= 2
+        for mover in data['moving_obstacles']:
+            assert 0.3 - 1e-4 <= math.hypot(*mover['velocity']) <= 1.0 + 1e-4
+        assert data['controller']['v_max'] < 0.3
+
+
+def test_cornering_starts_in_a_corner_and_drives_the_obstacles_into_it():
+    arena = (-0.5, 2.5, -0.5, 2.5)
+    for index in range(PER_FAMILY):
+        data = _generate('cornering', index)
+        (x, y), goal = data['start'][:2], np.array(data['goal'][:2])
+        dx, dy = min(x - arena[0], arena[1] - x), min(y - arena[2], arena[3] - y)
+        assert 0.15 - 1e-4 <= dx <= 0.45 + 1e-4 and 0.15 - 1e-4 <= dy <= 0.45 + 1e-4
+        # the outward normal of the corner, and the goal along one of its walls
+        sign = np.array([1.0 if x > 1.0 else -1.0, 1.0 if y > 1.0 else -1.0])
+        assert goal[0] == pytest.approx(x) or goal[1] == pytest.approx(y)
+        for mover in data['moving_obstacles']:
+            velocity = np.array(mover['velocity'])
+            # 45 deg +- 20 deg toward the corner: both components outward, each >= sin 25 deg
+            assert np.all(sign * velocity >= math.sin(math.radians(25.0)) *
+                          np.linalg.norm(velocity) - 1e-3)

@@ -285,3 +285,37 @@ def test_cli_single_run_with_seed_and_noise(tmp_path, capsys):
     metrics = json.loads((out / 'metrics.json').read_text())
     assert metrics['controller'] == 'mpc-dc'
     assert '"reached"' in capsys.readouterr().out
+
+
+def test_sub_step_clearance_and_arena_excursions_count_by_hand():
+    # Three rows, the robot at (0, 0), (2.55, 0), (2.4, 0) in the arena [-0.5, 2.5]^2 (the
+    # scenario's default): at the rows a post of r = 0.1 at (1, 1) is far away (clearance > 1 m)
+    scenario = setpoint_scenario()
+    x = np.array([[0.0, 0.0, 0.0], [2.55, 0.0, 0.0], [2.4, 0.0, 0.0]])
+    obstacles = np.tile([1.0, 1.0, 0.1], (3, 1, 1))
+    log = RunLog(t=[0.0, 0.1, 0.2], x=x, u=np.zeros((3, 3)), x_ref=np.zeros((3, 3)),
+                 obstacles=obstacles, robot_radius=ROBOT_RADIUS, d_safe=D_SAFE)
+    assert compute_metrics(log, scenario)['collisions'] == 0
+    assert compute_metrics(log, scenario)['arena_excursion_max_m'] == pytest.approx(0.05)
+    assert compute_metrics(log, scenario)['arena_excursions'] == 1
+    # the plant's sub-steps after row 0 came to -0.02 m of the post, after row 2 0.2 m outside
+    log = RunLog(t=[0.0, 0.1, 0.2], x=x, u=np.zeros((3, 3)), x_ref=np.zeros((3, 3)),
+                 obstacles=obstacles, robot_radius=ROBOT_RADIUS, d_safe=D_SAFE,
+                 substep_clearance=[[-0.02], [np.nan], [np.nan]],
+                 substep_excursion=[0.0, np.nan, 0.2])
+    metrics = compute_metrics(log, scenario)
+    assert metrics['collisions'] == 1 and metrics['min_clearance_m'] == pytest.approx(-0.02)
+    # outside from row 1 on (0.05 m, then the sub-steps' 0.2 m): one excursion
+    assert metrics['arena_excursion_max_m'] == pytest.approx(0.2)
+    assert metrics['arena_excursions'] == 1
+
+
+def test_the_recorder_keeps_the_sub_steps_with_the_row_before_them():
+    recorder = RunLogRecorder(robot_radius=ROBOT_RADIUS, d_safe=D_SAFE)
+    post = ObstacleState(x=1.0, y=0.0, radius=0.1, id=7)
+    recorder.append(0.0, [0.0, 0.0, 0.0], np.zeros(3), np.zeros(3), [post])
+    recorder.add_substeps({7: 0.3, 99: -1.0}, 0.01)   # 99: not in the log, ignored
+    recorder.append(0.1, [0.1, 0.0, 0.0], np.zeros(3), np.zeros(3), [post])
+    log = recorder.to_log()
+    assert log.substep_clearance[:, 0] == pytest.approx([0.3, np.nan], nan_ok=True)
+    assert log.substep_excursion == pytest.approx([0.01, np.nan], nan_ok=True)

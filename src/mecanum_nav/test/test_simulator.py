@@ -241,3 +241,24 @@ def test_euler_plant_with_one_substep_is_eq_3():
     assert plant.step(u, 0.1) == pytest.approx(step_kinematics(x, u, 0.1))
     with pytest.raises(ValueError, match=r'^plant\.integration: expected one of exact, euler'):
         PlantSettings(integration='rk4').validate()
+
+
+def test_a_contact_between_control_instants_is_counted_from_the_plant_sub_steps():
+    # No barrier ('mpc'), the robot held at its start (goal = start), r = 0.1. A post of
+    # r = 0.05 at 5 m/s along x: 0.25 m before the robot at t = 0.1 s, 0.25 m past it at
+    # 0.2 s: clearance 0.25 - 0.15 = 0.1 m at both control instants, but at the sub-step
+    # t = 0.15 s (10 sub-steps of 0.01 s) it is on the robot: clearance -0.15 m.
+    scenario = scenario_from_dict({
+        'start': [1.0, 1.0, 0.0], 'goal': [1.0, 1.0, 0.0], 'duration': 0.4,
+        'stop_when_reached': False, 'planner': {'enabled': False},
+        'controller': {'controller': 'mpc', 'robot_radius': 0.1},
+        'moving_obstacles': [{'address': 11, 'radius': 0.05, 'start': [0.25, 1.0],
+                              'velocity': [5.0, 0.0]}]}, default_name='between_instants')
+    log = ClosedLoopSimulator(scenario, feed='ideal').run()
+    rows = log.clearance()[:, 0]
+    assert rows[1] == pytest.approx(0.1) and rows[2] == pytest.approx(0.1)
+    assert np.all(rows > 0.0)
+    metrics = compute_metrics(log, scenario)
+    assert metrics['collisions'] == 1
+    assert metrics['min_clearance_m'] == pytest.approx(-0.15, abs=1e-6)
+    assert metrics['arena_excursions'] == 0 and metrics['arena_excursion_max_m'] == 0.0

@@ -25,7 +25,9 @@ RUN_LOG_FILE = 'run_log.npz'
 # What run_log.npz holds besides obstacle_ids, obstacle_static and fallback ('' for none).
 REQUIRED_FIELDS = ('t', 'x', 'u', 'x_ref', 'obstacles')
 ARRAY_FIELDS = REQUIRED_FIELDS + ('cost', 'h', 'solve_time', 'slack', 'success', 'x_measured',
-                                  'active', 'wall_time', 'control_step')
+                                  'active', 'wall_time', 'control_step', 'substep_clearance',
+                                  'substep_excursion')
+ARENA_EXCURSION_TOLERANCE_M = 0.001  # farther than this outside the arena counts as an excursion
 META_FIELDS = ('scenario_name', 'controller', 'solver', 'Ts', 'robot_radius', 'd_safe')
 
 
@@ -36,7 +38,10 @@ class RunLog:
     Required: ``t`` (T,) [s], ``x`` (T, 3) true pose, ``u`` (T, 3) applied input, ``x_ref`` (T, 3)
     reference pose, ``obstacles`` (T, M, 3) obstacle x [m], y [m], radius [m]. The controller
     fields are NaN (or True for ``success``) where unknown. ``control_step`` is False for rows
-    that only record a pose (the simulator's final row).
+    that only record a pose (the simulator's final row). ``substep_clearance`` (T, M) [m]: the
+    smallest physical clearance over the plant's sub-steps between this row and the next (NaN:
+    not recorded, e.g. a live run); ``substep_excursion`` (T,) [m]: the largest distance outside
+    the arena over them (NaN: not recorded). The metrics take the worse of these and the row.
     """
 
     t: np.ndarray
@@ -53,6 +58,8 @@ class RunLog:
     active: Optional[np.ndarray] = None
     wall_time: Optional[np.ndarray] = None
     control_step: Optional[np.ndarray] = None
+    substep_clearance: Optional[np.ndarray] = None
+    substep_excursion: Optional[np.ndarray] = None
     fallback: Optional[List[Optional[str]]] = None
     obstacle_ids: Optional[List[int]] = None
     obstacle_static: Optional[List[bool]] = None
@@ -87,6 +94,10 @@ class RunLog:
         self.wall_time = self._column('wall_time', self.wall_time, rows, np.nan)
         self.success = self._column('success', self.success, rows, True, dtype=bool)
         self.control_step = self._column('control_step', self.control_step, rows, True, dtype=bool)
+        self.substep_excursion = self._column('substep_excursion', self.substep_excursion, rows,
+                                              np.nan)
+        self.substep_clearance = np.full((rows, count), np.nan) if self.substep_clearance is None \
+            else self._matrix('substep_clearance', self.substep_clearance, rows, count, float)
         self.h = barrier_values(self.x, self.obstacles, self.robot_radius, self.d_safe) \
             if self.h is None else self._matrix('h', self.h, rows, count, float)
         self.active = np.zeros((rows, count), dtype=bool) if self.active is None \
@@ -129,6 +140,15 @@ class RunLog:
         """Physical clearance (T, M) [m]: centre distance minus robot and obstacle radius."""
         return physical_clearance(self.x, self.obstacles, self.robot_radius)
 
+    def worst_clearance(self):
+        """Clearance (T, M) [m] of each row or, where smaller, of the sub-steps after it."""
+        return np.fmin(self.clearance(), self.substep_clearance)
+
+    def arena_excursion(self, arena):
+        """Per row (T,) [m]: how far the robot centre is outside the arena (x_min, x_max,
+        y_min, y_max) at the row or, where farther, over the sub-steps after it (0 inside)."""
+        return np.fmax(arena_excursion(self.x, arena), self.substep_excursion)
+
     def save_npz(self, path):
         """Every field, so that ``load_npz`` gives the same log back."""
         arrays = {name: getattr(self, name) for name in ARRAY_FIELDS}
@@ -155,6 +175,14 @@ class RunLog:
         if 'fallback' in saved:
             fields['fallback'] = [f or None for f in saved['fallback'].tolist()]
         return cls(**fields)
+
+
+def arena_excursion(x, arena):
+    """Distance [m] of each pose (K, >= 2) outside the robot-centre arena, 0 inside."""
+    x = np.asarray(x, dtype=float).reshape(-1, np.shape(x)[-1])
+    x_min, x_max, y_min, y_max = arena
+    outside = np.stack([x_min - x[:, 0], x[:, 0] - x_max, y_min - x[:, 1], x[:, 1] - y_max])
+    return np.maximum(np.max(outside, axis=0), 0.0)
 
 
 def physical_clearance(x, obstacles, robot_radius):
@@ -224,7 +252,17 @@ class RunLogRecorder:
             x_measured=np.array(x if x_measured is None else x_measured, dtype=float).reshape(3),
             obstacles={c: (o.x, o.y, o.radius) for c, o in columns}, active=active,
             cost=cost, solve_time=solve_time, slack=slack, success=success, wall_time=wall_time,
-            control_step=control_step, fallback=fallback))
+            control_step=control_step, fallback=fallback, substep={}, excursion=np.nan))
+
+    def add_substeps(self, clearances, excursion):
+        """The plant's sub-steps after the last row: ``clearances`` {obstacle id: smallest
+        physical clearance [m]}, ``excursion`` the largest distance outside the arena [m]."""
+        row = self.rows[-1]
+        for obstacle_id, value in clearances.items():
+            column = self.obstacle_columns.get(obstacle_id)
+            if column is not None:
+                row['substep'][column] = float(value)
+        row['excursion'] = float(excursion)
 
     def append_final(self, t, x, x_ref, obstacles: Sequence = ()):
         """The pose after the last input: no control step, zero input."""
@@ -234,9 +272,12 @@ class RunLogRecorder:
         rows, count = len(self.rows), len(self.obstacle_columns)
         obstacles = np.full((rows, count, 3), np.nan)
         active = np.zeros((rows, count), dtype=bool)
+        substep = np.full((rows, count), np.nan)
         for i, row in enumerate(self.rows):
             for column, values in row['obstacles'].items():
                 obstacles[i, column] = values
+            for column, value in row['substep'].items():
+                substep[i, column] = value
             for column, flag in row['active'].items():
                 active[i, column] = flag
         ids = sorted(self.obstacle_columns, key=self.obstacle_columns.get)
@@ -248,7 +289,8 @@ class RunLogRecorder:
                       obstacles=obstacles, cost=stack('cost'), solve_time=stack('solve_time'),
                       slack=stack('slack'), success=stack('success', bool),
                       x_measured=stack('x_measured'), active=active, wall_time=stack('wall_time'),
-                      control_step=stack('control_step', bool),
+                      control_step=stack('control_step', bool), substep_clearance=substep,
+                      substep_excursion=stack('excursion'),
                       fallback=[row['fallback'] for row in self.rows], obstacle_ids=ids,
                       obstacle_static=list(self.obstacle_static), **self.meta)
 
@@ -297,8 +339,10 @@ def compute_metrics(log: RunLog, scenario) -> dict:
     heading_tracking = angle_difference(log.x[:, 2], log.x_ref[:, 2])
     control = log.control_step
     u = log.u[control]
-    clearance = log.clearance()
+    clearance = log.worst_clearance()   # the plant's sub-steps too, where recorded
     d_safe = log.d_safe
+    excursion = log.arena_excursion(scenario.arena)
+    outside = excursion > ARENA_EXCURSION_TOLERANCE_M
     per_obstacle = []
     collisions = 0
     for j in range(log.num_obstacles):
@@ -341,6 +385,8 @@ def compute_metrics(log: RunLog, scenario) -> dict:
         'robot_radius_m': log.robot_radius,
         'collisions': collisions,
         'collision_steps': collision_steps,
+        'arena_excursion_max_m': _finite_or_none(np.max(excursion)),
+        'arena_excursions': int(np.sum(outside[1:] & ~outside[:-1]) + (1 if outside[0] else 0)),
         'slack_active_steps': int(np.sum(log.slack[control] > SLACK_ACTIVE_THRESHOLD)),
         'max_slack': _finite_or_none(np.max(log.slack[control]) if np.any(control) else 0.0),
         'infeasible_steps': int(np.sum(~log.success[control])),

@@ -768,11 +768,16 @@ def _graph_line(group):
 
 
 def _one_line(group):
-    rate = group['collision_rate']
-    return ('%d runs, collisions %d (%.1f %%, 95 %% CI %.1f-%.1f %%), reached %.1f %%'
-            % (group['runs'], group['collision_runs'], 100 * rate['value'], 100 * rate['low'],
-               100 * rate['high'], 100 * group['reached_rate']['value'])) if group['runs'] else \
-        'no runs'
+    rate, failures = group['collision_rate'], group['failure_rate']
+    return ('%d runs, failures %d (%.1f %%, 95 %% CI %.1f-%.1f %%; errors %d), collisions %d '
+            '(%.1f %%, 95 %% CI %.1f-%.1f %%), margin violations %.1f %%, arena excursions %d, '
+            'reached %.1f %%'
+            % (group['runs'], failures['count'], 100 * failures['value'], 100 * failures['low'],
+               100 * failures['high'], group['error_runs'], group['collision_runs'],
+               100 * rate['value'], 100 * rate['low'], 100 * rate['high'],
+               100 * group['margin_violation_rate']['value'],
+               group['arena_excursion_rate']['count'], 100 * group['reached_rate']['value'])) \
+        if group['runs'] else 'no runs'
 
 
 def main(argv=None):

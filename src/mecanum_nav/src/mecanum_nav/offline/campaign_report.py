@@ -59,9 +59,10 @@ def _mean(values):
 
 
 def is_failure(record) -> bool:
-    """A case worth looking at: a collision, a margin violation or the goal not reached."""
-    return bool(record.get('collisions') or record.get('margin_violation')
-                or not record.get('reached'))
+    """A case worth looking at: an error, a collision, a margin violation, an arena excursion or
+    the goal not reached."""
+    return bool(record.get('error') or record.get('collisions') or record.get('margin_violation')
+                or record.get('arena_excursions') or not record.get('reached'))
 
 
 def severity_key(record):
@@ -72,8 +73,15 @@ def severity_key(record):
 
 
 def summarise_group(records: Sequence[dict]) -> dict:
-    """The campaign figures of one group of finished (error-free) case records."""
-    runs = len(records)
+    """The campaign figures of one group of finished case records. Every rate is over all of
+    them (``runs``), errors included: an error is a failure, never left out (``error_rate``;
+    it counts as not reached, and in ``failure_rate``, the headline: error, collision, margin
+    violation, arena excursion or not reached); the other statistics are over the error-free
+    ones."""
+    everything = list(records)
+    runs = len(everything)
+    errors = sum(1 for r in everything if r.get('error'))
+    records = [r for r in everything if not r.get('error')]
     reached = [r for r in records if r['reached']]
     solve = [t for r in records for t in r.get('solve_times_ms', [])]
     safety = {}
@@ -85,8 +93,15 @@ def summarise_group(records: Sequence[dict]) -> dict:
         [r['final_position_error_m'] for r in records], 50, 95, 100)
     solve_p50, solve_p95, solve_max = _percentiles(solve, 50, 95, 100)
     clearance = [r['min_clearance_m'] for r in records if r['min_clearance_m'] is not None]
+    excursions = [r for r in records if r.get('arena_excursions')]
     return {
         'runs': runs,
+        'error_runs': errors,
+        'error_rate': _rate(errors, runs),
+        'failure_rate': _rate(sum(1 for r in everything if is_failure(r)), runs),
+        'arena_excursion_rate': _rate(len(excursions), runs),
+        'arena_excursion_max_m': max((r.get('arena_excursion_max_m') or 0.0 for r in records),
+                                     default=None),
         'collision_runs': sum(1 for r in records if r['collisions']),
         'collision_rate': _rate(sum(1 for r in records if r['collisions']), runs),
         'margin_violation_rate': _rate(sum(1 for r in records if r['margin_violation']), runs),
@@ -144,11 +159,12 @@ def summarise(records: Sequence[dict], out_dir: str, spec: Optional[dict] = None
         'overall': {}, 'families': {}, 'worst_cases': {},
     }
     for controller in controllers:
+        every = [r for r in records if variant(r) == controller]   # errors counted as failures
         mine = [r for r in ok if variant(r) == controller]
-        summary['overall'][controller] = summarise_group(mine)
+        summary['overall'][controller] = summarise_group(every)
         summary['families'][controller] = {
-            family: summarise_group([r for r in mine if r['family'] == family])
-            for family in sorted({r['family'] for r in mine})}
+            family: summarise_group([r for r in every if r['family'] == family])
+            for family in sorted({r['family'] for r in every})}
         worst = sorted(mine, key=severity_key)[:WORST_CASES]
         summary['worst_cases'][controller] = [{
             'case_id': r['case_id'], 'family': r['family'], 'collisions': r['collisions'],
@@ -315,9 +331,13 @@ def _num(value, fmt='%.3f'):
 
 def _group_rows(label, group):
     t = group['table_i_ii']
-    safety = ('| %s | %d | %s | %s | %s | %s / %s | %s / %s / %s | %d / %d | %d / %d |'
-              % (label, group['runs'], _pct(group['collision_rate']),
+    safety = ('| %s | %d | %s | %s | %s | %s | %s | %s (max %s m) | %s / %s | %s / %s / %s | '
+              '%d / %d | %d / %d |'
+              % (label, group['runs'], _pct(group['failure_rate']), _pct(group['error_rate']),
+                 _pct(group['collision_rate']),
                  _pct(group['margin_violation_rate']), _pct(group['reached_rate']),
+                 _pct(group['arena_excursion_rate']),
+                 _num(group['arena_excursion_max_m'], '%.3f'),
                  _num(group['time_to_goal_median_s'], '%.1f'),
                  _num(group['time_to_goal_p95_s'], '%.1f'),
                  _num(group['solve_time_p50_ms'], '%.2f'), _num(group['solve_time_p95_ms'], '%.2f'),
@@ -332,10 +352,12 @@ def _group_rows(label, group):
     return safety, paper
 
 
-SAFETY_HEADER = ('| Group | Runs | Collision rate [95 % CI] | Margin violation rate [95 % CI] | '
-                 'Reached [95 % CI] | Time to goal median / p95 [s] | '
+SAFETY_HEADER = ('| Group | Runs | Failures [95 % CI] | Errors [95 % CI] | '
+                 'Collision rate [95 % CI] | Margin violation rate [95 % CI] | '
+                 'Reached [95 % CI] | Arena excursions [95 % CI] | '
+                 'Time to goal median / p95 [s] | '
                  'Solve p50 / p95 / max [ms] | Slack runs / steps | Fallback runs / steps |\n'
-                 '|---|---|---|---|---|---|---|---|---|')
+                 '|---|---|---|---|---|---|---|---|---|---|---|---|')
 PAPER_HEADER = ('| Group | Positional error at goal, mean [m] | median [m] | '
                 'Mean abs linear velocity [m/s] | Mean abs angular velocity [rad/s] | '
                 'Time to goal, mean [s] |\n|---|---|---|---|---|---|')
@@ -421,8 +443,11 @@ def graph_markdown(section: dict) -> List[str]:
 def report_markdown(summary: dict) -> str:
     lines = ['# Campaign %s' % summary['campaign'], '',
              'Seed %s; %d of %s cases finished%s; %d errors. Rates with Wilson 95 %% confidence '
-             'intervals. Collision: physical clearance < 0 at some step. Margin violation: %s. '
-             'Time to goal over the runs that reached it.'
+             'intervals, over every finished case, errors included (an error is a failure and '
+             'not reached). Failures: error, collision, margin violation, arena excursion or not '
+             'reached. Collision: physical clearance < 0 at some control instant or plant '
+             'sub-step. Margin violation: %s. Arena excursion: the robot centre more than 1 mm '
+             'outside the arena. Time to goal over the runs that reached it.'
              % (summary['seed'], summary['finished_cases'], summary['expected_cases'],
                 ' (interrupted: re-run the same command to finish)' if summary['interrupted']
                 else '', len(summary['error_cases']), summary['margin_violation_definition']), '']

@@ -42,6 +42,7 @@ PLANT_FIXED_KEYS = ('substeps', 'integration', 'localisation')
 COMMON_PARAMETERS = {
     'count': 0,                           # scenarios of this family [-]
     'duration_s': 15.0,                   # simulated time of each scenario [s]
+    'dwell_s': 3.0,                       # keep simulating this long after arrival [s]
     'travel_m': [0.8, 2.2],               # start -> goal distance (set-point families) [m]
     'static_obstacles': 0,                # number of static obstacles [-]
     'moving_obstacles': 0,                # number of moving obstacles [-]
@@ -68,6 +69,13 @@ FAMILY_PARAMETERS = {
                       'static_radius_m': [0.04, 0.1]},
     'tracking_crossers': {'moving_obstacles': [1, 2], 'path_speed_m_s': [0.1, 0.2],
                           'corner': [True, False]},
+    # Obstacles faster than the robot (0.26 m/s): the barrier can be infeasible (issue 18).
+    'fast_crossers': {'moving_obstacles': [1, 2], 'obstacle_speed_m_s': [0.3, 1.0]},
+    # The robot starts in a corner pocket and drives along a wall; obstacles drive diagonally
+    # into the corner or onto its route, pushing it toward the walls.
+    'cornering': {'moving_obstacles': [1, 2], 'obstacle_speed_m_s': [0.1, 0.25],
+                  'corner_inset_m': [0.15, 0.45], 'travel_m': [0.8, 1.8],
+                  'approach_deviation_deg': [-20.0, 20.0], 'arrival_jitter_s': [-0.5, 1.0]},
     'noisy_lag': {'static_obstacles': [0, 2], 'moving_obstacles': [0, 2],
                   'plant': {'position_noise_std_m': [0.005, 0.03],
                             'heading_noise_std_rad': [0.0, 0.03],
@@ -187,6 +195,27 @@ class _Builder(object):
                 self.goal = np.array([_round(v) for v in self.goal])
                 return
         raise FamilyError('%s: no start/goal pair %r m apart fits the arena %r'
+                          % (self.family, self.params['travel_m'], self.arena))
+
+    def draw_corner_start_goal(self):
+        """Start in a random corner pocket (corner_inset_m from both walls), goal travel_m along
+        one of the two walls (same inset), both headings random."""
+        x_min, x_max, y_min, y_max = self.arena
+        for _ in range(MAX_DRAWS):
+            sx, sy = (1.0 if self.rng.uniform() < 0.5 else -1.0 for _ in range(2))
+            corner = np.array([x_max if sx > 0 else x_min, y_max if sy > 0 else y_min])
+            self.corner_sign = np.array([sx, sy])   # outward normal of the corner's two walls
+            start = corner - self.corner_sign * np.array([self.value('corner_inset_m'),
+                                                          self.value('corner_inset_m')])
+            along = np.array([-sx, 0.0]) if self.rng.uniform() < 0.5 else np.array([0.0, -sy])
+            goal = start + self.value('travel_m') * along
+            if self.inside(start, 0.1) and self.inside(goal, 0.1):
+                self.start = np.array([_round(start[0]), _round(start[1]),
+                                       _round(self.rng.uniform(-math.pi, math.pi))])
+                self.goal = np.array([_round(goal[0]), _round(goal[1]),
+                                      _round(self.rng.uniform(-math.pi, math.pi))])
+                return
+        raise FamilyError('%s: no corner start with a goal %r m along a wall fits the arena %r'
                           % (self.family, self.params['travel_m'], self.arena))
 
     def draw_path(self):
@@ -322,6 +351,21 @@ class _Builder(object):
                                    speed * direction, self.value('moving_radius_m'))
         self.repeat('an obstacle to overtake', attempt)
 
+    def corner_driver(self):
+        """Drives diagonally toward the robot's corner (45 deg between the two walls, deviated by
+        approach_deviation_deg), reaching a point of the route between the start and 60 % of it
+        when the robot nominally gets there (plus arrival_jitter_s, at least 1.5 s): it pushes
+        the robot into the walls."""
+        def attempt():
+            point, _, t_meet = self.robot_position_at(self.rng.uniform(0.0, 0.6))
+            t_meet = max(t_meet + self.value('arrival_jitter_s'), 1.5)
+            diagonal = math.atan2(self.corner_sign[1], self.corner_sign[0])
+            angle = diagonal + math.radians(self.value('approach_deviation_deg'))
+            velocity = self.value('obstacle_speed_m_s') * _unit(angle)
+            return self.add_moving(point - t_meet * velocity, velocity,
+                                   self.value('moving_radius_m'))
+        self.repeat('an obstacle driving into the corner', attempt)
+
     def pincer_pair(self):
         """Two obstacles from either side of the route converging on one point of it."""
         def attempt():
@@ -372,6 +416,8 @@ def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int
     builder = _Builder(family, index, params, settings, arena, seed)
     if family == 'tracking_crossers':
         builder.draw_path()
+    elif family == 'cornering':
+        builder.draw_corner_start_goal()
     else:
         builder.draw_start_goal()
     for _ in range(builder.value('static_obstacles')):
@@ -380,8 +426,8 @@ def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int
         else:
             builder.static_near_route()
     movers = builder.value('moving_obstacles')
-    pattern = {'head_on': builder.head_on, 'overtaking': builder.overtaken}.get(
-        family, builder.crosser)
+    pattern = {'head_on': builder.head_on, 'overtaking': builder.overtaken,
+               'cornering': builder.corner_driver}.get(family, builder.crosser)
     if family == 'pincer':
         if movers:
             builder.pincer_pair()
@@ -398,7 +444,9 @@ def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int
         'description': '%s #%d of the campaign generator (seed %d)' % (family, index, seed),
         'start': builder.start.tolist(),
         'arena': [float(v) for v in arena],
-        'duration': float(params['duration_s']),
+        # every family dwells after arrival: a ram after arrival counts
+        'duration': float(params['duration_s']) + float(params['dwell_s']),
+        'settle_time_s': float(params['dwell_s']),
         'goal_tolerance_m': float(params['goal_tolerance_m']),
         'goal_tolerance_deg': float(params['goal_tolerance_deg']),
     }

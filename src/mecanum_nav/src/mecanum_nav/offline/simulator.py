@@ -12,6 +12,9 @@ mpc_dcbf node does, and lets the plant integrate the returned command for Ts:
 * with ``actuator_time_constant_s`` > 0 the applied twist follows the command through a first-order
   lag, discretised exactly per sub-step;
 * obstacles move by their scenario law;
+* the log's clearance and arena excursion are also taken at every plant sub-step (the smallest
+  clearance per obstacle and the largest excursion between two control instants,
+  ``RunLogRecorder.add_substeps``), so a contact between control instants is not missed;
 * the navigator decides everything else as on the robot: the path layer (a goal scenario without
   ``planner: {enabled: false}`` gets it, as a clicked goal does), homotopy candidates, holds,
   stops, the stall watch and which obstacles the controller's slots get.
@@ -225,8 +228,20 @@ class ClosedLoopSimulator:
         t = 0.0
         feed.advance(0.0, plant.pose, plant.applied_twist, scenario)
 
+        worst = {}                 # obstacle id -> smallest clearance over this period's sub-steps
+        excursion = [0.0]          # largest distance outside the arena over them
+        robot_radius = settings.robot_radius
+        x_min, x_max, y_min, y_max = scenario.arena
+
         def substep(t_sub, pose, twist):
             feed.advance(t_sub, pose, twist, scenario)
+            for obstacle in scenario.obstacles_at(t_sub):
+                clearance = math.hypot(pose[0] - obstacle.x, pose[1] - obstacle.y) - \
+                    robot_radius - obstacle.radius
+                if clearance < worst.get(obstacle.id, math.inf):
+                    worst[obstacle.id] = clearance
+            excursion[0] = max(excursion[0], x_min - pose[0], pose[0] - x_max, y_min - pose[1],
+                               pose[1] - y_max)
 
         for k in range(steps):
             t = k * Ts
@@ -249,7 +264,10 @@ class ClosedLoopSimulator:
                             wall_time=wall_time, constrained=command.controller_obstacles)
             if self.progress is not None:
                 self.progress(t, scenario.duration, command.result, plant.pose)
+            worst.clear()
+            excursion[0] = 0.0
             plant.step(command.twist, Ts, t, substep)
+            recorder.add_substeps(worst, excursion[0])
             position_error, heading_error = goal_errors(plant.pose, final_pose)
             judged = self.judged
             within = (t + Ts >= reference_end - 1e-9 and position_error <= judged.goal_tolerance_m
