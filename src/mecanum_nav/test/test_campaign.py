@@ -125,7 +125,8 @@ def test_the_shipped_default_spec_has_at_least_200_valid_scenarios():
     assert load_spec('default')['name'] == 'default'  # a shipped spec by name
     cases = build_cases(load_spec(os.path.join(here, '..', 'campaigns', 'default.yaml')))
     assert len(cases) >= 200
-    assert len({c.family for c in cases}) == 7
+    families = {c.family for c in cases}
+    assert len(families) >= 9 and {'fast_crossers', 'cornering'} <= families
     assert all(yaml.safe_load(c.scenario_yaml)['duration'] <= 20.0 for c in cases)
 
 
