@@ -23,3 +23,4 @@ ground_truth_timeout_s: 1.0      # a hedgehog without ground truth this long lea
 tick_rate_hz: 200.0              # internal scheduling tick, Hz
 ground_truth_topic: /sim/ground_truth
 obstacle_topic: /sim/obstacle_odometry
+silent_topic: /sim/silent_hedgehogs   # addresses that do not report now (a scenario's silent intervals)

@@ -237,7 +237,7 @@ class SimBridgeTest(unittest.TestCase):
                       for stamp, x, y, _vx, _vy, _var in rows]
             rospy.loginfo('hedgehog %d: velocity (%.3f, %.3f) m/s, position error median %.4f '
                           'max %.4f m' % (address, vx, vy, np.median(errors), max(errors)))
-            # 4..5 fixes/s per obstacle with 2 cm noise, predicted to the publication time
+            # 4..5 fixes/s per obstacle with 2 cm noise, each at the time of its last fix
             self.assertLess(np.median(errors), 0.04)
             self.assertLess(max(errors), 0.12)
             self.assertTrue(all(r[5] > 0.0 for r in rows), 'velocity covariance filled')

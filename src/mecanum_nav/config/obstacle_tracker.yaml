@@ -1,7 +1,9 @@
 # obstacle_tracker parameters (private, ~name). Units in the names; see README "Nodes".
 publish_rate_hz: 10.0          # /obstacles publication rate [Hz]
 frame_id: map                  # frame of /obstacles and of the accepted hedgehog estimates
-track_timeout_s: 1.0           # a hedgehog track older than this is dropped [s]
+track_timeout_s: 1.0           # a track whose last fix is older than this is silent: a grown disc [s]
+silent_growth_speed_m_s: 0.5   # a silent disc grows by max(this, its speed) x age of the last fix [m/s]
+silent_growth_max_m: 1.0       # ... at most by this [m]
 inflation_sigmas: 2.0          # effective_radius = radius + min(k * sigma_max, max_inflation_m) [-]
 max_inflation_m: 0.15          # cap of the inflation [m]: only guards a diverged covariance; above
                                # what consistent tracks reach in the scenarios (~6 cm), so it is not hit

@@ -29,3 +29,10 @@ float64[4] velocity_covariance
 
 # True for obstacles that do not move (from parameters); false for tracked moving obstacles.
 bool is_static
+
+# Time of the last position fix of the obstacle's hedgehog (static obstacles: the array's stamp).
+# Age = ObstacleArray.header.stamp - last_fix. A hedgehog silent for longer than the tracker's
+# track_timeout_s is published as a still disc at its last fix whose effective_radius grows with
+# the age (obstacle_tracker silent_growth_speed_m_s); mpc_dcbf holds once an age exceeds its
+# silent_obstacle_timeout_s. Zero = not given (a publisher without this field): taken as fresh.
+time last_fix

@@ -355,3 +355,36 @@ def test_an_uncertain_heading_keeps_only_rotation_when_no_translation_is_safe(co
     # a cone of +-pi: every translation approaches the post for some heading
     assert command.controller_ran and command.twist[0] == 0.0 == command.twist[1]
     assert 'translation x0' in command.text and nav.counts['cone_limited'] == 1
+
+
+# -- silent obstacles (issue 18 part 3) -----------------------------------------------------------
+
+def test_an_obstacle_silent_beyond_the_timeout_holds_until_it_reports_again(controller):
+    nav = make(controller)
+    state = np.zeros(3)
+    drive(nav, state, 0.0, 1)
+    nav.submit_goal(0.1, (1.5, 0.0, 0.0))
+    timeout = nav.options.silent_obstacle_timeout_s
+    disc = ObstacleState(x=1.0, y=1.5, radius=0.6, id=11, is_static=False, age=timeout - 0.05)
+    command = nav.step(0.2, PoseEstimate(0.2, state), ObstacleReport(0.2, 0.2, [disc]))
+    assert command.reason == Reason.NONE            # not yet
+    # 0.1 s later, the same report: the fix is timeout + 0.05 s old
+    command = nav.step(0.3, PoseEstimate(0.3, state), None)
+    assert (command.reason, command.level) == (Reason.OBSTACLE_SILENT, Level.WARN)
+    assert 'no fix of obstacle 11 for %.1f s' % (timeout + 0.05) in command.text
+    assert command.controller_ran and command.reason.action == Action.HOLD
+    fixed = ObstacleState(x=1.0, y=1.5, radius=0.1, id=11, is_static=False, age=0.05)
+    command = nav.step(0.4, PoseEstimate(0.4, state), ObstacleReport(0.4, 0.4, [fixed]))
+    assert command.reason == Reason.NONE and command.mode == Mode.SETPOINT
+
+
+def test_a_configured_hedgehog_that_never_reported_holds_unless_opted_out(controller):
+    for required, expected in ((True, Reason.OBSTACLES_UNSEEN), (False, Reason.NONE)):
+        nav = make(controller, require_every_obstacle_seen=required)
+        drive(nav, np.zeros(3), 0.0, 1)
+        nav.submit_goal(0.1, (1.5, 0.0, 0.0))
+        command = nav.step(0.2, PoseEstimate(0.2, np.zeros(3)),
+                           ObstacleReport(0.2, 0.2, [], never_reported=[12]))
+        assert command.reason == expected
+        if required:
+            assert 'never reported: 12' in command.text and command.controller_ran

@@ -86,18 +86,33 @@ def test_out_of_order_estimate_is_refused():
     assert tracker.obstacles(2.0)[1].x == pytest.approx(1.0)
 
 
-def test_stale_track_is_dropped_after_timeout_and_counted():
-    tracker = make_tracker(track_timeout_s=0.5)
-    tracker.update(11, 1.0, 1.0, 1.0)
-    tracker.update(12, 1.3, 2.0, 2.0)
-    assert sorted(o.id for o in tracker.obstacles(1.5)) == [11, 12, 1000]   # age 0.5: kept
-    assert sorted(o.id for o in tracker.obstacles(1.6)) == [12, 1000]
-    assert tracker.stale_drops == 1
-    assert sorted(o.id for o in tracker.obstacles(1.81)) == [1000]
-    assert tracker.stale_drops == 2
-    # a fresh estimate brings the track back
-    tracker.update(11, 2.0, 0.0, 0.0)
-    assert sorted(o.id for o in tracker.obstacles(2.0)) == [11, 1000]
+def test_a_silent_track_stays_as_a_growing_disc_until_it_reports_again():
+    tracker = make_tracker(track_timeout_s=0.5, silent_growth_speed_m_s=0.5,
+                           silent_growth_max_m=1.0)
+    assert tracker.never_reported() == [11, 12]
+    tracker.update(11, 1.0, 1.0, 1.0, vx=0.2, vy=0.0)
+    tracker.update(12, 1.3, 2.0, 2.0, vx=0.8, vy=0.0)
+    assert tracker.never_reported() == []
+    # age 0.5 of 11: still predicted at its velocity, 1.0 + 0.2 * 0.5
+    moving = {o.id: o for o in tracker.obstacles(1.5)}
+    assert moving[11].x == pytest.approx(1.1) and not moving[11].silent
+    # age 0.6: silent, a still disc at its last fix, radius 0.1 + 0.5 m/s * 0.6 s = 0.4;
+    # 12 (age 0.3) not yet
+    discs = {o.id: o for o in tracker.obstacles(1.6)}
+    assert sorted(discs) == [11, 12, 1000] and tracker.stale_drops == 1
+    d = discs[11]
+    assert (d.x, d.y, d.vx, d.vy, d.silent, d.stamp) == (1.0, 1.0, 0.0, 0.0, True, 1.0)
+    assert d.effective_radius == pytest.approx(0.4)
+    assert d.velocity_covariance == (0.25, 0.0, 0.0, 0.25)   # grown over the horizon at 0.5 m/s
+    # 12 at age 0.9 grows at its own speed, 0.8 m/s: 0.15 + 0.72; 11 capped at 0.1 + 1.0
+    discs = {o.id: o for o in tracker.obstacles(2.2)}
+    assert discs[12].effective_radius == pytest.approx(0.87) and tracker.stale_drops == 2
+    assert discs[11].effective_radius == pytest.approx(0.1 + 0.6)
+    assert {o.id: o for o in tracker.obstacles(5.0)}[11].effective_radius == pytest.approx(1.1)
+    # a fresh fix makes it an ordinary track again
+    tracker.update(11, 5.0, 0.0, 0.0)
+    fresh = {o.id: o for o in tracker.obstacles(5.0)}[11]
+    assert not fresh.silent and fresh.effective_radius == pytest.approx(0.1)
 
 
 def test_reach_rule_leaves_out_far_obstacles_unless_moving_fast_towards_reach():

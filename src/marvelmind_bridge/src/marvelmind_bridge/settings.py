@@ -264,6 +264,8 @@ class SimHedgehogsSettings(NodeSettings):
     tick_rate_hz: float = setting('Hz', 'internal scheduling tick', low=1.0, high=2000.0)
     ground_truth_topic: str = setting(doc='nav_msgs/Odometry of the robot')
     obstacle_topic: str = setting(doc='nav_msgs/Odometry of the moving obstacles')
+    silent_topic: str = setting(doc='std_msgs/UInt8MultiArray: the obstacle hedgehog addresses '
+                                'that do not report now (the scenario player)')
 
     def check(self, namespace=''):
         if self.outlier_max_m < self.outlier_min_m:

@@ -47,6 +47,13 @@ class MpcDcbfSettings(NodeSettings):
         's', 'after obstacles_timeout_s, hold this long more, then hold with level ERROR',
         low=0.0, high=10.0)
     require_obstacles: bool = setting('', 'false: run without an obstacle_tracker')
+    silent_obstacle_timeout_s: float = setting(
+        's', "an obstacle on /obstacles whose last fix is older than this (its hedgehog silent: "
+        "the tracker's growing disc): hold the pose, 'obstacle silent', until it reports again",
+        low=0.0, high=600.0, low_open=True)
+    require_every_obstacle_seen: bool = setting(
+        '', "true: hold, 'obstacle hedgehog never reported', while /obstacles lists a configured "
+        "obstacle hedgehog that has never reported (never_reported); false: drive without it")
     stale_growth_speed_m_s: float = setting(
         'm/s', '/obstacles older than obstacles_timeout_s: each moving obstacle becomes a disc at '
         'its last position whose radius grows by max(this, its own speed) times the age of the '

@@ -3,8 +3,16 @@ from hedgehog position estimates, with staleness, uncertainty inflation and the 
 
 Rules (documented in the package README, section "Nodes / obstacle_tracker"):
 
-* Staleness: a moving track whose last update is older than ``track_timeout_s`` is dropped
-  (removed from the output and forgotten) and counted in ``stale_drops``.
+* Silence: a configured hedgehog's track whose last fix (its ``stamp``: hedge_bridge publishes
+  each track at the time of its last fix) is older than ``track_timeout_s`` is *silent*; it is
+  never dropped while silent: it stays as a still disc at its last-fix position whose radius
+  grows by ``max(silent_growth_speed_m_s, its speed) * age`` (at most ``silent_growth_max_m``),
+  so the disc covers wherever the obstacle can have gone, its constant-velocity prediction
+  included; its velocity covariance is ``silent_growth_speed_m_s^2`` on both axes, so the
+  controller grows the predicted disc at that speed over its horizon. A fix from it again makes
+  it an ordinary track. Going silent is counted in ``stale_drops``. Every output obstacle
+  carries its ``stamp`` = the time of its last fix (static: the output time), ``silent``, and
+  :meth:`ObstacleTracker.never_reported` lists the configured hedgehogs without any fix yet.
 * Prediction to the output time: a track's position is extrapolated at its constant velocity from
   its last update to the publication time (at most ``track_timeout_s`` ahead), so the controller
   sees where the obstacle is now, not where it was when the last fix arrived; its position
@@ -57,7 +65,8 @@ class TrackedObstacle:
     covariance: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # xx, xy, yx, yy [m^2]
     velocity_covariance: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # [m^2/s^2]
     is_static: bool = True
-    stamp: float = 0.0           # time of the last measurement [s]
+    stamp: float = 0.0           # time of the last fix [s] (static: the output time)
+    silent: bool = False         # no fix for longer than track_timeout_s: a grown disc
 
     @property
     def speed(self):
@@ -76,6 +85,8 @@ class TrackerConfig:
     reach_m: float = 0.0             # 0 disables the reach rule
     reach_horizon_s: float = 2.0
     max_obstacles: int = 0           # 0 keeps every obstacle
+    silent_growth_speed_m_s: float = 0.5   # a silent track's disc grows at this (at least) [m/s]
+    silent_growth_max_m: float = 1.0       # ... by at most this [m]
 
     def validate(self):
         """Raise ValueError naming the setting, its value and the accepted range."""
@@ -96,6 +107,10 @@ class TrackerConfig:
              self.reach_horizon_s, '>= 0 s')
         need(isinstance(self.max_obstacles, int) and self.max_obstacles >= 0, 'max_obstacles',
              self.max_obstacles, 'integer >= 0 (0 = no limit)')
+        need(_finite(self.silent_growth_speed_m_s) and self.silent_growth_speed_m_s >= 0,
+             'silent_growth_speed_m_s', self.silent_growth_speed_m_s, '>= 0 m/s')
+        need(_finite(self.silent_growth_max_m) and self.silent_growth_max_m >= 0,
+             'silent_growth_max_m', self.silent_growth_max_m, '>= 0 m')
         for address, radius in self.radius_by_address.items():
             need(isinstance(address, int) and 0 < address < 255, 'obstacle address', address,
                  '1..254')
@@ -206,8 +221,12 @@ class ObstacleTrackerSettings(NodeSettings):
                                      low_open=True)
     frame_id: str = setting(doc='frame of /obstacles and of the accepted hedgehog estimates',
                             check=bool, accepted='a non-empty frame name')
-    track_timeout_s: float = setting('s', 'a hedgehog track older than this is dropped',
-                                     low=0.0, low_open=True)
+    track_timeout_s: float = setting('s', 'a hedgehog track whose last fix is older than this '
+                                     'is silent: a grown disc', low=0.0, low_open=True)
+    silent_growth_speed_m_s: float = setting(
+        'm/s', "a silent track's disc grows by max(this, its speed) times the age of its last "
+        "fix (a plausible speed: 0.5 m/s, a walking person)", low=0.0, high=5.0)
+    silent_growth_max_m: float = setting('m', 'cap of that growth', low=0.0, high=10.0)
     inflation_sigmas: float = setting('-', 'inflation = k * sigma_max of the position '
                                       'covariance', low=0.0)
     max_inflation_m: float = setting('m', 'cap of the inflation (guards a diverged covariance)',
@@ -263,7 +282,9 @@ class ObstacleTrackerSettings(NodeSettings):
             radius_by_address=radii, track_timeout_s=self.track_timeout_s,
             inflation_sigmas=self.inflation_sigmas, max_inflation_m=self.max_inflation_m,
             robot_radius_m=self.robot_radius_m, reach_m=self.reach_m,
-            reach_horizon_s=self.reach_horizon_s, max_obstacles=self.max_obstacles).validate()
+            reach_horizon_s=self.reach_horizon_s, max_obstacles=self.max_obstacles,
+            silent_growth_speed_m_s=self.silent_growth_speed_m_s,
+            silent_growth_max_m=self.silent_growth_max_m).validate()
 
 
 def scenario_obstacles(scenario):
@@ -283,7 +304,8 @@ class ObstacleTracker:
         self.config = config.validate()
         self._tracks: Dict[int, TrackedObstacle] = {}
         self.rejected = 0        # measurements refused (unknown address, non-finite, ...)
-        self.stale_drops = 0     # tracks dropped after the timeout
+        self.stale_drops = 0     # tracks that went silent (no fix for track_timeout_s)
+        self._silent = set()     # addresses silent at the last obstacles() call
         self.left_out = 0        # obstacles left out by the reach rule / slot limit (last call)
 
     @property
@@ -291,7 +313,12 @@ class ObstacleTracker:
         return sorted(self.config.radius_by_address)
 
     def track_ages(self, now) -> Dict[int, float]:
+        """Age of each track's last fix at ``now`` [s]."""
         return {a: now - t.stamp for a, t in self._tracks.items()}
+
+    def never_reported(self) -> List[int]:
+        """The configured hedgehog addresses without any fix yet (no position to publish)."""
+        return [a for a in self.addresses if a not in self._tracks]
 
     def update(self, address, stamp, x, y, vx=0.0, vy=0.0, covariance=(0.0, 0.0, 0.0, 0.0),
                velocity_covariance=(0.0, 0.0, 0.0, 0.0)):
@@ -320,7 +347,8 @@ class ObstacleTracker:
         return True
 
     def drop_stale(self, now):
-        """Forget tracks older than the timeout; returns the addresses dropped."""
+        """Forget tracks older than the timeout; returns the addresses dropped. (Not used by
+        ``obstacles``, which keeps silent tracks as grown discs.)"""
         dropped = [a for a, t in self._tracks.items()
                    if now - t.stamp > self.config.track_timeout_s]
         for address in dropped:
@@ -331,8 +359,8 @@ class ObstacleTracker:
         return dropped
 
     def obstacles(self, now, robot_xy: Optional[Sequence[float]] = None) -> List[TrackedObstacle]:
-        """Every obstacle the controller must respect at time ``now`` (s), nearest first."""
-        self.drop_stale(now)
+        """Every obstacle the controller must respect at time ``now`` (s), nearest first; silent
+        tracks as grown discs (module docstring), never dropped."""
         result = []
         for obstacle in self.config.static_obstacles:
             inflated = obstacle.radius + inflation(obstacle.covariance,
@@ -340,9 +368,23 @@ class ObstacleTracker:
                                                    self.config.max_inflation_m)
             result.append(TrackedObstacle(**{**obstacle.__dict__, 'effective_radius': inflated,
                                              'stamp': now}))
+        c = self.config
+        silent = set()
         for address in sorted(self._tracks):
             track = self._tracks[address]
-            dt = min(max(now - track.stamp, 0.0), self.config.track_timeout_s)
+            age = now - track.stamp
+            if age > c.track_timeout_s:
+                silent.add(address)
+                grow = min(max(c.silent_growth_speed_m_s, track.speed) * age,
+                           c.silent_growth_max_m)
+                g2 = c.silent_growth_speed_m_s ** 2
+                result.append(TrackedObstacle(**{
+                    **track.__dict__, 'vx': 0.0, 'vy': 0.0, 'silent': True,
+                    'velocity_covariance': (g2, 0.0, 0.0, g2),
+                    'effective_radius': track.radius + grow + inflation(
+                        track.covariance, c.inflation_sigmas, c.max_inflation_m)}))
+                continue
+            dt = min(max(age, 0.0), self.config.track_timeout_s)
             covariance = tuple(p + dt * dt * v for p, v in zip(track.covariance,
                                                                 track.velocity_covariance))
             result.append(TrackedObstacle(**{
@@ -350,6 +392,15 @@ class ObstacleTracker:
                 'covariance': covariance,
                 'effective_radius': track.radius + inflation(
                     covariance, self.config.inflation_sigmas, self.config.max_inflation_m)}))
+        for address in sorted(silent - self._silent):
+            self.stale_drops += 1
+            LOG.warning('obstacle_tracker: no fix of hedgehog %d for more than %.2f s: a disc '
+                        'growing at %.2f m/s until it reports again', address, c.track_timeout_s,
+                        c.silent_growth_speed_m_s)
+        for address in sorted(self._silent - silent):
+            if address in self._tracks:
+                LOG.info('obstacle_tracker: hedgehog %d reports again', address)
+        self._silent = silent
         total = len(result)
         if robot_xy is not None and all(_finite(v) for v in robot_xy):
             rx, ry = float(robot_xy[0]), float(robot_xy[1])

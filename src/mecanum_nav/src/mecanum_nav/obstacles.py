@@ -6,9 +6,10 @@ from dataclasses import dataclass
 @dataclass
 class ObstacleState:
     """A circular obstacle in the map frame: centre x, y [m], velocity vx, vy [m/s] (constant over
-    the horizon), radius [m], id (e.g. the hedgehog address), is_static, and velocity_std [m/s]:
+    the horizon), radius [m], id (e.g. the hedgehog address), is_static, velocity_std [m/s]:
     the standard deviation of the velocity estimate along its worst axis (0 = exactly known), with
-    which the controller grows the radius it predicts k steps ahead."""
+    which the controller grows the radius it predicts k steps ahead, and age [s]: how old its last
+    position fix was at the report's stamp (0: fresh or not known)."""
     x: float
     y: float
     vx: float = 0.0
@@ -17,6 +18,7 @@ class ObstacleState:
     id: int = 0
     is_static: bool = True
     velocity_std: float = 0.0
+    age: float = 0.0
 
 
 def largest_eigenvalue(covariance):
@@ -43,13 +45,14 @@ def worst_axis_std(covariance):
 
 
 def reported_obstacle(obstacle_id, x, y, vx, vy, radius, effective_radius, is_static,
-                      velocity_covariance):
+                      velocity_covariance, age=0.0):
     """The ObstacleState an obstacle tracker's obstacle (an /obstacles entry) stands for: radius
     the larger of its effective (inflated) and physical radius, velocity_std the worst-axis std
     of its velocity covariance (0 for a static one; NaN for a malformed covariance, which the
-    caller handles)."""
+    caller handles); ``age`` [s] of its last fix (negative counts as 0)."""
     return ObstacleState(
         x=x, y=y, vx=vx, vy=vy, radius=max(effective_radius, radius), id=int(obstacle_id),
         is_static=bool(is_static),
-        velocity_std=0.0 if is_static else worst_axis_std(velocity_covariance))
+        velocity_std=0.0 if is_static else worst_axis_std(velocity_covariance),
+        age=max(float(age), 0.0))
 

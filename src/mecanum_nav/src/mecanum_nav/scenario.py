@@ -101,6 +101,13 @@ class MovingObstacle:
     t_stop: float = math.inf
     bounce: bool = False
     bounds: Optional[tuple] = None
+    silent: tuple = ()
+    """Intervals ((t0, t1), ...) [s] during which its hedgehog does not report (battery,
+    occlusion): the obstacle still moves by its law, the simulated Marvelmind leaves it out."""
+
+    def is_silent(self, t) -> bool:
+        """Its hedgehog does not report at time ``t`` [s] (t0 <= t < t1 of an interval)."""
+        return any(t0 <= t < t1 for t0, t1 in self.silent)
 
     def __post_init__(self):
         self.start = np.asarray(self.start, dtype=float).reshape(2)
@@ -277,7 +284,8 @@ PATH_KEYS = {
     'waypoints': ('type', 'points', 'speed', 'heading', 't_start', 'closed'),
 }
 STATIC_KEYS = ('position', 'radius', 'id')
-MOVING_KEYS = ('address', 'radius', 'start', 'velocity', 't_start', 't_stop', 'bounce', 'bounds')
+MOVING_KEYS = ('address', 'radius', 'start', 'velocity', 't_start', 't_stop', 'bounce', 'bounds',
+               'silent')
 
 
 def _is_number(value):
@@ -430,7 +438,25 @@ def _parse_moving(raw, index, arena):
         raise ValueError('%s.start: %r outside the bounce bounds %r' % (where, start.tolist(),
                                                                         list(bounds)))
     return MovingObstacle(address=address, radius=radius, start=start, velocity=velocity,
-                          t_start=t_start, t_stop=t_stop, bounce=bounce, bounds=bounds)
+                          t_start=t_start, t_stop=t_stop, bounce=bounce, bounds=bounds,
+                          silent=_parse_silent(raw.get('silent', []), where + '.silent'))
+
+
+def _parse_silent(raw, where):
+    """``silent: [[t0, t1], ...]`` [s], 0 <= t0 < t1 (t1 may be .inf: silent for good)."""
+    if not isinstance(raw, (list, tuple)):
+        raise ValueError('%s: expected a list of [t0, t1] intervals [s], got %r' % (where, raw))
+    intervals = []
+    for i, interval in enumerate(raw):
+        name = '%s[%d]' % (where, i)
+        if not isinstance(interval, (list, tuple)) or len(interval) != 2:
+            raise ValueError('%s: expected [t0, t1] (s), got %r' % (name, interval))
+        t0 = _number(interval[0], name + '[0]', '', low=0.0)
+        t1 = _number(interval[1], name + '[1]', '', allow_inf=True)
+        if t1 <= t0:
+            raise ValueError('%s: t1 = %r must be greater than t0 = %r' % (name, t1, t0))
+        intervals.append((t0, t1))
+    return tuple(intervals)
 
 
 def _parse_controller(raw, arena):

@@ -221,13 +221,16 @@ class HedgeBridgeNode:
         now = stamp.to_sec()
         with self.lock:
             dropped = self.ingest.drop_silent_tracks(now)
-            states = [(a, tr.predict_to(now)) for a, tr in self.ingest.tracks.tracks.items()]
+            # Each track at its last fix, stamped with the fix's time: the obstacle tracker
+            # predicts it on and knows how old the fix is (a silent hedgehog stays an obstacle).
+            states = [(a, tr.last_fix_time, tr.predict_to(tr.last_fix_time))
+                      for a, tr in self.ingest.tracks.tracks.items()]
         for address in dropped:
             rospy.loginfo('hedge_bridge: hedgehog %d silent for more than %.1f s: track dropped'
                           % (address, self.ingest.tracks.settings.timeout_s))
-        for address, (x, Pm) in states:
+        for address, fix_time, (x, Pm) in states:
             msg = Odometry()
-            msg.header.stamp = stamp
+            msg.header.stamp = rospy.Time.from_sec(fix_time)
             msg.header.frame_id = self.opts.map_frame
             msg.child_frame_id = 'hedgehog_%d' % address
             msg.pose.pose.position.x, msg.pose.pose.position.y = float(x[0]), float(x[1])

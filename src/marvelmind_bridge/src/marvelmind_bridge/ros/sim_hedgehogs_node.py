@@ -17,6 +17,7 @@ import math
 import rospy
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
+from std_msgs.msg import UInt8MultiArray
 
 from marvelmind_nav.msg import hedge_pos, hedge_pos_a, hedge_pos_ang
 
@@ -42,6 +43,7 @@ class SimHedgehogsNode:
         rospy.Subscriber(settings.ground_truth_topic, Odometry, self._on_ground_truth,
                          queue_size=20)
         rospy.Subscriber(settings.obstacle_topic, Odometry, self._on_obstacle, queue_size=50)
+        rospy.Subscriber(settings.silent_topic, UInt8MultiArray, self._on_silent, queue_size=5)
         self._timer = guarded_timer(1.0 / settings.tick_rate_hz, self._on_tick, 'sim_hedgehogs')
         self._diag_timer = guarded_timer(1.0, lambda _e: self.updater.force_update(),
                                          "sim_hedgehogs")
@@ -82,6 +84,12 @@ class SimHedgehogsNode:
             rospy.Time.now().to_sec()
         self.sim.update_obstacle(address, stamp, p.x, p.y, v.x, v.y)
 
+    def _on_silent(self, msg: UInt8MultiArray) -> None:
+        silent = sorted(bytearray(msg.data))   # uint8[] arrives as bytes
+        if set(silent) != self.sim.silent:
+            rospy.loginfo('sim_hedgehogs: silent hedgehogs now %s' % (silent or 'none'))
+        self.sim.set_silent(silent)
+
     def _on_tick(self, _event) -> None:
         for s in self.sim.step(rospy.Time.now().to_sec()):
             self.pub_ang.publish(hedge_pos_ang(address=s.address, timestamp_ms=s.timestamp_ms,
@@ -101,6 +109,7 @@ class SimHedgehogsNode:
         for key, value in self.sim.counts.items():
             status.add(key, value)
         status.add('present_addresses', ' '.join(str(a) for a in present))
+        status.add('silent_addresses', ' '.join(str(a) for a in sorted(self.sim.silent)))
         status.add('bad_obstacle_messages', self.bad_obstacle_messages)
         return status
 

@@ -115,6 +115,7 @@ class HedgehogSimulator:
         self._slot_index = 0
         self._pending: List[SimSample] = []
         self._last_reported: Dict[int, Tuple[float, float]] = {}
+        self.silent = frozenset()   # obstacle addresses that do not report (set_silent)
         self.counts = {'samples': 0, 'dropouts': 0, 'outliers': 0, 'reboots': 0}
         self.rebooted = False
 
@@ -127,13 +128,19 @@ class HedgehogSimulator:
                         vx: float, vy: float) -> None:
         self._obstacles[int(address)] = _Truth(t, x, y, vx, vy)
 
+    def set_silent(self, addresses) -> None:
+        """These obstacle hedgehogs stop reporting (a flat battery, an occlusion) until the
+        next call without them: they leave the TDMA cycle, as a dead hedgehog does."""
+        self.silent = frozenset(int(a) for a in addresses)
+
     def present_addresses(self, t: float) -> List[int]:
         """Hedgehogs taking part in the TDMA cycle at time t, in slot order."""
         timeout = self.config.ground_truth_timeout_s
         present = []
         if self._robot is not None and t - self._robot.t <= timeout:
             present += [h.address for h in self.config.robot_hedgehogs]
-        present += [a for a, tr in self._obstacles.items() if t - tr.t <= timeout]
+        present += [a for a, tr in self._obstacles.items()
+                    if t - tr.t <= timeout and a not in self.silent]
         return sorted(set(present))
 
     def step(self, now: float) -> List[SimSample]:

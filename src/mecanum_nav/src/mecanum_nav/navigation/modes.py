@@ -53,6 +53,8 @@ class Reason(enum.Enum):
     NO_GOAL = (Action.HOLD, Level.OK, 'no goal')
     GOAL_REACHED = (Action.HOLD, Level.OK, 'goal reached')
     WAITING_FOR_START = (Action.HOLD, Level.OK, 'waiting for /mission/start')
+    OBSTACLE_SILENT = (Action.HOLD, Level.WARN, 'obstacle silent')
+    OBSTACLES_UNSEEN = (Action.HOLD, Level.WARN, 'obstacle hedgehog never reported')
     HEADING_UNCERTAIN = (Action.HOLD, Level.WARN, 'heading uncertain')
     HEADING_ACQUISITION = (Action.ACQUIRE, Level.WARN, 'heading uncertain')
     STALLED = (Action.TRACK, Level.WARN, 'stalled')

@@ -74,7 +74,9 @@ class ObstacleReport:
     received: float
     """Time of receipt [s]."""
     obstacles: List[ObstacleState] = field(default_factory=list)
-    """Every known obstacle; radius = the tracker's effective radius."""
+    """Every known obstacle; radius = the tracker's effective radius; age = of its last fix."""
+    never_reported: List[int] = field(default_factory=list)
+    """Configured obstacle hedgehog addresses that have never reported (no position)."""
 
 
 @dataclass
@@ -337,7 +339,8 @@ class Navigator:
             return list(report.obstacles)   # as reported (nobody mutates an ObstacleState)
         return [ObstacleState(x=b.x + b.vx * dt, y=b.y + b.vy * dt, vx=b.vx, vy=b.vy,
                               radius=b.radius + grow, id=b.id, is_static=b.is_static,
-                              velocity_std=b.velocity_std) for b in report.obstacles]
+                              velocity_std=b.velocity_std, age=b.age + dt)
+                for b in report.obstacles]
 
     def controller_obstacles(self, state, obstacles):
         s = self.settings
@@ -394,6 +397,18 @@ class Navigator:
             if age > o.obstacles_timeout_s:
                 return Reason.OBSTACLES_STALE, '%s for %.1f s: holding with the last ' \
                     'obstacles' % (Reason.OBSTACLES_STALE.text, age)
+        if self.report is not None:
+            silent = self._silent_obstacle(now)
+            if silent is not None:
+                return Reason.OBSTACLE_SILENT, '%s: no fix of obstacle %d for %.1f s (> %.1f s): ' \
+                    'holding until it reports again, its disc growing' % (
+                        Reason.OBSTACLE_SILENT.text, silent.id, silent.age,
+                        o.silent_obstacle_timeout_s)
+            if o.require_every_obstacle_seen and self.report.never_reported:
+                return Reason.OBSTACLES_UNSEEN, '%s: %s; holding until every configured ' \
+                    'obstacle hedgehog has reported once' % (
+                        Reason.OBSTACLES_UNSEEN.text,
+                        ', '.join(str(a) for a in self.report.never_reported))
         if self.mode == Mode.STOPPED and self.rejection:
             return Reason.GOAL_REFUSED, self.rejection
         if self.reference is None:
@@ -436,6 +451,16 @@ class Navigator:
         if hold is not None:
             return self._hold(now, state, obstacles, *hold)
         return self._track(now, state, obstacles)
+
+    def _silent_obstacle(self, now):
+        """The obstacle whose last fix is the oldest, if older than silent_obstacle_timeout_s at
+        ``now``, else None."""
+        dt = max(now - self.report.stamp, 0.0)
+        oldest = max((b for b in self.report.obstacles if not b.is_static),
+                     key=lambda b: b.age, default=None)
+        if oldest is None or oldest.age + dt <= self.options.silent_obstacle_timeout_s:
+            return None
+        return ObstacleState(**dict(oldest.__dict__, age=oldest.age + dt))
 
     def _watch_estimate(self, now, state):
         """A pose estimate that jumps farther than the robot can drive (the estimator
@@ -768,7 +793,8 @@ def grown_discs(report, now, growth_speed_m_s, growth_max_m, robot_inflation_m=0
                                             growth_max_m)
         result.append(ObstacleState(x=b.x, y=b.y, vx=0.0, vy=0.0,
                                     radius=b.radius + grow + robot_inflation_m, id=b.id,
-                                    is_static=b.is_static, velocity_std=0.0))
+                                    is_static=b.is_static, velocity_std=0.0,
+                                    age=b.age + age))
     return result
 
 

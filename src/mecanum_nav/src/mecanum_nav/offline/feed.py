@@ -90,6 +90,9 @@ class MarvelmindFeed:
             if not obstacle.is_static:
                 self.hedgehogs.update_obstacle(obstacle.id, t, obstacle.x, obstacle.y,
                                                obstacle.vx, obstacle.vy)
+        # a scenario's silent intervals, as sim_obstacles -> sim_hedgehogs in sim.launch
+        self.hedgehogs.set_silent([m.address for m in scenario.moving_obstacles
+                                   if m.is_silent(t)])
         # the wheel odometry's twist, as base_node publishes it on /odom
         self.ingest.add_twist(t, float(twist[0]), float(twist[1]), float(twist[2]),
                               self.odom_velocity_std)
@@ -111,17 +114,19 @@ class MarvelmindFeed:
                 self.estimate = state
         self.ingest.drop_silent_tracks(t)
         for address, track in self.ingest.tracks.tracks.items():
-            x, P = track.predict_to(t)
+            # at its last fix, stamped with its time, as hedge_bridge publishes it
+            x, P = track.predict_to(track.last_fix_time)
             if address in self.tracker.config.radius_by_address:
-                self.tracker.update(address, t, x[0], x[1], x[2], x[3],
+                self.tracker.update(address, track.last_fix_time, x[0], x[1], x[2], x[3],
                                     (P[0, 0], P[0, 1], P[1, 0], P[1, 1]),
                                     (P[2, 2], P[2, 3], P[3, 2], P[3, 3]))
         robot_xy = None if self.estimate is None else self.estimate[:2]
         obstacles = [reported_obstacle(o.id, o.x, o.y, o.vx, o.vy, o.radius, o.effective_radius,
-                                       o.is_static, o.velocity_covariance)
+                                       o.is_static, o.velocity_covariance,
+                                       0.0 if o.is_static else t - o.stamp)
                      for o in self.tracker.obstacles(t, robot_xy)]
         measured = self.estimate if self.estimate is not None else plant.pose
-        return pose, ObstacleReport(t, t, obstacles), measured
+        return pose, ObstacleReport(t, t, obstacles, self.tracker.never_reported()), measured
 
 
 def make_feed(name, scenario, plant_settings, seed=0, noise=True):

@@ -143,9 +143,11 @@ class MpcDcbfNode:
             if not all(math.isfinite(v) for v in values) or o.effective_radius < 0:
                 self.ignore('malformed obstacle %d' % o.id)
                 continue
+            # last_fix zero: not given (an older publisher), taken as fresh
+            age = 0.0 if o.last_fix.is_zero() else (msg.header.stamp - o.last_fix).to_sec()
             obstacle = reported_obstacle(o.id, o.position.x, o.position.y, o.velocity.x,
                                          o.velocity.y, o.radius, o.effective_radius,
-                                         o.is_static, o.velocity_covariance)
+                                         o.is_static, o.velocity_covariance, age)
             if not math.isfinite(obstacle.velocity_std):
                 self.ignore('the malformed velocity covariance of obstacle %d (using its '
                             'position only)' % o.id)
@@ -153,7 +155,7 @@ class MpcDcbfNode:
             obstacles.append(obstacle)
         with self.lock:
             self.report = ObstacleReport(msg.header.stamp.to_sec(), rospy.Time.now().to_sec(),
-                                         obstacles)
+                                         obstacles, [int(a) for a in msg.never_reported])
 
     def on_mission_start(self, msg):
         with self.lock:

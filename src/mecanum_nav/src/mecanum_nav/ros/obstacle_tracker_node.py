@@ -123,7 +123,9 @@ class ObstacleTrackerNode:
                 id=o.id, position=Point(x=o.x, y=o.y, z=0.0),
                 velocity=Vector3(x=o.vx, y=o.vy, z=0.0), radius=o.radius,
                 effective_radius=o.effective_radius, position_covariance=list(o.covariance),
-                velocity_covariance=list(o.velocity_covariance), is_static=o.is_static))
+                velocity_covariance=list(o.velocity_covariance), is_static=o.is_static,
+                last_fix=now if o.is_static else rospy.Time.from_sec(o.stamp)))
+        array.never_reported = self.tracker.never_reported()
         self.pub_obstacles.publish(array)
         if self.pub_markers.get_num_connections() > 0:
             lifetime_s = 3.0 * self.period_s
@@ -136,17 +138,22 @@ class ObstacleTrackerNode:
         self.obstacles_now = obstacles
 
     def diagnose(self, status):
-        ages = self.tracker.track_ages(rospy.Time.now().to_sec())
-        missing = [a for a in self.tracker.addresses if a not in ages]
+        now = rospy.Time.now().to_sec()
+        ages = self.tracker.track_ages(now)
+        missing = self.tracker.never_reported()
+        silent = sorted(a for a, age in ages.items() if age > self.tracker.config.track_timeout_s)
         if missing:
-            status.summary(DiagnosticStatus.WARN, 'no track of hedgehog(s) %s' % missing)
+            status.summary(DiagnosticStatus.WARN, 'hedgehog(s) %s never reported' % missing)
+        elif silent:
+            status.summary(DiagnosticStatus.WARN, 'hedgehog(s) %s silent (growing discs)'
+                           % silent)
         else:
             status.summary(DiagnosticStatus.OK, '%d obstacles' % len(self.obstacles_now))
         for key, value in (
                 ('published', len(self.obstacles_now)), ('left_out', self.tracker.left_out),
                 ('tracks', ','.join('%d:%.2fs' % (a, ages[a]) for a in sorted(ages))),
                 ('refused_estimates', self.tracker.rejected + self.refused_frame),
-                ('stale_drops', self.tracker.stale_drops)):
+                ('went_silent', self.tracker.stale_drops)):
             status.add(key, value)
         return status
 

@@ -1,6 +1,8 @@
 """sim_obstacles node (scenario player): moves a scenario's obstacles on the ROS clock, publishes
 their ground truth on /sim/obstacle_odometry (for sim_hedgehogs and mission_monitor) and starts
-the mission on /mission/start once the robot's localisation is up.
+the mission on /mission/start once the robot's localisation is up. Every tick it also publishes
+/sim/silent_hedgehogs (std_msgs/UInt8MultiArray): the addresses whose scenario ``silent``
+intervals hold now (mission time), which sim_hedgehogs leaves out of the TDMA cycle.
 
 Mission time: the scenario's t = 0 is the ROS time published (latched) on /mission/start, taken
 ``~start_delay_s`` after the first /robot/odometry (the whole graph is then running). Before that
@@ -12,7 +14,7 @@ reference stay in step.
 import rospy
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
-from std_msgs.msg import Time
+from std_msgs.msg import Time, UInt8MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from mecanum_common.ros.node import guarded_timer, make_updater, or_exit, read_settings
@@ -45,6 +47,9 @@ class SimObstaclesNode:
         self.robot_seen = None
         self.pub_obstacles = rospy.Publisher('/sim/obstacle_odometry', Odometry, queue_size=20)
         self.pub_start = rospy.Publisher('/mission/start', Time, queue_size=1, latch=True)
+        self.pub_silent = rospy.Publisher('/sim/silent_hedgehogs', UInt8MultiArray, queue_size=2,
+                                          latch=True)
+        self.silent = None
         self.pub_markers = rospy.Publisher('~markers', MarkerArray, queue_size=2)
         self.updater = make_updater('simulation')
         self.updater.add('scenario player', self.diagnose)
@@ -107,6 +112,11 @@ class SimObstaclesNode:
                                                          state.x, state.y, vx, vy))
             truth.append(state)
         self.mission_time_s = t
+        silent = [o.address for o in self.scenario.moving_obstacles if o.is_silent(t)]
+        if silent != self.silent:
+            rospy.loginfo('%s: silent hedgehogs at t = %.2f s: %s', NODE, t, silent or 'none')
+            self.silent = silent
+        self.pub_silent.publish(UInt8MultiArray(data=bytes(bytearray(silent))))
         self.updater.update()
         if self.pub_markers.get_num_connections() > 0:
             out = [marker_msgs.delete_all(self.frame_id, now)]
