@@ -11,7 +11,7 @@ odometry_timeout_s: 0.15       # older /robot/odometry -> zero command + ERROR [
 obstacles_timeout_s: 0.5       # older /obstacles -> hold the pose with the last obstacles, movers grown [s] (tracker at 10 Hz)
 obstacles_grace_s: 1.0         # ... for this long more, then the hold reports ERROR [s]
 require_obstacles: true        # false: run without an obstacle_tracker (no obstacles known)
-silent_obstacle_timeout_s: 2.0  # an obstacle's last fix older than this (hedgehog silent): hold, "obstacle silent" [s]
+silent_obstacle_timeout_s: 2.0  # an obstacle's last fix older than this (hedgehog silent) and its disc within reach: hold, "obstacle silent" [s]
 require_every_obstacle_seen: true  # hold while a configured obstacle hedgehog has never reported (ObstacleArray.never_reported)
 stale_growth_speed_m_s: 0.5    # stale /obstacles: a mover's disc at its last position grows by max(this, its speed) x age [m/s]
 stale_growth_max_m: 1.0        # ... at most by this [m]

@@ -365,15 +365,21 @@ def test_an_obstacle_silent_beyond_the_timeout_holds_until_it_reports_again(cont
     drive(nav, state, 0.0, 1)
     nav.submit_goal(0.1, (1.5, 0.0, 0.0))
     timeout = nav.options.silent_obstacle_timeout_s
-    disc = ObstacleState(x=1.0, y=1.5, radius=0.6, id=11, is_static=False, age=timeout - 0.05)
-    command = nav.step(0.2, PoseEstimate(0.2, state), ObstacleReport(0.2, 0.2, [disc]))
-    assert command.reason == Reason.NONE            # not yet
+    # 1 m away, r = 0.3, growing at 0.5 m/s: 1.0 - (0.235 + 0.03 + 0.3) - (0.26 + 0.5) * 1 s
+    # (N Ts) < 0: it can reach the robot within the horizon
+    disc = ObstacleState(x=0.8, y=0.6, radius=0.3, id=11, is_static=False, velocity_std=0.5,
+                         age=timeout - 0.05)
+    # far away, 3.39 - 0.565 - 0.76 > 0: silent for long, but no hold for it
+    far = ObstacleState(x=2.4, y=2.4, radius=0.3, id=12, is_static=False, velocity_std=0.5,
+                        age=timeout + 5.0)
+    command = nav.step(0.2, PoseEstimate(0.2, state), ObstacleReport(0.2, 0.2, [disc, far]))
+    assert command.reason == Reason.NONE            # not yet; 12 out of reach
     # 0.1 s later, the same report: the fix is timeout + 0.05 s old
     command = nav.step(0.3, PoseEstimate(0.3, state), None)
     assert (command.reason, command.level) == (Reason.OBSTACLE_SILENT, Level.WARN)
     assert 'no fix of obstacle 11 for %.1f s' % (timeout + 0.05) in command.text
     assert command.controller_ran and command.reason.action == Action.HOLD
-    fixed = ObstacleState(x=1.0, y=1.5, radius=0.1, id=11, is_static=False, age=0.05)
+    fixed = ObstacleState(x=0.8, y=0.6, radius=0.1, id=11, is_static=False, age=0.05)
     command = nav.step(0.4, PoseEstimate(0.4, state), ObstacleReport(0.4, 0.4, [fixed]))
     assert command.reason == Reason.NONE and command.mode == Mode.SETPOINT
 

@@ -49,7 +49,8 @@ class MpcDcbfSettings(NodeSettings):
     require_obstacles: bool = setting('', 'false: run without an obstacle_tracker')
     silent_obstacle_timeout_s: float = setting(
         's', "an obstacle on /obstacles whose last fix is older than this (its hedgehog silent: "
-        "the tracker's growing disc): hold the pose, 'obstacle silent', until it reports again",
+        "the tracker's growing disc) that can reach the robot within the horizon: hold the "
+        "pose, 'obstacle silent', until it reports again",
         low=0.0, high=600.0, low_open=True)
     require_every_obstacle_seen: bool = setting(
         '', "true: hold, 'obstacle hedgehog never reported', while /obstacles lists a configured "

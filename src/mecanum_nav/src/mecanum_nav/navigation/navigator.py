@@ -453,13 +453,22 @@ class Navigator:
         return self._track(now, state, obstacles)
 
     def _silent_obstacle(self, now):
-        """The obstacle whose last fix is the oldest, if older than silent_obstacle_timeout_s at
-        ``now``, else None."""
+        """The oldest obstacle whose last fix is older than silent_obstacle_timeout_s at ``now``
+        and that can reach the robot within the horizon, else None. Reach: its (grown) safety
+        circle, growing at its velocity_std (the tracker's silent growth speed), comes within
+        what the robot can drive at v_max (``policy.reachable_clearance`` <= 0): a hedgehog
+        that went silent far away (e.g. it left the beacons' map) stays a disc in the barrier
+        and the planner, but does not stop the robot."""
         dt = max(now - self.report.stamp, 0.0)
-        oldest = max((b for b in self.report.obstacles if not b.is_static),
-                     key=lambda b: b.age, default=None)
-        if oldest is None or oldest.age + dt <= self.options.silent_obstacle_timeout_s:
+        s = self.settings
+        state = self.pose.state
+        silent = [b for b in self.report.obstacles if not b.is_static and
+                  b.age + dt > self.options.silent_obstacle_timeout_s and
+                  policy.reachable_clearance(state[:2], b, s.robot_radius, s.d_safe,
+                                             s.v_max + b.velocity_std, s.N * s.Ts) <= 0.0]
+        if not silent:
             return None
+        oldest = max(silent, key=lambda b: b.age)
         return ObstacleState(**dict(oldest.__dict__, age=oldest.age + dt))
 
     def _watch_estimate(self, now, state):
