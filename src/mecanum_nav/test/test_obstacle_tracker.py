@@ -108,7 +108,9 @@ def test_a_silent_track_stays_as_a_growing_disc_until_it_reports_again():
     discs = {o.id: o for o in tracker.obstacles(2.2)}
     assert discs[12].effective_radius == pytest.approx(0.87) and tracker.stale_drops == 2
     assert discs[11].effective_radius == pytest.approx(0.1 + 0.6)
-    assert {o.id: o for o in tracker.obstacles(5.0)}[11].effective_radius == pytest.approx(1.1)
+    capped = {o.id: o for o in tracker.obstacles(5.0)}[11]
+    assert capped.effective_radius == pytest.approx(1.1)
+    assert capped.velocity_covariance == (0.0, 0.0, 0.0, 0.0)   # it grows no more
     # a fresh fix makes it an ordinary track again
     tracker.update(11, 5.0, 0.0, 0.0)
     fresh = {o.id: o for o in tracker.obstacles(5.0)}[11]

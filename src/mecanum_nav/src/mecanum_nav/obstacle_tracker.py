@@ -8,8 +8,8 @@ Rules (documented in the package README, section "Nodes / obstacle_tracker"):
   never dropped while silent: it stays as a still disc at its last-fix position whose radius
   grows by ``max(silent_growth_speed_m_s, its speed) * age`` (at most ``silent_growth_max_m``),
   so the disc covers wherever the obstacle can have gone, its constant-velocity prediction
-  included; its velocity covariance is ``silent_growth_speed_m_s^2`` on both axes, so the
-  controller grows the predicted disc at that speed over its horizon. A fix from it again makes
+  included; its velocity covariance is ``silent_growth_speed_m_s^2`` on both axes until the cap
+  (then zero), so the controller grows the predicted disc at that speed over its horizon. A fix from it again makes
   it an ordinary track. Going silent is counted in ``stale_drops``. Every output obstacle
   carries its ``stamp`` = the time of its last fix (static: the output time), ``silent``, and
   :meth:`ObstacleTracker.never_reported` lists the configured hedgehogs without any fix yet.
@@ -377,7 +377,8 @@ class ObstacleTracker:
                 silent.add(address)
                 grow = min(max(c.silent_growth_speed_m_s, track.speed) * age,
                            c.silent_growth_max_m)
-                g2 = c.silent_growth_speed_m_s ** 2
+                # it grows on over the controller's horizon until the cap
+                g2 = c.silent_growth_speed_m_s ** 2 if grow < c.silent_growth_max_m else 0.0
                 result.append(TrackedObstacle(**{
                     **track.__dict__, 'vx': 0.0, 'vy': 0.0, 'silent': True,
                     'velocity_covariance': (g2, 0.0, 0.0, g2),

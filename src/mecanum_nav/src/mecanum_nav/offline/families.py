@@ -362,9 +362,27 @@ class _Builder(object):
             diagonal = math.atan2(self.corner_sign[1], self.corner_sign[0])
             angle = diagonal + math.radians(self.value('approach_deviation_deg'))
             velocity = self.value('obstacle_speed_m_s') * _unit(angle)
-            return self.add_moving(point - t_meet * velocity, velocity,
-                                   self.value('moving_radius_m'))
+            radius = self.value('moving_radius_m')
+            start = point - t_meet * velocity
+            if not self.add_moving(start, velocity, radius):
+                return False
+            self.moving[-1]['t_stop'] = _round(self.time_to_wall(start, velocity, radius))
+            return True
         self.repeat('an obstacle driving into the corner', attempt)
+
+    def time_to_wall(self, start, velocity, radius):
+        """When a disc from ``start`` at ``velocity`` touches the room's wall: the arena is the
+        robot-centre bounds, so the wall is robot_radius beyond it (an obstacle parks there,
+        pinning the robot, instead of leaving the room and the beacons' map)."""
+        x_min, x_max, y_min, y_max = self.arena
+        room = self.settings.robot_radius - radius
+        times = []
+        for axis, (low, high) in enumerate(((x_min, x_max), (y_min, y_max))):
+            if velocity[axis] > 0.0:
+                times.append((high + room - start[axis]) / velocity[axis])
+            elif velocity[axis] < 0.0:
+                times.append((low - room - start[axis]) / velocity[axis])
+        return max(min(times), 0.1)
 
     def pincer_pair(self):
         """Two obstacles from either side of the route converging on one point of it."""
