@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""rostest: obstacle_tracker publishes static + tracked obstacles, inflates, drops stale tracks,
+"""rostest: obstacle_tracker publishes static + tracked obstacles, inflates, keeps silent tracks
+as growing discs (with the time of their last fix),
 refuses malformed estimates and publishes its markers in the namespaces RViz expects."""
 import threading
 import unittest
@@ -78,6 +79,7 @@ class ObstacleTrackerTest(unittest.TestCase):
         self.assertTrue(static.is_static)
         self.assertAlmostEqual(static.position.x, 1.0)
         self.assertAlmostEqual(static.effective_radius, 0.1)
+        self.assertEqual(list(array.never_reported), [11, 12])   # configured, no fix yet
 
     def test_2_track_inflation_and_unknown_address(self):
         self.feed(lambda: hedgehog(11, 2.0, 1.0, vx=0.0, var=1e-4), 0.5)
@@ -107,11 +109,24 @@ class ObstacleTrackerTest(unittest.TestCase):
         self.assertAlmostEqual(track[0].position.y, 1.5, places=3)
         self.assertAlmostEqual(track[0].effective_radius, 0.15 + 0.02, places=6)
 
-    def test_4_stale_tracks_dropped(self):
-        self.pub.publish(hedgehog(11, 2.0, 1.0))
-        rospy.sleep(0.9)   # timeout 0.6 s
+    def test_4_silent_tracks_stay_as_growing_discs(self):
+        fix = hedgehog(11, 2.0, 1.0, vx=0.1, var=1e-4)
+        self.pub.publish(fix)
+        rospy.sleep(0.9)   # timeout 0.6 s: silent
         array = self.latest()
-        self.assertEqual([o.id for o in array.obstacles], [1000])
+        self.assertEqual(sorted(o.id for o in array.obstacles), [11, 12, 1000])
+        self.assertEqual(list(array.never_reported), [])
+        disc = [o for o in array.obstacles if o.id == 11][0]
+        age = (array.header.stamp - disc.last_fix).to_sec()
+        self.assertEqual(disc.last_fix, fix.header.stamp)
+        self.assertGreater(age, 0.6)
+        # still, at its last fix; 0.1 + 0.5 m/s * age + 2 sigma (0.02), the inflation capped
+        # at 0.05 m by this launch's max_inflation_m
+        self.assertEqual((disc.position.x, disc.velocity.x), (2.0, 0.0))
+        self.assertAlmostEqual(disc.effective_radius, 0.1 + 0.5 * age + 0.02, places=6)
+        self.assertAlmostEqual(disc.velocity_covariance[0], 0.25)
+        static = [o for o in array.obstacles if o.id == 1000][0]
+        self.assertEqual(static.last_fix, array.header.stamp)
 
     def test_5_markers_carry_expected_namespaces(self):
         fixes = rospy.Publisher('hedge_pos_ang', hedge_pos_ang, queue_size=10)
