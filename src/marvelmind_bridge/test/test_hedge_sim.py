@@ -153,6 +153,20 @@ def test_hedgehog_without_ground_truth_leaves_cycle():
     assert sim.present_addresses(1.5) == [5]
 
 
+def test_a_silenced_hedgehog_leaves_the_cycle_until_released():
+    sim = HedgehogSimulator(SimConfig(**CLEAN))
+    obstacles = [(11, (0.5, 0.5)), (12, (2.0, 2.0))]
+    sim.set_silent([11])
+    silent = run(sim, 3.0, obstacles=obstacles)
+    assert sim.present_addresses(103.0) == [5, 12]
+    assert {s.address for s in silent} == {5, 12}
+    # the cycle is shared by two: 16 Hz / 2 over 3 s each
+    assert sum(1 for s in silent if s.address == 12) == pytest.approx(24, abs=2)
+    sim.set_silent([])
+    back = run(sim, 1.0, obstacles=obstacles, t0=104.0)
+    assert 11 in {s.address for s in back}
+
+
 @pytest.mark.parametrize('field,value', [
     ('total_rate_hz', 0.0), ('latency_s', -0.1), ('noise_std_m', -1.0),
     ('dropout_probability', 1.5), ('outlier_max_m', 0.1), ('robot_hedgehogs', [])])

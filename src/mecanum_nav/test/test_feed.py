@@ -97,3 +97,23 @@ def test_marvelmind_feed_reaches_a_paper_goal_like_the_ideal_one():
         assert simulator.outcome(metrics) == 'reached' and metrics['collisions'] == 0
     assert results['marvelmind']['min_clearance_m'] == pytest.approx(
         results['ideal']['min_clearance_m'], abs=0.03)
+
+
+def test_a_silenced_hedgehog_stays_in_the_report_as_a_growing_disc():
+    data = dict(TWO_MOVERS, moving_obstacles=[
+        dict(TWO_MOVERS['moving_obstacles'][0], silent=[[1.0, float('inf')]]),
+        TWO_MOVERS['moving_obstacles'][1]])
+    scenario = scenario_from_dict(data)
+    feed = MarvelmindFeed(scenario, seed=3, noise=False)
+    _, report, _ = stand_still(feed, scenario, 0.3)
+    assert report.never_reported == [] and len(report.obstacles) == 3
+    feed = MarvelmindFeed(scenario, seed=3, noise=False)   # stand_still starts at t = 0
+    _, report, _ = stand_still(feed, scenario, 4.0)
+    silent = [o for o in report.obstacles if o.id == 11][0]
+    fresh = [o for o in report.obstacles if o.id == 12][0]
+    # no fix since about t = 1 s (its last slot before): at t = 3.9 s about 2.9 s old, still
+    # at its last fix near (2.0, 0.1), grown to 0.1 + 1.0 m (the cap: 0.5 m/s * 2.9 s > 1 m)
+    assert 2.8 <= silent.age <= 3.1 and fresh.age < 0.5
+    assert (silent.vx, silent.vy) == (0.0, 0.0)
+    assert silent.y == pytest.approx(0.1, abs=0.03)
+    assert 1.1 <= silent.radius <= 1.1 + 0.15   # plus the tracker's inflation

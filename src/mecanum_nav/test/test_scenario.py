@@ -326,3 +326,21 @@ def test_any_number_of_obstacles_whatever_the_controller_slots():
                                    'controller': {'max_obstacles': 2},
                                    'static_obstacles': statics})
     assert scenario.num_obstacles == 10 and scenario.controller.max_obstacles == 2
+
+
+def test_silent_intervals_of_a_moving_obstacle():
+    base = {'start': [0.0, 0.0, 0.0], 'goal': [1.0, 0.0, 0.0], 'duration': 5.0}
+    mover = {'address': 11, 'radius': 0.1, 'start': [1.0, 1.0], 'velocity': [0.1, 0.0]}
+    scenario = scenario_from_dict(dict(base, moving_obstacles=[
+        dict(mover, silent=[[1.0, 2.0], [3.0, float('inf')]])]))
+    m = scenario.moving_obstacles[0]
+    assert m.silent == ((1.0, 2.0), (3.0, math.inf))
+    assert [m.is_silent(t) for t in (0.5, 1.0, 1.99, 2.0, 2.5, 3.0, 100.0)] == \
+        [False, True, True, False, False, True, True]
+    # it moves on while silent: the motion law ignores it
+    assert m.state_at(1.5).x == pytest.approx(1.15)
+    for bad, match in (([[2.0, 1.0]], r'silent\[0\]: t1 = 1.0 must be greater'),
+                       ([[-1.0, 1.0]], r'silent\[0\]\[0\]'), ([1.0], r'silent\[0\]: expected'),
+                       ('1-2', r'silent: expected a list')):
+        with pytest.raises(ValueError, match=r'moving_obstacles\[0\]\.' + match):
+            scenario_from_dict(dict(base, moving_obstacles=[dict(mover, silent=bad)]))
