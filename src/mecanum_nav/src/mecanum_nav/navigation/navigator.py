@@ -400,8 +400,8 @@ class Navigator:
         if self.report is not None:
             silent = self._silent_obstacle(now)
             if silent is not None:
-                return Reason.OBSTACLE_SILENT, '%s: no fix of obstacle %d for %.1f s (> %.1f s): ' \
-                    'holding until it reports again, its disc growing' % (
+                return Reason.OBSTACLE_SILENT, '%s: no fix of obstacle %d for %.1f s ' \
+                    '(> %.1f s): holding until it reports again, its disc growing' % (
                         Reason.OBSTACLE_SILENT.text, silent.id, silent.age,
                         o.silent_obstacle_timeout_s)
             if o.require_every_obstacle_seen and self.report.never_reported:
