@@ -253,7 +253,8 @@ def test_a_graph_task_carries_its_seed_timeout_and_a_sha_of_its_settings(tmp_pat
     task = graph_task(case, str(tmp_path), GraphOptions(speed=2.0))
     plant_seed = yaml.safe_load(case.scenario_yaml)['plant']['seed']
     assert task['seed'] == plant_seed % 2 ** 31
-    assert task['timeout_s'] == pytest.approx(90.0 + 3.0 * 6.0 / 2.0)
+    # the scenario runs duration_s 6 s + the default dwell_s 3 s after arrival
+    assert task['timeout_s'] == pytest.approx(90.0 + 3.0 * (6.0 + 3.0) / 2.0)
     assert task['run_dir'] == str(tmp_path / 'graph' / 'runs' / case.case_id)
     assert graph_task(case, str(tmp_path), GraphOptions(speed=2.0, timeout_s=5))['graph_sha'] \
         == task['graph_sha']
