@@ -15,7 +15,7 @@ import rostest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
-from visualization_msgs.msg import MarkerArray
+from visualization_msgs.msg import Marker, MarkerArray
 from std_msgs.msg import Bool
 
 from mecanum_common.ros.testing import CommandedRobot, ros_time_wait
@@ -258,10 +258,11 @@ class MpcDcbfHoldTest(unittest.TestCase):
                              @ normal)) for p in reference_paths[-1].poses]
         self.assertGreater(max(offsets), 0.4)
         self.assertEqual(len(statics), 2)
-        # A clicked goal runs with goal_homotopy_candidates = 3: near the wall the candidates
-        # were drawn, the applied one highlighted (thick line).
-        self.assertTrue(candidate_markers, 'no homotopy candidate markers')
-        self.assertTrue(any(abs(m.scale.x - 0.03) < 1e-9 for m in candidate_markers))
+        # A clicked goal runs with goal_homotopy_candidates = 3, but the candidates are
+        # topologies around movers: the side of a static wall is the planned path's, so none
+        # were solved or drawn here.
+        self.assertFalse(any(m.action == Marker.ADD and m.points for m in candidate_markers),
+                         'homotopy candidates drawn round static obstacles only')
 
     def test_5_goal_walled_in_is_refused_with_no_collision_free_path(self):
         with self.world.lock:

@@ -18,8 +18,8 @@ def condensed_jacobian(x0, U_bar, Ts):
     U_bar = np.asarray(U_bar, dtype=float).reshape(-1, 3)
     N = U_bar.shape[0]
     X_bar = rollout(x0, U_bar, Ts)
-    theta = X_bar[:N, 2]
-    c, s = np.cos(theta), np.sin(theta)
+    phi = X_bar[:N, 2] + 0.5 * Ts * U_bar[:, 2]   # each step's midpoint heading (model.rollout)
+    c, s = np.cos(phi), np.sin(phi)
     S = np.zeros((N + 1, 3, N, 3))
     later = np.tril(np.ones((N + 1, N)), -1).astype(bool)  # later[i, m]: m < i
     # Position of step i w.r.t. the linear inputs of step m < i: Ts R2(theta_m).
@@ -27,11 +27,13 @@ def condensed_jacobian(x0, U_bar, Ts):
     S[:, 0, :, 1] = np.where(later, -Ts * s[None, :], 0.0)
     S[:, 1, :, 0] = np.where(later, Ts * s[None, :], 0.0)
     S[:, 1, :, 1] = np.where(later, Ts * c[None, :], 0.0)
-    # omega_l turns every later heading by Ts, which rotates the later displacements.
+    # omega_l turns every later heading by Ts, which rotates the later displacements, and its
+    # own step's displacement by Ts / 2.
     dxy = np.column_stack([-s * U_bar[:, 0] - c * U_bar[:, 1], c * U_bar[:, 0] - s * U_bar[:, 1]])
     cum = np.vstack([np.zeros((1, 2)), np.cumsum(Ts * Ts * dxy, axis=0)])  # (N+1, 2)
+    offset = 0.5 * (cum[:-1] + cum[1:])                                      # (N, 2)
     for d in range(2):
-        S[:, d, :, 2] = np.where(later, cum[:, d][:, None] - cum[1:, d][None, :], 0.0)
+        S[:, d, :, 2] = np.where(later, cum[:, d][:, None] - offset[:, d][None, :], 0.0)
     S[:, 2, :, 2] = np.where(later, Ts, 0.0)
     return X_bar, S
 

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from mecanum_nav.model import step_kinematics
+from mecanum_nav.model import euler_step, rollout
 from mecanum_nav.scenario import PlantSettings, load_scenario, scenario_from_dict
 from mecanum_nav.offline.simulator import (ClosedLoopSimulator, MecanumPlant, goal_errors,
                                    integrate_body_twist)
@@ -47,9 +47,13 @@ def test_full_circle_returns_to_the_start():
 def test_exact_step_agrees_with_the_euler_model_to_second_order():
     x, u = np.array([0.5, 0.5, 0.3]), np.array([0.26, -0.1, 1.8])
     for dt in (0.1, 0.01):
-        difference = np.linalg.norm(integrate_body_twist(x, u, dt) - step_kinematics(x, u, dt))
+        difference = np.linalg.norm(integrate_body_twist(x, u, dt) - euler_step(x, u, dt))
         # |exact - Euler| = |v| * omega * dt^2 / 2 to leading order.
         assert difference == pytest.approx(np.hypot(u[0], u[1]) * u[2] * dt ** 2 / 2, rel=0.05)
+        # the controller's model (midpoint heading): |v| dt (omega dt)^2 / 24, third order
+        difference = np.linalg.norm(integrate_body_twist(x, u, dt) - rollout(x, [u], dt)[1])
+        assert difference == pytest.approx(np.hypot(u[0], u[1]) * dt * (u[2] * dt) ** 2 / 24,
+                                           rel=0.05)
 
 
 def test_plant_without_lag_applies_the_command_and_wraps_heading():
@@ -221,11 +225,11 @@ def test_obstacle_position_noise_perturbs_only_moving_obstacles():
 
 
 def test_dcbf_inequality_holds_in_closed_loop_on_the_controllers_own_model():
-    """With the plant equal to the prediction model (one Euler step per period) every closed-loop
+    """With the plant equal to the prediction model (one model step per period) every closed-loop
     step satisfies h(x_{k+1}) >= (1 - gamma) h(x_k) for every obstacle, so the clearance never
     drops below d_safe: the mm-level dips of the exact plant are model mismatch, not the loop."""
     scenario = load_scenario('square_static_moving')
-    plant = dataclasses.replace(scenario.plant, integration='euler', substeps=1)
+    plant = dataclasses.replace(scenario.plant, integration='model', substeps=1)
     log = ClosedLoopSimulator(scenario, plant_settings=plant).run()
     gamma = scenario.controller.gamma
     residual = log.h[1:] - (1.0 - gamma) * log.h[:-1]
@@ -235,11 +239,13 @@ def test_dcbf_inequality_holds_in_closed_loop_on_the_controllers_own_model():
     assert metrics['reached']
 
 
-def test_euler_plant_with_one_substep_is_eq_3():
+def test_euler_plant_with_one_substep_is_eq_3_and_model_the_controllers_model():
     x, u = np.array([0.5, 0.5, 0.3]), np.array([0.26, -0.1, 1.8])
     plant = MecanumPlant(x, PlantSettings(integration='euler', substeps=1))
-    assert plant.step(u, 0.1) == pytest.approx(step_kinematics(x, u, 0.1))
-    with pytest.raises(ValueError, match=r'^plant\.integration: expected one of exact, euler'):
+    assert plant.step(u, 0.1) == pytest.approx(euler_step(x, u, 0.1))
+    plant = MecanumPlant(x, PlantSettings(integration='model', substeps=1))
+    assert plant.step(u, 0.1) == pytest.approx(rollout(x, [u], 0.1)[1])
+    with pytest.raises(ValueError, match=r'^plant\.integration: expected one of exact, euler, model'):
         PlantSettings(integration='rk4').validate()
 
 

@@ -39,10 +39,31 @@ def world_to_body(theta, world_rates):
     return rotation(theta).T @ np.asarray(world_rates, dtype=float)
 
 
-def step_kinematics(x, u, Ts):
-    """One exact step of paper eq. 3 (numpy); the heading is not wrapped."""
+def euler_step(x, u, Ts):
+    """One explicit-Euler step of paper eq. 3, x + Ts R(theta) u (numpy; the plant's 'euler'
+    integration); the heading is not wrapped."""
     x = np.asarray(x, dtype=float)
     return x + Ts * (rotation(x[2]) @ np.asarray(u, dtype=float))
+
+
+def step_kinematics(x, u, Ts):
+    """One step of the controller's model (numpy; ``rollout`` of one input): paper eq. 3 with
+    the displacement rotated by the step's midpoint heading (``step_heading``); the heading is
+    not wrapped."""
+    x = np.asarray(x, dtype=float)
+    u = np.asarray(u, dtype=float)
+    return x + Ts * (rotation(step_heading(x[2], u[2], Ts)) @ u)
+
+
+def step_heading(theta, omega, Ts):
+    """The heading a control step's displacement is rotated by in the controller's model: the
+    midpoint theta + omega Ts / 2 of the step. Paper eq. 3 discretised at the step's start
+    (explicit Euler) mispredicts a robot that turns while it drives: its wheels follow an arc,
+    and the chord of that arc is the displacement rotated by the midpoint heading (to within
+    v Ts (omega Ts)^2 / 24, against v Ts omega Ts / 2 for Euler: 2 mm a step at the paper's
+    limits, which the barrier's (1 - gamma) decay lets accumulate to centimetres). Works on
+    floats, numpy arrays and CasADi symbols."""
+    return theta + 0.5 * Ts * omega
 
 
 def end_position(x0, U, Ts):
@@ -50,7 +71,8 @@ def end_position(x0, U, Ts):
     rounding; no arrays for the one point a caller needs)."""
     x, y, theta = float(x0[0]), float(x0[1]), float(x0[2])
     for v_long, v_lat, omega in np.asarray(U, dtype=float).reshape(-1, 3).tolist():
-        c, s = math.cos(theta), math.sin(theta)
+        phi = theta + 0.5 * Ts * omega
+        c, s = math.cos(phi), math.sin(phi)
         x += Ts * (c * v_long - s * v_lat)
         y += Ts * (s * v_long + c * v_lat)
         theta += Ts * omega
@@ -58,12 +80,14 @@ def end_position(x0, U, Ts):
 
 
 def rollout(x0, U, Ts):
-    """Predicted states (N+1, 3) of applying the inputs U (N, 3) from x0 with eq. 3 (vectorised;
-    the heading is not wrapped)."""
+    """Predicted states (N+1, 3) of applying the inputs U (N, 3) from x0: the controller's model,
+    paper eq. 3 with each step's displacement rotated by its midpoint heading (``step_heading``;
+    vectorised; the heading is not wrapped)."""
     x0 = np.asarray(x0, dtype=float)
     U = np.asarray(U, dtype=float).reshape(-1, 3)
     theta = x0[2] + Ts * np.concatenate(([0.0], np.cumsum(U[:, 2])))
-    c, s = np.cos(theta[:-1]), np.sin(theta[:-1])
+    phi = theta[:-1] + 0.5 * Ts * U[:, 2]
+    c, s = np.cos(phi), np.sin(phi)
     dx = Ts * (c * U[:, 0] - s * U[:, 1])
     dy = Ts * (s * U[:, 0] + c * U[:, 1])
     X = np.empty((U.shape[0] + 1, 3))

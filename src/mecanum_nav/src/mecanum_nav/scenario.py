@@ -28,7 +28,7 @@ from mecanum_nav.reference import PathReference, Reference, SetpointReference
 
 SCENARIO_DIR_ENV = 'MECANUM_NAV_SCENARIO_DIR'
 PATH_TYPES = ('square', 'line', 'circle', 'waypoints')
-PLANT_INTEGRATIONS = ('exact', 'euler')
+PLANT_INTEGRATIONS = ('exact', 'euler', 'model')
 PLANT_LOCALISATIONS = ('ideal', 'marvelmind')   # offline.feed.FEEDS
 DEFAULT_ARENA = (-0.5, 2.5, -0.5, 2.5)
 DEFAULT_GOAL_TOLERANCE_M = 0.02
@@ -56,7 +56,9 @@ class PlantSettings:
     """Integration sub-steps per control period (the actuator lag is resolved at this rate)."""
     integration: str = 'exact'
     """'exact': closed-form arc of a constant body twist per sub-step (a real robot); 'euler':
-    the paper's eq. 3 per sub-step (with substeps 1 and no lag: the controller's own model)."""
+    the paper's eq. 3, explicit Euler, per sub-step; 'model': the controller's own model
+    (``model.step_kinematics``: eq. 3 with the midpoint heading; with substeps 1 and no lag the
+    plant is exactly what the controller predicts)."""
     localisation: str = 'ideal'
     """What the navigator sees offline (``offline.feed``): 'ideal' (the true pose plus the noise
     above, ground-truth obstacles: the paper's simulation) or 'marvelmind' (simulated Marvelmind

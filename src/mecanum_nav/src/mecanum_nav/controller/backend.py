@@ -14,6 +14,8 @@ Parameter vector p (one CasADi symbol, filled by pack_parameters):
 import casadi as ca
 import numpy as np
 
+from mecanum_nav.model import step_heading
+
 
 class COL(object):
     """Named columns of an obstacle row, the controller's obstacle data (one row per slot, in the
@@ -145,16 +147,18 @@ def pack_parameters(layout, x0, x_ref, obstacle_rows, gamma_eff, settings):
 
 
 def planar_step(px, py, theta, v_long, v_lat, omega, Ts, c, s):
-    """Paper eq. 3 on scalars (CasADi or float) with c, s = cos, sin of theta given (shared
-    with the Jacobian of a condensed rollout): (px, py, theta) one step later."""
+    """The kinematic step (``model.rollout``) on scalars (CasADi or float) with c, s = cos, sin
+    of the step heading ``model.step_heading(theta, omega, Ts)`` given (shared with the Jacobian
+    of a condensed rollout): (px, py, theta) one step later."""
     return (px + Ts * (c * v_long - s * v_lat), py + Ts * (s * v_long + c * v_lat),
             theta + Ts * omega)
 
 
 def symbolic_step(x, u, Ts):
-    """Paper eq. 3 on CasADi symbols: the one kinematic step of both back-ends (NLP dynamics,
-    QP nominal rollout, rollout check)."""
-    c, s = ca.cos(x[2]), ca.sin(x[2])
+    """The kinematic step on CasADi symbols: the one step of both back-ends (NLP dynamics, QP
+    nominal rollout, rollout check)."""
+    phi = step_heading(x[2], u[2], Ts)
+    c, s = ca.cos(phi), ca.sin(phi)
     return ca.vertcat(*planar_step(x[0], x[1], x[2], u[0], u[1], u[2], Ts, c, s))
 
 

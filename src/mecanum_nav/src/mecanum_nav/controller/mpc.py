@@ -21,7 +21,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from mecanum_nav.barrier import barrier, barrier_along, predicted_safety_radii
-from mecanum_nav.model import end_position, rollout, unwrap_relative
+from mecanum_nav.model import end_position, rollout, step_heading, unwrap_relative
 from mecanum_nav.controller.backend import (COL, OBSTACLE_FIELDS, numeric_cost, pack_parameters,
                                             planar_step, relaxation_penalty, slot_residuals)
 from mecanum_nav import homotopy
@@ -554,7 +554,9 @@ class MpcController(object):
             if s.uses_wheel_polytope:
                 u = s.fit_input(u)
             U[k] = u
-            x = np.array(planar_step(x[0], x[1], x[2], u[0], u[1], u[2], s.Ts, c, sn))
+            phi = step_heading(x[2], u[2], s.Ts)
+            x = np.array(planar_step(x[0], x[1], x[2], u[0], u[1], u[2], s.Ts, math.cos(phi),
+                                     math.sin(phi)))
         return U
 
     def _fallback(self, state, slot_rows, gamma_eff):

@@ -33,6 +33,7 @@ from mecanum_nav.controller.backend import (COL, BackendBase, BackendSolution, C
                                             DecisionLayout, ParameterLayout, dcbf_expression,
                                             planar_step, relaxation_cost, symbolic_barrier,
                                             symbolic_offset, symbolic_step, tracking_cost)
+from mecanum_nav.model import step_heading
 
 
 QPOASES_SUCCESS = 'Successful return.'  # qpOASES' message for SUCCESSFUL_RETURN
@@ -87,10 +88,13 @@ def _qp_data_function_cached(N, K, M, Ts, decay_mode, wheels):
 
 
 class _NominalRollout(object):
-    """Exact rollout of eq. 3 under the linearisation point u_bar, and the closed-form pieces of
-    its Jacobian: dpos_dv[m] = Ts R2(theta_m) is d p_i / d (v_long_m, v_lat_m) for every i > m, and
-    d p_i / d omega_l = lever[i] - lever[l + 1] for l <= i - 2 (omega_l turns every later
-    displacement; lever[i] accumulates Ts^2 dR2/dtheta (v_long, v_lat) up to step i)."""
+    """Exact rollout of the model (``model.rollout``: each displacement rotated by its step's
+    midpoint heading phi_m = theta_m + Ts omega_m / 2) under the linearisation point u_bar, and
+    the closed-form pieces of its Jacobian: dpos_dv[m] = Ts R2(phi_m) is d p_i / d (v_long_m,
+    v_lat_m) for every i > m, and d p_i / d omega_l = lever[i] - offset[l] for l <= i - 1, with
+    lever[i] accumulating Ts^2 dR2/dphi (v_long, v_lat) up to step i and offset[l] =
+    (lever[l] + lever[l + 1]) / 2 (omega_l turns every later displacement by Ts, its own step's
+    by Ts / 2)."""
 
     def __init__(self, x0, u_bar, N, Ts):
         self.v_long = [u_bar[3 * m] for m in range(N)]
@@ -99,7 +103,8 @@ class _NominalRollout(object):
         self.theta, self.px, self.py = [x0[2]], [x0[0]], [x0[1]]
         self.cos_theta, self.sin_theta = [], []
         for m in range(N):
-            c, s = ca.cos(self.theta[m]), ca.sin(self.theta[m])
+            phi = step_heading(self.theta[m], self.omega[m], Ts)
+            c, s = ca.cos(phi), ca.sin(phi)
             self.cos_theta.append(c)
             self.sin_theta.append(s)
             px, py, theta = planar_step(self.px[m], self.py[m], self.theta[m], self.v_long[m],
@@ -114,6 +119,8 @@ class _NominalRollout(object):
             self.lever.append([
                 self.lever[m][0] + Ts * Ts * (-s[m] * self.v_long[m] - c[m] * self.v_lat[m]),
                 self.lever[m][1] + Ts * Ts * (c[m] * self.v_long[m] - s[m] * self.v_lat[m])])
+        self.offset = [[0.5 * (self.lever[m][d] + self.lever[m + 1][d]) for d in range(2)]
+                       for m in range(N)]
 
     def position(self, k):
         return [self.px[k], self.py[k]]
@@ -124,8 +131,8 @@ class _NominalRollout(object):
         for m in range(k):
             for a in range(2):
                 coeff[3 * m + a] = sum(weights[d] * self.dpos_dv[m][d][a] for d in range(2))
-        for l in range(k - 1):
-            coeff[3 * l + 2] = sum(weights[d] * (self.lever[k][d] - self.lever[l + 1][d])
+        for l in range(k):
+            coeff[3 * l + 2] = sum(weights[d] * (self.lever[k][d] - self.offset[l][d])
                                    for d in range(2))
         return coeff
 
@@ -171,7 +178,7 @@ class _TrackingSuffixSums(object):
 def _tracking_hessian_gradient(nominal, sums, N, Ts):
     """Hessian (dict (row, col) -> expression) and gradient (list) of the condensed tracking cost
     over delta U = U - U_bar, from the suffix sums."""
-    B, lever = nominal.dpos_dv, nominal.lever
+    B, offset = nominal.dpos_dv, nominal.offset
     hessian = {}
     gradient = [0] * (3 * N)
     for m in range(N):
@@ -183,9 +190,9 @@ def _tracking_hessian_gradient(nominal, sums, N, Ts):
                         entry = sum(B[m][d][a] * sums.weight[j][d] * B[l][d][b] for d in range(2))
                         hessian[(3 * m + a, 3 * l + b)] = entry
                         hessian[(3 * l + b, 3 * m + a)] = entry
-            j = max(m, l + 1) + 1
+            j = max(m, l) + 1   # p_i depends on v_m for i > m and on omega_l for i > l
             if j <= N:  # linear of step m with omega of step l
-                vec = [sums.weight_lever[j][d] - sums.weight[j][d] * lever[l + 1][d]
+                vec = [sums.weight_lever[j][d] - sums.weight[j][d] * offset[l][d]
                        for d in range(2)]
                 for a in range(2):
                     entry = sum(B[m][d][a] * vec[d] for d in range(2))
@@ -194,10 +201,10 @@ def _tracking_hessian_gradient(nominal, sums, N, Ts):
             if l > m:
                 continue
             # omega-omega: the heading term plus the rotated later displacements.
-            j = max(m, l) + 2
+            j = max(m, l) + 1
             entry = Ts * Ts * sums.heading_weight[max(m, l) + 1]
             if j <= N:
-                lever_l, lever_m = lever[l + 1], lever[m + 1]
+                lever_l, lever_m = offset[l], offset[m]
                 entry += (sums.lever_weight_lever[j]
                           - sum(lever_m[d] * sums.weight_lever[j][d] for d in range(2))
                           - sum(sums.weight_lever[j][d] * lever_l[d] for d in range(2))
@@ -206,10 +213,9 @@ def _tracking_hessian_gradient(nominal, sums, N, Ts):
             hessian[(3 * l + 2, 3 * m + 2)] = entry
         for a in range(2):
             gradient[3 * m + a] = sum(B[m][d][a] * sums.weight_error[m + 1][d] for d in range(2))
-        gradient_omega = Ts * sums.heading_weight_error[m + 1]
-        if m + 2 <= N:
-            gradient_omega += sums.lever_weight_error[m + 2] - sum(
-                lever[m + 1][d] * sums.weight_error[m + 2][d] for d in range(2))
+        gradient_omega = Ts * sums.heading_weight_error[m + 1] + \
+            sums.lever_weight_error[m + 1] - sum(offset[m][d] * sums.weight_error[m + 1][d]
+                                                 for d in range(2))
         gradient[3 * m + 2] = gradient_omega
     return hessian, gradient
 
@@ -244,7 +250,7 @@ def _dcbf_rows(A, lba, nominal, parts, w_bar, z_layout, rows, N, K, M, Ts, decay
     'decay' the row is linear in w around w_bar's h_k)."""
     one_minus_gamma = 1 - parts['gamma']
     inflation, max_inflation = parts['inflation'], parts['max_inflation']
-    dpos_dv, lever = nominal.dpos_dv, nominal.lever
+    dpos_dv, lever, offset = nominal.dpos_dv, nominal.lever, nominal.offset
     for j in range(M):
         obstacle = parts['obstacles'][j, :]
         enabled = obstacle[COL.ENABLED]
@@ -275,13 +281,14 @@ def _dcbf_rows(A, lba, nominal, parts, w_bar, z_layout, rows, N, K, M, Ts, decay
                 for a in range(2):
                     A[(row, 3 * m + a)] = (weights[0] * dpos_dv[m][0][a]
                                            + weights[1] * dpos_dv[m][1][a])
-            for l in range(k):
-                if l == k - 1:
-                    A[(row, 3 * l + 2)] = sum(next_weights[d] * (lever[k + 1][d] - lever[k][d])
+            # omega_l reaches p_{k+1} for l <= k (its own step by half) and p_k for l <= k - 1.
+            for l in range(k + 1):
+                if l == k:
+                    A[(row, 3 * l + 2)] = sum(next_weights[d] * (lever[k + 1][d] - offset[k][d])
                                               for d in range(2))
                 else:
-                    A[(row, 3 * l + 2)] = lever_term - (both_weights[0] * lever[l + 1][0]
-                                                        + both_weights[1] * lever[l + 1][1])
+                    A[(row, 3 * l + 2)] = lever_term - (both_weights[0] * offset[l][0]
+                                                        + both_weights[1] * offset[l][1])
             A[(row, z_layout.slack_index(k, j))] = 1
             lba[row] = -enabled * constant
 

@@ -32,7 +32,7 @@ import numpy as np
 from mecanum_common.conversions import integrate_body_twist as exact_body_twist
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.mission import run_outcome
-from mecanum_nav.model import angle_difference, step_kinematics, wrap_angle
+from mecanum_nav.model import angle_difference, euler_step, step_kinematics, wrap_angle
 from mecanum_nav.navigation.modes import Mode
 from mecanum_nav.navigation.navigator import Navigator
 from mecanum_nav.node_settings import MissionMonitorSettings, MpcDcbfSettings
@@ -71,7 +71,8 @@ class MecanumPlant:
         h = dt / substeps
         tau = self.settings.actuator_time_constant_s
         blend = 1.0 if tau <= 0.0 else 1.0 - math.exp(-h / tau)
-        integrate = integrate_body_twist if self.settings.integration == 'exact' else step_kinematics
+        integrate = {'exact': integrate_body_twist, 'euler': euler_step,
+                     'model': step_kinematics}[self.settings.integration]
         for i in range(substeps):
             previous = self.applied_twist
             self.applied_twist = previous + blend * (command - previous)
