@@ -135,6 +135,18 @@ def test_same_topology_waiting_agrees_with_either_side_and_unknown_obstacles_do_
     assert H.topology_label(((1, H.LEFT), (12, H.WAIT))) == 'left 1, wait 12'
 
 
+def test_topology_of_leaves_out_obstacles_the_plan_does_not_pass_closely():
+    # The plan along y = 1.2 past obstacles (radius 0.1) at (1, 1) and (1, 0.3): reach 0.265 m,
+    # the first's safety circle is 0.2 - 0.365 < 0.3 m away (passed, on its left), the second's
+    # 0.9 - 0.365 = 0.535 m > 0.3 m (no side of it).
+    X = np.column_stack([np.linspace(0.0, 2.0, 21), np.full(21, 1.2), np.zeros(21)])
+    rows = np.array([[1.0, 1.0, 0.0, 0.0, 0.1], [1.0, 0.3, 0.0, 0.0, 0.1]])
+    direction = np.array([1.0, 0.0])
+    assert H.topology_of(X, rows, [0, 1], [7, 8], 0.1, direction) == ((7, H.LEFT), (8, H.LEFT))
+    assert H.topology_of(X, rows, [0, 1], [7, 8], 0.1, direction, reach_m=0.265) == \
+        ((7, H.LEFT),)
+
+
 def test_topology_of_keeps_a_side_through_the_undecided_band():
     # The robot drives along y = 1.01 past an obstacle standing at (1, 1): 1 cm to its left,
     # inside the 2 cm band, so undecided on its own, and left if it was left before.

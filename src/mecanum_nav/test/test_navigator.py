@@ -1,4 +1,5 @@
 """The navigator through every mode transition, with real CasADi solves (no ROS)."""
+import dataclasses
 import math
 
 import numpy as np
@@ -382,6 +383,33 @@ def test_an_obstacle_silent_beyond_the_timeout_holds_until_it_reports_again(cont
     fixed = ObstacleState(x=0.8, y=0.6, radius=0.1, id=11, is_static=False, age=0.05)
     command = nav.step(0.4, PoseEstimate(0.4, state), ObstacleReport(0.4, 0.4, [fixed]))
     assert command.reason == Reason.NONE and command.mode == Mode.SETPOINT
+
+
+def test_a_mover_silent_outside_the_arena_left_the_room_a_still_disc_no_hold(controller):
+    nav = make(controller)
+    state = np.zeros(3)
+    drive(nav, state, 0.0, 1)
+    nav.submit_goal(0.1, (1.5, 0.0, 0.0))
+    timeout = nav.options.silent_obstacle_timeout_s
+    # Reporting at (0.3, -0.6), 0.1 m beyond the arena's bottom edge (-0.5), radius 0.1 m ...
+    walker = ObstacleState(x=0.3, y=-0.6, vx=0.0, vy=-0.2, radius=0.1, id=11, is_static=False,
+                           age=0.1)
+    nav.step(0.2, PoseEstimate(0.2, state), ObstacleReport(0.2, 0.2, [walker]))
+    # ... then silent there for long: the tracker reports it grown by 0.8 m, growing on.
+    silent = ObstacleState(x=0.3, y=-0.6, radius=0.9, id=11, is_static=False, velocity_std=0.5,
+                           age=timeout + 1.0)
+    command = nav.step(0.3, PoseEstimate(0.3, state), ObstacleReport(0.3, 0.3, [silent]))
+    assert command.reason == Reason.NONE and command.mode == Mode.SETPOINT   # no hold
+    (disc,) = nav.known_obstacles(0.3, grown=False)
+    assert (disc.x, disc.y, disc.radius, disc.velocity_std, disc.vx) == (0.3, -0.6, 0.1, 0.0, 0.0)
+    # The same inside the arena: grown as reported, and a hold (it can reach the robot).
+    inside = ObstacleState(x=0.3, y=0.4, radius=0.9, id=12, is_static=False, velocity_std=0.5,
+                           age=timeout + 1.0)
+    nav.step(0.4, PoseEstimate(0.4, state), ObstacleReport(0.4, 0.4, [dataclasses.replace(
+        inside, radius=0.1, velocity_std=0.0, age=0.1)]))
+    command = nav.step(0.5, PoseEstimate(0.5, state), ObstacleReport(0.5, 0.5, [inside]))
+    assert command.reason == Reason.OBSTACLE_SILENT
+    assert nav.known_obstacles(0.5, grown=False)[0].radius == 0.9
 
 
 def test_a_configured_hedgehog_that_never_reported_holds_unless_opted_out(controller):

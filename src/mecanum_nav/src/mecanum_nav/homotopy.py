@@ -165,14 +165,25 @@ def wait_guess(state, x_ref, rows, Ts, v_max, omega_max, clearance_m):
     return np.zeros((N, 3))
 
 
-def topology_of(X, rows, indices, ids, Ts, direction, previous=()):
+SIDE_REACH_M = 0.3
+"""[m] a plan passes an obstacle, and has a side of it, when it comes this close to the
+obstacle's safety circle (robot radius + d_safe + obstacle radius); farther, which side is
+nobody's decision and left out of the topology."""
+
+
+def topology_of(X, rows, indices, ids, Ts, direction, previous=(), reach_m=None):
     """The topology of plan X among the obstacles ``indices`` (rows, with ``ids`` per row): which
-    side of each it passes, as ((id, side), ...) sorted by id. A side inside the undecided band
-    (WAIT) keeps the side ``previous`` (a topology) gave that obstacle: a plan that brushes an
-    obstacle's centre line, or waits behind it, has not changed sides."""
+    side of each it passes, as ((id, side), ...) sorted by id; with ``reach_m`` (robot radius +
+    d_safe) only the obstacles whose safety circle the plan comes within ``SIDE_REACH_M`` of. A
+    side inside the undecided band (WAIT) keeps the side ``previous`` (a topology) gave that
+    obstacle: a plan that brushes an obstacle's centre line, or waits behind it, has not changed
+    sides."""
     before = dict(previous or ())
     out = []
     for i in indices:
+        if reach_m is not None and \
+                closest_approach(X, rows[i], Ts)[1] - rows[i][4] - reach_m > SIDE_REACH_M:
+            continue
         side = side_of(X, rows[i], Ts, direction)
         if side == WAIT and before.get(ids[i], WAIT) != WAIT:
             side = before[ids[i]]
@@ -206,18 +217,20 @@ class Candidate:
     topology: tuple = ()
 
 
-def choose(candidates: Sequence[Candidate], previous: Optional[tuple], hysteresis: float):
+def choose(candidates: Sequence[Candidate], previous: Optional[tuple], hysteresis: float,
+           margin: float = 0.0):
     """The candidate to apply: the cheapest feasible one, except that a candidate in the previous
     topology (``same_topology``) is kept while it is feasible and costs at most
-    (1 + hysteresis) times the cheapest. With no feasible candidate, the cheapest of all (the
-    controller reports its slack)."""
+    (1 + hysteresis) times the cheapest plus ``margin`` (an absolute cost: near the goal or
+    while holding every cost is close to zero, and a relative band alone lets noise flip the
+    side). With no feasible candidate, the cheapest of all (the controller reports its slack)."""
     if not candidates:
         raise ValueError('choose() needs at least one candidate')
     pool = [c for c in candidates if c.feasible] or list(candidates)
     best = min(pool, key=lambda c: c.cost)
     if previous:
         keep = [c for c in pool if same_topology(c.topology, previous)
-                and c.cost <= best.cost * (1.0 + hysteresis) + 1e-9]
+                and c.cost <= best.cost * (1.0 + hysteresis) + margin + 1e-9]
         if keep:
             return min(keep, key=lambda c: c.cost)
     return best

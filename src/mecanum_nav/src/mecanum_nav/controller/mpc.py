@@ -31,6 +31,11 @@ from mecanum_nav.obstacles import ObstacleState  # noqa: F401  (the type step() 
 
 LOG = logging.getLogger('rosout')
 
+HYSTERESIS_MARGIN_M = 0.01
+"""The topology applied last is also kept while it costs at most what 1 cm of position error over
+the horizon costs (0.5 Q_x (1 cm)^2 N) more than the cheapest: an absolute band besides the
+relative ``homotopy_hysteresis``, for the near-zero costs of a robot holding or arriving."""
+
 
 @dataclass
 class StepResult:
@@ -481,7 +486,8 @@ class MpcController(object):
             """(label, topology) of plan X among the threatening movers."""
             if X is None:
                 return 'failed', ()
-            topology = homotopy.topology_of(X, rows, near, ids, s.Ts, direction, applied)
+            topology = homotopy.topology_of(X, rows, near, ids, s.Ts, direction, applied,
+                                            reach_m=s.robot_radius + s.d_safe)
             return homotopy.topology_label(topology), topology
 
         feasible, cost, X = self._score(sol, state, x_ref, slot_rows, gamma_eff)
@@ -525,7 +531,8 @@ class MpcController(object):
             pool.append(homotopy.Candidate(name, feasible, cost, (candidate, X), topology))
         alive = {self._topology_key(side, i, topologies) for side, i in topologies}
         self._candidate_plans = {k: v for k, v in self._candidate_plans.items() if k in alive}
-        chosen = homotopy.choose(pool, applied, s.homotopy_hysteresis)
+        chosen = homotopy.choose(pool, applied, s.homotopy_hysteresis,
+                                 margin=HYSTERESIS_MARGIN_M ** 2 * 0.5 * s.Q[0] * s.N)
         if len(pool) > 1 and chosen is pool[1]:
             self._adopt_alternative(key, pool[0].result[1], sol, rows[first], direction)
         if applied and chosen.topology and not homotopy.same_topology(chosen.topology, applied):

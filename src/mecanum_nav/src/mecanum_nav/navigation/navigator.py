@@ -27,6 +27,7 @@ and feed it goals (``submit_goal``), paths (``submit_path``), a scenario's refer
 Times are seconds of one clock (ROS time in the node, simulated time offline). It logs through
 ``logging.getLogger('rosout')``, so its messages reach /rosout under a node.
 """
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field
@@ -44,6 +45,9 @@ from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.planning.layer import STATE_STALLED, PathLayer
 from mecanum_nav.reference import (PathReference, ProgressPathReference, SetpointReference,
                                    SightReference)
+
+FRESH_AGE_S = 0.5
+"""[s] a mover whose last fix is at most this old is reporting (its radius is the ungrown one)."""
 
 SIGHT_AHEAD_MIN_M = 0.1
 """[m] less of the path ahead than this in line of sight: the path layer replans from the robot."""
@@ -175,6 +179,7 @@ class Navigator:
         self.static_obstacles = []      # the configured static obstacles (held with before the
         #                                 first /obstacles): the scenario's (load_scenario)
         self.report = None              # the last ObstacleReport
+        self._fresh_radius = {}         # mover id -> its radius while it reported (_left_the_room)
         self._new_reference = None      # (reference, t_from) to report with the next command
         self._throttle = {}
         self._last_now = 0.0
@@ -331,6 +336,28 @@ class Navigator:
 
     # -- what is known --------------------------------------------------------------------------
 
+    def _left_the_room(self, report):
+        """The report with every mover that went silent outside the arena (the robot-centre
+        bounds) as a still disc of the radius it had while it reported: it left the room the
+        robot works in (e.g. out of the beacons' map, or through a door), and coming back it is
+        seen again in the band of the map beyond the arena before it can reach the robot. Its
+        disc stays (a person standing by the edge) but does not grow: a disc of a metre growing
+        at walking speed round a hedgehog that walked out would push the robot into the
+        furniture (the clutter family measured it) and take goals by the walls. Inside the
+        arena a silent obstacle grows as the tracker reports it."""
+        x_min, x_max, y_min, y_max = self.settings.arena
+        fresh, kept, changed = self._fresh_radius, [], False
+        for b in report.obstacles:
+            if not b.is_static:
+                if b.age <= FRESH_AGE_S:
+                    fresh[b.id] = b.radius
+                elif b.id in fresh and not (x_min <= b.x <= x_max and y_min <= b.y <= y_max):
+                    b = ObstacleState(x=b.x, y=b.y, radius=min(b.radius, fresh[b.id]), id=b.id,
+                                      is_static=False, age=b.age)
+                    changed = True
+            kept.append(b)
+        return dataclasses.replace(report, obstacles=kept) if changed else report
+
     def known_obstacles(self, now, grown=True):
         """Every obstacle of the last report extrapolated to ``now`` at constant velocity (at most
         over the timeout and the grace); with ``grown`` (what the controller constrains) its
@@ -370,7 +397,7 @@ class Navigator:
         if pose is not None:
             self.pose = pose
         if report is not None:
-            self.report = report
+            self.report = self._left_the_room(report)
         self._last_now = now
         try:
             command = self._step(now)
@@ -470,13 +497,17 @@ class Navigator:
         and that can reach the robot within the horizon, else None. Reach: its (grown) safety
         circle, growing at its velocity_std (the tracker's silent growth speed), comes within
         what the robot can drive at v_max (``policy.reachable_clearance`` <= 0): a hedgehog
-        that went silent far away (e.g. it left the beacons' map) stays a disc in the barrier
-        and the planner, but does not stop the robot."""
+        that went silent far away stays a disc in the barrier and the planner, but does not
+        stop the robot. Nor does one whose last fix lies outside the arena (the robot-centre
+        bounds): it went silent leaving the room the robot works in (e.g. out of the beacons'
+        map), where the robot never drives; its disc still constrains the barrier."""
         dt = max(now - self.report.stamp, 0.0)
         s = self.settings
         state = self.pose.state
+        x_min, x_max, y_min, y_max = s.arena
         silent = [b for b in self.report.obstacles if not b.is_static and
                   b.age + dt > self.options.silent_obstacle_timeout_s and
+                  x_min <= b.x <= x_max and y_min <= b.y <= y_max and
                   policy.reachable_clearance(state[:2], b, s.robot_radius, s.d_safe,
                                              s.v_max + b.velocity_std, s.N * s.Ts) <= 0.0]
         if not silent:
