@@ -130,14 +130,6 @@ def test_a_slow_obstacle_ahead_is_overtaken(speed, offset, bend, feed):
     assert 0.45 + speed * metrics['time_to_goal_s'] < 2.2 - 0.3
 
 
-@pytest.fixture(scope='module')
-def graph_ready():
-    try:
-        graph_campaign.check_environment()
-    except graph_campaign.GraphCaseError as error:
-        pytest.fail('the node graph cannot run here: %s' % error)
-
-
 @pytest.mark.integration
 @pytest.mark.parametrize('name', ['setpoint_static', 'setpoint_moving'])
 def test_shipped_mode_sample_through_the_node_graph(name, tmp_path, graph_ready):

@@ -38,14 +38,6 @@ CASES = [
 INFLATED = re.compile(r'around (\d+) inflated obstacles')
 
 
-@pytest.fixture(scope='module')
-def graph_ready():
-    try:
-        graph_campaign.check_environment()
-    except graph_campaign.GraphCaseError as error:
-        pytest.fail('the node graph cannot run here: %s' % error)
-
-
 def offline_run(name):
     scenario = load_scenario(name)
     simulator = ClosedLoopSimulator(scenario, feed='marvelmind', seed=SEED, commands=True)
