@@ -10,7 +10,6 @@ at constant velocity) and inside the arena shrunk by the robot radius. Each cont
 with the remaining distance, so an obstacle that comes closer ends the move and the robot holds
 with the barrier active.
 """
-import math
 from dataclasses import dataclass
 
 import numpy as np
