@@ -518,7 +518,7 @@ class MpcController(object):
                                             clearance + 0.1)
             else:
                 guess = homotopy.detour_guess(state, x_ref, rows[i], side,
-                                              clearance + rows[i][4], s.Ts,
+                                              clearance + rows[i][COL.RADIUS], s.Ts,
                                               min(bounds[0], bounds[1]), bounds[2])
             guess = s.fit_inputs(guess)
             candidate = self._backend.solve(p, s, guess, w_guess, lane=self._lane_for(key))
