@@ -26,6 +26,7 @@ from typing import List, Optional
 import numpy as np
 
 from mecanum_common.conversions import angle_difference
+from mecanum_nav.homotopy import SIDE_REACH_M, same_topology
 from mecanum_nav.planning.settings import PathLayerSettings
 from mecanum_nav.planning.visibility import STATUS_AT_GOAL, PathPlanner, PlanResult
 from mecanum_nav.reference import ProgressPathReference, SetpointReference
@@ -147,11 +148,12 @@ class PathLayer:
         if not result.ok:
             return result
         status.plan = result
+        # a path passes an obstacle (has a side of it) within SIDE_REACH_M of its inflated circle
         planner = self.planner
         reach = planner.robot_radius + planner.d_safe + planner.clearance_margin + SIDE_REACH_M
         sides = path_sides(result.path, list(obstacles) + list(parked), reach) \
             if result.path is not None else ()
-        if reason != 'goal' and flipped(status.sides, sides):
+        if reason != 'goal' and not same_topology(status.sides, sides):
             status.topology_switches += 1
             LOG.info('path layer: the new path (%s) passes an obstacle on the other side', reason)
         status.sides = sides
@@ -276,17 +278,14 @@ class PathLayer:
         if self._goal is None or self.reference is None or \
                 t - self.status.last_replan_time < min_interval_s:
             return False
-        previous, previous_parked, previous_plan = self.reference, self._parked, self.status.plan
-        if self._plan(t, np.asarray(robot_pose, dtype=float).reshape(3), list(static_obstacles),
-                      self._goal, reason, self._parked, self._slow_movers(moving_obstacles)).ok:
-            self._best_remaining = self._remaining()
-            return True
-        self.reference, self._parked, self.status.plan = previous, previous_parked, previous_plan
-        return False
+        # (a failed plan leaves the reference, the parked movers and status.plan as they were)
+        return self._plan(t, np.asarray(robot_pose, dtype=float).reshape(3),
+                          list(static_obstacles), self._goal, reason, self._parked,
+                          self._slow_movers(moving_obstacles)).ok
 
     def _replan_keeping_sides(self, t, pose, static_obstacles, goal):
         """The static obstacles changed: plan again, but keep the current path when the new one
-        passes an obstacle on the other side (``flipped``) while the current path is still clear
+        passes an obstacle on the other side (not ``same_topology``) while the current path is still clear
         of the changed obstacles and the new one is not shorter than the current path's rest by
         more than ``topology_hysteresis`` (a fraction). False when no path is left (refused)."""
         previous, previous_plan = self.reference, self.status.plan
@@ -295,7 +294,7 @@ class PathLayer:
         if not result.ok:
             return False
         keep = (isinstance(previous, ProgressPathReference) and result.path is not None
-                and flipped(previous_sides, self.status.sides)
+                and not same_topology(previous_sides, self.status.sides)
                 and result.path.length > (1.0 - self.settings.topology_hysteresis)
                 * (previous.length - previous.s_anchor)
                 and self._clear(previous, list(static_obstacles) + self._parked))
@@ -338,29 +337,17 @@ class PathLayer:
             return
         LOG.info('path layer: %d parked mover(s) moved on: planning without them',
                  len(self._parked) - len(kept))
-        previous, previous_plan = self.reference, self.status.plan
         self._parked = kept
-        if not self._plan(t, pose, static_obstacles, goal, 'parked', kept).ok:
-            self.reference, self.status.plan = previous, previous_plan
+        self._plan(t, pose, static_obstacles, goal, 'parked', kept)   # failed: the path stays
 
     def _stall_replan(self, t, pose, static_obstacles, goal, moving_obstacles):
         """Plan again from where the robot is, around parked movers too; on failure keep the
         current reference (the robot goes on trying; the stall timeout reports it)."""
         self._stall_replanned = True
-        parked = [_as_static(o) for o in moving_obstacles
-                  if math.hypot(getattr(o, 'vx', 0.0), getattr(o, 'vy', 0.0))
-                  < self.settings.parked_obstacle_speed_m_s]
-        previous, previous_parked = self.reference, self._parked
-        if self._plan(t, pose, static_obstacles, goal, 'stall', parked).ok:
-            return
-        if parked and self._plan(t, pose, static_obstacles, goal, 'stall').ok:
-            return
-        self.reference, self._parked = previous, previous_parked
-
-
-SIDE_REACH_M = 0.3
-"""[m] a path (the robot centre) passes an obstacle, and has a side of it, when it comes this close
-to its inflated circle (robot radius + d_safe + clearance margin beyond its edge)."""
+        parked = self._slow_movers(moving_obstacles)
+        # (a failed plan leaves the reference and the parked movers as they were)
+        if not self._plan(t, pose, static_obstacles, goal, 'stall', parked).ok and parked:
+            self._plan(t, pose, static_obstacles, goal, 'stall')
 
 
 def path_sides(path, obstacles, reach_m):
@@ -377,12 +364,6 @@ def path_sides(path, obstacles, reach_m):
         cross = math.cos(heading) * (centre[1] - point[1]) - math.sin(heading) * (centre[0] - point[0])
         out.append((int(getattr(obstacle, 'id', -1)), -1 if cross > 0.0 else 1))
     return tuple(sorted(out))
-
-
-def flipped(before, after):
-    """True when some obstacle both topologies pass is passed on opposite sides."""
-    sides = dict(before)
-    return any(key in sides and sides[key] != side for key, side in after)
 
 
 @dataclass
