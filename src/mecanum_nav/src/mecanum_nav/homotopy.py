@@ -69,7 +69,11 @@ def side_of(X, row, Ts, direction, tolerance_m=0.02):
     the two move together, along ``direction``. The lateral offset of the robot from the
     obstacle along the left normal decides; within ``tolerance_m`` of the centre line it is
     WAIT."""
-    k_star, _ = closest_approach(X, row, Ts)
+    return _side_at(X, row, Ts, direction, closest_approach(X, row, Ts)[0], tolerance_m)
+
+
+def _side_at(X, row, Ts, direction, k_star, tolerance_m=0.02):
+    """``side_of`` with the closest-approach step k_star already known."""
     offset = np.asarray(X[k_star, :2], dtype=float) - predicted_obstacle(row, k_star, Ts)
     before, after = max(k_star - 1, 0), min(k_star + 1, X.shape[0] - 1)
     relative = (np.asarray(X[after, :2], dtype=float) - X[before, :2]) - (
@@ -181,10 +185,10 @@ def topology_of(X, rows, indices, ids, Ts, direction, previous=(), reach_m=None)
     before = dict(previous or ())
     out = []
     for i in indices:
-        if reach_m is not None and \
-                closest_approach(X, rows[i], Ts)[1] - rows[i][4] - reach_m > SIDE_REACH_M:
+        k_star, distance = closest_approach(X, rows[i], Ts)
+        if reach_m is not None and distance - rows[i][4] - reach_m > SIDE_REACH_M:
             continue
-        side = side_of(X, rows[i], Ts, direction)
+        side = _side_at(X, rows[i], Ts, direction, k_star)
         if side == WAIT and before.get(ids[i], WAIT) != WAIT:
             side = before[ids[i]]
         out.append((ids[i], side))

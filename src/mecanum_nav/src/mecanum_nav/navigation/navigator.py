@@ -336,6 +336,11 @@ class Navigator:
 
     # -- what is known --------------------------------------------------------------------------
 
+    def _in_arena(self, obstacle):
+        """The obstacle's centre lies within the arena (the robot-centre bounds)."""
+        x_min, x_max, y_min, y_max = self.settings.arena
+        return x_min <= obstacle.x <= x_max and y_min <= obstacle.y <= y_max
+
     def _left_the_room(self, report):
         """The report with every mover that went silent outside the arena (the robot-centre
         bounds) as a still disc of the radius it had while it reported: it left the room the
@@ -345,13 +350,12 @@ class Navigator:
         at walking speed round a hedgehog that walked out would push the robot into the
         furniture (the clutter family measured it) and take goals by the walls. Inside the
         arena a silent obstacle grows as the tracker reports it."""
-        x_min, x_max, y_min, y_max = self.settings.arena
         fresh, kept, changed = self._fresh_radius, [], False
         for b in report.obstacles:
             if not b.is_static:
                 if b.age <= FRESH_AGE_S:
                     fresh[b.id] = b.radius
-                elif b.id in fresh and not (x_min <= b.x <= x_max and y_min <= b.y <= y_max):
+                elif b.id in fresh and not self._in_arena(b):
                     b = ObstacleState(x=b.x, y=b.y, radius=min(b.radius, fresh[b.id]), id=b.id,
                                       is_static=False, age=b.age)
                     changed = True
@@ -504,10 +508,8 @@ class Navigator:
         dt = max(now - self.report.stamp, 0.0)
         s = self.settings
         state = self.pose.state
-        x_min, x_max, y_min, y_max = s.arena
         silent = [b for b in self.report.obstacles if not b.is_static and
-                  b.age + dt > self.options.silent_obstacle_timeout_s and
-                  x_min <= b.x <= x_max and y_min <= b.y <= y_max and
+                  b.age + dt > self.options.silent_obstacle_timeout_s and self._in_arena(b) and
                   policy.reachable_clearance(state[:2], b, s.robot_radius, s.d_safe,
                                              s.v_max + b.velocity_std, s.N * s.Ts) <= 0.0]
         if not silent:
@@ -691,10 +693,12 @@ class Navigator:
         self._resume(now)
         t = max(now - self.mission_start, 0.0)
         s = self.settings
-        if self.path_goal is not None and self.path_layer is not None and \
-                not self._follow_path_layer(t, state, obstacles):
-            return self._hold(now, state, obstacles, Reason.GOAL_REFUSED, self.rejection)
-        x_ref = self._tracked(t, state).sample(t, s.Ts, s.N + 1)
+        nominal = None   # what the path layer sees: every obstacle at its reported radius
+        if self.path_goal is not None and self.path_layer is not None:
+            nominal = self.known_obstacles(self._last_now, grown=False)
+            if not self._follow_path_layer(t, state, nominal):
+                return self._hold(now, state, obstacles, Reason.GOAL_REFUSED, self.rejection)
+        x_ref = self._tracked(t, state, nominal).sample(t, s.Ts, s.N + 1)
         slots = self.controller_obstacles(state, obstacles)
         result = self.controller.step(state, x_ref, slots)
         self.counts['steps'] += 1
@@ -717,7 +721,7 @@ class Navigator:
                 self.mode = Mode.SETPOINT   # progress again
         return self._command(state, obstacles, slots, result, x_ref, self.mode, reason, text)
 
-    def _tracked(self, t, state):
+    def _tracked(self, t, state, nominal):
         """The reference the MPC tracks: the current one, except that a path-layer goal is tracked
         by line of sight (``line_of_sight``, ``reference.SightReference``): the farthest point of
         the planned path in free sight past the static obstacles (and the movers the last stall
@@ -726,12 +730,12 @@ class Navigator:
         progress) would keep the robot behind a slow mover on the path, where a target ahead lets
         the candidates pass it. When less than ``SIGHT_AHEAD_MIN_M`` of the path ahead is in
         sight (a mover pushed the robot to the other side of a static obstacle than its path
-        takes), the path layer replans from the robot (reason 'sight', at most once a second)."""
+        takes), the path layer replans from the robot (reason 'sight', at most once a second).
+        ``nominal``: the obstacles the path layer saw this step (None without a path layer)."""
         layer = self.path_layer
-        if self.path_goal is None or layer is None or not layer.settings.line_of_sight or \
+        if nominal is None or not layer.settings.line_of_sight or \
                 not isinstance(self.reference, ProgressPathReference):
             return self.reference
-        nominal = self.known_obstacles(self._last_now, grown=False)
         statics = policy.statics(nominal)
         sight = self._sight(state, statics)
         if sight.target_s is None or (not sight.goal_in_sight and sight.target_s
@@ -784,12 +788,12 @@ class Navigator:
                 Reason.STALLED.text, self.progress.waited(now), remaining)
         return Reason.NONE, ''
 
-    def _follow_path_layer(self, t, state, obstacles):
-        """Update the path layer for this step; the reference becomes its path. False (and the
-        goal refused) when it finds no collision-free path."""
+    def _follow_path_layer(self, t, state, nominal):
+        """Update the path layer for this step with ``nominal`` (every known obstacle at its
+        reported radius); the reference becomes its path. False (and the goal refused) when it
+        finds no collision-free path."""
         layer = self.path_layer
         replans = layer.status.replans
-        nominal = self.known_obstacles(self._last_now, grown=False)
         reference = layer.update(t, state, policy.statics(nominal), self.path_goal,
                                  policy.movers(nominal))
         if reference is None:
