@@ -31,13 +31,23 @@ def make(controller, **options):
     return Navigator(controller, navigator_settings(**defaults))
 
 
+def driving_to_goal(controller, **options):
+    """(navigator, state): a navigator stepped once at the origin, then given the goal
+    (1.5, 0, 0) at t = 0.1 s."""
+    nav = make(controller, **options)
+    state = np.zeros(3)
+    drive(nav, state, 0.0, 1)
+    nav.submit_goal(0.1, (1.5, 0.0, 0.0))
+    return nav, state
+
+
 def post(x, y, radius=0.1, id=1000, vx=0.0, vy=0.0):
     return ObstacleState(x=x, y=y, vx=vx, vy=vy, radius=radius, id=id,
                          is_static=vx == 0.0 and vy == 0.0)
 
 
 def drive(navigator, state, now, steps, obstacles=(), yaw_std=0.0):
-    """Step the navigator on the controller's own (Euler) model; returns the last command,
+    """Step the navigator on the controller's own model; returns the last command,
     the state and the time."""
     command = None
     for _ in range(steps):
@@ -97,10 +107,7 @@ def test_goal_reached_pushed_off_and_back(controller):
 
 
 def test_goal_taken_is_stalled_then_clears(controller):
-    nav = make(controller, goal_taken_s=0.5)
-    state = np.zeros(3)
-    drive(nav, state, 0.0, 1)
-    nav.submit_goal(0.1, (1.5, 0.0, 0.0))
+    nav, state = driving_to_goal(controller, goal_taken_s=0.5)
     taker = post(1.5, 0.05, id=7, vx=1e-3)   # a mover parked on the goal
     command, state, now = drive(nav, state, 0.1, 4, [taker])
     assert command.mode == Mode.SETPOINT       # not yet goal_taken_s
@@ -112,10 +119,7 @@ def test_goal_taken_is_stalled_then_clears(controller):
 
 
 def test_bare_goal_without_progress_stalls(controller):
-    nav = make(controller, stall_timeout_s=2.0)
-    state = np.array([0.0, 0.0, 0.0])
-    drive(nav, state, 0.0, 1)
-    nav.submit_goal(0.1, (1.5, 0.0, 0.0))
+    nav, state = driving_to_goal(controller, stall_timeout_s=2.0)
     wall = [post(0.55, y, radius=0.1, id=1000 + i) for i, y in enumerate((-0.2, 0.0, 0.2))]
     command, state, now = drive(nav, state, 0.1, 40, wall)
     assert (command.mode, command.reason) == (Mode.STALLED, Reason.STALLED)
@@ -361,10 +365,7 @@ def test_an_uncertain_heading_keeps_only_rotation_when_no_translation_is_safe(co
 # -- silent obstacles (issue 18 part 3) -----------------------------------------------------------
 
 def test_an_obstacle_silent_beyond_the_timeout_holds_until_it_reports_again(controller):
-    nav = make(controller)
-    state = np.zeros(3)
-    drive(nav, state, 0.0, 1)
-    nav.submit_goal(0.1, (1.5, 0.0, 0.0))
+    nav, state = driving_to_goal(controller)
     timeout = nav.options.silent_obstacle_timeout_s
     # 1 m away, r = 0.3, growing at 0.5 m/s: 1.0 - (0.235 + 0.03 + 0.3) - (0.26 + 0.5) * 1 s
     # (N Ts) < 0: it can reach the robot within the horizon
@@ -386,10 +387,7 @@ def test_an_obstacle_silent_beyond_the_timeout_holds_until_it_reports_again(cont
 
 
 def test_a_mover_silent_outside_the_arena_left_the_room_a_still_disc_no_hold(controller):
-    nav = make(controller)
-    state = np.zeros(3)
-    drive(nav, state, 0.0, 1)
-    nav.submit_goal(0.1, (1.5, 0.0, 0.0))
+    nav, state = driving_to_goal(controller)
     timeout = nav.options.silent_obstacle_timeout_s
     # Reporting at (0.3, -0.6), 0.1 m beyond the arena's bottom edge (-0.5), radius 0.1 m ...
     walker = ObstacleState(x=0.3, y=-0.6, vx=0.0, vy=-0.2, radius=0.1, id=11, is_static=False,
