@@ -24,10 +24,10 @@ bool success
 string solver_status      # the back-end's status text, or the fallback reason
 bool fallback_used
 
-# Which safety mechanism acted on the applied step, most severe first: "unsafe" (no input
-# satisfies the barrier; the least-violating one is applied), "fallback-stop" / "fallback-plan"
-# (solver failed; safe stop search or shifted previous plan), "slack-now" (the applied step needed
-# D-CBF slack), "slack-later" (slack only later in the horizon), "none".
+# Which safety mechanism acted on the applied step, most severe first: "unsafe" (neither the plan
+# nor the least-violation search satisfies the applied step's barrier; the least-violating input
+# is applied), "fallback-stop" / "fallback-plan" (the search's stop or escape, or the shifted
+# previous plan after a failed solve), "slack-later" (slack only later in the horizon), "none".
 string safety
 
 # Wall-clock time of the solve [s].

@@ -44,7 +44,7 @@ def test_slack_on_applied_step_triggers_a_recentred_iteration():
     obstacle = ObstacleState(x[0] + 0.5, 0.0, vx=-0.3, radius=0.05, is_static=False)
     res = c.step(x, ref, [obstacle])
     assert res.dcbf_residual[0, 0] >= -c.settings.cbf_tolerance, res.dcbf_residual[0]
-    assert res.safety != 'slack-now' and res.success
+    assert res.safety not in ('unsafe',) and res.violation == 0.0 and res.success
     assert res.u[0] < -0.1
     assert res.iterations >= 2
     # The exact D-CBF on the step the robot executes, recomputed from scratch.

@@ -104,10 +104,10 @@ def test_raw_fix_drawn_only_when_coordinates_available():
 
 
 def test_status_text_shows_hold_reason_and_safety_mechanism():
-    text = markers.status_text('setpoint', 0.5, 0.01, safety='slack-now',
+    text = markers.status_text('setpoint', 0.5, 0.01, safety='fallback-stop',
                                note='hold: heading uncertain')
     lines = text.split('\n')
-    assert lines[:3] == ['mode: setpoint', 'hold: heading uncertain', 'safety: slack-now']
+    assert lines[:3] == ['mode: setpoint', 'hold: heading uncertain', 'safety: fallback-stop']
     assert 'safety' not in markers.status_text('idle', 0.5, 0.01, safety='none')
 
 

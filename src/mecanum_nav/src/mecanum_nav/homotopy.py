@@ -213,12 +213,14 @@ def topology_label(topology):
 @dataclass
 class Candidate:
     """One solved candidate: its topology (``topology_of``) and label, whether its applied step
-    satisfies the barrier without slack, and the plan's cost."""
+    satisfies the barrier without slack, the plan's cost, and how far its applied step violates
+    the D-CBF [m^2] (0 within tolerance, inf for a failed solve)."""
     label: str
     feasible: bool
     cost: float
     result: object = None
     topology: tuple = ()
+    violation: float = 0.0
 
 
 def choose(candidates: Sequence[Candidate], previous: Optional[tuple], hysteresis: float,
@@ -227,10 +229,14 @@ def choose(candidates: Sequence[Candidate], previous: Optional[tuple], hysteresi
     topology (``same_topology``) is kept while it is feasible and costs at most
     (1 + hysteresis) times the cheapest plus ``margin`` (an absolute cost: near the goal or
     while holding every cost is close to zero, and a relative band alone lets noise flip the
-    side). With no feasible candidate, the cheapest of all (the controller reports its slack)."""
+    side). With no feasible candidate, the one whose applied step violates the barrier least,
+    then the cheapest: an alternative never replaces the plan from the usual warm start with more
+    violation on the step the robot executes."""
     if not candidates:
         raise ValueError('choose() needs at least one candidate')
-    pool = [c for c in candidates if c.feasible] or list(candidates)
+    pool = [c for c in candidates if c.feasible]
+    if not pool:
+        return min(candidates, key=lambda c: (c.violation, c.cost))
     best = min(pool, key=lambda c: c.cost)
     if previous:
         keep = [c for c in pool if same_topology(c.topology, previous)

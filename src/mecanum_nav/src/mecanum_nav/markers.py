@@ -175,6 +175,15 @@ def status_text(mode_name, min_barrier, solve_time_s, success=True, fallback=Non
     return '\n'.join(lines)
 
 
+def safety_colours(safety):
+    """(footprint colour name, status text colour name) for ControllerStatus.safety: the robot's
+    footprint and its status panel turn red (``violated``) on an 'unsafe' step, when the applied
+    command violates the barrier because nothing found satisfies it."""
+    if safety == 'unsafe':
+        return VIOLATED, VIOLATED
+    return 'footprint', 'text'
+
+
 def candidate_styles(candidates, chosen_label):
     """(label, colour name, line width [m]) per homotopy candidate (see StepResult.candidates):
     the applied one highlighted, infeasible ones in red, the others grey and thin."""

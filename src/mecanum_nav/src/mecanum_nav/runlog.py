@@ -61,6 +61,9 @@ class RunLog:
     substep_clearance: Optional[np.ndarray] = None
     substep_excursion: Optional[np.ndarray] = None
     fallback: Optional[List[Optional[str]]] = None
+    safety: Optional[List[Optional[str]]] = None
+    """Per row: the safety mechanism that acted on its command (StepResult.safety, e.g.
+    'unsafe'; None: not known)."""
     obstacle_ids: Optional[List[int]] = None
     obstacle_static: Optional[List[bool]] = None
     topology_switches: Optional[int] = None
@@ -110,6 +113,10 @@ class RunLog:
         self.x_measured = self._matrix('x_measured', self.x_measured, rows, 3, float)
         if self.fallback is None:
             self.fallback = [None] * rows
+        if self.safety is None:
+            self.safety = [None] * rows
+        if len(self.fallback) != rows or len(self.safety) != rows:
+            raise ValueError('fallback/safety: expected %d entries' % rows)
         if self.obstacle_ids is None:
             self.obstacle_ids = list(range(count))
         if self.obstacle_static is None:
@@ -159,6 +166,7 @@ class RunLog:
         np.savez_compressed(path, obstacle_ids=np.array(self.obstacle_ids, dtype=int),
                             obstacle_static=np.array(self.obstacle_static, dtype=bool),
                             fallback=np.array([f or '' for f in self.fallback], dtype=str),
+                            safety=np.array([f or '' for f in self.safety], dtype=str),
                             **arrays)
 
     @classmethod
@@ -175,8 +183,9 @@ class RunLog:
             fields['obstacle_ids'] = [int(i) for i in saved['obstacle_ids']]
         if 'obstacle_static' in saved:
             fields['obstacle_static'] = [bool(s) for s in saved['obstacle_static']]
-        if 'fallback' in saved:
-            fields['fallback'] = [f or None for f in saved['fallback'].tolist()]
+        for name in ('fallback', 'safety'):
+            if name in saved:
+                fields[name] = [f or None for f in saved[name].tolist()]
         return cls(**fields)
 
 
@@ -223,13 +232,15 @@ class RunLogRecorder:
 
     def append(self, t, x, u, x_ref, obstacles: Sequence = (), result=None, x_measured=None,
                cost=float('nan'), solve_time=float('nan'), slack=0.0, success=True,
-               wall_time=float('nan'), control_step=True, constrained=None, fallback=None):
+               wall_time=float('nan'), control_step=True, constrained=None, fallback=None,
+               safety=None):
         """One row. ``obstacles``: ObstacleState-like objects (x, y, radius, id, is_static).
         ``result``: a controller StepResult; when given it supplies cost, solve time, slack,
         success, per-obstacle activity and fallback. ``constrained``: the obstacles the result's
         columns refer to (matched by id) when they are not ``obstacles`` in order. Without a
         result, ``fallback`` names the fallback the controller reported for this step (None:
-        none)."""
+        none); ``safety`` names the safety mechanism that acted on the command
+        (ControllerStatus.safety; default: the result's; None: unknown)."""
         columns = []
         for obstacle in obstacles:
             if obstacle.id not in self.obstacle_columns:
@@ -241,6 +252,7 @@ class RunLogRecorder:
             cost, solve_time = float(result.cost), float(result.solve_time)
             slack, success = float(result.max_slack), bool(result.success)
             fallback = result.fallback
+            safety = result.safety if safety is None else safety
             flags = np.asarray(result.active, dtype=bool).reshape(-1)
             if constrained is None:
                 for (column, _), flag in zip(columns, flags):
@@ -255,7 +267,8 @@ class RunLogRecorder:
             x_measured=np.array(x if x_measured is None else x_measured, dtype=float).reshape(3),
             obstacles={c: (o.x, o.y, o.radius) for c, o in columns}, active=active,
             cost=cost, solve_time=solve_time, slack=slack, success=success, wall_time=wall_time,
-            control_step=control_step, fallback=fallback, substep={}, excursion=np.nan))
+            control_step=control_step, fallback=fallback, safety=safety, substep={},
+            excursion=np.nan))
 
     def add_substeps(self, clearances, excursion):
         """The plant's sub-steps after the last row: ``clearances`` {obstacle id: smallest
@@ -294,7 +307,8 @@ class RunLogRecorder:
                       x_measured=stack('x_measured'), active=active, wall_time=stack('wall_time'),
                       control_step=stack('control_step', bool), substep_clearance=substep,
                       substep_excursion=stack('excursion'),
-                      fallback=[row['fallback'] for row in self.rows], obstacle_ids=ids,
+                      fallback=[row['fallback'] for row in self.rows],
+                      safety=[row['safety'] for row in self.rows], obstacle_ids=ids,
                       obstacle_static=list(self.obstacle_static), **self.meta)
 
 
@@ -351,14 +365,23 @@ def compute_metrics(log: RunLog, scenario) -> dict:
     excursion = log.arena_excursion(scenario.arena)
     outside = excursion > ARENA_EXCURSION_TOLERANCE_M
     per_obstacle = []
-    collisions = 0
+    collisions = unlabelled = 0
+    unsafe = np.array([f == 'unsafe' for f in log.safety], dtype=bool)
+    pose_clearance = log.clearance()
     for j in range(log.num_obstacles):
         column = clearance[:, j]
         seen = np.isfinite(column)
         if not np.any(seen):
             continue
         contact = np.where(seen, column < 0.0, False)
-        collisions += int(np.sum(contact[1:] & ~contact[:-1]) + (1 if contact[0] else 0))
+        onsets = np.nonzero(contact & ~np.concatenate(([False], contact[:-1])))[0]
+        collisions += int(onsets.size)
+        for i in onsets:
+            # The command in effect when contact began: the onset row's own (contact during
+            # the plant's sub-steps after it) or, when its pose is already in contact, the one
+            # before.
+            step = i - 1 if pose_clearance[i, j] < 0.0 and i > 0 else i
+            unlabelled += int(not unsafe[step])
         index = int(np.nanargmin(column))
         per_obstacle.append({'id': int(log.obstacle_ids[j]), 'static': bool(log.obstacle_static[j]),
                              'min_clearance_m': _finite_or_none(column[index]),
@@ -391,6 +414,7 @@ def compute_metrics(log: RunLog, scenario) -> dict:
         'd_safe_m': d_safe,
         'robot_radius_m': log.robot_radius,
         'collisions': collisions,
+        'unlabelled_collisions': unlabelled,
         'collision_steps': collision_steps,
         'arena_excursion_max_m': _finite_or_none(np.max(excursion)),
         'arena_excursions': int(np.sum(outside[1:] & ~outside[:-1]) + (1 if outside[0] else 0)),
@@ -398,6 +422,7 @@ def compute_metrics(log: RunLog, scenario) -> dict:
         'max_slack': _finite_or_none(np.max(log.slack[control]) if np.any(control) else 0.0),
         'infeasible_steps': int(np.sum(~log.success[control])),
         'fallback_steps': int(sum(1 for f, c in zip(log.fallback, control) if c and f)),
+        'unsafe_steps': int(np.sum(unsafe & control)),
         'solve_time_mean_ms': solve_stat(np.mean),
         'solve_time_p50_ms': solve_stat(lambda a: np.percentile(a, 50)),
         'solve_time_p95_ms': solve_stat(lambda a: np.percentile(a, 95)),

@@ -4,9 +4,12 @@ Paper eq. 5-9 plus the D-CBF constraint of eq. 15 for every obstacle slot and ev
 horizon, with moving obstacles predicted at constant velocity. One MpcController owns one solver
 back-end built once (controller/qp.py, controller/nlp.py); each step() fills the parameter vector,
 warm-starts from the shifted previous plan, solves, checks the returned plan against the nonlinear
-barrier and returns a StepResult. On solver failure it falls back to the shifted previous plan
-while that still satisfies the barrier, else to the best input of a small exhaustive search
-(fallback_search: stop, escape, or 'unsafe' when no candidate satisfies the barrier).
+barrier and returns a StepResult. When the plan needs slack on the applied step, the
+least-violation search (least_violation_search: body directions with and without rotation in the
+input set, against the arena and every known obstacle) runs and whichever of its input and the
+plan's violates the applied step less is applied; a step that violates it is labelled 'unsafe'.
+On solver failure it falls back to the shifted previous plan while that still satisfies the
+barrier, else to the search's input (stop, escape, or 'unsafe' when no candidate satisfies it).
 
 Variants (ControllerSettings.controller): 'mpc-dcbf' (the paper), 'mpc-dc' (distance constraint
 h(x_k) >= 0 on the horizon, i.e. gamma = 1) and 'mpc' (no safety constraint, Table III baseline).
@@ -59,7 +62,9 @@ class StepResult:
     """Per obstacle (M,): its D-CBF constraint is active or relaxed somewhere in the horizon."""
     num_active: int
     success: bool
-    """True when the solver converged and its plan is used; False when a fallback is used."""
+    """True when the solver converged (its plan is used, or the least-violation search's input
+    when that violates the applied step less: see fallback); False when the solver failed and
+    a fallback is used."""
     status: str
     """The back-end's status text, or the failure reason and the fallback."""
     solve_time: float
@@ -67,12 +72,14 @@ class StepResult:
     cpu_time: float = 0.0
     """CPU time of this process during step() [s] (robust to other load on the machine)."""
     fallback: Optional[str] = None
-    """None, 'shifted-plan', or the fallback search's outcome: 'stop' (standing still satisfies the
-    barrier), 'escape' (another candidate input does) or 'unsafe' (none does; the least-violating
-    one is applied)."""
+    """None (the solver's plan), 'shifted-plan' (solver failed), or the least-violation search's
+    input: 'stop' (standing still satisfies the applied step), 'escape' (another candidate does)
+    or 'unsafe' (none does; the least-violating one is applied)."""
     safety: str = 'none'
     """Which safety mechanism acted on the applied step (ControllerStatus.safety): 'none',
-    'slack-later', 'slack-now', 'fallback-plan', 'fallback-stop' or 'unsafe'."""
+    'slack-later' (slack beyond the applied step only), 'fallback-plan', 'fallback-stop' (the
+    search's stop or escape) or 'unsafe' (the applied step violates the D-CBF: nothing found
+    satisfies it)."""
     solver: str = ''
     iterations: int = 0
     """Solver iterations (QP solves for the SCP back-ends, including the re-centred ones a slack
@@ -82,6 +89,15 @@ class StepResult:
     decay: Optional[np.ndarray] = None
     """Decay rates w (cbf_horizon, M) of the 'decay' relaxation, else None."""
     dcbf_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    """h(x_{k+1}) - w (1 - gamma) h(x_k) per CBF step and obstacle (K, M) [m^2]; +inf for
+    obstacles not constrained (controller 'mpc' or beyond max_obstacles)."""
+    violation: float = 0.0
+    """How far the applied step violates its D-CBF condition, the worst known obstacle [m^2]
+    (0: satisfied within cbf_tolerance); > 0 exactly when safety is 'unsafe'."""
+    search_violation: Optional[float] = None
+    """The least applied-step violation the least-violation search found [m^2], when it ran
+    (the plan needed slack on the applied step, or the solver failed); None otherwise.
+    violation <= search_violation always: the applied input is whichever violates less."""
     topology: str = ''
     """With homotopy_candidates > 1 and an obstacle near: the applied plan's topology relative to
     the nearest one, e.g. 'left 11', 'right 11', 'wait 11' ('' otherwise)."""
@@ -91,8 +107,6 @@ class StepResult:
     candidates_time: float = 0.0
     """Wall time of the homotopy candidates beyond their solver calls (guesses, scoring,
     choice) [s]; their solver calls are in solver_time."""
-    """h(x_{k+1}) - w (1 - gamma) h(x_k) per CBF step and obstacle (K, M) [m^2]; +inf for
-    obstacles not constrained (controller 'mpc' or beyond max_obstacles)."""
 
 
 class MpcController(object):
@@ -306,6 +320,7 @@ class MpcController(object):
 
         fallback = None
         h_slots = None
+        violation, search_violation = 0.0, None
         if sol.success:
             U, decay, arena_slack = sol.U, sol.decay, sol.arena_slack
             if sol.X is not None:
@@ -317,8 +332,21 @@ class MpcController(object):
             status = sol.status
             self._prev_U, self._prev_decay = U.copy(), (None if decay is None else decay.copy())
             self._fallback_shifts = 0
+            if s.controller != 'mpc' and r_slots.size and \
+                    float(np.min(r_slots[0])) < -s.cbf_tolerance:
+                # The plan needs slack on the applied step: is there an input that needs less?
+                own, search = self._least_violation(state, U[0], rows, gamma_eff)
+                violation, search_violation = own.violation, search.violation
+                if (search.violation, search.arena) < (own.violation, own.arena):
+                    U, X, r_slots = self._hold_input(state, search.u, slot_rows, gamma_eff)
+                    decay, arena_slack, h_slots, fallback = None, 0.0, None, search.kind
+                    violation = search.violation
+                    self._prev_U, self._prev_decay = U.copy(), None
+                    status = '%s; the applied step needs slack: least-violation search %s' % (
+                        status, search.kind)
         else:
-            U, X, r_slots, fallback = self._fallback(state, slot_rows, gamma_eff)
+            U, X, r_slots, fallback, violation, search_violation = self._fallback(
+                state, slot_rows, rows, gamma_eff)
             decay, arena_slack = None, 0.0
             status = '%s; fallback %s' % (sol.status, fallback)
             LOG.warning('MPC-DCBF solver failed (%s): using fallback %s', sol.status, fallback)
@@ -368,12 +396,10 @@ class MpcController(object):
             for i in range(n_obs):
                 if slot_of[i] >= 0:
                     decay_out[:, i] = decay[:, slot_of[i]]
-        if fallback == 'unsafe':
+        if fallback == 'unsafe' or violation > 0.0:
             safety = 'unsafe'
         elif fallback is not None:
             safety = 'fallback-plan' if fallback == 'shifted-plan' else 'fallback-stop'
-        elif residual.size and (-residual[0] > s.cbf_tolerance).any():
-            safety = 'slack-now'
         elif (slack > 0).any():
             safety = 'slack-later'
         else:
@@ -387,16 +413,18 @@ class MpcController(object):
             fallback=fallback, solver=s.solver,
             iterations=int(sol.iterations), solver_time=float(sol.solver_time), decay=decay_out,
             dcbf_residual=residual, topology=topology, candidates=candidates,
-            candidates_time=candidates_time)
+            candidates_time=candidates_time, violation=violation,
+            search_violation=search_violation)
 
     # -- homotopy candidates ----------------------------------------------------------------------
 
     def _score(self, sol, state, x_ref, slot_rows, gamma_eff):
-        """(feasible, cost, X) of a back-end solution: feasible = converged with no slack on the
-        applied step and no arena slack; cost = tracking + relaxation penalties of its plan."""
+        """(feasible, cost, X, violation) of a back-end solution: feasible = converged with no
+        slack on the applied step and no arena slack; cost = tracking + relaxation penalties of
+        its plan; violation = the slack its applied step needs [m^2] (inf: not converged)."""
         s = self._settings
         if not sol.success:
-            return False, math.inf, None
+            return False, math.inf, None, math.inf
         if sol.X is not None:
             X, r = sol.X, sol.residual
         else:
@@ -408,8 +436,9 @@ class MpcController(object):
         tracking = sol.tracking_cost if sol.tracking_cost is not None else \
             numeric_cost(X, sol.U, x_ref, s, np.zeros_like(slack))
         cost = float(tracking + relaxation_penalty(s, slack, sol.arena_slack, sol.decay))
-        applied_ok = bool(np.all(needed[0] <= s.cbf_tolerance)) if needed.size else True
-        return applied_ok and sol.arena_slack <= 1e-9, cost, X
+        violation = float(np.max(needed[0], initial=0.0)) if needed.size else 0.0
+        violation = violation if violation > s.cbf_tolerance else 0.0
+        return violation == 0.0 and sol.arena_slack <= 1e-9, cost, X, violation
 
     def _lane_capacity(self):
         """Lanes (QP solver instances) for alternatives: K - 1. A topology keeps its lane while it
@@ -490,9 +519,9 @@ class MpcController(object):
                                             reach_m=s.robot_radius + s.d_safe)
             return homotopy.topology_label(topology), topology
 
-        feasible, cost, X = self._score(sol, state, x_ref, slot_rows, gamma_eff)
+        feasible, cost, X, violation = self._score(sol, state, x_ref, slot_rows, gamma_eff)
         name, topology = label(X)
-        pool = [homotopy.Candidate(name, feasible, cost, (sol, X), topology)]
+        pool = [homotopy.Candidate(name, feasible, cost, (sol, X), topology, violation)]
         iterations, solver_time = sol.iterations, sol.solver_time
         clearance = s.robot_radius + s.d_safe + 0.05
         bounds = np.asarray(s.input_bounds)
@@ -524,11 +553,13 @@ class MpcController(object):
             candidate = self._backend.solve(p, s, guess, w_guess, lane=self._lane_for(key))
             iterations += candidate.iterations
             solver_time += candidate.solver_time
-            feasible, cost, X = self._score(candidate, state, x_ref, slot_rows, gamma_eff)
+            feasible, cost, X, violation = self._score(candidate, state, x_ref, slot_rows,
+                                                       gamma_eff)
             if candidate.success:
                 self._candidate_plans[key] = (candidate.U.copy(), self._candidate_step)
             name, topology = label(X)
-            pool.append(homotopy.Candidate(name, feasible, cost, (candidate, X), topology))
+            pool.append(homotopy.Candidate(name, feasible, cost, (candidate, X), topology,
+                                           violation))
         alive = {self._topology_key(side, i, topologies) for side, i in topologies}
         self._candidate_plans = {k: v for k, v in self._candidate_plans.items() if k in alive}
         chosen = homotopy.choose(pool, applied, s.homotopy_hysteresis,
@@ -566,31 +597,45 @@ class MpcController(object):
                                      math.sin(phi)))
         return U
 
-    def _fallback(self, state, slot_rows, gamma_eff):
+    def _fallback(self, state, slot_rows, rows, gamma_eff):
         """Shifted previous plan while it satisfies the nonlinear D-CBF and the arena from the
-        current state; else the input fallback_search picks, held for its short horizon."""
+        current state; else the input least_violation_search picks among every known obstacle
+        (``rows``), held for its short horizon. Returns (U, X, slot residuals, kind, applied-step
+        violation [m^2], the search's least violation or None)."""
         s = self._settings
         N, K = s.N, s.horizon_cbf
-        inflation = s.robot_radius + s.d_safe
         tol = s.cbf_tolerance
         if self._prev_U is not None and self._fallback_shifts < N - 1:
             U = np.vstack([self._prev_U[1:], np.zeros((1, 3))])
             X = rollout(state, U, s.Ts)
-            r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K,
+            r = slot_residuals(X, slot_rows, s.robot_radius + s.d_safe, gamma_eff, s.Ts, K,
                                max_inflation=s.max_velocity_inflation)
             if np.all(r >= -tol) and arena_violation(X[1:], s.arena) == 0.0:
                 self._prev_U = U
                 self._fallback_shifts += 1
-                return U, X, r, 'shifted-plan'
+                return U, X, r, 'shifted-plan', 0.0, None
         self._prev_U, self._prev_decay, self._fallback_shifts = None, None, 0
         self._backend.reset()
-        u, kind, _ = fallback_search(state, slot_rows, s, gamma_eff)
-        U = np.zeros((N, 3))
+        search = least_violation_search(state, rows, s, gamma_eff)
+        U, X, r = self._hold_input(state, search.u, slot_rows, gamma_eff)
+        return U, X, r, search.kind, search.violation, search.violation
+
+    def _hold_input(self, state, u, slot_rows, gamma_eff):
+        """The plan (U, X, slot residuals) of holding u for FALLBACK_HORIZON steps, then zero."""
+        s = self._settings
+        U = np.zeros((s.N, 3))
         U[:FALLBACK_HORIZON] = u
         X = rollout(state, U, s.Ts)
-        r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, K,
-                           max_inflation=s.max_velocity_inflation)
-        return U, X, r, kind
+        r = slot_residuals(X, slot_rows, s.robot_radius + s.d_safe, gamma_eff, s.Ts,
+                           s.horizon_cbf, max_inflation=s.max_velocity_inflation)
+        return U, X, r
+
+    def _least_violation(self, state, u, rows, gamma_eff):
+        """(the input u measured as the search measures, the search's pick) against every known
+        obstacle (``rows``) and the arena: least_violation_search outcomes."""
+        s = self._settings
+        own = least_violation_search(state, rows, s, gamma_eff, inputs=np.asarray(u)[None])
+        return own, least_violation_search(state, rows, s, gamma_eff)
 
 
 SIDE_RULE_OFFSET = 0.02
@@ -667,65 +712,152 @@ def side_rule_guess(state, x_ref, slot_rows, U_guess, settings):
 
 FALLBACK_HORIZON = 5
 """Steps each fallback candidate is held and checked [steps]."""
+SEARCH_DIRECTIONS = 16
+"""Body directions of the least-violation search, evenly spaced [-]."""
+SEARCH_TURN_FRACTION = 0.5
+"""Rotation of the search's turning candidates, as a fraction of the omega bound [-]."""
 
 
 def arena_violation(X, arena):
     """How far the worst state of X lies outside the arena (x_min, x_max, y_min, y_max) [m]."""
+    return float(np.max(_arena_excess(np.asarray(X, dtype=float)[None], arena), initial=0.0))
+
+
+def _arena_excess(X, arena):
+    """Per leading index of X (C, T, >=2): how far its worst state lies outside the arena [m]."""
     x_min, x_max, y_min, y_max = arena
-    X = np.asarray(X, dtype=float)
-    outside = np.concatenate([x_min - X[:, 0], X[:, 0] - x_max, y_min - X[:, 1], X[:, 1] - y_max])
-    return float(max(np.max(outside, initial=0.0) - 1e-9, 0.0))
+    outside = np.maximum.reduce([x_min - X[..., 0], X[..., 0] - x_max,
+                                 y_min - X[..., 1], X[..., 1] - y_max])
+    return np.maximum(np.max(outside, axis=-1, initial=-np.inf) - 1e-9, 0.0)
 
 
 def fallback_candidates(state, slot_rows, settings):
-    """The fixed candidate set (body frame, each scaled into the input set): zero; the eight body
-    and diagonal directions at full and half speed; per enabled obstacle straight away from it
-    and along its tangent both ways, at full speed."""
-    speed = min(settings.input_bounds[0], settings.input_bounds[1])
-    candidates = [np.zeros(3)]
-    for angle in np.arange(8) * (math.pi / 4):
-        for fraction in (1.0, 0.5):
-            candidates.append(np.array([math.cos(angle), math.sin(angle), 0.0]) * speed * fraction)
+    """The least-violation search's candidate inputs (body frame, each scaled into the input set,
+    e.g. the wheel polytope): zero; SEARCH_DIRECTIONS body directions at full and half speed;
+    per enabled obstacle straight away from it, along its tangent both ways and square to its
+    velocity both ways, at full speed; every moving one also with the rotation
+    +-SEARCH_TURN_FRACTION omega_max (the step's midpoint heading turns its displacement).
+    Returns an array (C, 3)."""
+    s = settings
+    bounds = np.asarray(s.input_bounds, dtype=float)
+    speed = min(bounds[0], bounds[1])
+    angles = np.arange(SEARCH_DIRECTIONS) * (2.0 * math.pi / SEARCH_DIRECTIONS)
+    body = [np.stack([np.cos(angles), np.sin(angles)], axis=1) * speed * f for f in (1.0, 0.5)]
     c, sn = math.cos(state[2]), math.sin(state[2])
-    for row in slot_rows[slot_rows[:, COL.ENABLED] > 0.5]:
+    world = []
+    rows = np.asarray(slot_rows, dtype=float).reshape(-1, OBSTACLE_FIELDS)
+    for row in rows[rows[:, COL.ENABLED] > 0.5]:
         away = state[:2] - row[COL.POSITION]
-        norm = float(np.hypot(away[0], away[1]))
-        if norm <= 1e-9:
-            continue
-        away = away / norm
-        for world in (away, np.array([-away[1], away[0]]), np.array([away[1], -away[0]])):
-            # World direction to body frame (R(theta)^T).
-            candidates.append(np.array([c * world[0] + sn * world[1],
-                                        -sn * world[0] + c * world[1], 0.0]) * speed)
-    return [settings.fit_input(np.clip(u, [-b for b in settings.input_bounds],
-                                       settings.input_bounds)) for u in candidates]
+        norm = math.hypot(away[0], away[1])
+        if norm > 1e-9:
+            away = away / norm
+            world += [away, [-away[1], away[0]], [away[1], -away[0]]]
+        velocity = row[COL.VELOCITY]
+        norm = math.hypot(velocity[0], velocity[1])
+        if norm > 1e-9:
+            world += [[-velocity[1] / norm, velocity[0] / norm],
+                      [velocity[1] / norm, -velocity[0] / norm]]
+    world = np.asarray(world, dtype=float).reshape(-1, 2) * speed
+    # World direction to body frame (R(theta)^T).
+    body.append(np.stack([c * world[:, 0] + sn * world[:, 1],
+                          -sn * world[:, 0] + c * world[:, 1]], axis=1))
+    translations = np.concatenate(body)
+    turn = SEARCH_TURN_FRACTION * bounds[2]
+    candidates = [np.zeros((1, 3))]
+    for omega in (0.0, turn, -turn):
+        candidates.append(np.column_stack([translations, np.full(len(translations), omega)]))
+    U = np.concatenate(candidates)
+    return s.fit_inputs(np.clip(U, -bounds, bounds))
+
+
+def _held_rollouts(state, inputs, Ts, steps):
+    """States (C, steps + 1, 3) of holding each input (C, 3) for ``steps`` steps from state: the
+    controller's model (model.rollout) for all candidates at once."""
+    C = inputs.shape[0]
+    X = np.empty((C, steps + 1, 3))
+    X[:, 0] = state
+    for k in range(steps):
+        theta = X[:, k, 2]
+        phi = step_heading(theta, inputs[:, 2], Ts)
+        c, sn = np.cos(phi), np.sin(phi)
+        X[:, k + 1, 0] = X[:, k, 0] + Ts * (c * inputs[:, 0] - sn * inputs[:, 1])
+        X[:, k + 1, 1] = X[:, k, 1] + Ts * (sn * inputs[:, 0] + c * inputs[:, 1])
+        X[:, k + 1, 2] = theta + Ts * inputs[:, 2]
+    return X
+
+
+def _held_violations(X, rows, settings, gamma_eff):
+    """Per candidate (C,) of held rollouts X (C, H + 1, 3): the D-CBF violation of its first step
+    (applied) and of all H steps [m^2], both 0 within cbf_tolerance, against every enabled
+    obstacle row with its constant-velocity prediction and grown radius. With the 'decay'
+    relaxation w in [0, 1] is free, so the row h(x+) >= w (1 - gamma) h(x) needs only
+    h(x+) >= (1 - gamma) min(h(x), 0)."""
+    s = settings
+    C, H = X.shape[0], X.shape[1] - 1
+    rows = np.asarray(rows, dtype=float).reshape(-1, OBSTACLE_FIELDS)
+    rows = rows[rows[:, COL.ENABLED] > 0.5]
+    if rows.shape[0] == 0:
+        return np.zeros(C), np.zeros(C)
+    radii = predicted_safety_radii(s.robot_radius + s.d_safe + rows[:, COL.RADIUS],
+                                   rows[:, COL.VELOCITY_STD], s.Ts, H + 1,
+                                   s.max_velocity_inflation)                      # (H+1, M)
+    k = np.arange(H + 1, dtype=float)[:, None, None]
+    centres = rows[None, :, COL.POSITION] + k * s.Ts * rows[None, :, COL.VELOCITY]  # (H+1, M, 2)
+    h = barrier(X[:, :, None, :2], centres[None], radii[None])                     # (C, H+1, M)
+    previous = h[:, :-1]
+    if s.relaxation == 'decay':
+        previous = np.minimum(previous, 0.0)
+    needed = np.maximum((1.0 - gamma_eff) * previous - h[:, 1:], 0.0)               # (C, H, M)
+    applied = np.max(needed[:, 0], axis=1)
+    held = np.max(needed, axis=(1, 2))
+    tol = s.cbf_tolerance
+    return np.where(applied > tol, applied, 0.0), np.where(held > tol, held, 0.0)
+
+
+@dataclass
+class SearchOutcome:
+    """The least-violation search's pick (``least_violation_search``)."""
+    u: np.ndarray
+    """The input (v_long, v_lat, omega) to hold [m/s, m/s, rad/s]."""
+    kind: str
+    """'stop' (standing still satisfies the applied step and the held ones), 'escape' (u != 0
+    does) or 'unsafe' (no candidate satisfies the applied step's D-CBF: the least-violating)."""
+    violation: float
+    """D-CBF violation of the applied step [m^2] (0: satisfied within cbf_tolerance)."""
+    arena: float
+    """How far the applied step ends outside the arena [m]."""
+    held_violation: float
+    """D-CBF violation over the FALLBACK_HORIZON held steps plus their arena violation."""
+
+
+def least_violation_search(state, rows, settings, gamma_eff, inputs=None):
+    """The best of fallback_candidates (or of ``inputs`` (C, 3)), each held for
+    FALLBACK_HORIZON steps, against every enabled obstacle row (its prediction, grown radius)
+    and the arena. Ranked, in this order: the applied step's D-CBF violation (an obstacle is a
+    person), how far the applied step ends outside the arena (the arena is a marked area: it
+    gives way to an obstacle, never the other way round), the violation over the held steps
+    (D-CBF [m^2] plus arena [m]), the smallest speed (zero first whenever it is safe)."""
+    s = settings
+    state = np.asarray(state, dtype=float)
+    U = fallback_candidates(state, rows, s) if inputs is None else \
+        np.asarray(inputs, dtype=float).reshape(-1, 3)
+    X = _held_rollouts(state, U, s.Ts, FALLBACK_HORIZON)
+    applied, held = _held_violations(X, rows, s, gamma_eff)
+    arena_now = _arena_excess(X[:, 1:2], s.arena)
+    held = held + _arena_excess(X[:, 1:], s.arena)
+    best = int(np.lexsort((np.linalg.norm(U, axis=1), held, arena_now, applied))[0])
+    u = U[best].copy()
+    if applied[best] > 0.0:
+        kind = 'unsafe'
+    else:
+        kind = 'escape' if np.any(u) else 'stop'
+    return SearchOutcome(u, kind, float(applied[best]), float(arena_now[best]), float(held[best]))
 
 
 def fallback_search(state, slot_rows, settings, gamma_eff):
-    """The best input of fallback_candidates, each held for FALLBACK_HORIZON steps and checked
-    against every enabled obstacle's exact D-CBF condition (grown radii) and the arena. Best =
-    least violation (D-CBF [m^2] plus arena [m]), then smallest speed (zero first whenever it is
-    safe). Returns (u, kind, violation): kind 'stop' (zero input satisfies everything), 'escape'
-    (another candidate does) or 'unsafe' (none does: the least-violating one)."""
-    s = settings
-    state = np.asarray(state, dtype=float)
-    inflation = s.robot_radius + s.d_safe
-    best_key, best_u = None, None
-    for u in fallback_candidates(state, slot_rows, s):
-        X = rollout(state, np.tile(u, (FALLBACK_HORIZON, 1)), s.Ts)
-        r = slot_residuals(X, slot_rows, inflation, gamma_eff, s.Ts, FALLBACK_HORIZON,
-                           max_inflation=s.max_velocity_inflation)
-        dcbf = float(np.max(np.where(np.isfinite(r), -r, 0.0), initial=0.0))
-        violation = (dcbf if dcbf > s.cbf_tolerance else 0.0) + arena_violation(X[1:], s.arena)
-        key = (violation, float(np.linalg.norm(u)))
-        if best_key is None or key < best_key:
-            best_key, best_u = key, u
-    violation = best_key[0]
-    if violation > 0.0:
-        kind = 'unsafe'
-    else:
-        kind = 'stop' if not np.any(best_u) else 'escape'
-    return best_u.copy(), kind, violation
+    """least_violation_search as (u, kind, applied-step violation [m^2])."""
+    outcome = least_violation_search(state, slot_rows, settings, gamma_eff)
+    return outcome.u, outcome.kind, outcome.violation
 
 
 def _wrap_array(angles):
@@ -742,5 +874,6 @@ def _wrap_scalar(angle):
 
 
 __all__ = ['StepResult', 'MpcController', 'fallback_search', 'fallback_candidates',
+           'least_violation_search', 'SearchOutcome', 'SEARCH_DIRECTIONS', 'SEARCH_TURN_FRACTION',
            'arena_violation', 'side_rule_guess', 'FALLBACK_HORIZON', 'SIDE_RULE_OFFSET',
            'SIDE_RULE_SPEED_FRACTION']

@@ -525,9 +525,10 @@ class ScpIterate:
         return needed if needed > self.tolerance else 0.0
 
     def ranking(self):
-        """Sort key of the iterate to keep: feasible first (else the smallest violation), then
-        the least slack on the applied step, then the lowest true cost."""
-        return (0.0 if self.feasible else self.violation, self.slack_now, self.merit)
+        """Sort key of the iterate to keep: the least slack on the applied step (the step the
+        robot executes), then feasible (else the smallest violation beyond its slack), then the
+        lowest true cost."""
+        return (self.slack_now, 0.0 if self.feasible else self.violation, self.merit)
 
 
 class _Lane:

@@ -78,7 +78,7 @@ class Reason(enum.Enum):
 
 
 # /diagnostics level of each safety mechanism (StepResult.safety) that acted on a step.
-SAFETY_LEVELS = {'none': Level.OK, 'slack-later': Level.OK, 'slack-now': Level.WARN,
+SAFETY_LEVELS = {'none': Level.OK, 'slack-later': Level.OK,
                  'fallback-plan': Level.WARN, 'fallback-stop': Level.WARN, 'unsafe': Level.ERROR}
 
 

@@ -11,7 +11,7 @@ fields solver, N, M, mean_ms, p50_ms, p95_ms, max_ms, deadline_misses, min_clear
 load on the machine inflates less; steps, fallbacks, mean_iterations, max_iterations (most QP
 solves in one step: the re-centred iterations a slack on the applied step triggers show here),
 extra_iterations (QP solves beyond the settings' max_iterations, summed over the run),
-slack_now_steps (steps whose applied input still needed slack), time_to_goal_s). Then the same
+unsafe_steps (steps whose applied input violates the D-CBF: safety 'unsafe'), time_to_goal_s). Then the same
 task through ``Navigator.step`` at N = 20, M = 4 (a bare goal with K = 1, and a clicked goal
 with the path layer and the candidates): rows of kind 'navigator' with the navigator's own time
 per step beyond the controller (overhead_p50_ms, overhead_p95_ms, overhead_max_ms). Last, rows
@@ -95,7 +95,7 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
     controller = MpcController(settings)
     all_obstacles = bench_obstacles(seed)[:M]
     x = START.copy()
-    times, cpu_times, iterations, fallbacks, slack_now = [], [], [], 0, 0
+    times, cpu_times, iterations, fallbacks, unsafe = [], [], [], 0, 0
     solver_times, candidate_times = [], []
     min_clearance = math.inf
     time_to_goal = None
@@ -114,7 +114,7 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
         solver_times.append(res.solver_time)
         candidate_times.append(res.candidates_time)
         fallbacks += res.fallback is not None
-        slack_now += res.safety == 'slack-now'
+        unsafe += res.safety == 'unsafe'
         x = step_kinematics(x, res.u, settings.Ts)
         at_goal = (np.linalg.norm(x[:2] - GOAL[:2]) <= GOAL_TOLERANCE_M and
                    abs(angle_difference(x[2], GOAL[2])) <= GOAL_TOLERANCE_RAD)
@@ -142,7 +142,7 @@ def run_case(solver, N, M, steps, seed=SEED, settings_overrides=None):
             'extra_iterations': int(np.sum(np.maximum(np.asarray(iterations)
                                                       - settings.max_iterations, 0)))
             if solver != 'ipopt' else 0,
-            'slack_now_steps': int(slack_now),
+            'unsafe_steps': int(unsafe),
             'time_to_goal_s': time_to_goal,
             'profile_ms': step_profile(controller.backend, times, solver_times, iterations,
                                        candidate_times)}
@@ -310,17 +310,17 @@ def scene_rows(names):
 def format_table(rows):
     head = ('solver', 'N', 'M', 'K', 'mean_ms', 'p50_ms', 'p95_ms', 'max_ms', 'misses', 'clear_m',
             'reached', 'cpu_p50', 'cpu_p95', 'cpu_max', 'steps', 'fallb', 'iters', 'maxit',
-            'extra', 'slk0')
-    lines = ['%-8s %3s %2s %1s %8s %8s %8s %8s %6s %8s %7s %8s %8s %8s %5s %5s %6s %5s %5s %4s' % head]
+            'extra', 'unsafe')
+    lines = ['%-8s %3s %2s %1s %8s %8s %8s %8s %6s %8s %7s %8s %8s %8s %5s %5s %6s %5s %5s %6s' % head]
     for r in rows:
         lines.append('%-8s %3d %2d %1d %8.3f %8.3f %8.3f %8.3f %6d %8.4f %7s %8.3f %8.3f %8.3f %5d %5d '
-                     '%6.2f %5d %5d %4d'
+                     '%6.2f %5d %5d %6d'
                      % (r['solver'], r['N'], r['M'], r.get('K', 1), r['mean_ms'], r['p50_ms'],
                         r['p95_ms'],
                         r['max_ms'], r['deadline_misses'], r['min_clearance_m'],
                         'yes' if r['reached'] else 'no', r['cpu_p50_ms'], r['cpu_p95_ms'],
                         r['cpu_max_ms'], r['steps'], r['fallbacks'], r['mean_iterations'],
-                        r['max_iterations'], r['extra_iterations'], r['slack_now_steps']))
+                        r['max_iterations'], r['extra_iterations'], r['unsafe_steps']))
     return '\n'.join(lines)
 
 

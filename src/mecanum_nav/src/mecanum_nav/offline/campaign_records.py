@@ -9,7 +9,8 @@ MARGIN_VIOLATION_TOLERANCE_M = 0.005  # clearance < d_safe - this counts as a ma
 
 METRICS_KEPT = ('reached', 'time_to_goal_s', 'final_position_error_m', 'final_heading_error_deg',
                 'rms_tracking_error_m', 'min_clearance_m', 'min_margin_to_d_safe_m', 'collisions',
-                'collision_steps', 'arena_excursion_max_m', 'arena_excursions',
+                'unlabelled_collisions', 'collision_steps', 'arena_excursion_max_m',
+                'arena_excursions', 'unsafe_steps',
                 'slack_active_steps', 'max_slack', 'infeasible_steps',
                 'fallback_steps', 'solve_time_p50_ms', 'solve_time_p95_ms', 'solve_time_max_ms',
                 'control_steps', 'simulated_time_s', 'solver', 'd_safe_m', 'topology_switches',

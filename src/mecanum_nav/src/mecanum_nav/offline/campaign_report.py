@@ -121,6 +121,8 @@ def summarise_group(records: Sequence[dict]) -> dict:
         'fallback_runs': sum(1 for r in records if r['fallback_steps']),
         'fallback_steps': sum(r['fallback_steps'] for r in records),
         'infeasible_steps': sum(r['infeasible_steps'] for r in records),
+        'unsafe_steps': sum(r.get('unsafe_steps') or 0 for r in records),
+        'unlabelled_collisions': sum(r.get('unlabelled_collisions') or 0 for r in records),
         'topology_chatter_runs': sum(1 for r in records if r.get('topology_chatter')),
         'topology_switches_max': max([r['topology_switches'] for r in records
                                       if r.get('topology_switches') is not None], default=None),
@@ -335,7 +337,7 @@ def _num(value, fmt='%.3f'):
 def _group_rows(label, group):
     t = group['table_i_ii']
     safety = ('| %s | %d | %s | %s | %s | %s | %s | %s (max %s m) | %s / %s | %s / %s / %s | '
-              '%d / %d | %d / %d | %s / %s |'
+              '%d / %d | %d / %d | %d / %d | %s / %s |'
               % (label, group['runs'], _pct(group['failure_rate']), _pct(group['error_rate']),
                  _pct(group['collision_rate']),
                  _pct(group['margin_violation_rate']), _pct(group['reached_rate']),
@@ -346,6 +348,7 @@ def _group_rows(label, group):
                  _num(group['solve_time_p50_ms'], '%.2f'), _num(group['solve_time_p95_ms'], '%.2f'),
                  _num(group['solve_time_max_ms'], '%.1f'), group['slack_runs'],
                  group['slack_steps'], group['fallback_runs'], group['fallback_steps'],
+                 group.get('unsafe_steps', 0), group.get('unlabelled_collisions', 0),
                  group.get('topology_chatter_runs', 0), _num(group.get('topology_switches_max'),
                                                              '%d')))
     paper = ('| %s | %s | %s | %s | %s | %s |'
@@ -362,8 +365,9 @@ SAFETY_HEADER = ('| Group | Runs | Failures [95 % CI] | Errors [95 % CI] | '
                  'Reached [95 % CI] | Arena excursions [95 % CI] | '
                  'Time to goal median / p95 [s] | '
                  'Solve p50 / p95 / max [ms] | Slack runs / steps | Fallback runs / steps | '
+                 'Unsafe steps / collisions not labelled unsafe | '
                  'Runs switching sides > 2 times / most switches |\n'
-                 '|---|---|---|---|---|---|---|---|---|---|---|---|---|')
+                 '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|')
 PAPER_HEADER = ('| Group | Positional error at goal, mean [m] | median [m] | '
                 'Mean abs linear velocity [m/s] | Mean abs angular velocity [rad/s] | '
                 'Time to goal, mean [s] |\n|---|---|---|---|---|---|')

@@ -262,7 +262,8 @@ class ClosedLoopSimulator:
                 if navigator.reference is not None else plant.pose
             recorder.append(t=t, x=plant.pose, x_measured=measured, u=command.twist, x_ref=x_ref,
                             obstacles=scenario.obstacles_at(t), result=command.result,
-                            wall_time=wall_time, constrained=command.controller_obstacles)
+                            wall_time=wall_time, constrained=command.controller_obstacles,
+                            safety=command.safety)
             if self.progress is not None:
                 self.progress(t, scenario.duration, command.result, plant.pose)
             worst.clear()

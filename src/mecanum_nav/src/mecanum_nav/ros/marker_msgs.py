@@ -122,10 +122,11 @@ def navigation_markers(command, status, s, reference, frame, now, lifetime,
            line_strip(markers.NS_ARENA, 0, markers.arena_points(s.arena),
                                   markers.COLOURS['arena'], 0.02, frame, now, 0.0)]
     out[-1].lifetime = rospy.Duration(0)   # redrawn every step anyway; DELETEALL clears it
+    footprint_colour, text_colour = markers.safety_colours(status.safety)
     if state is not None:
         out.append(line_strip(
             markers.NS_FOOTPRINT, 0, markers.footprint_points(*state),
-            markers.COLOURS['footprint'], 0.015, frame, now, lifetime, z=0.05))
+            markers.COLOURS[footprint_colour], 0.015, frame, now, lifetime, z=0.05))
     states = {}
     if result is not None and len(command.controller_obstacles) == \
             np.asarray(result.h).shape[-1]:
@@ -174,5 +175,5 @@ def navigation_markers(command, status, s, reference, frame, now, lifetime,
             status.num_active_constraints, status.num_obstacles, status.distance_to_goal,
             safety=status.safety, note=note)
         out.append(text(markers.NS_STATUS_TEXT, 0, state[0], state[1] + 0.45,
-                                    0.3, content, frame, now, lifetime))
+                        0.3, content, frame, now, lifetime, rgba=markers.COLOURS[text_colour]))
     return MarkerArray(markers=out)

@@ -185,7 +185,8 @@ class MissionMonitorNode:
         if status is not None:
             extra = dict(cost=status.cost, solve_time=status.solve_time, slack=status.max_slack,
                          success=status.success,
-                         fallback=status.solver_status if status.fallback_used else None)
+                         fallback=status.solver_status if status.fallback_used else None,
+                         safety=status.safety or 'none')
             safety = status.safety or 'none'
             self.safety_counts[safety] = self.safety_counts.get(safety, 0) + 1
         self.recorder.append(t, x, self.u, self.reference.pose_at(t), obstacles,
