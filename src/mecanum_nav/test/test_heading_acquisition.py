@@ -14,10 +14,13 @@ def test_disc_clear_in_open_arena():
 
 
 def test_disc_touching_the_arena_edge_is_not_clear():
-    # 1.0 - 0.4 - 0.235 - 0.05 = 0.315 > -0.5: clear; at x = 0.2: 0.2 - 0.685 = -0.485 > -0.5,
-    # at x = 0.18: -0.505 < -0.5.
-    assert disc_is_clear((0.2, 1.0), 0.4, 4.0, [], R, D, ARENA, 0.05)
-    assert not disc_is_clear((0.18, 1.0), 0.4, 4.0, [], R, D, ARENA, 0.05)
+    # The arena bounds the robot's centre (the robot radius is already in it): the move's reach
+    # plus the margin must fit. At x = -0.04: -0.04 - 0.4 - 0.05 = -0.49 > -0.5, clear; at
+    # x = -0.06: -0.51 < -0.5, not (the old check also shrank by the radius: not clear below 0.2).
+    assert disc_is_clear((-0.04, 1.0), 0.4, 4.0, [], R, D, ARENA, 0.05)
+    assert not disc_is_clear((-0.06, 1.0), 0.4, 4.0, [], R, D, ARENA, 0.05)
+    assert disc_is_clear((2.04, 1.0), 0.4, 4.0, [], R, D, ARENA, 0.05)
+    assert not disc_is_clear((2.06, 1.0), 0.4, 4.0, [], R, D, ARENA, 0.05)
 
 
 def test_static_obstacle_distance_decides():

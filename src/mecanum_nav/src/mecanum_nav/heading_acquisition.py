@@ -34,11 +34,12 @@ def disc_is_clear(position, reach_m, duration_s, obstacles, robot_radius_m, d_sa
                   margin_m, steps=10):
     """True when every point within ``reach_m`` of ``position`` stays outside every obstacle's
     safety circle (robot radius + obstacle radius + d_safe + margin) for the next ``duration_s``
-    and inside ``arena`` (x_min, x_max, y_min, y_max) shrunk by robot radius + margin.
+    and inside ``arena`` (x_min, x_max, y_min, y_max: the robot-centre bounds, already net of
+    the robot's radius) shrunk by the margin.
 
     ``obstacles``: objects with x, y, vx, vy, radius [m, m/s], as mecanum_nav.obstacles."""
     x, y = float(position[0]), float(position[1])
-    edge = reach_m + robot_radius_m + margin_m
+    edge = reach_m + margin_m
     if (x - edge < arena[0] or x + edge > arena[1] or y - edge < arena[2]
             or y + edge > arena[3]):
         return False
