@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import yaml
 
-from mecanum_nav.offline.families import (FAMILIES, FamilyError, family_parameters,
-                                          generate_scenario, validity_problems)
+from mecanum_nav.offline.families import (FAMILIES, SIGHTING_TIME_S, FamilyError,
+                                          family_parameters, generate_scenario,
+                                          validity_problems)
 from mecanum_nav.offline.campaign import scenario_yaml
 from mecanum_nav.scenario import load_scenario, scenario_from_dict
 
@@ -34,6 +35,14 @@ def test_every_generated_scenario_is_valid_and_clear_at_the_start(family):
         for obstacle in scenario.obstacles_at(0.0):
             distance = math.hypot(scenario.start[0] - obstacle.x, scenario.start[1] - obstacle.y)
             assert distance >= settings.robot_radius + obstacle.radius + settings.d_safe
+        # Movers stay clear of the start's safety circle for SIGHTING_TIME_S (sampled every
+        # 10 ms): the tracker sees them before they could reach a robot still standing there.
+        for t in np.arange(0.0, SIGHTING_TIME_S + 1e-9, 0.01):
+            for obstacle in scenario.obstacles_at(float(t)):
+                distance = math.hypot(scenario.start[0] - obstacle.x,
+                                      scenario.start[1] - obstacle.y)
+                assert distance >= settings.robot_radius + obstacle.radius + settings.d_safe, \
+                    (family, index, t, obstacle.id)
         final = scenario.final_pose()
         for obstacle in scenario.static_obstacles:
             distance = math.hypot(final[0] - obstacle.x, final[1] - obstacle.y)

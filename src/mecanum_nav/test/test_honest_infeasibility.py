@@ -4,6 +4,8 @@ is applied, such a step is labelled 'unsafe' (diagnostics ERROR, RViz red, metri
 the SCP keeps the iterate with the least applied-step slack and a homotopy alternative never
 replaces the plan with more applied-step violation. Real CasADi solves; expectations recomputed
 from the barrier definition by hand."""
+import math
+
 import numpy as np
 import pytest
 
@@ -184,3 +186,34 @@ def test_run_log_keeps_safety_through_npz(tmp_path):
     log = _log([[0.0, 0, 0], [0.1, 0, 0]], ['unsafe', None])
     log.save_npz(str(tmp_path / 'log.npz'))
     assert RunLog.load_npz(str(tmp_path / 'log.npz')).safety == ['unsafe', None]
+
+
+def test_among_equally_safe_inputs_the_search_keeps_closest_to_what_the_plan_wanted():
+    # Nothing near: every candidate is safe; with the plan's input given, the search changes it
+    # as little as it can (the candidate nearest to it), without it the slowest (zero).
+    s = ControllerSettings().validate()
+    state = np.array([1.0, 1.0, 0.0])
+    wanted = np.array([0.2, 0.05, 0.0])
+    candidates = fallback_candidates(state, np.zeros((0, 7)), s)
+    nearest = candidates[np.argmin(np.linalg.norm(candidates - wanted, axis=1))]
+    outcome = least_violation_search(state, np.zeros((0, 7)), s, s.gamma, wanted=wanted)
+    np.testing.assert_allclose(outcome.u, nearest)
+    assert outcome.kind == 'escape' and outcome.violation == 0.0
+    # 22.5 deg at full speed: (0.26 cos 22.5, 0.26 sin 22.5) = (0.2402, 0.0995)
+    np.testing.assert_allclose(nearest, [0.2402, 0.0995, 0.0], atol=1e-4)
+    plain = least_violation_search(state, np.zeros((0, 7)), s, s.gamma)
+    np.testing.assert_array_equal(plain.u, 0.0)
+    assert plain.kind == 'stop'
+
+
+def test_outside_a_corner_a_step_back_along_one_wall_counts():
+    # 0.3 m beyond both walls of the (x_min, y_min) corner: the distance to the arena is
+    # hypot(0.3, 0.3) = 0.424 m; driving +x alone for one step (0.026 m) brings it to
+    # hypot(0.274, 0.3) = 0.406 m, so the arena term ranks it above standing still.
+    s = ControllerSettings().validate()
+    x_min, _, y_min, _ = s.arena
+    state = np.array([x_min - 0.3, y_min - 0.3, 0.0])
+    outcome = least_violation_search(state, np.zeros((0, 7)), s, s.gamma,
+                                     inputs=[[0.0, 0.0, 0.0], [0.26, 0.0, 0.0]])
+    np.testing.assert_allclose(outcome.u, [0.26, 0.0, 0.0])
+    assert outcome.arena == pytest.approx(math.hypot(0.274, 0.3), abs=1e-6)

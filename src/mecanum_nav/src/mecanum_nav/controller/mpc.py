@@ -635,7 +635,7 @@ class MpcController(object):
         obstacle (``rows``) and the arena: least_violation_search outcomes."""
         s = self._settings
         own = least_violation_search(state, rows, s, gamma_eff, inputs=np.asarray(u)[None])
-        return own, least_violation_search(state, rows, s, gamma_eff)
+        return own, least_violation_search(state, rows, s, gamma_eff, wanted=u)
 
 
 SIDE_RULE_OFFSET = 0.02
@@ -724,11 +724,13 @@ def arena_violation(X, arena):
 
 
 def _arena_excess(X, arena):
-    """Per leading index of X (C, T, >=2): how far its worst state lies outside the arena [m]."""
+    """Per leading index of X (C, T, >=2): the largest distance of its states from the arena
+    rectangle [m] (0 inside; Euclidean beyond a corner, so a step back along either wall
+    counts)."""
     x_min, x_max, y_min, y_max = arena
-    outside = np.maximum.reduce([x_min - X[..., 0], X[..., 0] - x_max,
-                                 y_min - X[..., 1], X[..., 1] - y_max])
-    return np.maximum(np.max(outside, axis=-1, initial=-np.inf) - 1e-9, 0.0)
+    dx = np.maximum(np.maximum(x_min - X[..., 0], X[..., 0] - x_max), 0.0)
+    dy = np.maximum(np.maximum(y_min - X[..., 1], X[..., 1] - y_max), 0.0)
+    return np.maximum(np.max(np.hypot(dx, dy), axis=-1, initial=0.0) - 1e-9, 0.0)
 
 
 def fallback_candidates(state, slot_rows, settings):
@@ -830,13 +832,15 @@ class SearchOutcome:
     """D-CBF violation over the FALLBACK_HORIZON held steps plus their arena violation."""
 
 
-def least_violation_search(state, rows, settings, gamma_eff, inputs=None):
+def least_violation_search(state, rows, settings, gamma_eff, inputs=None, wanted=None):
     """The best of fallback_candidates (or of ``inputs`` (C, 3)), each held for
     FALLBACK_HORIZON steps, against every enabled obstacle row (its prediction, grown radius)
     and the arena. Ranked, in this order: the applied step's D-CBF violation (an obstacle is a
     person), how far the applied step ends outside the arena (the arena is a marked area: it
     gives way to an obstacle, never the other way round), the violation over the held steps
-    (D-CBF [m^2] plus arena [m]), the smallest speed (zero first whenever it is safe)."""
+    (D-CBF [m^2] plus arena [m]), then the distance to ``wanted`` (the input the plan wanted: the
+    search then changes it as little as safety needs), else the smallest speed (zero first
+    whenever it is safe)."""
     s = settings
     state = np.asarray(state, dtype=float)
     U = fallback_candidates(state, rows, s) if inputs is None else \
@@ -845,7 +849,8 @@ def least_violation_search(state, rows, settings, gamma_eff, inputs=None):
     applied, held = _held_violations(X, rows, s, gamma_eff)
     arena_now = _arena_excess(X[:, 1:2], s.arena)
     held = held + _arena_excess(X[:, 1:], s.arena)
-    best = int(np.lexsort((np.linalg.norm(U, axis=1), held, arena_now, applied))[0])
+    last = np.linalg.norm(U if wanted is None else U - np.asarray(wanted, dtype=float), axis=1)
+    best = int(np.lexsort((last, held, arena_now, applied))[0])
     u = U[best].copy()
     if applied[best] > 0.0:
         kind = 'unsafe'

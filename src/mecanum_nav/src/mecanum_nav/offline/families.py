@@ -8,7 +8,9 @@ seeded with (campaign seed, CRC-32 of the family name, index).
 
 Every generated scenario is valid by construction (``validity_problems`` returns nothing): the
 start is clear of every obstacle's safety circle (robot_radius + radius + d_safe, plus
-``CLEAR_MARGIN_M``) at t = 0, the goal (or the path's final pose) is clear of every static safety
+``CLEAR_MARGIN_M``) at t = 0 and every mover also for its first ``SIGHTING_TIME_S`` (0.8 s, the
+time the tracker needs for its first fixes and a velocity; a contact before that says nothing
+about the controller), the goal (or the path's final pose) is clear of every static safety
 circle, and obstacles do not start on the robot. Positions are drawn again until that holds.
 
 Parameters are either one value or ``[low, high]`` (drawn uniformly; integers for the obstacle
@@ -28,6 +30,7 @@ from mecanum_nav.scenario import (DEFAULT_ARENA, Scenario, build_path_reference,
                                   scenario_from_dict)
 
 CLEAR_MARGIN_M = 0.05  # extra distance beyond the safety circle at t = 0 (the D-CBF needs h > 0)
+SIGHTING_TIME_S = 0.8  # a mover stays clear of the start's safety circle this long from t = 0
 MAX_DRAWS = 2000  # rejection-sampling attempts per placed item before the family gives up
 FIRST_MOVING_ADDRESS = 11  # hedgehog addresses of the simulated moving obstacles: 11, 12, ...
 DIGITS = 4  # values in the written YAML are rounded to 0.1 mm / 0.1 mrad
@@ -290,8 +293,17 @@ class _Builder(object):
         return (self.start[:2] + fraction * delta, delta / distance,
                 fraction * distance / self.nominal_speed())
 
-    def clear_of_start(self, position, radius):
-        return float(np.hypot(*(position - self.start[:2]))) >= self.safety_distance(radius)
+    def clear_of_start(self, position, radius, velocity=(0.0, 0.0)):
+        """Clear of the start's safety circle (plus CLEAR_MARGIN_M) at t = 0 and, moving at
+        ``velocity``, for the first SIGHTING_TIME_S: a mover that would reach a robot still
+        standing at its start before the tracker has its first fixes and a velocity tests the
+        perception delay, not the controller."""
+        offset = np.asarray(position, dtype=float) - self.start[:2]
+        velocity = np.asarray(velocity, dtype=float)
+        speed2 = float(velocity @ velocity)
+        t = 0.0 if speed2 == 0.0 else min(max(-float(offset @ velocity) / speed2, 0.0),
+                                           SIGHTING_TIME_S)
+        return float(np.hypot(*(offset + t * velocity))) >= self.safety_distance(radius)
 
     def add_static(self, position, radius):
         position = np.array([_round(position[0]), _round(position[1])])
@@ -306,7 +318,7 @@ class _Builder(object):
         position = np.array([_round(position[0]), _round(position[1])])
         velocity = np.array([_round(velocity[0]), _round(velocity[1])])
         radius = _round(radius)
-        if not self.clear_of_start(position, radius):
+        if not self.clear_of_start(position, radius, velocity):
             return False
         for other in self.moving:  # two movers that start overlapping are not a scenario
             if float(np.hypot(*(position - np.array(other['start'])))) < radius + other['radius']:
