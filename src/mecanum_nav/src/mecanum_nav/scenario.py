@@ -144,8 +144,20 @@ class MovingObstacle:
 
 
 @dataclass
+class FleetRobot:
+    """One robot of a fleet scenario (``robots:``): its name (also its ROS namespace), its
+    hedgehog address, and its own single-robot view of the scenario (start, goal or path, the
+    controller with its overrides; the shared arena, obstacles, plant and tolerances)."""
+    name: str
+    address: int
+    scenario: 'Scenario'
+
+
+@dataclass
 class Scenario:
-    """One validated scenario (see ``load_scenario``); angles in rad, lengths in m, times in s."""
+    """One validated scenario (see ``load_scenario``); angles in rad, lengths in m, times in s.
+    A fleet scenario (``robots``) keeps its first robot's start, goal or path and controller
+    here as well; the offline single-robot loop refuses it (``offline.fleet`` runs it)."""
 
     name: str
     description: str
@@ -166,6 +178,12 @@ class Scenario:
     planner: Optional[PathLayerSettings] = None
     """The optional ``planner:`` mapping (path layer settings); None or ``enabled: false`` = the
     scenario runs with its bare goal or path, as the paper's do."""
+    robots: Optional[List[FleetRobot]] = None
+    """The robots of a fleet scenario (``robots:``), None for a single robot."""
+
+    @property
+    def is_fleet(self) -> bool:
+        return self.robots is not None
 
     @property
     def uses_planner(self) -> bool:
@@ -315,7 +333,10 @@ def load_scenario(name_or_path: str, mode: Optional[str] = None) -> Scenario:
 
 TOP_LEVEL_KEYS = ('name', 'description', 'start', 'goal', 'path', 'arena', 'duration',
                   'goal_tolerance_m', 'goal_tolerance_deg', 'settle_time_s', 'stop_when_reached',
-                  'static_obstacles', 'moving_obstacles', 'controller', 'plant', 'planner')
+                  'static_obstacles', 'moving_obstacles', 'controller', 'plant', 'planner',
+                  'robots')
+ROBOT_KEYS = ('name', 'address', 'start', 'goal', 'path', 'controller')
+ROBOT_NAME_CHARACTERS = set('abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_')
 PATH_KEYS = {
     'square': ('type', 'origin', 'side', 'speed', 'heading', 't_start', 'start_corner', 'ccw'),
     'line': ('type', 'start', 'end', 'speed', 'heading', 't_start'),
@@ -559,6 +580,8 @@ def scenario_from_dict(data: Dict[str, Any], default_name: str = 'scenario') -> 
     for key in data:
         if key not in TOP_LEVEL_KEYS:
             raise ValueError('%s: unknown key (allowed: %s)' % (key, ', '.join(TOP_LEVEL_KEYS)))
+    if data.get('robots') is not None:
+        return _fleet_from_dict(data, default_name)
     name = data.get('name', default_name)
     if not isinstance(name, str) or not name:
         raise ValueError('name: expected a non-empty string, got %r' % (name,))
@@ -622,6 +645,73 @@ def scenario_from_dict(data: Dict[str, Any], default_name: str = 'scenario') -> 
                         planner=planner)
     _check_goal_clear_of_static_obstacles(scenario)
     return scenario
+
+
+def _fleet_from_dict(data: Dict[str, Any], default_name: str) -> Scenario:
+    """A fleet scenario: ``robots:`` instead of ``start`` and ``goal``/``path``. Each robot's
+    view is validated as a single-robot scenario (its start, goal or path and controller
+    overrides on the shared rest), so every single-robot rule holds per robot."""
+    for key in ('start', 'goal', 'path'):
+        if data.get(key) is not None:
+            raise ValueError('%s: a fleet scenario gives it per robot (robots[i].%s), not at the '
+                             'top level' % (key, key))
+    raw_robots = data['robots']
+    if not isinstance(raw_robots, list) or not raw_robots:
+        raise ValueError('robots: expected a non-empty list of robots (name, address, start, '
+                         'goal or path), got %r' % (raw_robots,))
+    name = data.get('name', default_name)
+    shared = {key: value for key, value in data.items() if key not in ('robots', 'name')}
+    obstacle_addresses = {m.get('address') for m in (data.get('moving_obstacles') or [])
+                          if isinstance(m, dict)}
+    robots, names, addresses = [], [], []
+    for i, raw in enumerate(raw_robots):
+        where = 'robots[%d]' % i
+        _mapping(raw, where, ROBOT_KEYS)
+        robot_name = raw.get('name')
+        if not isinstance(robot_name, str) or not robot_name or robot_name[0].isdigit() or \
+                not set(robot_name) <= ROBOT_NAME_CHARACTERS:
+            raise ValueError('%s.name: expected a ROS name (letters, digits, _; not starting with '
+                             'a digit; also the robot\'s namespace), got %r' % (where, robot_name))
+        if robot_name in names:
+            raise ValueError('%s.name: %r used twice' % (where, robot_name))
+        if 'address' not in raw:
+            raise ValueError('%s.address: required, the robot\'s hedgehog address (1..254)' % where)
+        address = _integer(raw['address'], where + '.address', 1, 254)
+        if address in addresses or address in obstacle_addresses:
+            raise ValueError('%s.address: %d is already %s' % (
+                where, address, 'another robot\'s' if address in addresses
+                else 'a moving obstacle\'s'))
+        controller = dict(data.get('controller') or {}) if isinstance(
+            data.get('controller') or {}, dict) else data.get('controller')
+        if raw.get('controller') is not None:
+            if not isinstance(raw['controller'], dict):
+                raise ValueError('%s.controller: expected a mapping of ControllerSettings '
+                                 'overrides, got %r' % (where, raw['controller']))
+            controller.update(raw['controller'])
+        view = dict(shared, name='%s/%s' % (name, robot_name), controller=controller)
+        for key in ('start', 'goal', 'path'):
+            if raw.get(key) is not None:
+                view[key] = raw[key]
+        try:
+            robot_scenario = scenario_from_dict(view, default_name=name)
+        except ValueError as error:
+            raise ValueError('%s.%s' % (where, error)) from None
+        robots.append(FleetRobot(robot_name, address, robot_scenario))
+        names.append(robot_name)
+        addresses.append(address)
+    for i, a in enumerate(robots):
+        for j in range(i):
+            b = robots[j]
+            needed = a.scenario.controller.robot_radius + b.scenario.controller.robot_radius
+            if math.hypot(a.scenario.start[0] - b.scenario.start[0],
+                          a.scenario.start[1] - b.scenario.start[1]) < needed:
+                raise ValueError('robots[%d].start: overlaps robots[%d] (%r and %r, %.3f m apart, '
+                                 'less than their radii %.3f m)' % (
+                                     i, j, a.name, b.name, math.hypot(
+                                         a.scenario.start[0] - b.scenario.start[0],
+                                         a.scenario.start[1] - b.scenario.start[1]), needed))
+    first = robots[0].scenario
+    return dataclasses.replace(first, name=name, robots=robots)
 
 
 def _check_goal_clear_of_static_obstacles(scenario: Scenario):

@@ -165,6 +165,8 @@ def run(argv):
         sys.stderr.write('simulate: %s\n' % error)
         return 2
     out_dir = args.out or os.path.join('sim_results', scenario.name)
+    if scenario.is_fleet:
+        return run_fleet(scenario, out_dir, args)
     if args.compare:
         results = []
         for controller in CONTROLLERS:
@@ -181,6 +183,26 @@ def run(argv):
         'outcome', 'reached', 'time_to_goal_s', 'final_position_error_m', 'final_heading_error_deg',
         'min_clearance_m', 'collisions', 'solve_time_p50_ms')}))
     print('wrote figures and metrics.json to %s' % out_dir)
+    return 0
+
+
+def run_fleet(scenario, out_dir, args):
+    """A fleet scenario (``robots:``): offline.fleet, metrics.json with the fleet's metrics."""
+    if args.compare or args.controller or args.solver or args.seed is not None or \
+            args.noise_m is not None or args.lag_s is not None or args.feed == 'marvelmind':
+        sys.stderr.write('simulate: %s is a fleet scenario: it runs as the file says, with the '
+                         'ideal feed (no --compare, --controller, --solver, --seed, --noise-m, '
+                         '--lag-s or --feed marvelmind)\n' % scenario.name)
+        return 2
+    from mecanum_nav.offline.fleet import FleetSimulator
+    metrics = FleetSimulator(scenario).run()
+    os.makedirs(out_dir, exist_ok=True)
+    with open(os.path.join(out_dir, 'metrics.json'), 'w') as stream:
+        json.dump(metrics, stream, indent=2)
+        stream.write('\n')
+    print(json.dumps({key: metrics[key] for key in (
+        'all_reached', 'makespan_s', 'min_robot_robot_clearance_m', 'robot_robot_collisions')}))
+    print('wrote metrics.json to %s' % out_dir)
     return 0
 
 

@@ -155,6 +155,10 @@ class ClosedLoopSimulator:
                  feed: Optional[str] = None, seed: Optional[int] = None, noise: bool = True,
                  navigator=None,
                  commands: bool = False, **settings_overrides):
+        if scenario.is_fleet:
+            raise ValueError('scenario %r is a fleet (robots: %s): run it with '
+                             'offline.fleet.FleetSimulator' % (
+                                 scenario.name, ', '.join(r.name for r in scenario.robots)))
         if use_path_layer is not None and use_path_layer != scenario.uses_planner:
             if use_path_layer and not scenario.is_setpoint:
                 raise ValueError('use_path_layer: the path layer plans to a goal; scenario %r '
