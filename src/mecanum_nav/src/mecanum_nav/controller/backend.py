@@ -9,11 +9,13 @@ Parameter vector p (one CasADi symbol, filled by pack_parameters):
     (o_x, o_y, v_x, v_y, r_obs, enabled, velocity_std) (7 M) | gamma_eff | robot_radius + d_safe |
     Q (3) | R (3) | Q_terminal (3) | slack_weight | slack_linear_weight | arena_slack_weight |
     arena (x_min, x_max, y_min, y_max) | P_w | SCP proximal weight and floor |
-    max_velocity_inflation | wheel rim-speed limit and lever lx + ly
+    max_velocity_inflation | wheel rim-speed limit and lever lx + ly | previous input u_{-1}
+    (v_long, v_lat, omega: the command applied last) | wheel rim-speed rate limit per step
 """
 import casadi as ca
 import numpy as np
 
+from mecanum_nav.controller.settings import WHEEL_SIGNS
 from mecanum_nav.model import step_heading
 
 
@@ -38,7 +40,7 @@ class ParameterLayout(object):
                  ('gamma', 1), ('inflation', 1), ('Q', 3), ('R', 3), ('Q_terminal', 3),
                  ('slack_weight', 1), ('slack_linear_weight', 1), ('arena_slack_weight', 1),
                  ('arena', 4), ('P_w', 1), ('proximal', 2), ('max_inflation', 1),
-                 ('wheels', 2)]
+                 ('wheels', 2), ('previous_input', 3), ('wheel_rate', 1)]
         self.slices = {}
         offset = 0
         for name, size in sizes:
@@ -99,21 +101,30 @@ class DecisionLayout(object):
 class ConstraintLayout(object):
     """Row blocks of the SCP-QP's linear constraints: D-CBF rows (row k M + j for step k < K and
     slot j), the arena rows (+x, -x, +y, -y of the centre for each step k = 1..N), then with the
-    wheel polytope four two-sided wheel rows (FL, FR, RL, RR) per step k = 0..N-1."""
+    wheel polytope four two-sided wheel rows (FL, FR, RL, RR) per step k = 0..N-1, then with the
+    wheel-speed rate limit four two-sided rate rows |W (u_k - u_{k-1})| <= limit per step
+    k = 0..N-1 (u_{-1} the previous input, a parameter)."""
 
     ARENA_SIDES = 4
     WHEELS = 4
 
-    def __init__(self, N, K, M, wheels=False):
+    def __init__(self, N, K, M, wheels=False, rate=False):
         self.N, self.K, self.M = int(N), int(K), int(M)
         self.dcbf = slice(0, self.K * self.M)
         self.arena = slice(self.dcbf.stop, self.dcbf.stop + self.ARENA_SIDES * self.N)
         self.wheels = slice(self.arena.stop,
                             self.arena.stop + (self.WHEELS * self.N if wheels else 0))
-        self.size = self.wheels.stop
+        self.rate = slice(self.wheels.stop,
+                          self.wheels.stop + (self.WHEELS * self.N if rate else 0))
+        self.size = self.rate.stop
 
     def wheel_row(self, k, wheel):
         return self.wheels.start + self.WHEELS * k + wheel
+
+    def rate_row(self, k, wheel):
+        """Row of wheel ``wheel``'s speed change from step k - 1 to step k (k = 0: from the
+        previous input)."""
+        return self.rate.start + self.WHEELS * k + wheel
 
     def dcbf_row(self, k, j):
         return self.dcbf.start + k * self.M + j
@@ -143,7 +154,21 @@ def pack_parameters(layout, x0, x_ref, obstacle_rows, gamma_eff, settings):
     p[sl['proximal']] = (settings.scp_proximal_weight, settings.scp_proximal_floor)
     p[sl['max_inflation']] = settings.max_velocity_inflation
     p[sl['wheels']] = (settings.rim_speed_limit, settings.wheel_lever)
+    p[sl['previous_input']] = 0.0   # set per step (MpcController.step's previous_input)
+    p[sl['wheel_rate']] = settings.wheel_rate_limit if settings.uses_wheel_rate_limit else 0.0
     return p
+
+
+def wheel_coefficients(lever):
+    """The coefficients of (v_long, v_lat, omega) in each wheel's rim speed r w_i (FL, FR, RL,
+    RR) for the lever lx + ly (a CasADi symbol or a number): settings.WHEEL_SIGNS, the rows of the
+    wheel polytope and of the rate limit in both back-ends."""
+    return [(s_long, s_lat, s_omega * lever) for s_long, s_lat, s_omega in WHEEL_SIGNS]
+
+
+def wheel_rim_speeds(u, lever):
+    """The four rim speeds W u of an input u (3-vector, CasADi or numpy) [m/s]."""
+    return [c[0] * u[0] + c[1] * u[1] + c[2] * u[2] for c in wheel_coefficients(lever)]
 
 
 def planar_step(px, py, theta, v_long, v_lat, omega, Ts, c, s):
@@ -282,7 +307,7 @@ class BackendSolution(object):
     (K, M) or None, arena slack, whether it converged, its status text, iterations."""
 
     __slots__ = ('U', 'slack', 'decay', 'arena_slack', 'success', 'status', 'iterations',
-                 'solver_time', 'X', 'residual', 'barrier', 'tracking_cost')
+                 'solver_time', 'X', 'residual', 'barrier', 'tracking_cost', 'overrun')
 
     def __init__(self, U, slack, decay, arena_slack, success, status, iterations, solver_time):
         self.U, self.slack, self.decay, self.arena_slack = U, slack, decay, arena_slack
@@ -291,6 +316,8 @@ class BackendSolution(object):
         # Exact rollout, D-CBF residuals and barrier values per slot, and the tracking part of
         # the cost on that rollout, if already computed.
         self.X = self.residual = self.barrier = self.tracking_cost = None
+        # The solve ended past settings.qp_time_limit (then success is False: not applied).
+        self.overrun = False
 
 
 def slot_residuals(X, obstacle_rows, inflation, gamma_eff, Ts, horizon, decay=None,

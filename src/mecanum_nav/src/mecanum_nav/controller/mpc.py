@@ -91,6 +91,9 @@ class StepResult:
     candidates_time: float = 0.0
     """Wall time of the homotopy candidates beyond their solver calls (guesses, scoring,
     choice) [s]; their solver calls are in solver_time."""
+    overrun: bool = False
+    """The solve of the applied plan ended past qp_time_limit: its plan was discarded and the
+    fallback (the shifted previous plan while it satisfies the barrier) applied."""
     """h(x_{k+1}) - w (1 - gamma) h(x_k) per CBF step and obstacle (K, M) [m^2]; +inf for
     obstacles not constrained (controller 'mpc' or beyond max_obstacles)."""
 
@@ -131,6 +134,7 @@ class MpcController(object):
         self._prev_U = None
         self._prev_decay = None
         self._fallback_shifts = 0
+        self._last_u = np.zeros(3)    # the input step() returned last (previous_input default)
         self._backend.reset()
 
     def update_settings(self, **changes):
@@ -160,7 +164,7 @@ class MpcController(object):
 
     # -- input checking -------------------------------------------------------------------------
 
-    def _parameters(self, state, x_ref, slot_rows, gamma_eff):
+    def _parameters(self, state, x_ref, slot_rows, gamma_eff, previous_input):
         """pack_parameters, with the settings-dependent part packed once per settings change."""
         s, layout = self._settings, self._backend.layout
         if self._template_settings is not s:
@@ -172,6 +176,7 @@ class MpcController(object):
         p[sl['x_ref']] = x_ref.reshape(-1)
         p[sl['obstacles']] = slot_rows.reshape(-1)
         p[sl['gamma']] = gamma_eff
+        p[sl['previous_input']] = previous_input
         return p
 
     def _check_inputs(self, state, x_ref, obstacles):
@@ -263,8 +268,10 @@ class MpcController(object):
 
     # -- the step -------------------------------------------------------------------------------
 
-    def step(self, state, x_ref, obstacles=()):
-        """One MPC step from state (3,) tracking x_ref (N+1, 3) among obstacles."""
+    def step(self, state, x_ref, obstacles=(), previous_input=None):
+        """One MPC step from state (3,) tracking x_ref (N+1, 3) among obstacles.
+        ``previous_input`` (3,): the command the base executes now, u_{-1} of the wheel-speed rate
+        rows (None: the input this controller returned last, zero after reset())."""
         t_start = time.perf_counter()
         cpu_start = time.process_time()
         s = self._settings
@@ -280,7 +287,12 @@ class MpcController(object):
         slot_rows, slot_of = self._slots(state, rows)
         gamma_eff = 1.0 if s.controller == 'mpc-dc' else s.gamma
         inflation = s.robot_radius + s.d_safe
-        p = self._parameters(state, x_ref, slot_rows, gamma_eff)
+        if previous_input is None:
+            previous_input = self._last_u
+        previous_input = np.asarray(previous_input, dtype=float).reshape(3)
+        if not np.all(np.isfinite(previous_input)):
+            raise ValueError('previous_input must be 3 finite numbers, got %r' % (previous_input,))
+        p = self._parameters(state, x_ref, slot_rows, gamma_eff, previous_input)
         cold_start = self._prev_U is None
         if self._prev_U is not None:
             U_guess = np.concatenate([self._prev_U[1:], self._prev_U[-1:]])
@@ -293,6 +305,7 @@ class MpcController(object):
         else:
             w_guess = np.ones((K, M))
         sol = self._backend.solve(p, s, U_guess, w_guess)
+        overrun = bool(sol.overrun)
         candidates, topology = [], ''
         if s.homotopy_candidates > 1 and s.controller != 'mpc' and rows.shape[0]:
             t_candidates, solver_time_main = time.perf_counter(), sol.solver_time
@@ -378,8 +391,9 @@ class MpcController(object):
             safety = 'slack-later'
         else:
             safety = 'none'
+        self._last_u = U[0].copy()
         return StepResult(
-            u=U[0].copy(), X=X_out, U=U.copy(), cost=cost, slack=slack, safety=safety,
+            overrun=overrun, u=U[0].copy(), X=X_out, U=U.copy(), cost=cost, slack=slack, safety=safety,
             max_slack=float(np.max(slack, initial=0.0)), h=h,
             min_barrier=float(np.min(h)) if h.size else math.inf, active=active,
             num_active=int(np.sum(active)), success=bool(sol.success), status=status,

@@ -14,7 +14,7 @@ from mecanum_nav.model import rollout
 from mecanum_nav.controller.backend import (COL, BackendBase, BackendSolution, DecisionLayout,
                                             dcbf_expression,
                                             relaxation_cost, symbolic_barrier, symbolic_step,
-                                            tracking_cost)
+                                            tracking_cost, wheel_rim_speeds)
 
 
 class NlpBackend(BackendBase):
@@ -57,17 +57,25 @@ class NlpBackend(BackendBase):
                              X[k][1] - ymin + arena_slack, ymax - X[k][1] + arena_slack]
         n_inequalities = len(inequalities)
         # Wheel polytope: |W u_k| <= r w_max, two-sided rows whose bounds are set per solve.
+        lever = parts['wheels'][1]
         wheels = []
         if settings.uses_wheel_polytope:
-            lever = parts['wheels'][1]
             for k in range(N):
-                u = U[k]
-                wheels += [u[0] - u[1] - lever * u[2], u[0] + u[1] + lever * u[2],
-                           u[0] + u[1] - lever * u[2], u[0] - u[1] + lever * u[2]]
-        g = ca.vertcat(*(equalities + inequalities + wheels))
+                wheels += wheel_rim_speeds(U[k], lever)
+        # Wheel-speed rate: |W (u_k - u_{k-1})| <= limit, u_{-1} the previous input (parameter);
+        # the limit is a parameter too, so the rows are two-sided with bounds +-1 after scaling.
+        rates = []
+        if settings.uses_wheel_rate_limit:
+            for k in range(N):
+                before = parts['previous_input'] if k == 0 else U[k - 1]
+                rates += [change / parts['wheel_rate'][0]
+                          for change in wheel_rim_speeds(U[k] - before, lever)]
+        g = ca.vertcat(*(equalities + inequalities + wheels + rates))
         self.n_eq = 3 * (N + 1)
         self.n_g = g.shape[0]
-        self._wheel_rows = slice(self.n_eq + n_inequalities, self.n_g)
+        self._wheel_rows = slice(self.n_eq + n_inequalities, self.n_eq + n_inequalities
+                                 + len(wheels))
+        self._rate_rows = slice(self._wheel_rows.stop, self.n_g)
         f = tracking_cost(X, U, parts, N) + relaxation_cost(slack, arena_slack, decay, parts)
         ipopt = {'print_level': 0, 'sb': 'yes', 'tol': 1e-8, 'constr_viol_tol': 1e-8,
                  'max_iter': int(settings.solver_max_iter) if settings.solver_max_iter else 500,
@@ -100,8 +108,14 @@ class NlpBackend(BackendBase):
         ubz[z_layout.decay] = 1.0  # w > 1 would relax the row where h(x_k) < 0
         self._lbg[self._wheel_rows] = -settings.rim_speed_limit
         self._ubg[self._wheel_rows] = settings.rim_speed_limit
-        U_guess = np.clip(np.asarray(U_guess, dtype=float).reshape(N, 3), -umax.reshape(N, 3),
-                          umax.reshape(N, 3))
+        self._lbg[self._rate_rows] = -1.0
+        self._ubg[self._rate_rows] = 1.0
+        # A start inside the input set and the rate limit from the previous input (as qp.py).
+        previous = p[self.layout.slices['previous_input']]
+        U_guess, previous = settings.feasible_guess(U_guess, previous)
+        if settings.uses_wheel_rate_limit:
+            p = np.array(p, dtype=float)
+            p[self.layout.slices['previous_input']] = previous
         z0 = np.zeros(z_layout.size)
         z0[states] = rollout(x0, U_guess, self.Ts).reshape(-1)
         z0[inputs] = U_guess.reshape(-1)
@@ -125,6 +139,7 @@ class NlpBackend(BackendBase):
         U = np.clip(z[inputs], -umax, umax).reshape(N, 3)
         if settings.uses_wheel_polytope:
             U = settings.fit_inputs(U)
+        U = settings.rate_limited(U, previous)   # IPOPT's tolerance: the base compares exactly
         slack = np.maximum(np.maximum(z[z_layout.slack_now], z[z_layout.slack_later]), 0.0)
         decay = np.clip(z[z_layout.decay], 0.0, 1.0).reshape(K, M) if self.decay else None
         return BackendSolution(U, slack, decay, max(float(z[z_layout.arena_slack_index]), 0.0),

@@ -15,7 +15,10 @@ max_iterations solves. The first D-CBF step (k = 0) is never optimistic: x_1 is 
 h is convex, so the linearised constraint implies the nonlinear one there.
 
 Variables z: backend.DecisionLayout (U - U_bar, slack of k = 0, slack of k >= 1, arena slack, w);
-rows: backend.ConstraintLayout (D-CBF rows, then the arena rows).
+rows: backend.ConstraintLayout (D-CBF rows, the arena rows, the wheel polytope, the wheel-speed
+rate rows). The linearisation point is first made feasible for every hard row
+(ControllerSettings.feasible_guess: input set, then the rate limit from the previous input), so the
+QP's zero step satisfies them and the D-CBF and arena rows have slacks: every QP is feasible.
 """
 import contextlib
 import ctypes
@@ -32,7 +35,8 @@ import numpy as np
 from mecanum_nav.controller.backend import (COL, BackendBase, BackendSolution, ConstraintLayout,
                                             DecisionLayout, ParameterLayout, dcbf_expression,
                                             planar_step, relaxation_cost, symbolic_barrier,
-                                            symbolic_offset, symbolic_step, tracking_cost)
+                                            symbolic_offset, symbolic_step, tracking_cost,
+                                            wheel_coefficients)
 from mecanum_nav.model import step_heading
 
 
@@ -75,16 +79,17 @@ def _shape_key(N, K, M, Ts, decay_mode):
     return int(N), int(K), int(M), float(Ts), bool(decay_mode)
 
 
-def qp_data_function(N, K, M, Ts, decay_mode, layout, wheels=False):
+def qp_data_function(N, K, M, Ts, decay_mode, layout, wheels=False, rate=False):
     """build_qp_data_function, memoised per problem shape: building the expression graph takes
     ~1 s in Python, and a process (a test session, a parameter change back and forth) often needs
     the same shape again. The Function itself is immutable, so sharing it is safe."""
-    return _qp_data_function_cached(*_shape_key(N, K, M, Ts, decay_mode), bool(wheels))
+    return _qp_data_function_cached(*_shape_key(N, K, M, Ts, decay_mode), bool(wheels),
+                                    bool(rate))
 
 
 @functools.lru_cache(maxsize=None)
-def _qp_data_function_cached(N, K, M, Ts, decay_mode, wheels):
-    return build_qp_data_function(N, K, M, Ts, decay_mode, ParameterLayout(N, M), wheels)
+def _qp_data_function_cached(N, K, M, Ts, decay_mode, wheels, rate):
+    return build_qp_data_function(N, K, M, Ts, decay_mode, ParameterLayout(N, M), wheels, rate)
 
 
 class _NominalRollout(object):
@@ -313,11 +318,9 @@ def _wheel_rows(A, lba, uba, parts, u_bar, rows, N):
     """-limit <= W u_k <= limit per wheel and step (W: inverse kinematics times r, rows
     (1, -1, -k), (1, 1, k), (1, 1, -k), (1, -1, k) with k = lx + ly), in delta = u - u_bar."""
     limit, k_lever = parts['wheels'][0], parts['wheels'][1]
-    signs = ((1, -1, -1), (1, 1, 1), (1, 1, -1), (1, -1, 1))
     for k in range(N):
-        for wheel, (s_long, s_lat, s_omega) in enumerate(signs):
+        for wheel, coefficients in enumerate(wheel_coefficients(k_lever)):
             row = rows.wheel_row(k, wheel)
-            coefficients = (s_long, s_lat, s_omega * k_lever)
             nominal_speed = 0
             for component in range(3):
                 A[(row, 3 * k + component)] = coefficients[component]
@@ -326,18 +329,38 @@ def _wheel_rows(A, lba, uba, parts, u_bar, rows, N):
             uba[row] = limit - nominal_speed
 
 
-def build_qp_data_function(N, K, M, Ts, decay_mode, layout, wheels=False):
+def _rate_rows(A, lba, uba, parts, u_bar, rows, N):
+    """-limit <= W (u_k - u_{k-1}) <= limit per wheel and step k = 0..N-1, u_{-1} the previous
+    input (parameter), limit the rim-speed change per step (parameter 'wheel_rate'), in
+    delta = u - u_bar: the row of step k has +W on delta_k and -W on delta_{k-1} (k >= 1)."""
+    limit, k_lever = parts['wheel_rate'][0], parts['wheels'][1]
+    previous = parts['previous_input']
+    for k in range(N):
+        for wheel, coefficients in enumerate(wheel_coefficients(k_lever)):
+            row = rows.rate_row(k, wheel)
+            nominal_change = 0
+            for component in range(3):
+                A[(row, 3 * k + component)] = coefficients[component]
+                before = previous[component] if k == 0 else u_bar[3 * (k - 1) + component]
+                if k:
+                    A[(row, 3 * (k - 1) + component)] = -coefficients[component]
+                nominal_change += coefficients[component] * (u_bar[3 * k + component] - before)
+            lba[row] = -limit - nominal_change
+            uba[row] = limit - nominal_change
+
+
+def build_qp_data_function(N, K, M, Ts, decay_mode, layout, wheels=False, rate=False):
     """CasADi SX Function (p, u_bar, w_bar) -> (H, g, A, lba, uba) of the condensed SCP-QP in the
     variables z = [U - U_bar | slacks | w] (DecisionLayout), written with the closed-form O(N^2)
     condensing (suffix sums) instead of generic AD, so that one call evaluates in ~0.1 ms and the
     matrices stay CasADi DMs on their way to the conic solver. With wheels the rows include the
-    wheel-speed polytope (ConstraintLayout)."""
+    wheel-speed polytope, with rate the wheel-speed rate rows (ConstraintLayout)."""
     p = ca.SX.sym('p', layout.size)
     u_bar = ca.SX.sym('u_bar', 3 * N)
     w_bar = ca.SX.sym('w_bar', K * M if decay_mode else 0)
     parts = layout.split(p)
     z_layout = DecisionLayout(N, K, M, decay_mode)
-    rows = ConstraintLayout(N, K, M, wheels)
+    rows = ConstraintLayout(N, K, M, wheels, rate)
     nominal = _NominalRollout(parts['x0'], u_bar, N, Ts)
     sums = _TrackingSuffixSums(nominal, parts, N)
     hessian, input_gradient = _tracking_hessian_gradient(nominal, sums, N, Ts)
@@ -349,6 +372,8 @@ def build_qp_data_function(N, K, M, Ts, decay_mode, layout, wheels=False):
     _arena_rows(A, lba, nominal, parts, z_layout, rows, N)
     if wheels:
         _wheel_rows(A, lba, uba, parts, u_bar, rows, N)
+    if rate:
+        _rate_rows(A, lba, uba, parts, u_bar, rows, N)
     return ca.Function('mpc_dcbf_qp_data', [p, u_bar, w_bar],
                        [_sx_matrix(z_layout.size, z_layout.size, hessian), ca.vertcat(*gradient),
                         _sx_matrix(rows.size, z_layout.size, A), ca.vertcat(*lba),
@@ -563,9 +588,9 @@ class QpBackend(BackendBase):
         BackendBase.__init__(self, settings, num_slots)
         N, M, K = self.N, self.M, self.K
         self.z_layout = DecisionLayout(N, K, M, self.decay)
-        wheels = settings.uses_wheel_polytope
-        self.rows = ConstraintLayout(N, K, M, wheels)
-        self._data = qp_data_function(N, K, M, self.Ts, self.decay, self.layout, wheels)
+        wheels, rate = settings.uses_wheel_polytope, settings.uses_wheel_rate_limit
+        self.rows = ConstraintLayout(N, K, M, wheels, rate)
+        self._data = qp_data_function(N, K, M, self.Ts, self.decay, self.layout, wheels, rate)
         self._conic_options = _conic_options(self.name, settings)
         self._post_layout = PostLayout(N, K, M, self.z_layout.num_decay)
         self._post = post_function(N, K, M, self.Ts, self.decay, self.layout)
@@ -694,12 +719,18 @@ class QpBackend(BackendBase):
             tracking_cost=float(tracking), tolerance=tolerance)
 
     def solve(self, p, settings, U_guess, w_guess, lane=0):
-        """BackendBase.solve: SCP iterations on ``lane``'s QP solver instance."""
+        """BackendBase.solve: SCP iterations on ``lane``'s QP solver instance, within
+        settings.qp_time_limit of wall time (else an overrun: no plan, ``overrun`` set)."""
+        t_start = time.perf_counter()
         if lane != self._lane_index:
             self._use_lane(lane)
         self._bounds(settings)
         self._lane.inputs[:self.layout.size] = p
-        u_bar = np.asarray(U_guess, dtype=float).reshape(-1)  # clipped inside the iteration
+        # The linearisation point inside the input set and the rate limit (module docstring).
+        previous = p[self.layout.slices['previous_input']]
+        U_guess, previous = settings.feasible_guess(U_guess, previous)
+        self._lane.inputs[self.layout.slices['previous_input']] = previous
+        u_bar = U_guess.reshape(-1)
         w_bar = np.asarray(w_guess, dtype=float).reshape(-1) if self.decay else None
         status, solver_time, iterates = 'not solved', 0.0, []
         # Without a warm start (after reset) the linearisation point is the controller's heuristic
@@ -740,6 +771,18 @@ class QpBackend(BackendBase):
                 self._renew_current_lane()   # a fresh solver, cold: see _renew_current_lane
                 return BackendSolution(None, None, None, 0.0, False,
                                        'QP %s: %s' % (self.name, status), iterations, solver_time)
+            time_limit = settings.qp_time_limit
+            if time_limit is not None and not cold and \
+                    time.perf_counter() - t_start > time_limit:
+                # Late: whatever this solve found, the step is over; the caller applies the
+                # shifted previous plan (MpcController._fallback). A cold solve has no previous
+                # plan to shift (and builds the solver's first working set): not limited.
+                solution = BackendSolution(
+                    None, None, None, 0.0, False, 'QP %s: time limit %.3g s exceeded at iteration '
+                    '%d (%.3g s)' % (self.name, time_limit, iterations, time.perf_counter() - t_start),
+                    iterations, solver_time)
+                solution.overrun = True
+                return solution
             iterate = self._read_iterate(out, settings.cbf_tolerance)
             iterates.append(iterate)
             converged = iterate.step <= settings.scp_step_tolerance
@@ -752,6 +795,9 @@ class QpBackend(BackendBase):
         # Keep the iterate that satisfies the nonlinear D-CBF (up to its slack) at the lowest
         # true cost; if none does, the one with the smallest violation.
         best = min(iterates, key=ScpIterate.ranking) if len(iterates) > 1 else iterates[-1]
+        if settings.uses_wheel_rate_limit:
+            # The QP meets the rate rows to its tolerance; the base's limiter compares exactly.
+            best.U = settings.rate_limited(best.U, previous)
         solution = BackendSolution(best.U, best.slack, best.decay, best.arena_slack, True, status,
                                    iterations, solver_time)
         solution.X, solution.residual, solution.barrier = best.X, best.residual, best.barrier

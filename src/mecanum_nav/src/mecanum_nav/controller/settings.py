@@ -15,6 +15,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from mecanum_base.robot import robot_description
+from mecanum_base.settings import BaseNodeSettings
 
 CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
 RELAXATIONS = ('slack', 'decay')
@@ -25,12 +26,26 @@ NLP_SOLVERS = ('ipopt',)          # NLP reference back-end (controller/nlp.py)
 SOLVERS = QP_SOLVERS + NLP_SOLVERS
 # Fields whose change needs a new CasADi problem; every other field is a parameter of the built one.
 STRUCTURAL_FIELDS = ('Ts', 'N', 'cbf_horizon', 'max_obstacles', 'solver', 'relaxation',
-                     'solver_max_iter', 'solver_time_limit', 'input_set')
+                     'solver_max_iter', 'solver_time_limit', 'input_set', 'uses_wheel_rate_limit')
+# (uses_wheel_rate_limit is a property: the rate rows exist or not; their value is a parameter.)
+WHEEL_SIGNS = ((1.0, -1.0, -1.0), (1.0, 1.0, 1.0), (1.0, 1.0, -1.0), (1.0, -1.0, 1.0))
+"""Signs of (v_long, v_lat, (lx + ly) omega) in each wheel's rim speed r w_i, wheels FL, FR, RL,
+RR (mecanum_base.kinematics.inverse_kinematics times r): the one definition of the wheel rows of
+the wheel polytope and of the wheel-speed rate rows, in both back-ends and in numpy."""
+RATE_MARGIN = 1.0e-6
+"""Relative margin of the MPC's wheel-speed rate rows below the base's limit, so that rounding on
+the way to the base (twist -> float64 message -> inverse kinematics) never makes a certified change
+exceed base_node's ``limit_acceleration`` bound [-]."""
 
 
 def _from_robot(name):
     """A field whose default is the robot description's ``name``, read when settings are built."""
     return field(default_factory=lambda: getattr(robot_description(), name))
+
+
+def _base_rate_hz():
+    """base_node's /wheel_cmd rate, the default of mecanum_base config/base.yaml [Hz]."""
+    return float(BaseNodeSettings.defaults()['rate_hz'])
 
 
 def _as_vector(value, n, name, positive=False, nonnegative=False):
@@ -97,6 +112,22 @@ class ControllerSettings:
     max_wheel_speed: float = _from_robot('max_wheel_speed_rad_s')
     """Fastest wheel speed the base executes unscaled [rad/s]; default: the robot description's
     max_wheel_speed_rad_s (the base's saturation limit)."""
+    max_wheel_accel: float = _from_robot('max_wheel_accel_rad_s2')
+    """Wheel acceleration limit of the base [rad/s^2]; default: the robot description's
+    max_wheel_accel_rad_s2 (base_node's limit_acceleration). When > 0 the MPC constrains every
+    wheel's speed change between consecutive inputs, |W (u_k - u_{k-1})| <= r max_wheel_accel /
+    base_rate_hz for k = 0..N-1 (u_{-1} the previously applied command), i.e. to what the base
+    passes within ONE of its ticks: the base then executes every certified input as the step the
+    model holds for Ts, never ramps it. 0 = no rate rows (and no base limit)."""
+    base_rate_hz: float = field(default_factory=_base_rate_hz)
+    """base_node's tick rate [Hz], the dt of the rate rows (1 / base_rate_hz); default:
+    rate_hz of mecanum_base config/base.yaml, which base_node reads."""
+    qp_time_limit: Optional[float] = 0.05
+    """Wall-time limit of one step's SCP solve of the applied plan (QP back-ends) [s]; a solve
+    that ends past it is an overrun: its plan is discarded and the step falls back to the shifted
+    previous plan (StepResult.overrun, counted). Checked after each QP of the SCP loop (CasADi's
+    qpOASES and daqp interfaces offer no effective time limit of their own); a cold solve (after
+    reset(): no previous plan to shift) is not limited. None = no limit."""
     max_velocity_inflation: float = 0.10
     """Cap of the growth of an obstacle's radius over the horizon: at prediction step k the
     controller uses r + min(velocity_std * k * Ts, max_velocity_inflation) [m]."""
@@ -183,6 +214,10 @@ class ControllerSettings:
             raise ValueError('input_set must be one of %s, got %r' % (INPUT_SETS, self.input_set))
         for name in ('wheel_radius', 'half_wheelbase', 'half_track', 'max_wheel_speed'):
             _check_number(name, getattr(self, name), 0.0, low_open=True)
+        _check_number('max_wheel_accel', self.max_wheel_accel, 0.0)
+        _check_number('base_rate_hz', self.base_rate_hz, 1.0, 1000.0)
+        if self.qp_time_limit is not None:
+            _check_number('qp_time_limit', self.qp_time_limit, 0.0, 10.0, low_open=True)
         _check_number('max_velocity_inflation', self.max_velocity_inflation, 0.0)
         _check_number('homotopy_candidates', self.homotopy_candidates, 1, 8, integer=True)
         _check_number('homotopy_trigger_m', self.homotopy_trigger_m, 0.0)
@@ -254,9 +289,53 @@ class ControllerSettings:
 
     def wheel_rows(self):
         """The polytope as four two-sided rows: |W u| <= rim_speed_limit, with W (4, 3) the
-        inverse kinematics of mecanum_base times r (wheels FL, FR, RL, RR)."""
-        k = self.wheel_lever
-        return np.array([[1.0, -1.0, -k], [1.0, 1.0, k], [1.0, 1.0, -k], [1.0, -1.0, k]])
+        inverse kinematics of mecanum_base times r (wheels FL, FR, RL, RR; WHEEL_SIGNS)."""
+        return np.array(WHEEL_SIGNS) * np.array([1.0, 1.0, self.wheel_lever])
+
+    @property
+    def uses_wheel_rate_limit(self):
+        """The problem has the wheel-speed rate rows (max_wheel_accel > 0)."""
+        return self.max_wheel_accel > 0.0
+
+    @property
+    def wheel_rate_limit(self):
+        """Largest change of a wheel's rim speed r w_i between consecutive inputs [m/s]:
+        r max_wheel_accel / base_rate_hz (what base_node passes in one tick), less RATE_MARGIN;
+        inf without the limit."""
+        if not self.uses_wheel_rate_limit:
+            return math.inf
+        return self.wheel_radius * self.max_wheel_accel / self.base_rate_hz * (1.0 - RATE_MARGIN)
+
+    def rate_limited(self, U, previous):
+        """U (T, 3) with each input's change from the one before (``previous`` (3,) for row 0)
+        scaled by one factor in (0, 1] so that no wheel's rim speed changes by more than
+        wheel_rate_limit, row by row (base_node's limit_acceleration in the body twist: the twist
+        moves along the straight line toward the row). Each row is a convex combination of its
+        predecessor and the given row, so a U and previous inside the (convex) input set stay
+        inside it. U itself without the limit."""
+        U = np.array(U, dtype=float).reshape(-1, 3)
+        if not self.uses_wheel_rate_limit:
+            return U
+        limit, W = self.wheel_rate_limit, self.wheel_rows()
+        last = np.asarray(previous, dtype=float).reshape(3)
+        for k in range(U.shape[0]):
+            delta = U[k] - last
+            largest = float(np.max(np.abs(W @ delta)))
+            if largest > limit:
+                U[k] = last + delta * (limit / largest)
+            last = U[k]
+        return U
+
+    def feasible_guess(self, U, previous):
+        """A linearisation point inside every hard input constraint of the problem: U (T, 3)
+        fitted into the input set (box, and polytope when used), then rate limited from ``previous``
+        (itself fitted into the input set: a command outside it, e.g. the base still ramping
+        from a command the controller did not certify, is replaced by its in-set scaling). With
+        it the QP's zero step satisfies the box, polytope and rate rows, and the D-CBF and arena
+        rows have slacks: every QP is feasible. Returns (U, previous) as used."""
+        U = self.fit_inputs(U)
+        previous = self.fit_input(np.asarray(previous, dtype=float).reshape(3))
+        return self.rate_limited(U, previous), previous
 
     def fit_input(self, u):
         """u (3,) scaled by one factor in (0, 1] (direction kept) into the input set."""
@@ -307,4 +386,4 @@ class ControllerSettings:
 
 
 __all__ = ['ControllerSettings', 'CONTROLLERS', 'RELAXATIONS', 'INPUT_SETS', 'DEFAULT_SOLVER', 'QP_SOLVERS',
-           'NLP_SOLVERS', 'SOLVERS', 'STRUCTURAL_FIELDS']
+           'NLP_SOLVERS', 'SOLVERS', 'STRUCTURAL_FIELDS', 'WHEEL_SIGNS', 'RATE_MARGIN']

@@ -22,7 +22,15 @@ and feed it goals (``submit_goal``), paths (``submit_path``), a scenario's refer
 * the stall watch: the path layer's, a progress watch for goals without it, and after arrival
   (pushed off the goal: drive back; the goal taken by an obstacle: ``Reason.GOAL_TAKEN``);
 * staleness of the pose and the obstacles, and the obstacle-set policy (``policy``): the planner
-  and goal checks see every known obstacle, the controller's slots go to the most threatening.
+  and goal checks see every known obstacle, the controller's slots go to the most threatening;
+* what the base executes (``applied``): every command, the controller's or not, moves it as
+  base_node moves its wheels (``base_executes``: the real mecanum_base saturation and acceleration
+  limit over one control period), and every controller step gets it as the previous input of its
+  wheel-speed rate rows. A certified command (within the rate rows) is executed unchanged; a
+  command without the controller (zero at the operator stop or with the pose unknown, the
+  fallback search's, a heading-acquisition move, a cone-limited translation) is ramped by the
+  base at its acceleration limit, and the controller continues from the ramp's state: the
+  operator stop decelerates at the base's limit, it does not jump to zero.
 
 Times are seconds of one clock (ROS time in the node, simulated time offline). It logs through
 ``logging.getLogger('rosout')``, so its messages reach /rosout under a node.
@@ -35,6 +43,8 @@ from typing import List, Optional
 
 import numpy as np
 
+from mecanum_base.kinematics import (MecanumGeometry, forward_kinematics, inverse_kinematics,
+                                     limit_acceleration, saturate)
 from mecanum_common.conversions import angle_difference
 from mecanum_nav.heading_acquisition import AcquisitionSettings, HeadingAcquisition
 from mecanum_nav.navigation import policy
@@ -156,7 +166,8 @@ class Navigator:
         self.progress = ProgressWatch(settings.progress_min_m, settings.stall_timeout_s)
         self.counts = dict(steps=0, holds=0, fallbacks=0, failures=0, stale_stops=0,
                            rejected_goals=0, errors=0, acquisition_steps=0, replans=0,
-                           pushed_off=0, cone_limited=0)
+                           pushed_off=0, cone_limited=0, overruns=0, base_limited=0)
+        self.applied = np.zeros(3)      # twist the base executes at the end of the last period
         self.goal_path_layer = None     # the path layer of clicked goals (None: bare goals)
         if settings.path_layer_settings.enabled:
             self.goal_path_layer = PathLayer.for_controller(settings.path_layer_settings,
@@ -413,6 +424,10 @@ class Navigator:
             command = self._failed_hold(now, '%s: %r' % (Reason.STEP_FAILED.text, error))
         if self._new_reference is not None:
             command.replanned, self._new_reference = self._new_reference, None
+        self.applied, changed = base_executes(self.settings, self.applied, command.twist,
+                                              self.settings.Ts)
+        if changed:
+            self.counts['base_limited'] += 1
         return command
 
     def _stop_needed(self, now):
@@ -591,7 +606,7 @@ class Navigator:
             else self.known_obstacles(now)
         x_ref = np.tile(state, (self.settings.N + 1, 1))
         slots = self.controller_obstacles(state, obstacles)
-        result = self.controller.step(state, x_ref, slots)
+        result = self.controller.step(state, x_ref, slots, previous_input=self.applied)
         self.counts['holds'] += 1
         return self._command(state, obstacles, slots, result, x_ref, Mode.STOPPED, reason, text)
 
@@ -681,7 +696,7 @@ class Navigator:
             else self._hold_setpoint(state)
         x_ref = np.tile(setpoint, (self.settings.N + 1, 1))
         slots = self.controller_obstacles(state, obstacles)
-        result = self.controller.step(state, x_ref, slots)
+        result = self.controller.step(state, x_ref, slots, previous_input=self.applied)
         self.counts['holds'] += 1
         mode = self.mode if self.reference is not None or self.rejection else Mode.IDLE
         return self._command(state, obstacles, slots, result, x_ref, mode, reason, text)
@@ -700,7 +715,7 @@ class Navigator:
                 return self._hold(now, state, obstacles, Reason.GOAL_REFUSED, self.rejection)
         x_ref = self._tracked(t, state, nominal).sample(t, s.Ts, s.N + 1)
         slots = self.controller_obstacles(state, obstacles)
-        result = self.controller.step(state, x_ref, slots)
+        result = self.controller.step(state, x_ref, slots, previous_input=self.applied)
         self.counts['steps'] += 1
         final = self.reference.final_pose()
         finished = math.isinf(self.reference.duration()) or self.reference.is_finished(t)
@@ -809,6 +824,11 @@ class Navigator:
         return True
 
     def _command(self, state, obstacles, slots, result, x_ref, mode, reason, text):
+        if getattr(result, 'overrun', False):
+            self.counts['overruns'] += 1
+            self._log(logging.WARNING, 'overrun', None, 2.0,
+                      'navigator: the QP step overran its time limit (%s); %d overruns so far'
+                      % (result.status, self.counts['overruns']))
         if not result.success:
             self.counts['fallbacks'] += 1
             self._log(logging.WARNING, 'fallback', None, 2.0,
@@ -911,5 +931,27 @@ def translation_safe(state, v, half, obstacles, settings, gamma):
     return True
 
 
-__all__ = ['NavigationCommand', 'Navigator', 'ObstacleReport', 'PoseEstimate', 'ProgressWatch',
+def base_executes(settings, previous, command, period):
+    """(twist, changed): the body twist base_node executes ``period`` [s] after receiving
+    ``command`` while executing ``previous`` (v_long, v_lat, omega), with the real mecanum_base
+    functions: saturate (one factor above max_wheel_speed) and limit_acceleration (the change of
+    all wheels scaled by one factor to at most max_wheel_accel per second; the base applies it per
+    tick, which over ``period`` moves along the same straight line by the same amount).
+    ``changed``: the base rescaled or rate-limited the command (a certified one never is).
+    ``settings``: the controller's (geometry and limits: the robot description's)."""
+    geometry = MecanumGeometry(settings.wheel_radius, settings.half_wheelbase,
+                               settings.half_track, settings.max_wheel_speed,
+                               settings.max_wheel_accel)
+    before = inverse_kinematics(geometry, *(float(v) for v in previous))
+    target, factor = saturate(inverse_kinematics(geometry, *(float(v) for v in command)),
+                              geometry.max_wheel_speed_rad_s)
+    wheels, _ = limit_acceleration(before, target, geometry.max_wheel_accel_rad_s2, period)
+    # Certified: the first tick passes the whole change (what the MPC's rate rows allow).
+    _, ramped = limit_acceleration(before, target, geometry.max_wheel_accel_rad_s2,
+                                   1.0 / settings.base_rate_hz)
+    return forward_kinematics(geometry, wheels), bool(factor < 1.0 or ramped)
+
+
+__all__ = ['base_executes', 'NavigationCommand', 'Navigator', 'ObstacleReport', 'PoseEstimate', 'ProgressWatch',
            'grown_discs', 'translation_safe']
+
