@@ -38,7 +38,8 @@ def condensed_jacobian(x0, U_bar, Ts):
     return X_bar, S
 
 
-def qp_matrices(backend, x0, x_ref, obstacle_rows, gamma_eff, settings, U_bar, w_bar):
+def qp_matrices(backend, x0, x_ref, obstacle_rows, gamma_eff, settings, U_bar, w_bar,
+                previous_input=(0.0, 0.0, 0.0)):
     """Dense H, g, A, lba, uba of the back-end's QP linearised around U_bar (and w_bar for
     'decay'), in plain numpy and in U (not U - U_bar): the readable reference the CasADi data
     Function is tested against."""
@@ -123,6 +124,18 @@ def qp_matrices(backend, x0, x_ref, obstacle_rows, gamma_eff, settings, U_bar, w
             A[wheel_rows, z.input_index(k, 0):z.input_index(k, 0) + 3] = W
             lba[wheel_rows] = -settings.rim_speed_limit
             uba[wheel_rows] = settings.rim_speed_limit
+    # Wheel-speed rate: |W (u_k - u_{k-1})| <= r a_max / base_rate_hz, u_{-1} the previous input.
+    if rows_layout.rate.stop > rows_layout.rate.start:
+        W, limit = settings.wheel_rows(), settings.wheel_rate_limit
+        previous = np.asarray(previous_input, dtype=float)
+        for k in range(N):
+            rate_rows = [rows_layout.rate_row(k, i) for i in range(4)]
+            A[rate_rows, z.input_index(k, 0):z.input_index(k, 0) + 3] = W
+            if k:
+                A[rate_rows, z.input_index(k - 1, 0):z.input_index(k - 1, 0) + 3] = -W
+            offset = W @ previous if k == 0 else 0.0
+            lba[rate_rows] = -limit + offset
+            uba[rate_rows] = limit + offset
     return H, g, A, lba, uba
 
 
@@ -153,8 +166,12 @@ def test_qp_data_function_matches_numpy_reference(relaxation):
     u_bar = rng.normal(0, 0.2, 3 * N)
     w_bar = rng.uniform(0.5, 1.5, K * M) if relaxation == 'decay' else np.zeros(0)
     p = pack_parameters(backend.layout, x0, x_ref, rows, 0.1, s)
-    H, g, A, lba, uba = qp_matrices(backend, x0, x_ref, rows, 0.1, s, u_bar, w_bar)
-    f = build_qp_data_function(N, K, M, s.Ts, relaxation == 'decay', backend.layout, wheels=True)
+    previous = np.array([0.1, -0.05, 0.3])
+    p[backend.layout.slices['previous_input']] = previous
+    H, g, A, lba, uba = qp_matrices(backend, x0, x_ref, rows, 0.1, s, u_bar, w_bar, previous)
+    assert s.uses_wheel_rate_limit   # the shipped robot description limits the acceleration
+    f = build_qp_data_function(N, K, M, s.Ts, relaxation == 'decay', backend.layout, wheels=True,
+                               rate=True)
     Hs, gs, As, lbas, ubas = (np.array(ca.densify(v)) for v in f(p, u_bar, w_bar))
     # The Function works in delta = U - U_bar; the numpy reference in U.
     n_u = 3 * N
@@ -164,7 +181,7 @@ def test_qp_data_function_matches_numpy_reference(relaxation):
     np.testing.assert_allclose(gs.reshape(-1)[n_u:], g[n_u:], atol=1e-8)
     np.testing.assert_allclose(lbas.reshape(-1) + A[:, :n_u] @ u_bar, lba, atol=1e-10)
     np.testing.assert_allclose(ubas.reshape(-1) + A[:, :n_u] @ u_bar, uba, atol=1e-10)
-    assert np.sum(np.isfinite(uba)) == 4 * N  # the wheel rows are the only two-sided ones
+    assert np.sum(np.isfinite(uba)) == 8 * N  # the wheel and rate rows are the two-sided ones
 
 
 def test_first_dcbf_step_never_optimistic():

@@ -10,7 +10,10 @@ passes:
 * no collision and clearance >= d_safe - ``MARGIN_M`` (ground truth), and at most two changes of
   side (``topology_switches``: no chatter);
 * an obstacle slower than a quarter of the robot's speed on the robot's way is overtaken: the
-  goal is reached in at most ``OVERTAKE_FACTOR`` times an empty run of the same task.
+  goal is reached in at most ``OVERTAKE_FACTOR`` times an empty run of the same task;
+* executed = certified (issue 18): in both modes base_node never rescales or rate-limits a command
+  the navigator sent (``base_changes``: base_node's own saturate / limit_acceleration, tick by
+  tick at its rate, on the logged commands, with the shipped robot description and base.yaml).
 
 A sample of the shipped-mode matrix also runs through the whole node graph (sim.launch).
 """
@@ -19,6 +22,10 @@ import math
 import numpy as np
 import pytest
 import yaml
+
+from mecanum_base.kinematics import inverse_kinematics, limit_acceleration, saturate
+from mecanum_base.robot import robot_description
+from mecanum_base.settings import BaseNodeSettings
 
 from mecanum_nav.offline import graph_campaign
 from mecanum_nav.offline.simulator import ClosedLoopSimulator
@@ -35,10 +42,49 @@ NO_PATH = {'sealed_wall': 'a wall of posts seals the arena: no collision-free pa
 GOAL_SCENARIOS = [name for name in shipped_scenarios() if load_scenario(name).is_setpoint]
 
 
+def base_changes(log, Ts):
+    """(saturated commands, acceleration-limited ticks) of base_node fed the run's commands:
+    each command is held for one control period Ts, i.e. Ts * rate_hz ticks of base_node's
+    on_tick (saturate when the command arrives, limit_acceleration from the last published wheel
+    speeds every tick), with the shipped geometry, limits and rate."""
+    geometry = robot_description().geometry()
+    rate_hz = float(BaseNodeSettings.defaults()['rate_hz'])
+    ticks = int(round(Ts * rate_hz))
+    assert abs(ticks - Ts * rate_hz) < 1e-9, 'Ts is not a whole number of base ticks'
+    published, saturated, limited = np.zeros(4), 0, 0
+    for u in log.u[log.control_step]:
+        target, factor = saturate(inverse_kinematics(geometry, *u), geometry.max_wheel_speed_rad_s)
+        saturated += factor < 1.0
+        for _ in range(ticks):
+            published, active = limit_acceleration(published, target,
+                                                   geometry.max_wheel_accel_rad_s2, 1.0 / rate_hz)
+            limited += active
+    return saturated, limited
+
+
 def run(scenario, feed=None):
+    """(outcome, metrics) of the scenario offline; metrics also hold 'base_saturated' and
+    'base_accel_limited_ticks' (base_changes)."""
     simulator = ClosedLoopSimulator(scenario, feed=feed)
-    metrics = compute_metrics(simulator.run(), simulator.judged)
+    log = simulator.run()
+    metrics = compute_metrics(log, simulator.judged)
+    metrics['base_saturated'], metrics['base_accel_limited_ticks'] = base_changes(
+        log, scenario.controller.Ts)
     return simulator.outcome(metrics), metrics
+
+
+def assert_certified(metrics, label):
+    """The base executed every command unchanged (executed = certified)."""
+    assert (metrics['base_saturated'], metrics['base_accel_limited_ticks']) == (0, 0), label
+
+
+def test_the_shipped_base_limits_acceleration():
+    """The certified-command check below means something: the limit is on, and a step from rest
+    to full speed is limited by it (8 m/s^2 rim acceleration is beyond 60 rad/s^2 * 0.04 m)."""
+    geometry = robot_description().geometry()
+    assert geometry.max_wheel_accel_rad_s2 > 0.0
+    log = type('Log', (), {'u': np.array([[0.2, 0.0, 0.0]]), 'control_step': np.array([True])})
+    assert base_changes(log, 0.1) == (0, 4)   # 5 rad/s in 1.2 rad/s ticks: 4 limited, 1 not
 
 
 def assert_safe(metrics, d_safe, label):
@@ -75,6 +121,8 @@ def test_shipped_mode_passes_what_the_paper_mode_passes(name):
     outcome, shipped = run(shipped_scenario)
     d_safe = shipped_scenario.controller.d_safe
     assert_safe(shipped, d_safe, name)
+    assert_certified(paper, '%s (paper mode)' % name)
+    assert_certified(shipped, '%s (shipped mode)' % name)
     # no chatter: the navigator changes sides (movers' candidates, replanned paths) at most twice
     assert shipped['topology_switches'] <= 2 and not shipped['topology_chatter'], name
     if name in NO_PATH:

@@ -26,7 +26,7 @@ RUN_LOG_FILE = 'run_log.npz'
 REQUIRED_FIELDS = ('t', 'x', 'u', 'x_ref', 'obstacles')
 ARRAY_FIELDS = REQUIRED_FIELDS + ('cost', 'h', 'solve_time', 'slack', 'success', 'x_measured',
                                   'active', 'wall_time', 'control_step', 'substep_clearance',
-                                  'substep_excursion')
+                                  'substep_excursion', 'overrun')
 ARENA_EXCURSION_TOLERANCE_M = 0.001  # farther than this outside the arena counts as an excursion
 META_FIELDS = ('scenario_name', 'controller', 'solver', 'Ts', 'robot_radius', 'd_safe')
 
@@ -54,6 +54,9 @@ class RunLog:
     solve_time: Optional[np.ndarray] = None
     slack: Optional[np.ndarray] = None
     success: Optional[np.ndarray] = None
+    overrun: Optional[np.ndarray] = None
+    """(T,) bool: the step's QP solve overran qp_time_limit (StepResult.overrun); False where
+    unknown."""
     x_measured: Optional[np.ndarray] = None
     active: Optional[np.ndarray] = None
     wall_time: Optional[np.ndarray] = None
@@ -96,6 +99,7 @@ class RunLog:
         self.slack = self._column('slack', self.slack, rows, 0.0)
         self.wall_time = self._column('wall_time', self.wall_time, rows, np.nan)
         self.success = self._column('success', self.success, rows, True, dtype=bool)
+        self.overrun = self._column('overrun', self.overrun, rows, False, dtype=bool)
         self.control_step = self._column('control_step', self.control_step, rows, True, dtype=bool)
         self.substep_excursion = self._column('substep_excursion', self.substep_excursion, rows,
                                               np.nan)
@@ -222,7 +226,7 @@ class RunLogRecorder:
         return len(self.rows)
 
     def append(self, t, x, u, x_ref, obstacles: Sequence = (), result=None, x_measured=None,
-               cost=float('nan'), solve_time=float('nan'), slack=0.0, success=True,
+               cost=float('nan'), solve_time=float('nan'), slack=0.0, success=True, overrun=False,
                wall_time=float('nan'), control_step=True, constrained=None, fallback=None):
         """One row. ``obstacles``: ObstacleState-like objects (x, y, radius, id, is_static).
         ``result``: a controller StepResult; when given it supplies cost, solve time, slack,
@@ -240,6 +244,7 @@ class RunLogRecorder:
         if result is not None:
             cost, solve_time = float(result.cost), float(result.solve_time)
             slack, success = float(result.max_slack), bool(result.success)
+            overrun = bool(getattr(result, 'overrun', False))
             fallback = result.fallback
             flags = np.asarray(result.active, dtype=bool).reshape(-1)
             if constrained is None:
@@ -254,7 +259,8 @@ class RunLogRecorder:
             x_ref=np.array(x_ref, dtype=float).reshape(3),
             x_measured=np.array(x if x_measured is None else x_measured, dtype=float).reshape(3),
             obstacles={c: (o.x, o.y, o.radius) for c, o in columns}, active=active,
-            cost=cost, solve_time=solve_time, slack=slack, success=success, wall_time=wall_time,
+            cost=cost, solve_time=solve_time, slack=slack, success=success, overrun=overrun,
+            wall_time=wall_time,
             control_step=control_step, fallback=fallback, substep={}, excursion=np.nan))
 
     def add_substeps(self, clearances, excursion):
@@ -291,6 +297,7 @@ class RunLogRecorder:
         return RunLog(t=stack('t'), x=stack('x'), u=stack('u'), x_ref=stack('x_ref'),
                       obstacles=obstacles, cost=stack('cost'), solve_time=stack('solve_time'),
                       slack=stack('slack'), success=stack('success', bool),
+                      overrun=stack('overrun', bool),
                       x_measured=stack('x_measured'), active=active, wall_time=stack('wall_time'),
                       control_step=stack('control_step', bool), substep_clearance=substep,
                       substep_excursion=stack('excursion'),
@@ -398,6 +405,7 @@ def compute_metrics(log: RunLog, scenario) -> dict:
         'max_slack': _finite_or_none(np.max(log.slack[control]) if np.any(control) else 0.0),
         'infeasible_steps': int(np.sum(~log.success[control])),
         'fallback_steps': int(sum(1 for f, c in zip(log.fallback, control) if c and f)),
+        'qp_overruns': int(np.sum(log.overrun[control])),
         'solve_time_mean_ms': solve_stat(np.mean),
         'solve_time_p50_ms': solve_stat(lambda a: np.percentile(a, 50)),
         'solve_time_p95_ms': solve_stat(lambda a: np.percentile(a, 95)),

@@ -720,8 +720,9 @@ class QpBackend(BackendBase):
 
     def solve(self, p, settings, U_guess, w_guess, lane=0):
         """BackendBase.solve: SCP iterations on ``lane``'s QP solver instance, within
-        settings.qp_time_limit of wall time (else an overrun: no plan, ``overrun`` set)."""
-        t_start = time.perf_counter()
+        settings.qp_time_limit of the thread's CPU time (else an overrun: no plan, ``overrun``
+        set)."""
+        t_start = time.thread_time()
         if lane != self._lane_index:
             self._use_lane(lane)
         self._bounds(settings)
@@ -773,13 +774,13 @@ class QpBackend(BackendBase):
                                        'QP %s: %s' % (self.name, status), iterations, solver_time)
             time_limit = settings.qp_time_limit
             if time_limit is not None and not cold and \
-                    time.perf_counter() - t_start > time_limit:
+                    time.thread_time() - t_start > time_limit:
                 # Late: whatever this solve found, the step is over; the caller applies the
                 # shifted previous plan (MpcController._fallback). A cold solve has no previous
                 # plan to shift (and builds the solver's first working set): not limited.
                 solution = BackendSolution(
                     None, None, None, 0.0, False, 'QP %s: time limit %.3g s exceeded at iteration '
-                    '%d (%.3g s)' % (self.name, time_limit, iterations, time.perf_counter() - t_start),
+                    '%d (%.3g s CPU)' % (self.name, time_limit, iterations, time.thread_time() - t_start),
                     iterations, solver_time)
                 solution.overrun = True
                 return solution

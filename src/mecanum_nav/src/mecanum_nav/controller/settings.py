@@ -123,11 +123,13 @@ class ControllerSettings:
     """base_node's tick rate [Hz], the dt of the rate rows (1 / base_rate_hz); default:
     rate_hz of mecanum_base config/base.yaml, which base_node reads."""
     qp_time_limit: Optional[float] = 0.05
-    """Wall-time limit of one step's SCP solve of the applied plan (QP back-ends) [s]; a solve
-    that ends past it is an overrun: its plan is discarded and the step falls back to the shifted
-    previous plan (StepResult.overrun, counted). Checked after each QP of the SCP loop (CasADi's
-    qpOASES and daqp interfaces offer no effective time limit of their own); a cold solve (after
-    reset(): no previous plan to shift) is not limited. None = no limit."""
+    """Time limit of one SCP solve (QP back-ends; each homotopy candidate's solve has its own)
+    [s], in CPU time of the solving thread (the solve's own cost: time the thread waits for a
+    core is not counted, so a loaded machine does not change an offline run); a solve that ends
+    past it is an overrun: its plan is discarded and the step falls back to the shifted previous
+    plan (StepResult.overrun, counted). Checked after each QP of the SCP loop (CasADi's qpOASES
+    and daqp interfaces offer no effective time limit of their own); a cold solve (after reset():
+    no previous plan to shift) is not limited. None = no limit."""
     max_velocity_inflation: float = 0.10
     """Cap of the growth of an obstacle's radius over the horizon: at prediction step k the
     controller uses r + min(velocity_std * k * Ts, max_velocity_inflation) [m]."""
