@@ -12,7 +12,7 @@ from mecanum_base.kinematics import inverse_kinematics, limit_acceleration, satu
 from mecanum_base.robot import robot_description
 from mecanum_base.settings import BaseNodeSettings
 from mecanum_nav.controller.mpc import MpcController
-from mecanum_nav.controller.settings import RATE_MARGIN, ControllerSettings
+from mecanum_nav.controller.settings import LIMIT_MARGIN, ControllerSettings
 
 RIM_STEP = 0.04 * 60.0 / 50.0   # m/s: r * a_max / rate_hz
 SOLVERS = ('qpoases', 'daqp', 'ipopt')
@@ -43,7 +43,7 @@ def test_defaults_are_the_robot_description_and_base_yaml():
     assert s.base_rate_hz == BaseNodeSettings.defaults()['rate_hz']
     assert s.uses_wheel_rate_limit
     assert s.wheel_rate_limit == pytest.approx(
-        s.wheel_radius * s.max_wheel_accel / s.base_rate_hz * (1.0 - RATE_MARGIN), rel=1e-12)
+        s.wheel_radius * s.max_wheel_accel / s.base_rate_hz * (1.0 - LIMIT_MARGIN), rel=1e-12)
 
 
 @pytest.mark.parametrize('field,value', [('max_wheel_accel', -1.0), ('max_wheel_accel', np.inf),
@@ -58,7 +58,7 @@ def test_rate_limited_scales_each_change_by_one_factor():
     s = settings()
     # From rest toward (0.2, 0, 0): every wheel's rim change 0.2 > 0.048: scaled to 0.048.
     U = s.rate_limited([[0.2, 0.0, 0.0], [0.2, 0.0, 0.0]], np.zeros(3))
-    limit = RIM_STEP * (1.0 - RATE_MARGIN)
+    limit = RIM_STEP * (1.0 - LIMIT_MARGIN)
     np.testing.assert_allclose(U, [[limit, 0.0, 0.0], [2 * limit, 0.0, 0.0]], rtol=1e-12)
     # A rotation: rim change 0.25 * omega per wheel, so omega changes by 0.048 / 0.25 = 0.192.
     U = s.rate_limited([[0.0, 0.0, 1.0]], np.zeros(3))
@@ -107,19 +107,25 @@ def test_a_moving_robot_cannot_stop_in_one_step(solver):
 
 
 def test_both_back_ends_agree_on_the_rate_limited_plan():
-    plans = {}
-    previous = np.array([0.1, 0.05, 0.2])
+    """Driving at (0.1, 0.05, 0) toward a goal 1.2 m away: every back-end speeds up by exactly one
+    tick's change on the fastest wheel (FR and RL carry v_long + v_lat: 0.15 -> 0.198 m/s, so
+    u_0 = (0.148, 0.05, 0)); the SCP-QP (both solvers) and IPOPT reach the same applied input
+    and cost (the later plan is flat in the cost: compared through the cost)."""
+    results = {}
+    previous = np.array([0.1, 0.05, 0.0])
     for solver in SOLVERS:
         s = settings(solver=solver, max_iterations=8, qp_time_limit=None)
         controller = MpcController(s)
         for _ in range(3):   # the SCP converges over the steps (same state: a fixed point)
-            result = controller.step(np.array([0.0, 0.0, 0.1]), goal(s, 1.0, 0.6, 0.5),
-                                     previous_input=previous)
+            result = controller.step(np.zeros(3), goal(s, 1.0, 0.6), previous_input=previous)
         assert result.success, (solver, result.status)
         assert np.all(rim_changes(s, result.U, previous) <= RIM_STEP + 1e-12), solver
-        plans[solver] = result.U
-    np.testing.assert_allclose(plans['qpoases'], plans['ipopt'], atol=2e-3)
-    np.testing.assert_allclose(plans['daqp'], plans['qpoases'], atol=1e-6)
+        results[solver] = result
+    for solver, result in results.items():
+        np.testing.assert_allclose(result.u, [0.1 + RIM_STEP, 0.05, 0.0], atol=1e-6,
+                                   err_msg=solver)
+        assert result.cost == pytest.approx(results['ipopt'].cost, rel=1e-5), solver
+    np.testing.assert_allclose(results['daqp'].U, results['qpoases'].U, atol=1e-6)
 
 
 @pytest.mark.parametrize('solver', SOLVERS)

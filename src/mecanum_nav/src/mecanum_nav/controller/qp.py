@@ -796,9 +796,10 @@ class QpBackend(BackendBase):
         # Keep the iterate that satisfies the nonlinear D-CBF (up to its slack) at the lowest
         # true cost; if none does, the one with the smallest violation.
         best = min(iterates, key=ScpIterate.ranking) if len(iterates) > 1 else iterates[-1]
-        if settings.uses_wheel_rate_limit:
-            # The QP meets the rate rows to its tolerance; the base's limiter compares exactly.
-            best.U = settings.rate_limited(best.U, previous)
+        # The QP meets the polytope and rate rows to its tolerance; the base compares exactly.
+        if settings.uses_wheel_polytope:
+            best.U = settings.fit_inputs(best.U)
+        best.U = settings.rate_limited(best.U, previous)
         solution = BackendSolution(best.U, best.slack, best.decay, best.arena_slack, True, status,
                                    iterations, solver_time)
         solution.X, solution.residual, solution.barrier = best.X, best.residual, best.barrier

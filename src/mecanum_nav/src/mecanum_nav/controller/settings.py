@@ -32,10 +32,11 @@ WHEEL_SIGNS = ((1.0, -1.0, -1.0), (1.0, 1.0, 1.0), (1.0, 1.0, -1.0), (1.0, -1.0,
 """Signs of (v_long, v_lat, (lx + ly) omega) in each wheel's rim speed r w_i, wheels FL, FR, RL,
 RR (mecanum_base.kinematics.inverse_kinematics times r): the one definition of the wheel rows of
 the wheel polytope and of the wheel-speed rate rows, in both back-ends and in numpy."""
-RATE_MARGIN = 1.0e-6
-"""Relative margin of the MPC's wheel-speed rate rows below the base's limit, so that rounding on
-the way to the base (twist -> float64 message -> inverse kinematics) never makes a certified change
-exceed base_node's ``limit_acceleration`` bound [-]."""
+LIMIT_MARGIN = 1.0e-6
+"""Relative margin of the MPC's wheel polytope and wheel-speed rate rows below the base's limits,
+so that rounding on the way to the base (twist -> float64 message -> inverse kinematics) never
+makes a certified command exceed base_node's ``saturate`` or ``limit_acceleration`` bound (a plan
+on the polytope's face read 20.000000000000004 rad/s at the base without it) [-]."""
 
 
 def _from_robot(name):
@@ -268,9 +269,9 @@ class ControllerSettings:
 
     @property
     def rim_speed_limit(self):
-        """wheel_radius * max_wheel_speed: the bound of each wheel's |v_long +- v_lat +- (lx + ly)
-        omega| [m/s]."""
-        return self.wheel_radius * self.max_wheel_speed
+        """wheel_radius * max_wheel_speed less LIMIT_MARGIN: the bound of each wheel's |v_long +-
+        v_lat +- (lx + ly) omega| [m/s]."""
+        return self.wheel_radius * self.max_wheel_speed * (1.0 - LIMIT_MARGIN)
 
     @property
     def input_bounds(self):
@@ -302,11 +303,11 @@ class ControllerSettings:
     @property
     def wheel_rate_limit(self):
         """Largest change of a wheel's rim speed r w_i between consecutive inputs [m/s]:
-        r max_wheel_accel / base_rate_hz (what base_node passes in one tick), less RATE_MARGIN;
+        r max_wheel_accel / base_rate_hz (what base_node passes in one tick), less LIMIT_MARGIN;
         inf without the limit."""
         if not self.uses_wheel_rate_limit:
             return math.inf
-        return self.wheel_radius * self.max_wheel_accel / self.base_rate_hz * (1.0 - RATE_MARGIN)
+        return self.wheel_radius * self.max_wheel_accel / self.base_rate_hz * (1.0 - LIMIT_MARGIN)
 
     def rate_limited(self, U, previous):
         """U (T, 3) with each input's change from the one before (``previous`` (3,) for row 0)
@@ -388,4 +389,4 @@ class ControllerSettings:
 
 
 __all__ = ['ControllerSettings', 'CONTROLLERS', 'RELAXATIONS', 'INPUT_SETS', 'DEFAULT_SOLVER', 'QP_SOLVERS',
-           'NLP_SOLVERS', 'SOLVERS', 'STRUCTURAL_FIELDS', 'WHEEL_SIGNS', 'RATE_MARGIN']
+           'NLP_SOLVERS', 'SOLVERS', 'STRUCTURAL_FIELDS', 'WHEEL_SIGNS', 'LIMIT_MARGIN']
