@@ -2,7 +2,8 @@
 # Load with ControllerSettings.from_dict(yaml.safe_load(open(...))); mpc_dcbf_node reads the same
 # keys as private parameters. Units in brackets.
 # The robot's own numbers are not here: robot_radius, wheel_radius, half_wheelbase, half_track
-# and max_wheel_speed default to the robot description (mecanum_base config/robot.yaml), which
+# max_wheel_speed and max_wheel_accel default to the robot description (mecanum_base
+# config/robot.yaml), base_rate_hz to base_node's rate_hz (mecanum_base config/base.yaml), which
 # the base reads too. Writing one here overrides it for the controller only.
 Ts: 0.1                    # [s] sampling time of the model and the control loop (10 Hz)
 N: 20                      # [steps] prediction horizon (2 s)
@@ -45,3 +46,6 @@ cbf_tolerance: 1.0e-4      # [m^2] nonlinear D-CBF violation tolerated (0.15 mm 
 active_tolerance: 1.0e-4   # [m^2] a D-CBF constraint within this of equality counts as active
 solver_max_iter: null      # [-] solver iteration limit (null = solver default, IPOPT 500)
 solver_time_limit: null    # [s] wall-time limit of one IPOPT solve (null = none)
+qp_time_limit: 0.05        # [s] CPU-time limit of one SCP solve (qpoases, daqp): a later plan is
+                           #   discarded, the shifted previous plan applied (overrun, counted);
+                           #   null = none

@@ -2,10 +2,13 @@
 """rostest node for the whole-graph integration tests (test/*.test): waits for mission_monitor's
 verdict and asserts on it (goal / square reached in time, no collision, clearance >= d_safe - 2 cm,
 measured from ground truth), on the /cmd_vel rate over the mission (simulated time), and on the
-marker namespaces against the RViz configuration.
+marker namespaces against the RViz configuration, and with check_base_certified on base_node's
+diagnostics: executed = certified (issue 18), no command of the mission was rescaled or
+rate-limited by the base (saturation_events and acceleration_limited_ticks stay 0).
 
 Parameters (private): wall_timeout_s (float, 300), cmd_rate_hz (float, 10; 0 = no check),
-cmd_rate_tolerance (float, 0.15 = 15 %), check_markers (bool, false), rviz_config (path).
+cmd_rate_tolerance (float, 0.15 = 15 %), check_markers (bool, false), rviz_config (path),
+check_base_certified (bool, false).
 """
 import json
 import threading
@@ -13,6 +16,7 @@ import unittest
 
 import rospy
 import rostest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from std_msgs.msg import String, Time
 from visualization_msgs.msg import MarkerArray
@@ -43,6 +47,10 @@ class MissionCheck(unittest.TestCase):
         rospy.Subscriber('/mission_monitor/result', String, cls.on_result)
         rospy.Subscriber('/mission/start', Time, cls.on_start)
         rospy.Subscriber('/cmd_vel', Twist, cls.on_cmd, queue_size=50)
+        cls.base_status = None   # the latest base_node watchdog status: {key: value}
+        cls.base_status_after_result = None
+        if rospy.get_param('~check_base_certified', False):
+            rospy.Subscriber('/diagnostics', DiagnosticArray, cls.on_diagnostics, queue_size=20)
         if rospy.get_param('~check_markers', False):
             for topic in cls.namespaces:
                 rospy.Subscriber(topic, MarkerArray, cls.on_markers, callback_args=topic,
@@ -55,6 +63,25 @@ class MissionCheck(unittest.TestCase):
                 if cls.result is not None:
                     break
             time.sleep(0.2)
+        if rospy.get_param('~check_base_certified', False):
+            # base_node publishes its diagnostics every ~1 s (simulated): wait for one that left
+            # after the verdict, so it covers the whole mission.
+            end = time.monotonic() + 30.0
+            while time.monotonic() < end and not rospy.is_shutdown():
+                with cls.lock:
+                    if cls.result is None or cls.base_status_after_result is not None:
+                        break
+                time.sleep(0.2)
+
+    @classmethod
+    def on_diagnostics(cls, msg):
+        for status in msg.status:
+            if status.name.endswith('command watchdog and odometry'):
+                values = {item.key: item.value for item in status.values}
+                with cls.lock:
+                    cls.base_status = values
+                    if cls.result is not None:
+                        cls.base_status_after_result = values
 
     @classmethod
     def on_result(cls, msg):
@@ -124,6 +151,18 @@ class MissionCheck(unittest.TestCase):
         self.assertGreater(tracking['samples'], 50, tracking)
         self.assertLessEqual(tracking['rms_position_m'], bound, tracking)
         self.assertIsNotNone(tracking['rms_velocity_m_s'], tracking)
+
+    def test_7_base_executed_every_command_unchanged(self):
+        """Executed = certified: base_node never rescaled (saturation) nor rate-limited
+        (acceleration limit, tick by tick) a command through the mission."""
+        if not rospy.get_param('~check_base_certified', False):
+            return
+        self.verdict()
+        status = self.base_status_after_result
+        self.assertIsNotNone(status, 'no base_node diagnostics after the mission verdict (last '
+                             'seen: %r)' % (self.base_status,))
+        self.assertEqual(status['acceleration_limited_ticks'], '0', status)
+        self.assertEqual(status['saturation_events'], '0', status)
 
     def test_5_marker_namespaces_match_rviz_config(self):
         if not rospy.get_param('~check_markers', False):

@@ -13,6 +13,7 @@ from mecanum_base.robot import robot_description
 from mecanum_base.settings import BaseNodeSettings
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.controller.settings import LIMIT_MARGIN, ControllerSettings
+from mecanum_nav.model import rollout
 
 RIM_STEP = 0.04 * 60.0 / 50.0   # m/s: r * a_max / rate_hz
 SOLVERS = ('qpoases', 'daqp', 'ipopt')
@@ -149,7 +150,6 @@ def test_the_base_executes_a_certified_plan_unchanged():
     controller = MpcController(s)
     geometry = robot_description().geometry()
     published, state, previous = np.zeros(4), np.zeros(3), np.zeros(3)
-    from mecanum_nav.model import rollout
     for _ in range(30):
         result = controller.step(state, goal(s, 1.0, 0.5, 0.8), previous_input=previous)
         target, factor = saturate(inverse_kinematics(geometry, *result.u), 20.0)
