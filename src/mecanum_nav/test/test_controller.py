@@ -136,15 +136,20 @@ def test_mpc_dc_keeps_distance_constraint_on_plan():
     closed_loop(c, [0, 0, 0], SetpointReference([2.0, 1.0, 0.0]), lambda t: [obstacle], 60, check)
 
 
-def test_start_inside_safety_circle_moves_out():
+@pytest.mark.parametrize('max_wheel_accel', [0.0, 60.0])
+def test_start_inside_safety_circle_moves_out(max_wheel_accel):
     obstacle = ObstacleState(0.25, 0.0, radius=0.05)  # centre 0.25 m away, safety radius 0.315
-    c = MpcController(ControllerSettings())
+    c = MpcController(ControllerSettings(max_wheel_accel=max_wheel_accel))
     states, results = closed_loop(c, [0, 0, 0], SetpointReference([2.0, 2.0, 0.0]),
                                   lambda t: [obstacle], 60)
     h = [r.h[0, 0] for r in results]
     assert h[0] < 0
     assert all(r.success for r in results)
-    assert all(h[k + 1] >= 0.9 * h[k] - 1e-6 for k in range(len(h) - 1) if h[k] < 0)
+    if max_wheel_accel == 0.0:
+        # With instant velocity changes h grows by gamma |h| per step from the first step on;
+        # from rest under the wheel-rate limit (0.048 m/s more per step) the first steps cannot,
+        # they need slack, and the robot still leaves the circle.
+        assert all(h[k + 1] >= 0.9 * h[k] - 1e-6 for k in range(len(h) - 1) if h[k] < 0)
     assert h[-1] >= 0 and np.linalg.norm(states[-1, :2] - states[0, :2]) > 0.3
 
 
@@ -213,7 +218,8 @@ def test_qp_and_ipopt_agree_on_one_step():
     results = {}
     for solver in ('daqp', 'ipopt'):
         c = MpcController(ControllerSettings(solver=solver, max_iterations=30,
-                                             scp_step_tolerance=1e-6))
+                                             scp_step_tolerance=1e-6, max_wheel_accel=0.0))
+        # (without the wheel-rate rows: their agreement is test_controller_rate.py's)
         results[solver] = c.step([0.0, 0.0, 0.0], x_ref, [obstacle])
     qp, nlp = results['daqp'], results['ipopt']
     assert qp.success and nlp.success

@@ -50,9 +50,13 @@ def test_alternatives_in_turn_one_per_step_none_on_the_cold_start():
 
 
 def test_ipopt_single_start_trails_a_slow_obstacle_the_candidates_pass_it():
+    # The paper's platform: instant velocity changes (no wheel-rate rows). Under the shipped
+    # wheel-rate limit the single start happens to pass this obstacle too (8.2 s).
     scenario = load_scenario('slow_obstacle_ahead')
-    single = compute_metrics(simulate(scenario, homotopy_candidates=1, solver='ipopt'), scenario)
-    multi = compute_metrics(simulate(scenario, homotopy_candidates=3, solver='ipopt'), scenario)
+    single = compute_metrics(simulate(scenario, homotopy_candidates=1, solver='ipopt',
+                                      max_wheel_accel=0.0), scenario)
+    multi = compute_metrics(simulate(scenario, homotopy_candidates=3, solver='ipopt',
+                                     max_wheel_accel=0.0), scenario)
     assert multi['reached'] and multi['collisions'] == 0
     assert multi['min_clearance_m'] >= scenario.controller.d_safe - 0.005
     assert single['time_to_goal_s'] is None or single['time_to_goal_s'] > 30.0

@@ -37,8 +37,9 @@ def drive_at_full_speed(controller, x, goal, steps):
 def test_slack_on_applied_step_triggers_a_recentred_iteration():
     # Full-speed plan in +x, obstacle 0.5 m ahead closing at 0.3 m/s: stopping (the only thing one
     # trust-region step from the shifted plan can reach) still needs slack at k = 0; reversing at
-    # about -0.2 m/s needs none.
-    c = MpcController(ControllerSettings())
+    # about -0.2 m/s needs none. Without the wheel-rate rows (a reversal by 0.46 m/s in one
+    # step is beyond the shipped base's 0.048 m/s per step).
+    c = MpcController(ControllerSettings(max_wheel_accel=0.0))
     x, ref, res = drive_at_full_speed(c, np.array([-0.5, 0.0, 0.0]), [2.4, 0.0, 0.0], 8)
     assert res.u[0] == pytest.approx(0.26)
     obstacle = ObstacleState(x[0] + 0.5, 0.0, vx=-0.3, radius=0.05, is_static=False)
@@ -155,7 +156,7 @@ def test_default_input_set_keeps_wheels_within_limit(solver):
 
 
 def test_box_input_set_is_the_papers():
-    c = MpcController(ControllerSettings(input_set='box'))
+    c = MpcController(ControllerSettings(input_set='box', max_wheel_accel=0.0))   # from rest
     res = c.step([0.0, 0.0, 0.0], [2.0, 2.0, math.pi - 0.01], [])
     assert np.max(np.abs(wheel_speeds(res.u))) > MAX_WHEEL
 

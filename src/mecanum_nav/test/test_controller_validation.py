@@ -127,7 +127,8 @@ def test_failure_stop_respects_barrier_when_obstacle_closes_in():
 
 
 def test_shifted_plan_rejected_when_it_would_hit_a_new_obstacle():
-    c = MpcController(ControllerSettings(solver='ipopt'))
+    # Without the wheel-rate rows: the first plan at full speed puts X[5] 0.13 m ahead.
+    c = MpcController(ControllerSettings(solver='ipopt', max_wheel_accel=0.0))
     first = c.step([0, 0, 0], REF, [])
     c.update_settings(solver_max_iter=1)
     blocker = ObstacleState(*first.X[5, :2], radius=0.05)

@@ -310,11 +310,11 @@ class FailingOnce:
     def __getattr__(self, name):
         return getattr(self.inner, name)
 
-    def step(self, *args):
+    def step(self, *args, **kwargs):
         if self.fail:
             self.fail = False
             raise RuntimeError('injected failure')
-        return self.inner.step(*args)
+        return self.inner.step(*args, **kwargs)
 
 
 def test_a_failed_step_holds_through_the_fallback_search_and_keeps_running(controller):

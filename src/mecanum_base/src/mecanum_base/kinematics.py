@@ -21,6 +21,9 @@ from typing import Sequence, Tuple
 import numpy as np
 
 WHEEL_NAMES = ('front_left_wheel', 'front_right_wheel', 'rear_left_wheel', 'rear_right_wheel')
+WHEEL_SIGNS = ((1.0, -1.0, -1.0), (1.0, 1.0, 1.0), (1.0, 1.0, -1.0), (1.0, -1.0, 1.0))
+"""Signs of (vx, vy, k wz) in r w_i per wheel FL, FR, RL, RR (the formulas above): the rows of
+``wheel_speed_matrix`` and of the controller's wheel polytope and wheel-speed rate rows."""
 IDENTITY_POLARITY = (1, 1, 1, 1)
 
 
@@ -66,11 +69,7 @@ def inverse_kinematics(geometry: MecanumGeometry, vx: float, vy: float, wz: floa
 
 def wheel_speed_matrix(geometry: MecanumGeometry) -> np.ndarray:
     """J (4, 3) with ``J @ [v_long, v_lat, omega] = inverse_kinematics(...)``, rows FL, FR, RL, RR."""
-    k = geometry.k
-    return np.array([[1.0, -1.0, -k],
-                     [1.0, 1.0, k],
-                     [1.0, 1.0, -k],
-                     [1.0, -1.0, k]]) / geometry.wheel_radius_m
+    return np.array(WHEEL_SIGNS) * np.array([1.0, 1.0, geometry.k]) / geometry.wheel_radius_m
 
 
 def wheel_speed_limits_rows(geometry: MecanumGeometry) -> Tuple[np.ndarray, np.ndarray]:

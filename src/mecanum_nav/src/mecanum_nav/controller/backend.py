@@ -15,7 +15,7 @@ Parameter vector p (one CasADi symbol, filled by pack_parameters):
 import casadi as ca
 import numpy as np
 
-from mecanum_nav.controller.settings import WHEEL_SIGNS
+from mecanum_base.kinematics import WHEEL_SIGNS
 from mecanum_nav.model import step_heading
 
 
@@ -161,8 +161,8 @@ def pack_parameters(layout, x0, x_ref, obstacle_rows, gamma_eff, settings):
 
 def wheel_coefficients(lever):
     """The coefficients of (v_long, v_lat, omega) in each wheel's rim speed r w_i (FL, FR, RL,
-    RR) for the lever lx + ly (a CasADi symbol or a number): settings.WHEEL_SIGNS, the rows of the
-    wheel polytope and of the rate limit in both back-ends."""
+    RR) for the lever lx + ly (a CasADi symbol or a number): mecanum_base.kinematics.WHEEL_SIGNS,
+    the rows of the wheel polytope and of the rate limit in both back-ends."""
     return [(s_long, s_lat, s_omega * lever) for s_long, s_lat, s_omega in WHEEL_SIGNS]
 
 

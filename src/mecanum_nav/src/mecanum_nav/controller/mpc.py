@@ -91,11 +91,11 @@ class StepResult:
     candidates_time: float = 0.0
     """Wall time of the homotopy candidates beyond their solver calls (guesses, scoring,
     choice) [s]; their solver calls are in solver_time."""
+    """h(x_{k+1}) - w (1 - gamma) h(x_k) per CBF step and obstacle (K, M) [m^2]; +inf for
+    obstacles not constrained (controller 'mpc' or beyond max_obstacles)."""
     overrun: bool = False
     """The solve of the applied plan ended past qp_time_limit: its plan was discarded and the
     fallback (the shifted previous plan while it satisfies the barrier) applied."""
-    """h(x_{k+1}) - w (1 - gamma) h(x_k) per CBF step and obstacle (K, M) [m^2]; +inf for
-    obstacles not constrained (controller 'mpc' or beyond max_obstacles)."""
 
 
 class MpcController(object):
@@ -393,7 +393,7 @@ class MpcController(object):
             safety = 'none'
         self._last_u = U[0].copy()
         return StepResult(
-            overrun=overrun, u=U[0].copy(), X=X_out, U=U.copy(), cost=cost, slack=slack, safety=safety,
+            u=U[0].copy(), X=X_out, U=U.copy(), cost=cost, slack=slack, safety=safety,
             max_slack=float(np.max(slack, initial=0.0)), h=h,
             min_barrier=float(np.min(h)) if h.size else math.inf, active=active,
             num_active=int(np.sum(active)), success=bool(sol.success), status=status,
@@ -401,7 +401,7 @@ class MpcController(object):
             fallback=fallback, solver=s.solver,
             iterations=int(sol.iterations), solver_time=float(sol.solver_time), decay=decay_out,
             dcbf_residual=residual, topology=topology, candidates=candidates,
-            candidates_time=candidates_time)
+            candidates_time=candidates_time, overrun=overrun)
 
     # -- homotopy candidates ----------------------------------------------------------------------
 

@@ -14,6 +14,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from mecanum_base.kinematics import WHEEL_SIGNS
 from mecanum_base.robot import robot_description
 from mecanum_base.settings import BaseNodeSettings
 
@@ -28,10 +29,9 @@ SOLVERS = QP_SOLVERS + NLP_SOLVERS
 STRUCTURAL_FIELDS = ('Ts', 'N', 'cbf_horizon', 'max_obstacles', 'solver', 'relaxation',
                      'solver_max_iter', 'solver_time_limit', 'input_set', 'uses_wheel_rate_limit')
 # (uses_wheel_rate_limit is a property: the rate rows exist or not; their value is a parameter.)
-WHEEL_SIGNS = ((1.0, -1.0, -1.0), (1.0, 1.0, 1.0), (1.0, 1.0, -1.0), (1.0, -1.0, 1.0))
-"""Signs of (v_long, v_lat, (lx + ly) omega) in each wheel's rim speed r w_i, wheels FL, FR, RL,
-RR (mecanum_base.kinematics.inverse_kinematics times r): the one definition of the wheel rows of
-the wheel polytope and of the wheel-speed rate rows, in both back-ends and in numpy."""
+# WHEEL_SIGNS (mecanum_base.kinematics): signs of (v_long, v_lat, (lx + ly) omega) in each
+# wheel's rim speed r w_i, FL, FR, RL, RR: the one definition of the wheel polytope's and the rate
+# rows' coefficients, in both back-ends (backend.wheel_coefficients) and in numpy (wheel_rows).
 LIMIT_MARGIN = 1.0e-6
 """Relative margin of the MPC's wheel polytope and wheel-speed rate rows below the base's limits,
 so that rounding on the way to the base (twist -> float64 message -> inverse kinematics) never
