@@ -24,9 +24,9 @@ import yaml
 
 from mecanum_base.kinematics import wheel_speed_matrix, wheel_speed_limits_rows
 from mecanum_base.robot import RobotDescription, robot_description, robot_description_path
-from mecanum_base.settings import NODE_SETTINGS
+from mecanum_base.settings import NODE_SETTINGS, BaseNodeSettings
 from mecanum_nav import markers
-from mecanum_nav.controller.settings import ControllerSettings
+from mecanum_nav.controller.settings import LIMIT_MARGIN, ControllerSettings
 from mecanum_nav.obstacle_tracker import ObstacleTrackerSettings, TrackerConfig
 from mecanum_nav.runlog import RunLogRecorder
 from mecanum_nav.planning.layer import PathLayer
@@ -40,7 +40,8 @@ ROBOT = robot_description()
 # ControllerSettings field -> robot description key (the controller's names for them).
 CONTROLLER_NAMES = {'robot_radius': 'radius_m', 'wheel_radius': 'wheel_radius_m',
                     'half_wheelbase': 'half_wheelbase_m', 'half_track': 'half_track_m',
-                    'max_wheel_speed': 'max_wheel_speed_rad_s'}
+                    'max_wheel_speed': 'max_wheel_speed_rad_s',
+                    'max_wheel_accel': 'max_wheel_accel_rad_s2'}
 # Every name under which a robot property could be written again (the description's bare
 # radius_m is also any obstacle's radius: its readers call it robot_radius[_m]).
 ROBOT_NAMES = ({f.name for f in RobotDescription.fields()} - {'radius_m'} | set(CONTROLLER_NAMES)
@@ -200,7 +201,13 @@ def test_controller_defaults_are_the_description():
     for settings in (ControllerSettings(), ControllerSettings().validate()):
         for field, key in CONTROLLER_NAMES.items():
             assert getattr(settings, field) == getattr(ROBOT, key), field
-    assert ControllerSettings().rim_speed_limit == pytest.approx(ROBOT.rim_speed_limit_m_s)
+    # The controller's limits sit LIMIT_MARGIN (relative) inside the base's: rounding on the way
+    # to the base never makes it rescale or ramp a certified command.
+    assert ControllerSettings().rim_speed_limit == pytest.approx(
+        ROBOT.rim_speed_limit_m_s * (1.0 - LIMIT_MARGIN), rel=1e-12)
+    assert ControllerSettings().wheel_rate_limit == pytest.approx(
+        ROBOT.wheel_radius_m * ROBOT.max_wheel_accel_rad_s2
+        / BaseNodeSettings.defaults()['rate_hz'] * (1.0 - LIMIT_MARGIN), rel=1e-12)
     assert ControllerSettings().wheel_lever == pytest.approx(ROBOT.wheel_lever_m)
     # an explicit value still overrides, for the controller only
     assert ControllerSettings.from_dict({'robot_radius': 0.3}).robot_radius == 0.3
@@ -213,8 +220,9 @@ def test_controller_polytope_is_the_base_saturation_limit():
     np.testing.assert_allclose(settings.wheel_rows() / geometry.wheel_radius_m,
                                wheel_speed_matrix(geometry))
     rows, bounds = wheel_speed_limits_rows(geometry)
-    np.testing.assert_allclose(bounds * geometry.wheel_radius_m,
-                               np.full(8, settings.rim_speed_limit))
+    np.testing.assert_allclose(bounds * geometry.wheel_radius_m * (1.0 - LIMIT_MARGIN),
+                               np.full(8, settings.rim_speed_limit), rtol=1e-12)
+    assert np.all(settings.rim_speed_limit < bounds * geometry.wheel_radius_m)
 
 
 def test_shipped_controller_yaml_and_scenarios_use_the_description():
