@@ -205,9 +205,13 @@ def test_controller_defaults_are_the_description():
     # to the base never makes it rescale or ramp a certified command.
     assert ControllerSettings().rim_speed_limit == pytest.approx(
         ROBOT.rim_speed_limit_m_s * (1.0 - LIMIT_MARGIN), rel=1e-12)
-    assert ControllerSettings().wheel_rate_limit == pytest.approx(
-        ROBOT.wheel_radius_m * ROBOT.max_wheel_accel_rad_s2
-        / BaseNodeSettings.defaults()['rate_hz'] * (1.0 - LIMIT_MARGIN), rel=1e-12)
+    if ROBOT.max_wheel_accel_rad_s2 > 0.0:
+        assert ControllerSettings().wheel_rate_limit == pytest.approx(
+            ROBOT.wheel_radius_m * ROBOT.max_wheel_accel_rad_s2
+            / BaseNodeSettings.defaults()['rate_hz'] * (1.0 - LIMIT_MARGIN), rel=1e-12)
+    else:   # shipped: no acceleration limit, so no rate rows either
+        assert ControllerSettings().wheel_rate_limit == math.inf
+        assert not ControllerSettings().uses_wheel_rate_limit
     assert ControllerSettings().wheel_lever == pytest.approx(ROBOT.wheel_lever_m)
     # an explicit value still overrides, for the controller only
     assert ControllerSettings.from_dict({'robot_radius': 0.3}).robot_radius == 0.3

@@ -15,4 +15,4 @@ half_wheelbase_m: 0.115         # m, lx: robot centre to front/rear axle (230 mm
 half_track_m: 0.135             # m, ly: robot centre to left/right wheel contact (270 mm track)
 max_wheel_speed_rad_s: 20.0     # rad/s, fastest wheel (0.8 m/s at the rim): base_node scales all
                                 #   four wheels together above it, the MPC's wheel polytope stays within
-max_wheel_accel_rad_s2: 60.0    # rad/s^2, wheel acceleration limit of base_node (per tick) and of the MPC; 0 = off
+max_wheel_accel_rad_s2: 0.0     # rad/s^2, wheel acceleration limit of base_node (per tick) and of the MPC; 0 = off

@@ -40,8 +40,10 @@ def rim_changes(s, U, previous):
 
 def test_defaults_are_the_robot_description_and_base_yaml():
     s = ControllerSettings().validate()
-    assert s.max_wheel_accel == robot_description().max_wheel_accel_rad_s2 > 0.0
+    assert s.max_wheel_accel == robot_description().max_wheel_accel_rad_s2
     assert s.base_rate_hz == BaseNodeSettings.defaults()['rate_hz']
+    assert s.uses_wheel_rate_limit == (s.max_wheel_accel > 0.0)
+    s = settings()
     assert s.uses_wheel_rate_limit
     assert s.wheel_rate_limit == pytest.approx(
         s.wheel_radius * s.max_wheel_accel / s.base_rate_hz * (1.0 - LIMIT_MARGIN), rel=1e-12)

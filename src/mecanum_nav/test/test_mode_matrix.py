@@ -17,6 +17,7 @@ passes:
 
 A sample of the shipped-mode matrix also runs through the whole node graph (sim.launch).
 """
+import dataclasses
 import math
 
 import numpy as np
@@ -42,12 +43,15 @@ NO_PATH = {'sealed_wall': 'a wall of posts seals the arena: no collision-free pa
 GOAL_SCENARIOS = [name for name in shipped_scenarios() if load_scenario(name).is_setpoint]
 
 
-def base_changes(log, Ts):
+def base_changes(log, Ts, max_wheel_accel=None):
     """(saturated commands, acceleration-limited ticks) of base_node fed the run's commands:
     each command is held for one control period Ts, i.e. Ts * rate_hz ticks of base_node's
     on_tick (saturate when the command arrives, limit_acceleration from the last published wheel
-    speeds every tick), with the shipped geometry, limits and rate."""
+    speeds every tick), with the shipped geometry, limits and rate (``max_wheel_accel``
+    [rad/s^2]: another acceleration limit than the shipped one)."""
     geometry = robot_description().geometry()
+    if max_wheel_accel is not None:
+        geometry = dataclasses.replace(geometry, max_wheel_accel_rad_s2=float(max_wheel_accel))
     rate_hz = float(BaseNodeSettings.defaults()['rate_hz'])
     ticks = int(round(Ts * rate_hz))
     assert abs(ticks - Ts * rate_hz) < 1e-9, 'Ts is not a whole number of base ticks'
@@ -78,13 +82,15 @@ def assert_certified(metrics, label):
     assert (metrics['base_saturated'], metrics['base_accel_limited_ticks']) == (0, 0), label
 
 
-def test_the_shipped_base_limits_acceleration():
-    """The certified-command check below means something: the limit is on, and a step from rest
-    to full speed is limited by it (8 m/s^2 rim acceleration is beyond 60 rad/s^2 * 0.04 m)."""
-    geometry = robot_description().geometry()
-    assert geometry.max_wheel_accel_rad_s2 > 0.0
+def test_the_base_check_counts_saturated_and_limited_commands():
+    """The certified-command check below can fail: with a 60 rad/s^2 limit a step from rest to
+    0.2 m/s (5 rad/s) takes 5 ticks of 1.2 rad/s, 4 of them limited; a command beyond the
+    wheel speed limit is saturated. (The shipped robot has no acceleration limit configured:
+    mecanum_base README; with one, test_controller_rate.py checks the MPC's commands.)"""
     log = type('Log', (), {'u': np.array([[0.2, 0.0, 0.0]]), 'control_step': np.array([True])})
-    assert base_changes(log, 0.1) == (0, 4)   # 5 rad/s in 1.2 rad/s ticks: 4 limited, 1 not
+    assert base_changes(log, 0.1, max_wheel_accel=60.0) == (0, 4)
+    fast = type('Log', (), {'u': np.array([[0.9, 0.0, 0.0]]), 'control_step': np.array([True])})
+    assert base_changes(fast, 0.1, max_wheel_accel=0.0) == (1, 0)   # 22.5 rad/s > 20
 
 
 def assert_safe(metrics, d_safe, label):
