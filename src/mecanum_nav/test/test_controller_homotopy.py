@@ -5,6 +5,7 @@ IPOPT reference trails for ever."""
 import numpy as np
 import pytest
 
+from mecanum_nav import homotopy
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.obstacles import ObstacleState
@@ -112,3 +113,36 @@ def test_paper_scenarios_with_path_layer_and_candidates_still_reach_safely(name)
         # no detour where the straight line to the goal is free: one straight piece
         plan = simulator.path_layer.status.plan
         assert len(plan.path.pieces) == 1 and plan.message.startswith('straight line')
+
+
+def _pass(y, x_from=-0.6, x_to=0.6, n=21):
+    """A plan along y from x_from to x_to (past a mover standing at the origin if |y| is small)."""
+    return np.column_stack([np.linspace(x_from, x_to, n), np.full(n, y), np.zeros(n)])
+
+
+def test_topology_switches_count_a_real_back_and_forth_and_no_label_artefacts():
+    controller = MpcController(ControllerSettings(homotopy_candidates=3))
+    rows = np.array([[0.0, 0.0, 0.0, 0.0, 0.1]])     # a mover standing at the origin, id 11
+    d = np.array([1.0, 0.0])
+
+    def applied(X):
+        controller._count_switch(X, rows, [0], [11], d)
+        return controller.topology_switches
+
+    # Passing it left (y = +0.3, swept ~ -2.3 rad), right, left: two switches.
+    assert [applied(_pass(y)) for y in (0.3, -0.3, 0.3)] == [0, 1, 2]
+    controller.reset()
+    assert applied(_pass(0.3)) == 0
+    # Label artefacts between a left pass and a right one: a plan that stops 0.45 m short of the
+    # mover 5 cm to its right (side_of: RIGHT), and creeping 1 cm back and forth 0.3 m to its
+    # right (side_of: RIGHT, then LEFT) have no committed side: only the real right pass counts.
+    artefacts = [_pass(-0.05, -1.0, -0.45), _pass(-0.3, 0.0, 0.01), _pass(-0.3, 0.01, 0.0)]
+    assert [homotopy.side_of(X, rows[0], 0.1, d) for X in artefacts] == [
+        homotopy.RIGHT, homotopy.RIGHT, homotopy.LEFT]
+    assert [applied(X) for X in artefacts] == [0, 0, 0]
+    assert applied(_pass(-0.3)) == 1
+    # The mover leaves the threat set (nothing within homotopy_trigger_m: the step forgets the
+    # sides), and is passed on the other side when it comes back: a new encounter, no switch.
+    far = [ObstacleState(x=2.0, y=2.4, radius=0.1, id=11, is_static=False)]
+    controller.step([0.0, 1.0, 0.0], [2.0, 1.0, 0.0], far)
+    assert applied(_pass(0.3)) == 1

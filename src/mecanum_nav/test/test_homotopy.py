@@ -192,3 +192,60 @@ def test_an_obstacle_already_passed_is_no_encounter():
     assert H.threatening_obstacles(plan, behind, Ts, 1.0, limit=3) == []
     ahead = np.array([[1.4, 0.0, -0.1, 0.0, 0.1]])
     assert H.threatening_obstacles(plan, ahead, Ts, 1.0, limit=3) == [0]
+
+
+# -- committed sides (the topology switch count) ----------------------------------------------
+
+def _line(start, end, n=N + 1):
+    return np.column_stack([np.linspace(start[0], end[0], n), np.linspace(start[1], end[1], n),
+                            np.zeros(n)])
+
+
+def test_swept_angle_of_a_pass_and_its_side():
+    # Along y = 0.3 from x = 0 to 2 past a post at (1, 0): the bearing from the post turns from
+    # atan2(0.3, -1) to atan2(0.3, 1), clockwise by pi - 2 atan(0.3): passed on its left.
+    row = np.array([1.0, 0.0, 0.0, 0.0, 0.1])
+    X = _line((0.0, 0.3), (2.0, 0.3))
+    assert H.swept_angle(X, row, Ts) == pytest.approx(-(math.pi - 2.0 * math.atan(0.3)))
+    assert H.committed_side(X, row, Ts) == H.LEFT == H.side_of(X, row, Ts, np.array([1.0, 0.0]))
+    assert H.committed_side(_line((0.0, -0.3), (2.0, -0.3)), row, Ts) == H.RIGHT
+    # A walker coming the other way at 0.5 m/s from x = 0.5 to -0.5 in the 2 s, the robot
+    # parked at (0, 0.3): relative to the walker the robot passes it on its left (the robot to
+    # the left along the relative motion, +x), by pi - 2 atan(0.3 / 0.5).
+    walker = np.array([0.5, 0.0, -0.5, 0.0, 0.1])
+    parked = _line((0.0, 0.3), (0.0, 0.3))
+    assert H.swept_angle(parked, walker, Ts) == pytest.approx(-(math.pi
+                                                                - 2.0 * math.atan(0.3 / 0.5)))
+    assert H.committed_side(parked, walker, Ts) == H.LEFT
+
+
+def test_a_plan_that_ends_before_the_encounter_has_no_committed_side():
+    # A 0.4 m plan toward a post 0.7 m ahead, 5 cm to the left of the line, ending 0.3 m short
+    # of it (within reach of its safety circle): side_of calls it RIGHT (beyond the 2 cm band),
+    # but the bearing turns by atan(0.05 / 0.3) - atan(0.05 / 0.7) = 0.094 rad < pi / 4: no
+    # side; the committed topology keeps the one from before.
+    row = np.array([0.7, 0.05, 0.0, 0.0, 0.1])
+    X = _line((0.0, 0.0), (0.4, 0.0))
+    d = np.array([1.0, 0.0])
+    assert H.side_of(X, row, Ts, d) == H.RIGHT
+    assert abs(H.swept_angle(X, row, Ts)) == pytest.approx(math.atan(0.05 / 0.3)
+                                                           - math.atan(0.05 / 0.7))
+    assert H.committed_side(X, row, Ts) == H.WAIT
+    rows = row[None, :]
+    assert H.topology_of(X, rows, [0], [7], Ts, d, ((7, H.LEFT),), reach_m=0.265,
+                         commit_rad=H.COMMIT_ANGLE_RAD) == ((7, H.LEFT),)
+    assert H.topology_of(X, rows, [0], [7], Ts, d, ((7, H.LEFT),)) == ((7, H.RIGHT),)
+
+
+def test_creeping_beside_a_parked_mover_has_no_committed_side():
+    # The robot stands 0.3 m beside a parked mover at the origin and creeps 1 cm forward, then 1
+    # cm back: side_of follows the relative motion and flips (LEFT, then RIGHT); the bearing
+    # turns by atan(0.01 / 0.3) = 0.033 rad either way: no side either time.
+    row = np.array([0.0, 0.0, 0.0, 0.0, 0.1])
+    d = np.array([1.0, 0.0])
+    forward, back = _line((0.0, 0.3), (0.01, 0.3)), _line((0.01, 0.3), (0.0, 0.3))
+    assert H.side_of(forward, row, Ts, d) == H.LEFT and H.side_of(back, row, Ts, d) == H.RIGHT
+    for X in (forward, back):
+        assert abs(H.swept_angle(X, row, Ts)) == pytest.approx(math.atan(0.01 / 0.3))
+        assert H.topology_of(X, row[None, :], [0], [7], Ts, d, ((7, H.LEFT),), reach_m=0.265,
+                             commit_rad=H.COMMIT_ANGLE_RAD) == ((7, H.LEFT),)

@@ -175,6 +175,36 @@ def test_path_sides_and_a_replan_that_flips_a_side_counts_as_a_switch():
     assert layer.status.topology_switches == 0
 
 
+def test_an_obstacle_behind_the_robot_at_a_replan_is_no_side_switch():
+    from mecanum_nav.planning.layer import path_sides
+    layer = _layer()
+    ref = layer.update(0.0, START, [BLOCK], GOAL)
+    first = dict(layer.status.sides)[BLOCK.id]   # -1: the path below the block (y < 1)
+    before = ref.path.point_at(0.4)              # on the path, 0.4 m before the block
+    layer.update(1.0, np.array([before[0], before[1], 0.0]), [BLOCK], GOAL)
+    # Pushed past the block on its other side (0.42 m from its centre, 0.25 m beyond it): the
+    # path from there starts behind the block, which no part of it goes past; the old path's
+    # rest still went past it, but the robot passing it was the controller's doing.
+    pushed = np.array([1.25, 1.0 - 0.42 * first, 0.0])
+    assert layer.replan(2.0, pushed, [BLOCK], 'sight')
+    assert layer.status.last_replan_reason == 'sight'
+    assert BLOCK.id not in dict(layer.status.sides)
+    assert layer.status.topology_switches == 0
+    # (its nearest point of the new path is the first: the side the path's first heading gave
+    # it was the other one, and counted as a switch)
+    path = layer.reference.path
+    assert path.project((BLOCK.x, BLOCK.y))[0] == 0.0
+    assert path_sides(path, [BLOCK], 0.4) == ()
+    # Beside the block on its other side and still before its far edge, the new path does go
+    # past it, on that other side: a switch.
+    layer = _layer()
+    layer.update(0.0, START, [BLOCK], GOAL)
+    layer.update(1.0, np.array([before[0], before[1], 0.0]), [BLOCK], GOAL)
+    assert layer.replan(2.0, np.array([0.95, 1.0 - 0.42 * first, 0.0]), [BLOCK], 'sight')
+    assert dict(layer.status.sides)[BLOCK.id] == -first
+    assert layer.status.topology_switches == 1
+
+
 def test_a_still_clear_path_keeps_its_side_when_the_other_side_is_only_a_little_shorter():
     layer = _layer(obstacle_tolerance_m=0.01)
     ref = layer.update(0.0, START, [BLOCK], GOAL)

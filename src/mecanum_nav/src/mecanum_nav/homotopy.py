@@ -175,20 +175,58 @@ obstacle's safety circle (robot radius + d_safe + obstacle radius); farther, whi
 nobody's decision and left out of the topology."""
 
 
-def topology_of(X, rows, indices, ids, Ts, direction, previous=(), reach_m=None):
+COMMIT_ANGLE_RAD = math.pi / 4.0
+"""[rad] a plan is committed to a side of an obstacle when the bearing from the obstacle to the
+robot turns by at least this much along it (``swept_angle``): the plan really goes past the
+obstacle within its horizon (from ahead of it to abeam, or from abeam to behind it). Less -
+the plan ends before the encounter, or the robot stands or creeps beside an obstacle it is not
+passing - is no side (WAIT)."""
+
+
+def swept_angle(X, row, Ts):
+    """[rad] how far the bearing from the (predicted) obstacle to the robot turns along plan X,
+    counter-clockwise positive. Passing an obstacle on its left (``LEFT``, robot to the left of
+    it along the relative motion) turns the bearing clockwise (< 0), on its right
+    counter-clockwise; a full pass sweeps about pi. The sign of a pass does not depend on which
+    way the robot or the obstacle heads at one instant, only on where the robot goes round it."""
+    k = np.arange(X.shape[0])
+    dx = X[:, 0] - (row[0] + k * Ts * row[2])
+    dy = X[:, 1] - (row[1] + k * Ts * row[3])
+    bearing = np.arctan2(dy, dx)
+    turns = np.diff(bearing)
+    turns = (turns + math.pi) % (2.0 * math.pi) - math.pi
+    return float(np.sum(turns))
+
+
+def committed_side(X, row, Ts, commit_rad=COMMIT_ANGLE_RAD):
+    """LEFT or RIGHT when plan X sweeps at least ``commit_rad`` round obstacle ``row``
+    (``swept_angle``), else WAIT (not committed to a side)."""
+    turned = swept_angle(X, row, Ts)
+    if abs(turned) < commit_rad:
+        return WAIT
+    return LEFT if turned < 0.0 else RIGHT
+
+
+def topology_of(X, rows, indices, ids, Ts, direction, previous=(), reach_m=None,
+                commit_rad=None):
     """The topology of plan X among the obstacles ``indices`` (rows, with ``ids`` per row): which
     side of each it passes, as ((id, side), ...) sorted by id; with ``reach_m`` (robot radius +
     d_safe) only the obstacles whose safety circle the plan comes within ``SIDE_REACH_M`` of. A
     side inside the undecided band (WAIT) keeps the side ``previous`` (a topology) gave that
     obstacle: a plan that brushes an obstacle's centre line, or waits behind it, has not changed
-    sides."""
+    sides. Sides are ``side_of``'s (the lateral offset at closest approach: what the candidates'
+    hysteresis compares), or with ``commit_rad`` [rad] ``committed_side``'s (what a topology
+    switch is counted on: the plan must go round the obstacle by that angle to have a side)."""
     before = dict(previous or ())
     out = []
     for i in indices:
         k_star, distance = closest_approach(X, rows[i], Ts)
         if reach_m is not None and distance - rows[i][4] - reach_m > SIDE_REACH_M:
             continue
-        side = _side_at(X, rows[i], Ts, direction, k_star)
+        if commit_rad is None:
+            side = _side_at(X, rows[i], Ts, direction, k_star)
+        else:
+            side = committed_side(X, rows[i], Ts, commit_rad)
         if side == WAIT and before.get(ids[i], WAIT) != WAIT:
             side = before[ids[i]]
         out.append((ids[i], side))
@@ -263,7 +301,8 @@ def candidate_topologies(X, rows, Ts, direction, trigger_distance_m, num_candida
     return out
 
 
-__all__ = ['LEFT', 'RIGHT', 'WAIT', 'LABELS', 'Candidate', 'choose', 'candidate_topologies',
+__all__ = ['LEFT', 'RIGHT', 'WAIT', 'LABELS', 'COMMIT_ANGLE_RAD', 'Candidate', 'choose',
+           'candidate_topologies', 'committed_side', 'swept_angle',
            'same_topology', 'topology_label', 'topology_of',
            'closest_approach', 'detour_guess', 'side_of', 'threatening_obstacles',
            'travel_direction', 'wait_guess', 'predicted_obstacle']

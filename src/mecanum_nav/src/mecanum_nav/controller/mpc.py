@@ -124,7 +124,8 @@ class MpcController(object):
     def reset(self):
         """Forget the warm start and the previous plan."""
         self._topology = None         # the applied plan's topology (homotopy.topology_of)
-        self.topology_switches = 0    # applied topology changed sides (homotopy.same_topology)
+        self._committed = None        # ... with committed sides only (commit_rad): for the count
+        self.topology_switches = 0    # committed sides of the applied plan changed (same_topology)
         self._candidate_plans = {}    # (side, obstacle id) -> (its last plan U, step index)
         self._candidate_step = 0
         self._candidate_lanes = {}    # (side, obstacle id) -> back-end lane
@@ -476,7 +477,7 @@ class MpcController(object):
         near = homotopy.threatening_obstacles(X_main, rows, s.Ts, s.homotopy_trigger_m,
                                               max(s.homotopy_candidates - 1, 1), among=movers)
         if not near:
-            self._topology, self._candidate_plans = None, {}
+            self._topology, self._committed, self._candidate_plans = None, None, {}
             return sol, [], ''
         first = near[0]
         ids = [getattr(ob, 'id', i) for i, ob in enumerate(obstacles)]
@@ -535,13 +536,29 @@ class MpcController(object):
                                  margin=HYSTERESIS_MARGIN_M ** 2 * 0.5 * s.Q[0] * s.N)
         if len(pool) > 1 and chosen is pool[1]:
             self._adopt_alternative(key, pool[0].result[1], sol, rows[first], direction)
-        if applied and chosen.topology and not homotopy.same_topology(chosen.topology, applied):
-            self.topology_switches += 1
         if chosen.topology:
             self._topology = chosen.topology
+        self._count_switch(chosen.result[1], rows, near, ids, direction)
         best = chosen.result[0]
         best.iterations, best.solver_time = iterations, solver_time
         return best, [(c.label, c.result[1], c.feasible, c.cost) for c in pool], chosen.label
+
+    def _count_switch(self, X, rows, near, ids, direction):
+        """Count a topology switch when the applied plan X is committed to the other side of a
+        mover than the applied plans were before (``homotopy.committed_side``: it goes round it
+        by COMMIT_ANGLE_RAD): a plan that ends before the encounter, or creeps beside a mover
+        it is not passing, has no side, and keeps the one committed before."""
+        if X is None:
+            return
+        s = self._settings
+        committed = homotopy.topology_of(X, rows, near, ids, s.Ts, direction, self._committed,
+                                         reach_m=s.robot_radius + s.d_safe,
+                                         commit_rad=homotopy.COMMIT_ANGLE_RAD)
+        if self._committed and committed and \
+                not homotopy.same_topology(committed, self._committed):
+            self.topology_switches += 1
+        if committed:
+            self._committed = committed
 
     def _cold_guess(self, state, x_ref):
         """Initial plan without a previous one: a saturated proportional controller towards the

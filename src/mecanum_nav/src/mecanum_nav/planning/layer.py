@@ -62,8 +62,9 @@ class PathLayerStatus:
     sides: tuple = ()
     """The current plan's topology: ``path_sides`` of the obstacles it was planned around."""
     topology_switches: int = 0
-    """Replans of the current goal whose path passes an obstacle the previous path also passed
-    on the other side."""
+    """Replans of the current goal whose path passes an obstacle on the other side than the rest
+    of the previous path (from its anchor) did; obstacles beside or behind the robot, where the
+    new path starts, have no side of either (``path_sides``)."""
 
 
 class PathLayer:
@@ -88,6 +89,7 @@ class PathLayer:
         self._last_progress_time = 0.0
         self._stall_replanned = False
         self._last_result = None
+        self._flipped = False   # the last plan passes an obstacle ahead on the other side
 
     @property
     def parked(self):
@@ -151,9 +153,15 @@ class PathLayer:
         # a path passes an obstacle (has a side of it) within SIDE_REACH_M of its inflated circle
         planner = self.planner
         reach = planner.robot_radius + planner.d_safe + planner.clearance_margin + SIDE_REACH_M
-        sides = path_sides(result.path, list(obstacles) + list(parked), reach) \
-            if result.path is not None else ()
-        if reason != 'goal' and not same_topology(status.sides, sides):
+        around = list(obstacles) + list(parked)
+        sides = path_sides(result.path, around, reach) if result.path is not None else ()
+        # Compared with the rest of the path followed so far (from its anchor), among the same
+        # obstacles: one the robot is beside or has passed is no side of either.
+        previous = self.reference
+        ahead = path_sides(previous.path, around, reach, s_from=previous.s_anchor) \
+            if isinstance(previous, ProgressPathReference) else status.sides
+        self._flipped = reason != 'goal' and not same_topology(ahead, sides)
+        if self._flipped:
             status.topology_switches += 1
             LOG.info('path layer: the new path (%s) passes an obstacle on the other side', reason)
         status.sides = sides
@@ -285,8 +293,8 @@ class PathLayer:
 
     def _replan_keeping_sides(self, t, pose, static_obstacles, goal):
         """The static obstacles changed: plan again, but keep the current path when the new one
-        passes an obstacle on the other side (not ``same_topology``) while the current path is still clear
-        of the changed obstacles and the new one is not shorter than the current path's rest by
+        passes an obstacle ahead on the other side than the current path's rest (a topology
+        switch, see ``_plan``) while the current path is still clear of the changed obstacles and the new one is not shorter than the current path's rest by
         more than ``topology_hysteresis`` (a fraction). False when no path is left (refused)."""
         previous, previous_plan = self.reference, self.status.plan
         previous_sides, switches = self.status.sides, self.status.topology_switches
@@ -294,7 +302,7 @@ class PathLayer:
         if not result.ok:
             return False
         keep = (isinstance(previous, ProgressPathReference) and result.path is not None
-                and not same_topology(previous_sides, self.status.sides)
+                and self._flipped
                 and result.path.length > (1.0 - self.settings.topology_hysteresis)
                 * (previous.length - previous.s_anchor)
                 and self._clear(previous, list(static_obstacles) + self._parked))
@@ -350,15 +358,20 @@ class PathLayer:
             self._plan(t, pose, static_obstacles, goal, 'stall')
 
 
-def path_sides(path, obstacles, reach_m):
-    """The topology of ``path`` among ``obstacles`` (objects with x, y, radius and id): for each
-    obstacle whose edge the path comes within ``reach_m`` of, on which side the path passes it,
-    as ((id, +1: the obstacle on the path's right / -1: on its left), ...) sorted by id."""
+def path_sides(path, obstacles, reach_m, s_from=0.0):
+    """The topology of ``path`` from arc length ``s_from`` [m] on among ``obstacles`` (objects
+    with x, y, radius and id): for each obstacle whose edge that part comes within ``reach_m`` of
+    and that it goes past (the nearest point is inside it, not its first or last point: an
+    obstacle beside or behind where it starts, or beyond its end, is passed by no part of it),
+    on which side the path passes it, as ((id, +1: the obstacle on the path's right / -1: on
+    its left), ...) sorted by id."""
     out = []
+    s_from = min(max(float(s_from), 0.0), path.length)
     for obstacle in obstacles:
         centre = (float(obstacle.x), float(obstacle.y))
-        s, distance = path.project(centre)
-        if distance - float(obstacle.radius) > reach_m:
+        s, distance = path.project(centre, s_min=s_from)
+        if distance - float(obstacle.radius) > reach_m or s <= s_from + 1e-9 or \
+                s >= path.length - 1e-9:
             continue
         point, heading = path.point_at(s), float(path.heading_at(s))
         cross = math.cos(heading) * (centre[1] - point[1]) - math.sin(heading) * (centre[0] - point[0])
