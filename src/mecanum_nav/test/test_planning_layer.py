@@ -171,6 +171,11 @@ def test_path_sides_and_a_replan_that_flips_a_side_counts_as_a_switch():
     assert layer.status.last_replan_reason == 'obstacles'
     assert dict(layer.status.sides)[BLOCK.id] == -first
     assert layer.status.topology_switches == 1
+    # ... and back across the line: round the first side again, the second switch.
+    back = ObstacleState(x=1.0, y=1.0 - 0.25 * first, radius=0.1, id=BLOCK.id)
+    layer.update(0.15, START, [back], GOAL)
+    assert dict(layer.status.sides)[BLOCK.id] == first
+    assert layer.status.topology_switches == 2
     layer.update(0.2, START, [shifted], np.array([2.0, 1.5, 0.0]))   # a new goal: counted afresh
     assert layer.status.topology_switches == 0
 
@@ -182,21 +187,21 @@ def test_an_obstacle_behind_the_robot_at_a_replan_is_no_side_switch():
     first = dict(layer.status.sides)[BLOCK.id]   # -1: the path below the block (y < 1)
     before = ref.path.point_at(0.4)              # on the path, 0.4 m before the block
     layer.update(1.0, np.array([before[0], before[1], 0.0]), [BLOCK], GOAL)
-    # Pushed past the block on its other side (0.42 m from its centre, 0.25 m beyond it): the
-    # path from there starts behind the block, which no part of it goes past; the old path's
-    # rest still went past it, but the robot passing it was the controller's doing.
-    pushed = np.array([1.25, 1.0 - 0.42 * first, 0.0])
+    # Pushed past the block on its other side, to 0.45 m beyond it and 0.3 m beside it: the
+    # path from there to the goal (2, 1) only leaves the block: the bearing from the block turns
+    # by atan(0.3 / 0.45) = 34 degrees < 45 along it, no side; the old path's rest had one.
+    pushed = np.array([1.45, 1.0 - 0.3 * first, 0.0])
     assert layer.replan(2.0, pushed, [BLOCK], 'sight')
     assert layer.status.last_replan_reason == 'sight'
     assert BLOCK.id not in dict(layer.status.sides)
     assert layer.status.topology_switches == 0
     # (its nearest point of the new path is the first: the side the path's first heading gave
-    # it was the other one, and counted as a switch)
+    # it, the other one, was counted as a switch before the swept-angle rule)
     path = layer.reference.path
     assert path.project((BLOCK.x, BLOCK.y))[0] == 0.0
     assert path_sides(path, [BLOCK], 0.4) == ()
-    # Beside the block on its other side and still before its far edge, the new path does go
-    # past it, on that other side: a switch.
+    # Beside the block on its other side (0.42 m from its centre, 5 cm before it), the new
+    # path does go round it, on that other side (the bearing turns by 97 degrees): a switch.
     layer = _layer()
     layer.update(0.0, START, [BLOCK], GOAL)
     layer.update(1.0, np.array([before[0], before[1], 0.0]), [BLOCK], GOAL)

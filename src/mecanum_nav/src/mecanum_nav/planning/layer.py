@@ -26,7 +26,7 @@ from typing import List, Optional
 import numpy as np
 
 from mecanum_common.conversions import angle_difference
-from mecanum_nav.homotopy import SIDE_REACH_M, same_topology
+from mecanum_nav.homotopy import COMMIT_ANGLE_RAD, SIDE_REACH_M, same_topology, swept_angle
 from mecanum_nav.planning.settings import PathLayerSettings
 from mecanum_nav.planning.visibility import STATUS_AT_GOAL, PathPlanner, PlanResult
 from mecanum_nav.reference import ProgressPathReference, SetpointReference
@@ -90,6 +90,7 @@ class PathLayer:
         self._stall_replanned = False
         self._last_result = None
         self._flipped = False   # the last plan passes an obstacle ahead on the other side
+        self._around = []       # the obstacles (static snapshots) the reference was planned round
 
     @property
     def parked(self):
@@ -155,11 +156,13 @@ class PathLayer:
         reach = planner.robot_radius + planner.d_safe + planner.clearance_margin + SIDE_REACH_M
         around = list(obstacles) + list(parked)
         sides = path_sides(result.path, around, reach) if result.path is not None else ()
-        # Compared with the rest of the path followed so far (from its anchor), among the same
-        # obstacles: one the robot is beside or has passed is no side of either.
+        # Compared with the rest of the path followed so far (from its anchor), round the
+        # obstacles as they were when it was planned: one the robot is beside or has passed
+        # and only leaves is no side of either.
         previous = self.reference
-        ahead = path_sides(previous.path, around, reach, s_from=previous.s_anchor) \
+        ahead = path_sides(previous.path, self._around, reach, s_from=previous.s_anchor) \
             if isinstance(previous, ProgressPathReference) else status.sides
+        self._around = [_as_static(o) for o in around]
         self._flipped = reason != 'goal' and not same_topology(ahead, sides)
         if self._flipped:
             status.topology_switches += 1
@@ -199,6 +202,7 @@ class PathLayer:
         replans = self.status.replans
         self.status = PathLayerStatus(replans=replans)
         self.reference, self._goal, self._planned_obstacles, self._parked = None, None, [], []
+        self._around = []
         self._best_remaining, self._stall_replanned = math.inf, False
 
     def update(self, t, robot_pose, static_obstacles, goal, moving_obstacles=()):
@@ -298,6 +302,7 @@ class PathLayer:
         more than ``topology_hysteresis`` (a fraction). False when no path is left (refused)."""
         previous, previous_plan = self.reference, self.status.plan
         previous_sides, switches = self.status.sides, self.status.topology_switches
+        previous_around = self._around
         result = self._plan(t, pose, static_obstacles, goal, 'obstacles', self._parked)
         if not result.ok:
             return False
@@ -311,6 +316,7 @@ class PathLayer:
                      'by %.0f %%', 100.0 * self.settings.topology_hysteresis)
             self.reference, self.status.plan = previous, previous_plan
             self.status.sides, self.status.topology_switches = previous_sides, switches
+            self._around = previous_around
             self._best_remaining = self._remaining()
         return True
 
@@ -358,24 +364,31 @@ class PathLayer:
             self._plan(t, pose, static_obstacles, goal, 'stall')
 
 
-def path_sides(path, obstacles, reach_m, s_from=0.0):
+def path_sides(path, obstacles, reach_m, s_from=0.0, spacing_m=0.02):
     """The topology of ``path`` from arc length ``s_from`` [m] on among ``obstacles`` (objects
     with x, y, radius and id): for each obstacle whose edge that part comes within ``reach_m`` of
-    and that it goes past (the nearest point is inside it, not its first or last point: an
-    obstacle beside or behind where it starts, or beyond its end, is passed by no part of it),
-    on which side the path passes it, as ((id, +1: the obstacle on the path's right / -1: on
-    its left), ...) sorted by id."""
-    out = []
+    and goes round (the bearing from the obstacle to the path, sampled every ``spacing_m``,
+    turns by at least ``homotopy.COMMIT_ANGLE_RAD``: an obstacle beside or behind where the part
+    starts, which it only leaves, or one it ends in front of, is passed by no part of it), on
+    which side the path passes it, as ((id, +1: the obstacle on the path's right / -1: on its
+    left), ...) sorted by id."""
     s_from = min(max(float(s_from), 0.0), path.length)
+    rest = path.length - s_from
+    if rest <= 1e-9:
+        return ()
+    points = path.points_at(s_from + np.linspace(0.0, rest,
+                                                 max(int(math.ceil(rest / spacing_m)), 1) + 1))
+    out = []
     for obstacle in obstacles:
         centre = (float(obstacle.x), float(obstacle.y))
-        s, distance = path.project(centre, s_min=s_from)
-        if distance - float(obstacle.radius) > reach_m or s <= s_from + 1e-9 or \
-                s >= path.length - 1e-9:
+        _, distance = path.project(centre, s_min=s_from)
+        if distance - float(obstacle.radius) > reach_m:
             continue
-        point, heading = path.point_at(s), float(path.heading_at(s))
-        cross = math.cos(heading) * (centre[1] - point[1]) - math.sin(heading) * (centre[0] - point[0])
-        out.append((int(getattr(obstacle, 'id', -1)), -1 if cross > 0.0 else 1))
+        turned = swept_angle(points, (centre[0], centre[1], 0.0, 0.0), 1.0)
+        if abs(turned) < COMMIT_ANGLE_RAD:
+            continue
+        # clockwise round it: the path passes on its left, the obstacle on the path's right
+        out.append((int(getattr(obstacle, 'id', -1)), 1 if turned < 0.0 else -1))
     return tuple(sorted(out))
 
 
