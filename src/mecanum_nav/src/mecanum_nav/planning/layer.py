@@ -62,9 +62,9 @@ class PathLayerStatus:
     sides: tuple = ()
     """The current plan's topology: ``path_sides`` of the obstacles it was planned around."""
     topology_switches: int = 0
-    """Replans of the current goal whose path passes an obstacle on the other side than the rest
-    of the previous path (from its anchor) did; obstacles beside or behind the robot, where the
-    new path starts, have no side of either (``path_sides``)."""
+    """Replans of the current goal whose path goes round an obstacle on the other side than the
+    rest of the previous path (from its anchor) did; an obstacle beside or behind the robot that
+    the new path only leaves has no side (``path_sides``)."""
 
 
 class PathLayer:
@@ -297,9 +297,10 @@ class PathLayer:
 
     def _replan_keeping_sides(self, t, pose, static_obstacles, goal):
         """The static obstacles changed: plan again, but keep the current path when the new one
-        passes an obstacle ahead on the other side than the current path's rest (a topology
-        switch, see ``_plan``) while the current path is still clear of the changed obstacles and the new one is not shorter than the current path's rest by
-        more than ``topology_hysteresis`` (a fraction). False when no path is left (refused)."""
+        passes an obstacle on the other side than the current path's rest (a topology switch,
+        see ``_plan``) while the current path is still clear of the changed obstacles and the
+        new one is not shorter than the current path's rest by more than
+        ``topology_hysteresis`` (a fraction). False when no path is left (refused)."""
         previous, previous_plan = self.reference, self.status.plan
         previous_sides, switches = self.status.sides, self.status.topology_switches
         previous_around = self._around
