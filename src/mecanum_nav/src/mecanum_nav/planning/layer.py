@@ -26,7 +26,7 @@ from typing import List, Optional
 import numpy as np
 
 from mecanum_common.conversions import angle_difference
-from mecanum_nav.homotopy import COMMIT_ANGLE_RAD, SIDE_REACH_M, same_topology, swept_angle
+from mecanum_nav.homotopy import COMMIT_ANGLE_RAD, SIDE_REACH_M, same_topology
 from mecanum_nav.planning.settings import PathLayerSettings
 from mecanum_nav.planning.visibility import STATUS_AT_GOAL, PathPlanner, PlanResult
 from mecanum_nav.reference import ProgressPathReference, SetpointReference
@@ -368,28 +368,33 @@ class PathLayer:
 def path_sides(path, obstacles, reach_m, s_from=0.0, spacing_m=0.02):
     """The topology of ``path`` from arc length ``s_from`` [m] on among ``obstacles`` (objects
     with x, y, radius and id): for each obstacle whose edge that part comes within ``reach_m`` of
-    and goes round (the bearing from the obstacle to the path, sampled every ``spacing_m``,
-    turns by at least ``homotopy.COMMIT_ANGLE_RAD``: an obstacle beside or behind where the part
-    starts, which it only leaves, or one it ends in front of, is passed by no part of it), on
-    which side the path passes it, as ((id, +1: the obstacle on the path's right / -1: on its
-    left), ...) sorted by id."""
+    (at its points every ``spacing_m``) and goes round (the bearing from the obstacle to those
+    points turns by at least ``homotopy.COMMIT_ANGLE_RAD``: an obstacle beside or behind where
+    the part starts, which it only leaves, or one it ends in front of, is passed by no part of
+    it), on which side the path passes it, as ((id, +1: the obstacle on the path's right / -1:
+    on its left), ...) sorted by id."""
+    obstacles = list(obstacles)
     s_from = min(max(float(s_from), 0.0), path.length)
     rest = path.length - s_from
-    if rest <= 1e-9:
+    if rest <= 1e-9 or not obstacles:
         return ()
     points = path.points_at(s_from + np.linspace(0.0, rest,
                                                  max(int(math.ceil(rest / spacing_m)), 1) + 1))
+    centres = np.array([(float(o.x), float(o.y)) for o in obstacles])
+    radii = np.array([float(o.radius) for o in obstacles])
+    dx = points[:, 0:1] - centres[None, :, 0]          # (K, obstacles)
+    dy = points[:, 1:2] - centres[None, :, 1]
+    near = np.min(np.hypot(dx, dy), axis=0) - radii <= reach_m
+    if not near.any():
+        return ()
+    # swept_angle for every near obstacle at once (a static obstacle: bearings of the points)
+    turns = np.diff(np.arctan2(dy[:, near], dx[:, near]), axis=0)
+    turned = np.sum((turns + math.pi) % (2.0 * math.pi) - math.pi, axis=0)
     out = []
-    for obstacle in obstacles:
-        centre = (float(obstacle.x), float(obstacle.y))
-        _, distance = path.project(centre, s_min=s_from)
-        if distance - float(obstacle.radius) > reach_m:
-            continue
-        turned = swept_angle(points, (centre[0], centre[1], 0.0, 0.0), 1.0)
-        if abs(turned) < COMMIT_ANGLE_RAD:
-            continue
-        # clockwise round it: the path passes on its left, the obstacle on the path's right
-        out.append((int(getattr(obstacle, 'id', -1)), 1 if turned < 0.0 else -1))
+    for obstacle, angle in zip((o for o, n in zip(obstacles, near) if n), turned):
+        if abs(angle) >= COMMIT_ANGLE_RAD:
+            # clockwise round it: the path passes on its left, the obstacle on the path's right
+            out.append((int(getattr(obstacle, 'id', -1)), 1 if angle < 0.0 else -1))
     return tuple(sorted(out))
 
 
