@@ -26,7 +26,7 @@ from typing import List, Optional
 import numpy as np
 
 from mecanum_common.conversions import angle_difference
-from mecanum_nav.homotopy import SIDE_REACH_M, same_topology
+from mecanum_nav.homotopy import COMMIT_ANGLE_RAD, SIDE_REACH_M, same_topology
 from mecanum_nav.planning.settings import PathLayerSettings
 from mecanum_nav.planning.visibility import STATUS_AT_GOAL, PathPlanner, PlanResult
 from mecanum_nav.reference import ProgressPathReference, SetpointReference
@@ -62,8 +62,9 @@ class PathLayerStatus:
     sides: tuple = ()
     """The current plan's topology: ``path_sides`` of the obstacles it was planned around."""
     topology_switches: int = 0
-    """Replans of the current goal whose path passes an obstacle the previous path also passed
-    on the other side."""
+    """Replans of the current goal whose path goes round an obstacle on the other side than the
+    rest of the previous path (from its anchor) did; an obstacle beside or behind the robot that
+    the new path only leaves has no side (``path_sides``)."""
 
 
 class PathLayer:
@@ -88,6 +89,8 @@ class PathLayer:
         self._last_progress_time = 0.0
         self._stall_replanned = False
         self._last_result = None
+        self._flipped = False   # the last plan passes an obstacle ahead on the other side
+        self._around = []       # the obstacles (static snapshots) the reference was planned round
 
     @property
     def parked(self):
@@ -151,9 +154,17 @@ class PathLayer:
         # a path passes an obstacle (has a side of it) within SIDE_REACH_M of its inflated circle
         planner = self.planner
         reach = planner.robot_radius + planner.d_safe + planner.clearance_margin + SIDE_REACH_M
-        sides = path_sides(result.path, list(obstacles) + list(parked), reach) \
-            if result.path is not None else ()
-        if reason != 'goal' and not same_topology(status.sides, sides):
+        around = list(obstacles) + list(parked)
+        sides = path_sides(result.path, around, reach) if result.path is not None else ()
+        # Compared with the rest of the path followed so far (from its anchor), round the
+        # obstacles as they were when it was planned: one the robot is beside or has passed
+        # and only leaves is no side of either.
+        previous = self.reference
+        ahead = path_sides(previous.path, self._around, reach, s_from=previous.s_anchor) \
+            if isinstance(previous, ProgressPathReference) else status.sides
+        self._around = [_as_static(o) for o in around]
+        self._flipped = reason != 'goal' and not same_topology(ahead, sides)
+        if self._flipped:
             status.topology_switches += 1
             LOG.info('path layer: the new path (%s) passes an obstacle on the other side', reason)
         status.sides = sides
@@ -191,6 +202,7 @@ class PathLayer:
         replans = self.status.replans
         self.status = PathLayerStatus(replans=replans)
         self.reference, self._goal, self._planned_obstacles, self._parked = None, None, [], []
+        self._around = []
         self._best_remaining, self._stall_replanned = math.inf, False
 
     def update(self, t, robot_pose, static_obstacles, goal, moving_obstacles=()):
@@ -285,16 +297,18 @@ class PathLayer:
 
     def _replan_keeping_sides(self, t, pose, static_obstacles, goal):
         """The static obstacles changed: plan again, but keep the current path when the new one
-        passes an obstacle on the other side (not ``same_topology``) while the current path is still clear
-        of the changed obstacles and the new one is not shorter than the current path's rest by
-        more than ``topology_hysteresis`` (a fraction). False when no path is left (refused)."""
+        passes an obstacle on the other side than the current path's rest (a topology switch,
+        see ``_plan``) while the current path is still clear of the changed obstacles and the
+        new one is not shorter than the current path's rest by more than
+        ``topology_hysteresis`` (a fraction). False when no path is left (refused)."""
         previous, previous_plan = self.reference, self.status.plan
         previous_sides, switches = self.status.sides, self.status.topology_switches
+        previous_around = self._around
         result = self._plan(t, pose, static_obstacles, goal, 'obstacles', self._parked)
         if not result.ok:
             return False
         keep = (isinstance(previous, ProgressPathReference) and result.path is not None
-                and not same_topology(previous_sides, self.status.sides)
+                and self._flipped
                 and result.path.length > (1.0 - self.settings.topology_hysteresis)
                 * (previous.length - previous.s_anchor)
                 and self._clear(previous, list(static_obstacles) + self._parked))
@@ -303,6 +317,7 @@ class PathLayer:
                      'by %.0f %%', 100.0 * self.settings.topology_hysteresis)
             self.reference, self.status.plan = previous, previous_plan
             self.status.sides, self.status.topology_switches = previous_sides, switches
+            self._around = previous_around
             self._best_remaining = self._remaining()
         return True
 
@@ -350,19 +365,36 @@ class PathLayer:
             self._plan(t, pose, static_obstacles, goal, 'stall')
 
 
-def path_sides(path, obstacles, reach_m):
-    """The topology of ``path`` among ``obstacles`` (objects with x, y, radius and id): for each
-    obstacle whose edge the path comes within ``reach_m`` of, on which side the path passes it,
-    as ((id, +1: the obstacle on the path's right / -1: on its left), ...) sorted by id."""
+def path_sides(path, obstacles, reach_m, s_from=0.0, spacing_m=0.02):
+    """The topology of ``path`` from arc length ``s_from`` [m] on among ``obstacles`` (objects
+    with x, y, radius and id): for each obstacle whose edge that part comes within ``reach_m`` of
+    (at its points every ``spacing_m``) and goes round (the bearing from the obstacle to those
+    points turns by at least ``homotopy.COMMIT_ANGLE_RAD``: an obstacle beside or behind where
+    the part starts, which it only leaves, or one it ends in front of, is passed by no part of
+    it), on which side the path passes it, as ((id, +1: the obstacle on the path's right / -1:
+    on its left), ...) sorted by id."""
+    obstacles = list(obstacles)
+    s_from = min(max(float(s_from), 0.0), path.length)
+    rest = path.length - s_from
+    if rest <= 1e-9 or not obstacles:
+        return ()
+    points = path.points_at(s_from + np.linspace(0.0, rest,
+                                                 max(int(math.ceil(rest / spacing_m)), 1) + 1))
+    centres = np.array([(float(o.x), float(o.y)) for o in obstacles])
+    radii = np.array([float(o.radius) for o in obstacles])
+    dx = points[:, 0:1] - centres[None, :, 0]          # (K, obstacles)
+    dy = points[:, 1:2] - centres[None, :, 1]
+    near = np.min(np.hypot(dx, dy), axis=0) - radii <= reach_m
+    if not near.any():
+        return ()
+    # swept_angle for every near obstacle at once (a static obstacle: bearings of the points)
+    turns = np.diff(np.arctan2(dy[:, near], dx[:, near]), axis=0)
+    turned = np.sum((turns + math.pi) % (2.0 * math.pi) - math.pi, axis=0)
     out = []
-    for obstacle in obstacles:
-        centre = (float(obstacle.x), float(obstacle.y))
-        s, distance = path.project(centre)
-        if distance - float(obstacle.radius) > reach_m:
-            continue
-        point, heading = path.point_at(s), float(path.heading_at(s))
-        cross = math.cos(heading) * (centre[1] - point[1]) - math.sin(heading) * (centre[0] - point[0])
-        out.append((int(getattr(obstacle, 'id', -1)), -1 if cross > 0.0 else 1))
+    for obstacle, angle in zip((o for o, n in zip(obstacles, near) if n), turned):
+        if abs(angle) >= COMMIT_ANGLE_RAD:
+            # clockwise round it: the path passes on its left, the obstacle on the path's right
+            out.append((int(getattr(obstacle, 'id', -1)), 1 if angle < 0.0 else -1))
     return tuple(sorted(out))
 
 
