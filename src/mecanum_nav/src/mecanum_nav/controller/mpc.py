@@ -25,6 +25,7 @@ from mecanum_nav.model import end_position, rollout, step_heading, unwrap_relati
 from mecanum_nav.controller.backend import (COL, OBSTACLE_FIELDS, numeric_cost, pack_parameters,
                                             planar_step, relaxation_penalty, slot_residuals)
 from mecanum_nav import homotopy
+from mecanum_nav.escape import ESCAPE_GAIN_S, EscapePlanner, mover_mask
 from mecanum_nav.controller.settings import QP_SOLVERS, STRUCTURAL_FIELDS, ControllerSettings
 from mecanum_nav.controller.solvers import make_backend
 from mecanum_nav.obstacles import ObstacleState  # noqa: F401  (the type step() takes)
@@ -93,6 +94,9 @@ class StepResult:
     choice) [s]; their solver calls are in solver_time."""
     """h(x_{k+1}) - w (1 - gamma) h(x_k) per CBF step and obstacle (K, M) [m^2]; +inf for
     obstacles not constrained (controller 'mpc' or beyond max_obstacles)."""
+    escape: bool = False
+    """The applied plan is the escape with foresight (mecanum_nav.escape): the main solve was
+    seeded with it (homotopy_candidates = 1) or its candidate was applied."""
 
 
 class MpcController(object):
@@ -128,6 +132,8 @@ class MpcController(object):
         self._candidate_plans = {}    # (side, obstacle id) -> (its last plan U, step index)
         self._candidate_step = 0
         self._candidate_lanes = {}    # (side, obstacle id) -> back-end lane
+        self._escape = EscapePlanner()
+        self.escapes = 0              # steps whose applied plan is the escape (StepResult.escape)
         self._prev_U = None
         self._prev_decay = None
         self._fallback_shifts = 0
@@ -156,7 +162,15 @@ class MpcController(object):
     def _prepare_lanes(self):
         """Build the candidates' QP solver instances now, not on their first use inside a control
         step: lane 0 for the applied plan and one per alternative topology key (see _lane_for)."""
-        self._backend.prepare_lanes(1 + self._lane_capacity())
+        self._backend.prepare_lanes(1 + self._lane_capacity() + (1 if self._escape_lane() else 0))
+
+    def _escape_lane(self):
+        """The back-end lane of the escape candidate (after the alternatives' lanes), or None when
+        it has none (no escape, or one candidate: the escape seeds the main solve)."""
+        s = self._settings
+        if s.escape_lookahead_s <= 0 or s.homotopy_candidates <= 1:
+            return None
+        return 1 + self._lane_capacity()
 
     # -- input checking -------------------------------------------------------------------------
 
@@ -288,11 +302,19 @@ class MpcController(object):
             U_guess = self._cold_guess(state, x_ref)
         if self._side_rule_applies:
             U_guess = side_rule_guess(state, x_ref, slot_rows, U_guess, s)
+        escape = None
+        if s.escape_lookahead_s > 0 and s.controller != 'mpc' and rows.shape[0]:
+            escape = self._escape.plan(state, U_guess, rows, s, mover_mask(rows, obstacles))
+            if escape.U is None:
+                escape = None
+            elif s.homotopy_candidates == 1:
+                U_guess = escape.U  # the main solve linearises along the escape
         if self._prev_decay is not None:
             w_guess = self._prev_decay
         else:
             w_guess = np.ones((K, M))
         sol = self._backend.solve(p, s, U_guess, w_guess)
+        escaped = escape is not None and s.homotopy_candidates == 1 and bool(sol.success)
         candidates, topology = [], ''
         if s.homotopy_candidates > 1 and s.controller != 'mpc' and rows.shape[0]:
             t_candidates, solver_time_main = time.perf_counter(), sol.solver_time
@@ -303,6 +325,10 @@ class MpcController(object):
                                                                     - solver_time_main)
         else:
             candidates_time = 0.0
+        if escape is not None and self._escape_lane() is not None:
+            sol, escaped = self._escape_candidate(sol, escape, p, state, x_ref, rows, obstacles,
+                                                  slot_rows, gamma_eff, candidates)
+        self.escapes += int(escaped)
 
         fallback = None
         h_slots = None
@@ -387,7 +413,34 @@ class MpcController(object):
             fallback=fallback, solver=s.solver,
             iterations=int(sol.iterations), solver_time=float(sol.solver_time), decay=decay_out,
             dcbf_residual=residual, topology=topology, candidates=candidates,
-            candidates_time=candidates_time)
+            candidates_time=candidates_time, escape=escaped)
+
+    def _escape_candidate(self, sol, escape, p, state, x_ref, rows, obstacles, slot_rows,
+                          gamma_eff, candidates):
+        """The escape as a candidate topology of its own (homotopy_candidates > 1): solved from
+        its warm start on its own lane and applied instead of ``sol`` when its solved plan is
+        captured at least ESCAPE_GAIN_S later (mecanum_nav.escape) and it is feasible (or ``sol``
+        is not either). Returns (solution to apply, escape applied)."""
+        s = self._settings
+        w_guess = np.ones((s.horizon_cbf, s.max_obstacles))
+        candidate = self._backend.solve(p, s, escape.U, w_guess, lane=self._escape_lane())
+        feasible, cost, X = self._score(candidate, state, x_ref, slot_rows, gamma_eff)
+        candidates.append(('escape', X, feasible, cost))
+        iterations = sol.iterations + candidate.iterations
+        solver_time = sol.solver_time + candidate.solver_time
+        movers = mover_mask(rows, obstacles)
+        chosen, escaped = sol, False
+        if candidate.success:
+            t_escape = self._escape.plan_capture(state, candidate.U, rows, s, movers)
+            t_plan = self._escape.plan_capture(state, sol.U, rows, s, movers) \
+                if sol.success else -math.inf
+            plan_feasible = sol.success and self._score(sol, state, x_ref, slot_rows,
+                                                        gamma_eff)[0]
+            if t_escape >= t_plan + ESCAPE_GAIN_S and (feasible or not plan_feasible):
+                chosen, escaped = candidate, True
+                self._topology = None  # the escape has no side; the next step labels it
+        chosen.iterations, chosen.solver_time = iterations, solver_time
+        return chosen, escaped
 
     # -- homotopy candidates ----------------------------------------------------------------------
 

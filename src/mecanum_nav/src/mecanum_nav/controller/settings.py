@@ -157,6 +157,12 @@ class ControllerSettings:
     homotopy_hysteresis: float = 0.2
     """The topology applied last is kept while it is feasible and costs at most (1 + this) times
     the cheapest candidate, so the robot does not chatter between sides [-]."""
+    escape_lookahead_s: float = 3.5
+    """Lookahead of the escape with foresight (mecanum_nav.escape): when a moving obstacle would
+    capture the current plan (then standing still) within this, the controller seeds an escape
+    along the direction that leaves the most time to capture, inside the arena unless leaving it
+    buys time (a person beats a painted line); at least the horizon N Ts plus one step is used;
+    0 = no escape [s]."""
     solver_max_iter: Optional[int] = None
     """Iteration limit passed to the solver (None = solver default; IPOPT 500) [-]."""
     solver_time_limit: Optional[float] = None
@@ -187,6 +193,7 @@ class ControllerSettings:
         _check_number('homotopy_candidates', self.homotopy_candidates, 1, 8, integer=True)
         _check_number('homotopy_trigger_m', self.homotopy_trigger_m, 0.0)
         _check_number('homotopy_hysteresis', self.homotopy_hysteresis, 0.0)
+        _check_number('escape_lookahead_s', self.escape_lookahead_s, 0.0, 60.0)
         self.Q = _as_vector(self.Q, 3, 'Q', nonnegative=True)
         self.R = _as_vector(self.R, 3, 'R', positive=True)
         self.Q_terminal = _as_vector(self.Q_terminal, 3, 'Q_terminal', nonnegative=True)
