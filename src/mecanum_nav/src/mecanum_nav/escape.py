@@ -11,8 +11,10 @@ to evaluate a fan of escapes in a fraction of a millisecond (numpy only):
   grown as the controller grows it (``barrier.predicted_safety_radii``, capped at
   ``max_velocity_inflation``);
 - the robot is *captured* at the first instant its centre is inside a safety radius (clearance
-  below ``-CAPTURE_TOLERANCE_M``); the *time to capture* of a motion is that instant (the
-  lookahead when it never is), its *room* the smallest clearance over the lookahead;
+  below ``-CAPTURE_TOLERANCE_M``), or, for an obstacle whose safety circle it is inside already
+  (a margin violation: localisation noise, an obstacle that appeared close), deeper inside than
+  now; the *time to capture* of a motion is that instant (the lookahead when it never is), its
+  *room* the smallest clearance over the lookahead;
 - the plan is the MPC's current plan (the shifted previous one), then standing still at its end;
 - an escape is a straight line from the robot at the fastest speed the input set allows in that
   world direction (heading held), over ``ESCAPE_DIRECTIONS`` directions, either *inside* the
@@ -23,15 +25,17 @@ Trigger: a moving obstacle captures the plan within the lookahead (a quick bound
 obstacle can reach the robot within the lookahead at all -> no trigger, nothing else computed).
 
 Priority of the arena bound vs an obstacle: the arena is a marked area, an obstacle is a person.
-The escape stays inside the arena whenever an inside escape is free for the whole lookahead (or
-gets as long as any leaving one); only when every inside escape is captured sooner than some
-leaving one does the escape leave the arena (the one with the longest time to capture, least
-excursion on ties). A person beats a painted line, the line beats nothing.
+The escape stays inside the arena unless every inside escape comes into contact with an obstacle
+within the lookahead (its centre within robot radius + obstacle radius: no d_safe, no growth)
+and a leaving one is better (``better``) than the best inside one; then it leaves (least
+excursion among equals). The safety margin d_safe alone never takes the robot out of the arena;
+contact with a person does. A person beats a painted line, the line beats nothing.
 
-The escape is offered only when it is better than the plan: captured later by at least
-``ESCAPE_GAIN_S``. The controller seeds the main solve with it
-(``homotopy_candidates = 1``, the paper's controller) or solves it as a candidate topology of its
-own and applies it when its solved plan is captured later than the chosen one
+Escapes are compared by (time to capture, room): a motion captured a whole ``CAPTURE_BUCKET_S``
+later is better; in the same bucket, the one with ``ROOM_GAIN_M`` more room (``better``). The
+escape is offered only when it is better than the plan. The controller seeds the main solve with
+it (``homotopy_candidates = 1``, the paper's controller) or solves it as a candidate topology of
+its own and applies it when its solved plan is better than the chosen one
 (``controller/mpc.py``).
 """
 import math
@@ -48,11 +52,13 @@ ESCAPE_DIRECTIONS = 16
 CAPTURE_TOLERANCE_M = 0.005
 """A motion is captured when its clearance to a safety circle falls below -this (the MPC keeps
 the barrier to its tolerance, not exactly) [m]."""
-ESCAPE_GAIN_S = 0.3
-"""The escape is offered only when captured at least this much later than the plan [s]."""
-ESCAPE_HYSTERESIS_S = 0.3
-"""The escape direction of the previous step is kept while its time to capture is within this of
-the best one's (no chatter between two near-equal ways out) [s]."""
+CAPTURE_BUCKET_S = 0.5
+"""Times to capture are compared in buckets of this: within one, the room decides (a capture in
+0.1 s or in 0.3 s is the same emergency; then how deep it goes matters) [s]."""
+ROOM_GAIN_M = 0.02
+"""In the same capture bucket, a motion leaves more room than another only by at least this
+(the escape must beat the plan by it; the previous escape direction is kept unless another
+beats it by it) [m]."""
 MOVING_SPEED_M_S = 0.02
 """An obstacle slower than this is not closing: it never triggers an escape (it still takes
 room) [m/s]."""
@@ -97,7 +103,7 @@ def capture(paths, centres, radii, Ts, mask=None):
     """(time to capture [s], room [m]) of robot paths (..., steps + 1, 2) against obstacle
     centres (steps + 1, M, 2) with safety radii (steps + 1, M). Time to capture: the first step
     k >= 1 whose clearance to an obstacle (``mask``: only those, e.g. the movers) is below
-    -CAPTURE_TOLERANCE_M, times Ts; steps * Ts when none is. Room: the smallest clearance over
+    min(0, its clearance at step 0) - CAPTURE_TOLERANCE_M, times Ts; steps * Ts when none is. Room: the smallest clearance over
     steps 1..steps to every obstacle (+inf without obstacles)."""
     paths = np.asarray(paths, dtype=float)
     steps = paths.shape[-2] - 1
@@ -106,10 +112,13 @@ def capture(paths, centres, radii, Ts, mask=None):
         return np.full(shape, steps * Ts), np.full(shape, math.inf)
     gap = paths[..., :, None, :] - centres
     clearance = np.sqrt(np.sum(gap * gap, axis=-1)) - radii      # (..., steps + 1, M)
+    limit = np.minimum(clearance[..., :1, :], 0.0) - CAPTURE_TOLERANCE_M
     clearance = clearance[..., 1:, :]
     room = np.min(clearance, axis=(-2, -1))
-    counted = clearance if mask is None else np.where(mask, clearance, math.inf)
-    captured = np.min(counted, axis=-1) < -CAPTURE_TOLERANCE_M   # (..., steps)
+    below = clearance < limit
+    if mask is not None:
+        below = below & mask
+    captured = below.any(axis=-1)                                 # (..., steps)
     first = np.where(captured.any(axis=-1), np.argmax(captured, axis=-1) + 1, steps)
     return first * Ts, room
 
@@ -184,19 +193,17 @@ class EscapePlanner(object):
         return max(int(math.ceil(settings.escape_lookahead_s / settings.Ts - 1e-9)),
                    settings.N + 1)
 
-    def plan_capture(self, state, U, rows, settings, movers=None):
-        """Time to capture [s] of plan U (N, 3) from state (then standing still) by the movers."""
+    def plan_key(self, state, U, rows, settings):
+        """(time to capture [s], room [m]) of plan U (N, 3) from state, then standing still,
+        among every obstacle (``rows`` as in ``plan``); (lookahead, +inf) without obstacles."""
         steps = self.lookahead_steps(settings)
         rows = np.asarray(rows, dtype=float)
         if rows.size == 0:
-            return steps * settings.Ts
-        mask = _mover_mask(rows, movers)
-        if not mask.any():
-            return steps * settings.Ts
-        path = positions_of_plan(state, U, settings.Ts, steps)
-        t, _ = capture(path, obstacle_paths(rows, settings.Ts, steps),
-                       safety_radii(rows, settings, steps), settings.Ts, mask)
-        return float(t)
+            return steps * settings.Ts, math.inf
+        t, room = capture(positions_of_plan(state, U, settings.Ts, steps),
+                          obstacle_paths(rows, settings.Ts, steps),
+                          safety_radii(rows, settings, steps), settings.Ts)
+        return float(t), float(room)
 
     def plan(self, state, U_plan, rows, settings, movers=None):
         """The escape decision (``Escape``) at ``state`` (3,) with the current plan U_plan
@@ -214,7 +221,7 @@ class EscapePlanner(object):
             return Escape(False, lookahead)
         mask = _mover_mask(rows, movers)
         radii = safety_radii(rows, s, steps)
-        # Quick test: a mover that cannot reach the robot's reach within the lookahead.
+        # Quick test: no mover can come within reach of anywhere the robot can be.
         reach = max(s.input_bounds[0], s.input_bounds[1]) * math.sqrt(2.0) * lookahead
         distance = np.hypot(rows[:, 0] - state[0], rows[:, 1] - state[1])
         speed = np.hypot(rows[:, 2], rows[:, 3])
@@ -223,38 +230,60 @@ class EscapePlanner(object):
             self._direction = None
             return Escape(False, lookahead)
         centres = obstacle_paths(rows, s.Ts, steps)
-        plan_t, plan_room = capture(positions_of_plan(state, U_plan, s.Ts, steps), centres,
-                                    radii, s.Ts, mask)
-        plan_t, plan_room = float(plan_t), float(plan_room)
-        if plan_t >= lookahead:
+        plan_path = positions_of_plan(state, U_plan, s.Ts, steps)
+        plan_t, _ = capture(plan_path, centres, radii, s.Ts, mask)
+        if float(plan_t) >= lookahead:
             self._direction = None
-            return Escape(False, plan_t)
+            return Escape(False, float(plan_t))
+        plan_t, plan_room = (float(v) for v in capture(plan_path, centres, radii, s.Ts))
         world, paths = fan_paths(state, s, steps)
         t, room = capture(paths, centres, radii, s.Ts)          # (2, D): every obstacle counts
         excursion = arena_excursion(paths[1], s.arena)
-        # The arena rule (module docstring): inside unless leaving is captured later.
-        inside_best = _best(t[0], room[0])
-        leave_order = np.lexsort((excursion, -room[1], -np.round(t[1] / s.Ts)))
-        leave_best = int(leave_order[0])
-        if t[1][leave_best] > t[0][inside_best] + 1e-9 and t[0][inside_best] < lookahead:
-            variant, index = 1, leave_best
+        # The arena rule (module docstring): inside unless every inside escape touches an
+        # obstacle and leaving is better.
+        inside = _best(t[0], room[0], np.zeros_like(excursion))
+        leaving = _best(t[1], room[1], excursion)
+        touching = None
+        if t[0][inside] < lookahead:
+            contact = np.full_like(radii, 1.0) * (s.robot_radius + rows[:, 4])
+            touch_t, _ = capture(paths[0], centres, contact, s.Ts)
+            touching = bool(np.all(touch_t < lookahead))
+        if touching and _better((t[1][leaving], room[1][leaving]),
+                                (t[0][inside], room[0][inside])):
+            variant, index = 1, leaving
         else:
-            variant, index = 0, inside_best
+            variant, index = 0, inside
         # Hysteresis: keep last step's direction while it is nearly as good.
         if self._direction is not None:
             previous = int(np.argmax(world @ self._direction))
-            if t[variant][previous] >= t[variant][index] - ESCAPE_HYSTERESIS_S and (
-                    t[variant][previous] > plan_t + ESCAPE_GAIN_S):
+            if not _better((t[variant][index], room[variant][index]),
+                           (t[variant][previous], room[variant][previous])):
                 index = previous
         esc_t, esc_room = float(t[variant][index]), float(room[variant][index])
-        better = esc_t >= plan_t + ESCAPE_GAIN_S
-        if not better:
+        if not _better((esc_t, esc_room), (plan_t, plan_room)):
             self._direction = None
             return Escape(True, plan_t, capture_s=esc_t, room_m=esc_room)
         self._direction = world[index]
         return Escape(True, plan_t, U=guess_along(state, paths[variant][index], s, s.N),
                       direction=world[index].copy(), capture_s=esc_t, room_m=esc_room,
                       leaves_arena=bool(variant == 1 and excursion[index] > 1e-9))
+
+
+def better(a, b):
+    """Motion a = (time to capture [s], room [m]) leaves more room than b: it is captured a whole
+    CAPTURE_BUCKET_S later, or in the same bucket with ROOM_GAIN_M more room."""
+    return _better(a, b)
+
+
+def _better(a, b):
+    bucket_a, bucket_b = _bucket(a[0]), _bucket(b[0])
+    if bucket_a != bucket_b:
+        return bucket_a > bucket_b
+    return a[1] > b[1] + ROOM_GAIN_M
+
+
+def _bucket(t):
+    return int(math.floor(t / CAPTURE_BUCKET_S + 1e-9))
 
 
 def mover_mask(rows, obstacles):
@@ -276,11 +305,13 @@ def _mover_mask(rows, movers):
     return np.hypot(rows[:, 2], rows[:, 3]) >= MOVING_SPEED_M_S
 
 
-def _best(t, room):
-    """Index of the best option: longest time to capture, then most room."""
-    return int(np.lexsort((-room, -np.round(t / 1e-6)))[0])
+def _best(t, room, excursion):
+    """Index of the best option: latest capture bucket, then most room, then least arena
+    excursion."""
+    buckets = np.floor(np.asarray(t) / CAPTURE_BUCKET_S + 1e-9)
+    return int(np.lexsort((excursion, -np.asarray(room), -buckets))[0])
 
 
-__all__ = ['Escape', 'EscapePlanner', 'ESCAPE_DIRECTIONS', 'CAPTURE_TOLERANCE_M', 'ESCAPE_GAIN_S',
-           'ESCAPE_HYSTERESIS_S', 'MOVING_SPEED_M_S', 'capture', 'mover_mask', 'fan_paths', 'guess_along',
+__all__ = ['Escape', 'EscapePlanner', 'ESCAPE_DIRECTIONS', 'CAPTURE_TOLERANCE_M', 'CAPTURE_BUCKET_S',
+           'ROOM_GAIN_M', 'better', 'MOVING_SPEED_M_S', 'capture', 'mover_mask', 'fan_paths', 'guess_along',
            'positions_of_plan', 'safety_radii', 'obstacle_paths', 'arena_excursion']

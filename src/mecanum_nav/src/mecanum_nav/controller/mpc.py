@@ -25,7 +25,7 @@ from mecanum_nav.model import end_position, rollout, step_heading, unwrap_relati
 from mecanum_nav.controller.backend import (COL, OBSTACLE_FIELDS, numeric_cost, pack_parameters,
                                             planar_step, relaxation_penalty, slot_residuals)
 from mecanum_nav import homotopy
-from mecanum_nav.escape import ESCAPE_GAIN_S, EscapePlanner, mover_mask
+from mecanum_nav.escape import EscapePlanner, better, mover_mask
 from mecanum_nav.controller.settings import QP_SOLVERS, STRUCTURAL_FIELDS, ControllerSettings
 from mecanum_nav.controller.solvers import make_backend
 from mecanum_nav.obstacles import ObstacleState  # noqa: F401  (the type step() takes)
@@ -418,8 +418,8 @@ class MpcController(object):
     def _escape_candidate(self, sol, escape, p, state, x_ref, rows, obstacles, slot_rows,
                           gamma_eff, candidates):
         """The escape as a candidate topology of its own (homotopy_candidates > 1): solved from
-        its warm start on its own lane and applied instead of ``sol`` when its solved plan is
-        captured at least ESCAPE_GAIN_S later (mecanum_nav.escape) and it is feasible (or ``sol``
+        its warm start on its own lane and applied instead of ``sol`` when its solved plan leaves
+        more room over the lookahead (mecanum_nav.escape.better) and it is feasible (or ``sol``
         is not either). Returns (solution to apply, escape applied)."""
         s = self._settings
         w_guess = np.ones((s.horizon_cbf, s.max_obstacles))
@@ -428,15 +428,14 @@ class MpcController(object):
         candidates.append(('escape', X, feasible, cost))
         iterations = sol.iterations + candidate.iterations
         solver_time = sol.solver_time + candidate.solver_time
-        movers = mover_mask(rows, obstacles)
         chosen, escaped = sol, False
         if candidate.success:
-            t_escape = self._escape.plan_capture(state, candidate.U, rows, s, movers)
-            t_plan = self._escape.plan_capture(state, sol.U, rows, s, movers) \
-                if sol.success else -math.inf
+            key_escape = self._escape.plan_key(state, candidate.U, rows, s)
+            key_plan = self._escape.plan_key(state, sol.U, rows, s) if sol.success else \
+                (-math.inf, -math.inf)
             plan_feasible = sol.success and self._score(sol, state, x_ref, slot_rows,
                                                         gamma_eff)[0]
-            if t_escape >= t_plan + ESCAPE_GAIN_S and (feasible or not plan_feasible):
+            if better(key_escape, key_plan) and (feasible or not plan_feasible):
                 chosen, escaped = candidate, True
                 self._topology = None  # the escape has no side; the next step labels it
         chosen.iterations, chosen.solver_time = iterations, solver_time
