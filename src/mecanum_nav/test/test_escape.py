@@ -189,4 +189,6 @@ def test_closed_loop_cornered_robot_collides_without_the_escape_and_not_with_it(
     assert with_escape['collisions'] == 0, with_escape
     assert with_escape['min_clearance_m'] >= SETTINGS.d_safe - 0.005
     assert with_escape['reached']
-    assert escapes >= 1
+    # metrics.json counts the applied escapes (StepResult.escape per step)
+    assert with_escape['escape_steps'] == escapes >= 1
+    assert without['escape_steps'] == results[0.0][1] == 0

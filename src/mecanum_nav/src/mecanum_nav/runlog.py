@@ -66,6 +66,9 @@ class RunLog:
     topology_switches: Optional[int] = None
     """Side changes of the navigator during the run (``Navigator.topology_switches``); None when
     the source does not count them."""
+    escapes: Optional[int] = None
+    """Control steps whose applied plan was the controller's escape with foresight
+    (``StepResult.escape``); None when the source does not report it."""
     scenario_name: str = ''
     controller: str = ''
     solver: str = ''
@@ -237,7 +240,9 @@ class RunLogRecorder:
                 self.obstacle_static.append(bool(getattr(obstacle, 'is_static', False)))
             columns.append((self.obstacle_columns[obstacle.id], obstacle))
         active = {}
+        escape = None
         if result is not None:
+            escape = bool(getattr(result, 'escape', False))
             cost, solve_time = float(result.cost), float(result.solve_time)
             slack, success = float(result.max_slack), bool(result.success)
             fallback = result.fallback
@@ -255,7 +260,8 @@ class RunLogRecorder:
             x_measured=np.array(x if x_measured is None else x_measured, dtype=float).reshape(3),
             obstacles={c: (o.x, o.y, o.radius) for c, o in columns}, active=active,
             cost=cost, solve_time=solve_time, slack=slack, success=success, wall_time=wall_time,
-            control_step=control_step, fallback=fallback, substep={}, excursion=np.nan))
+            control_step=control_step, fallback=fallback, substep={}, excursion=np.nan,
+            escape=escape))
 
     def add_substeps(self, clearances, excursion):
         """The plant's sub-steps after the last row: ``clearances`` {obstacle id: smallest
@@ -284,6 +290,7 @@ class RunLogRecorder:
             for column, flag in row['active'].items():
                 active[i, column] = flag
         ids = sorted(self.obstacle_columns, key=self.obstacle_columns.get)
+        escapes = [row['escape'] for row in self.rows if row['escape'] is not None]
 
         def stack(key, dtype=float):
             return np.array([row[key] for row in self.rows], dtype=dtype)
@@ -295,7 +302,8 @@ class RunLogRecorder:
                       control_step=stack('control_step', bool), substep_clearance=substep,
                       substep_excursion=stack('excursion'),
                       fallback=[row['fallback'] for row in self.rows], obstacle_ids=ids,
-                      obstacle_static=list(self.obstacle_static), **self.meta)
+                      obstacle_static=list(self.obstacle_static),
+                      escapes=int(sum(escapes)) if escapes else None, **self.meta)
 
 
 # --------------------------------------------------------------------------------------- metrics
@@ -398,6 +406,7 @@ def compute_metrics(log: RunLog, scenario) -> dict:
         'max_slack': _finite_or_none(np.max(log.slack[control]) if np.any(control) else 0.0),
         'infeasible_steps': int(np.sum(~log.success[control])),
         'fallback_steps': int(sum(1 for f, c in zip(log.fallback, control) if c and f)),
+        'escape_steps': log.escapes,
         'solve_time_mean_ms': solve_stat(np.mean),
         'solve_time_p50_ms': solve_stat(lambda a: np.percentile(a, 50)),
         'solve_time_p95_ms': solve_stat(lambda a: np.percentile(a, 95)),

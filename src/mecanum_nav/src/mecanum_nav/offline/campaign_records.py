@@ -36,6 +36,7 @@ def record_from_metrics(metrics, scenario, u, solve_time_s, safety_counts=None) 
     solve_ms = np.asarray(solve_time_s, dtype=float).reshape(-1) * 1e3
     min_clearance = metrics['min_clearance_m']
     record = {key: metrics[key] for key in METRICS_KEPT}
+    record['escape_steps'] = metrics.get('escape_steps')
     record.update(
         margin_violation=is_margin_violation(min_clearance, metrics['d_safe_m']),
         mean_abs_linear_velocity_m_s=round(float(np.mean(np.hypot(u[:, 0], u[:, 1]))), 6)

@@ -120,6 +120,8 @@ def summarise_group(records: Sequence[dict]) -> dict:
         'slack_steps': sum(r['slack_active_steps'] for r in records),
         'fallback_runs': sum(1 for r in records if r['fallback_steps']),
         'fallback_steps': sum(r['fallback_steps'] for r in records),
+        'escape_runs': sum(1 for r in records if r.get('escape_steps')),
+        'escape_steps': sum(r.get('escape_steps') or 0 for r in records),
         'infeasible_steps': sum(r['infeasible_steps'] for r in records),
         'topology_chatter_runs': sum(1 for r in records if r.get('topology_chatter')),
         'topology_switches_max': max([r['topology_switches'] for r in records
