@@ -51,7 +51,10 @@ def test_alternatives_in_turn_one_per_step_none_on_the_cold_start():
 
 def test_ipopt_single_start_trails_a_slow_obstacle_the_candidates_pass_it():
     scenario = load_scenario('slow_obstacle_ahead')
-    single = compute_metrics(simulate(scenario, homotopy_candidates=1, solver='ipopt'), scenario)
+    # The single start without the escape with foresight (whose warm start on the first step,
+    # where the cold guess runs into the obstacle, already leads past it).
+    single = compute_metrics(simulate(scenario, homotopy_candidates=1, solver='ipopt',
+                                      escape_lookahead_s=0.0), scenario)
     multi = compute_metrics(simulate(scenario, homotopy_candidates=3, solver='ipopt'), scenario)
     assert multi['reached'] and multi['collisions'] == 0
     assert multi['min_clearance_m'] >= scenario.controller.d_safe - 0.005

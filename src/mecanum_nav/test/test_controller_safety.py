@@ -37,8 +37,9 @@ def drive_at_full_speed(controller, x, goal, steps):
 def test_slack_on_applied_step_triggers_a_recentred_iteration():
     # Full-speed plan in +x, obstacle 0.5 m ahead closing at 0.3 m/s: stopping (the only thing one
     # trust-region step from the shifted plan can reach) still needs slack at k = 0; reversing at
-    # about -0.2 m/s needs none.
-    c = MpcController(ControllerSettings())
+    # about -0.2 m/s needs none. Without the escape with foresight, whose warm start (backing
+    # away) would already be that re-centred plan.
+    c = MpcController(ControllerSettings(escape_lookahead_s=0.0))
     x, ref, res = drive_at_full_speed(c, np.array([-0.5, 0.0, 0.0]), [2.4, 0.0, 0.0], 8)
     assert res.u[0] == pytest.approx(0.26)
     obstacle = ObstacleState(x[0] + 0.5, 0.0, vx=-0.3, radius=0.05, is_static=False)
