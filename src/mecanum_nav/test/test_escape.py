@@ -72,6 +72,17 @@ def test_open_room_does_not_trigger():
     assert escape.plan_capture_s == pytest.approx(3.5)
 
 
+def test_slow_walker_onto_a_parked_robot_in_open_room_does_not_trigger():
+    """Robot parked at (1, 1); an obstacle (safety radius 0.365 m) walks at it along y = 1 from
+    x = 1.6 at 0.1 m/s: standing still, 0.6 - 0.1 t < 0.36 at t > 2.4 s -> captured at 2.5 s.
+    But straight away from it (-x, 0.26 m/s, 1.5 m of arena behind) the robot outruns it: the
+    MPC's own yield suffices, not cornered."""
+    escape = EscapePlanner().plan(np.array([1.0, 1.0, 0.0]), STILL,
+                                  np.array([row(1.6, 1.0, -0.1, 0.0, 0.1)]), SETTINGS)
+    assert escape.plan_capture_s == pytest.approx(2.5)
+    assert not escape.triggered and escape.U is None
+
+
 def test_static_obstacle_does_not_trigger_but_takes_room():
     """A static obstacle 0.01 m outside the robot's safety circle (centre 0.375 m away): not a
     closing obstacle, no trigger."""

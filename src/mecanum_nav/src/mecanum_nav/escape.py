@@ -21,8 +21,11 @@ to evaluate a fan of escapes in a fraction of a millisecond (numpy only):
   arena (a motion that meets the arena bound slides along it, as the MPC's arena rows make it)
   or *leaving* it (the straight line, through the bound).
 
-Trigger: a moving obstacle captures the plan within the lookahead (a quick bound first: no
-obstacle can reach the robot within the lookahead at all -> no trigger, nothing else computed).
+Trigger (cornered): a moving obstacle captures the plan within the lookahead, and so does the
+barrier's own way out, straight away from the nearest closing mover at full speed inside the
+arena (where the linearised barrier points: when that is free the MPC's own yield suffices, e.g.
+a slow walker onto a parked robot in open room). A quick bound first: no obstacle can reach the
+robot within the lookahead at all -> no trigger, nothing else computed.
 
 Priority of the arena bound vs an obstacle: the arena is a marked area, an obstacle is a person.
 The escape stays inside the arena unless every inside escape comes into contact with an obstacle
@@ -68,7 +71,8 @@ room) [m/s]."""
 class Escape:
     """The outcome of ``EscapePlanner.plan``."""
     triggered: bool
-    """A moving obstacle captures the current plan within the lookahead."""
+    """Cornered: a moving obstacle captures the current plan within the lookahead, and the
+    barrier's own way out (straight away from the nearest closing mover) too."""
     plan_capture_s: float
     """Time to capture of the current plan (then standing still) [s]; the lookahead if free."""
     U: Optional[np.ndarray] = None
@@ -135,12 +139,16 @@ def positions_of_plan(state, U, Ts, steps):
 def fan_paths(state, settings, steps, directions=ESCAPE_DIRECTIONS):
     """The escape fan: world unit directions (D, 2) and, per direction, the robot centres
     (2, D, steps + 1, 2) at the fastest speed the input set allows in it (heading held): [0]
-    inside the arena (sliding along its bound), [1] leaving it (straight)."""
-    angles = np.arange(directions) * (2.0 * math.pi / directions)
-    world = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    inside the arena (sliding along its bound), [1] leaving it (straight). ``directions``: how
+    many, evenly spaced from +x, or the world unit directions (D, 2) themselves."""
+    if np.ndim(directions) == 0:
+        angles = np.arange(directions) * (2.0 * math.pi / directions)
+        world = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    else:
+        world = np.asarray(directions, dtype=float).reshape(-1, 2)
     c, s = math.cos(state[2]), math.sin(state[2])
     body = np.stack([c * world[:, 0] + s * world[:, 1], -s * world[:, 0] + c * world[:, 1],
-                     np.zeros(directions)], axis=1)
+                     np.zeros(world.shape[0])], axis=1)
     body = settings.fit_inputs(body * 1.0e3)            # the input set's edge in each direction
     speed = np.hypot(body[:, 0], body[:, 1])
     k = np.arange(steps + 1, dtype=float)[None, :, None]
@@ -236,6 +244,19 @@ class EscapePlanner(object):
             self._direction = None
             return Escape(False, float(plan_t))
         plan_t, plan_room = (float(v) for v in capture(plan_path, centres, radii, s.Ts))
+        # The barrier's own way out: straight away from the nearest closing mover (where the
+        # linearised barrier points), inside the arena. Free for the lookahead -> the MPC's own
+        # yield suffices: not cornered, no escape.
+        gaps = np.where(near, distance - radii[0], np.inf)
+        nearest = int(np.argmin(gaps))
+        away = state[:2] - rows[nearest, :2]
+        if float(np.hypot(away[0], away[1])) > 1e-9:
+            away = away / float(np.hypot(away[0], away[1]))
+            _, away_paths = fan_paths(state, s, steps, away[None, :])
+            away_t, _ = capture(away_paths[0], centres, radii, s.Ts)
+            if float(away_t[0]) >= lookahead:
+                self._direction = None
+                return Escape(False, plan_t)
         world, paths = fan_paths(state, s, steps)
         t, room = capture(paths, centres, radii, s.Ts)          # (2, D): every obstacle counts
         excursion = arena_excursion(paths[1], s.arena)
