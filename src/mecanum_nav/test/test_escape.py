@@ -150,7 +150,7 @@ def test_controller_applies_the_escape_when_cornered(candidates):
     result = controller.step(state, state, _corner_obstacle())
     assert result.escape and controller.escapes == 1
     if candidates > 1:
-        assert 'escape' in [c[0] for c in result.candidates]
+        assert result.candidates[-1][0] == 'escape' and result.topology == 'escape'
     end = result.X[-1]
     assert end[0] + end[1] < state[0] + state[1] - 0.1
 

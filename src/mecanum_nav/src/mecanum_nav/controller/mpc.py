@@ -85,10 +85,12 @@ class StepResult:
     dcbf_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     topology: str = ''
     """With homotopy_candidates > 1 and an obstacle near: the applied plan's topology relative to
-    the nearest one, e.g. 'left 11', 'right 11', 'wait 11' ('' otherwise)."""
+    the nearest one, e.g. 'left 11', 'right 11', 'wait 11', or 'escape' when the escape
+    candidate is applied ('' otherwise)."""
     candidates: list = field(default_factory=list)
     """The candidates solved this step: (label, predicted states (N+1, 3) or None, feasible,
-    cost); the one from the usual warm start first."""
+    cost); the one from the usual warm start first (when any alternative was solved), the
+    escape's ('escape') last."""
     candidates_time: float = 0.0
     """Wall time of the homotopy candidates beyond their solver calls (guesses, scoring,
     choice) [s]; their solver calls are in solver_time."""
@@ -328,6 +330,7 @@ class MpcController(object):
         if escape is not None and self._escape_lane() is not None:
             sol, escaped = self._escape_candidate(sol, escape, p, state, x_ref, rows, obstacles,
                                                   slot_rows, gamma_eff, candidates)
+            topology = 'escape' if escaped else topology
         self.escapes += int(escaped)
 
         fallback = None
