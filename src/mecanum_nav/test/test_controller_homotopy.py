@@ -51,11 +51,13 @@ def test_alternatives_in_turn_one_per_step_none_on_the_cold_start():
 
 
 def test_ipopt_single_start_trails_a_slow_obstacle_the_candidates_pass_it():
-    # The paper's platform: instant velocity changes (no wheel-rate rows). Under the shipped
+    # The paper's platform: instant velocity changes (no wheel-rate rows). Under a 60 rad/s^2
     # wheel-rate limit the single start happens to pass this obstacle too (8.2 s).
     scenario = load_scenario('slow_obstacle_ahead')
+    # The single start also without the escape with foresight (whose warm start on the first
+    # step, where the cold guess runs into the obstacle, already leads past it).
     single = compute_metrics(simulate(scenario, homotopy_candidates=1, solver='ipopt',
-                                      max_wheel_accel=0.0), scenario)
+                                      max_wheel_accel=0.0, escape_lookahead_s=0.0), scenario)
     multi = compute_metrics(simulate(scenario, homotopy_candidates=3, solver='ipopt',
                                      max_wheel_accel=0.0), scenario)
     assert multi['reached'] and multi['collisions'] == 0

@@ -72,6 +72,9 @@ class RunLog:
     topology_switches: Optional[int] = None
     """Side changes of the navigator during the run (``Navigator.topology_switches``); None when
     the source does not count them."""
+    escapes: Optional[int] = None
+    """Control steps whose applied plan was the controller's escape with foresight
+    (``StepResult.escape``); None when the source does not report it."""
     scenario_name: str = ''
     controller: str = ''
     solver: str = ''
@@ -252,7 +255,9 @@ class RunLogRecorder:
                 self.obstacle_static.append(bool(getattr(obstacle, 'is_static', False)))
             columns.append((self.obstacle_columns[obstacle.id], obstacle))
         active = {}
+        escape = None
         if result is not None:
+            escape = bool(getattr(result, 'escape', False))
             cost, solve_time = float(result.cost), float(result.solve_time)
             slack, success = float(result.max_slack), bool(result.success)
             overrun = bool(getattr(result, 'overrun', False))
@@ -273,7 +278,7 @@ class RunLogRecorder:
             obstacles={c: (o.x, o.y, o.radius) for c, o in columns}, active=active,
             cost=cost, solve_time=solve_time, slack=slack, success=success, overrun=overrun,
             wall_time=wall_time, control_step=control_step, fallback=fallback, safety=safety,
-            substep={}, excursion=np.nan))
+            substep={}, excursion=np.nan, escape=escape))
 
     def add_substeps(self, clearances, excursion):
         """The plant's sub-steps after the last row: ``clearances`` {obstacle id: smallest
@@ -302,6 +307,7 @@ class RunLogRecorder:
             for column, flag in row['active'].items():
                 active[i, column] = flag
         ids = sorted(self.obstacle_columns, key=self.obstacle_columns.get)
+        escapes = [row['escape'] for row in self.rows if row['escape'] is not None]
 
         def stack(key, dtype=float):
             return np.array([row[key] for row in self.rows], dtype=dtype)
@@ -315,7 +321,8 @@ class RunLogRecorder:
                       substep_excursion=stack('excursion'),
                       fallback=[row['fallback'] for row in self.rows],
                       safety=[row['safety'] for row in self.rows], obstacle_ids=ids,
-                      obstacle_static=list(self.obstacle_static), **self.meta)
+                      obstacle_static=list(self.obstacle_static),
+                      escapes=int(sum(escapes)) if escapes else None, **self.meta)
 
 
 # --------------------------------------------------------------------------------------- metrics
@@ -430,6 +437,7 @@ def compute_metrics(log: RunLog, scenario) -> dict:
         'fallback_steps': int(sum(1 for f, c in zip(log.fallback, control) if c and f)),
         'qp_overruns': int(np.sum(log.overrun[control])),
         'unsafe_steps': int(np.sum(unsafe & control)),
+        'escape_steps': log.escapes,
         'solve_time_mean_ms': solve_stat(np.mean),
         'solve_time_p50_ms': solve_stat(lambda a: np.percentile(a, 50)),
         'solve_time_p95_ms': solve_stat(lambda a: np.percentile(a, 95)),

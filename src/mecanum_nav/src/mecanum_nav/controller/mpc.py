@@ -28,6 +28,7 @@ from mecanum_nav.model import end_position, rollout, step_heading, unwrap_relati
 from mecanum_nav.controller.backend import (COL, OBSTACLE_FIELDS, numeric_cost, pack_parameters,
                                             planar_step, relaxation_penalty, slot_residuals)
 from mecanum_nav import homotopy
+from mecanum_nav.escape import EscapePlanner, better, mover_mask
 from mecanum_nav.controller.settings import QP_SOLVERS, STRUCTURAL_FIELDS, ControllerSettings
 from mecanum_nav.controller.solvers import make_backend
 from mecanum_nav.obstacles import ObstacleState  # noqa: F401  (the type step() takes)
@@ -100,16 +101,21 @@ class StepResult:
     violation <= search_violation always: the applied input is whichever violates less."""
     topology: str = ''
     """With homotopy_candidates > 1 and an obstacle near: the applied plan's topology relative to
-    the nearest one, e.g. 'left 11', 'right 11', 'wait 11' ('' otherwise)."""
+    the nearest one, e.g. 'left 11', 'right 11', 'wait 11', or 'escape' when the escape
+    candidate is applied ('' otherwise)."""
     candidates: list = field(default_factory=list)
     """The candidates solved this step: (label, predicted states (N+1, 3) or None, feasible,
-    cost); the one from the usual warm start first."""
+    cost); the one from the usual warm start first (when any alternative was solved), the
+    escape's ('escape') last."""
     candidates_time: float = 0.0
     """Wall time of the homotopy candidates beyond their solver calls (guesses, scoring,
     choice) [s]; their solver calls are in solver_time."""
     overrun: bool = False
     """The solve of the applied plan ended past qp_time_limit: its plan was discarded and the
     fallback (the shifted previous plan while it satisfies the barrier) applied."""
+    escape: bool = False
+    """The applied plan is the escape with foresight (mecanum_nav.escape): the main solve was
+    seeded with it (homotopy_candidates = 1) or its candidate was applied."""
 
 
 class MpcController(object):
@@ -146,6 +152,8 @@ class MpcController(object):
         self._candidate_plans = {}    # (side, obstacle id) -> (its last plan U, step index)
         self._candidate_step = 0
         self._candidate_lanes = {}    # (side, obstacle id) -> back-end lane
+        self._escape = EscapePlanner()
+        self.escapes = 0              # steps whose applied plan is the escape (StepResult.escape)
         self._prev_U = None
         self._prev_decay = None
         self._fallback_shifts = 0
@@ -175,7 +183,15 @@ class MpcController(object):
     def _prepare_lanes(self):
         """Build the candidates' QP solver instances now, not on their first use inside a control
         step: lane 0 for the applied plan and one per alternative topology key (see _lane_for)."""
-        self._backend.prepare_lanes(1 + self._lane_capacity())
+        self._backend.prepare_lanes(1 + self._lane_capacity() + (1 if self._escape_lane() else 0))
+
+    def _escape_lane(self):
+        """The back-end lane of the escape candidate (after the alternatives' lanes), or None when
+        it has none (no escape, or one candidate: the escape seeds the main solve)."""
+        s = self._settings
+        if s.escape_lookahead_s <= 0 or s.homotopy_candidates <= 1:
+            return None
+        return 1 + self._lane_capacity()
 
     # -- input checking -------------------------------------------------------------------------
 
@@ -315,12 +331,20 @@ class MpcController(object):
             U_guess = self._cold_guess(state, x_ref)
         if self._side_rule_applies:
             U_guess = side_rule_guess(state, x_ref, slot_rows, U_guess, s)
+        escape = None
+        if s.escape_lookahead_s > 0 and s.controller != 'mpc' and rows.shape[0]:
+            escape = self._escape.plan(state, U_guess, rows, s, mover_mask(rows, obstacles))
+            if escape.U is None:
+                escape = None
+            elif s.homotopy_candidates == 1:
+                U_guess = escape.U  # the main solve linearises along the escape
         if self._prev_decay is not None:
             w_guess = self._prev_decay
         else:
             w_guess = np.ones((K, M))
         sol = self._backend.solve(p, s, U_guess, w_guess)
         overrun = bool(sol.overrun)
+        escaped = escape is not None and s.homotopy_candidates == 1 and bool(sol.success)
         candidates, topology = [], ''
         if s.homotopy_candidates > 1 and s.controller != 'mpc' and rows.shape[0]:
             t_candidates, solver_time_main = time.perf_counter(), sol.solver_time
@@ -331,6 +355,11 @@ class MpcController(object):
                                                                     - solver_time_main)
         else:
             candidates_time = 0.0
+        if escape is not None and self._escape_lane() is not None:
+            sol, escaped = self._escape_candidate(sol, escape, p, state, x_ref, rows, obstacles,
+                                                  slot_rows, gamma_eff, candidates)
+            topology = 'escape' if escaped else topology
+        self.escapes += int(escaped)
 
         fallback = None
         h_slots = None
@@ -429,7 +458,36 @@ class MpcController(object):
             iterations=int(sol.iterations), solver_time=float(sol.solver_time), decay=decay_out,
             dcbf_residual=residual, topology=topology, candidates=candidates,
             candidates_time=candidates_time, violation=violation,
-            search_violation=search_violation, overrun=overrun)
+            search_violation=search_violation, overrun=overrun, escape=escaped)
+
+    def _escape_candidate(self, sol, escape, p, state, x_ref, rows, obstacles, slot_rows,
+                          gamma_eff, candidates):
+        """The escape as a candidate topology of its own (homotopy_candidates > 1): solved from
+        its warm start on its own lane and applied instead of ``sol`` when its solved plan leaves
+        more room over the lookahead (mecanum_nav.escape.better) and it is feasible (or ``sol``
+        is not either). Returns (solution to apply, escape applied)."""
+        s = self._settings
+        w_guess = np.ones((s.horizon_cbf, s.max_obstacles))
+        candidate = self._backend.solve(p, s, escape.U, w_guess, lane=self._escape_lane())
+        feasible, cost, X, violation = self._score(candidate, state, x_ref, slot_rows,
+                                                   gamma_eff)
+        candidates.append(('escape', X, feasible, cost))
+        iterations = sol.iterations + candidate.iterations
+        solver_time = sol.solver_time + candidate.solver_time
+        chosen, escaped = sol, False
+        if candidate.success:
+            key_escape = self._escape.plan_key(state, candidate.U, rows, s)
+            key_plan = self._escape.plan_key(state, sol.U, rows, s) if sol.success else \
+                (-math.inf, -math.inf)
+            plan_feasible, _, _, plan_violation = self._score(sol, state, x_ref, slot_rows,
+                                                              gamma_eff)
+            # Never with more applied-step violation than the plan from the usual warm start.
+            if better(key_escape, key_plan) and (feasible or not plan_feasible and
+                                                 violation <= plan_violation):
+                chosen, escaped = candidate, True
+                self._topology = None  # the escape has no side; the next step labels it
+        chosen.iterations, chosen.solver_time = iterations, solver_time
+        return chosen, escaped
 
     # -- homotopy candidates ----------------------------------------------------------------------
 
