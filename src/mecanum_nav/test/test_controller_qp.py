@@ -157,7 +157,9 @@ def test_condensed_jacobian_matches_casadi_ad():
 @pytest.mark.parametrize('relaxation', ['slack', 'decay'])
 def test_qp_data_function_matches_numpy_reference(relaxation):
     N, K, M = 9, 6, 3
-    s = ControllerSettings(N=N, cbf_horizon=K, max_obstacles=M, relaxation=relaxation).validate()
+    # With a wheel acceleration limit configured (the shipped robot has none): the rate rows too.
+    s = ControllerSettings(N=N, cbf_horizon=K, max_obstacles=M, relaxation=relaxation,
+                           max_wheel_accel=60.0).validate()
     backend = MpcController(s)._backend
     rng = np.random.default_rng(2)
     rows = np.column_stack([rng.uniform(0, 2, (M, 2)), rng.normal(0, 0.1, (M, 2)),
@@ -169,7 +171,7 @@ def test_qp_data_function_matches_numpy_reference(relaxation):
     previous = np.array([0.1, -0.05, 0.3])
     p[backend.layout.slices['previous_input']] = previous
     H, g, A, lba, uba = qp_matrices(backend, x0, x_ref, rows, 0.1, s, u_bar, w_bar, previous)
-    assert s.uses_wheel_rate_limit   # the shipped robot description limits the acceleration
+    assert s.uses_wheel_rate_limit
     f = build_qp_data_function(N, K, M, s.Ts, relaxation == 'decay', backend.layout, wheels=True,
                                rate=True)
     Hs, gs, As, lbas, ubas = (np.array(ca.densify(v)) for v in f(p, u_bar, w_bar))
