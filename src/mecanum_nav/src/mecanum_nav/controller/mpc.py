@@ -911,8 +911,10 @@ class SearchOutcome:
     u: np.ndarray
     """The input (v_long, v_lat, omega) to hold [m/s, m/s, rad/s]."""
     kind: str
-    """'stop' (standing still satisfies the applied step and the held ones), 'escape' (u != 0
-    does) or 'unsafe' (no candidate satisfies the applied step's D-CBF: the least-violating)."""
+    """'stop' (the pick is standing still, and it satisfies the applied step), 'escape' (the pick
+    is u != 0, and it satisfies the applied step) or 'unsafe' (no candidate satisfies the applied
+    step's D-CBF: the least-violating). Whether the held steps are satisfied too is
+    held_violation's."""
     violation: float
     """D-CBF violation of the applied step [m^2] (0: satisfied within cbf_tolerance)."""
     arena: float
