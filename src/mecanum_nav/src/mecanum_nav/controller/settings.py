@@ -123,10 +123,13 @@ class ControllerSettings:
     base_rate_hz: float = field(default_factory=_base_rate_hz)
     """base_node's tick rate [Hz], the dt of the rate rows (1 / base_rate_hz); default:
     rate_hz of mecanum_base config/base.yaml, which base_node reads."""
-    qp_time_limit: Optional[float] = 0.05
+    qp_time_limit: Optional[float] = None
     """Time limit of one SCP solve (QP back-ends; each homotopy candidate's solve has its own)
-    [s], in CPU time of the solving thread (the solve's own cost: time the thread waits for a
-    core is not counted, so a loaded machine does not change an offline run); a solve that ends
+    [s], in CPU time of the solving thread (time the thread waits for a core is not counted, but a
+    slower or cache-starved machine still spends more of it); a real-time guard of the deployed
+    node, so config/controller.yaml (robot.launch, sim.launch without a scenario) sets 0.05 s =
+    Ts / 2, while the default here, and so scenarios and offline runs, has none: an offline
+    result must not depend on the speed of the machine it ran on. A solve that ends
     past it is an overrun: its plan is discarded and the step falls back to the shifted previous
     plan (StepResult.overrun, counted). Checked after each QP of the SCP loop (CasADi's qpOASES
     and daqp interfaces offer no effective time limit of their own); a cold solve (after reset():
