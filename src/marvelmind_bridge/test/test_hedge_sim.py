@@ -183,3 +183,61 @@ def test_parse_robot_hedgehogs():
                 [{'address': 5}, {'address': 5}], [{'address': 5, 'offset_z_m': 0.1}], 'five'):
         with pytest.raises(ValueError):
             parse_robot_hedgehogs(bad)
+
+
+FLEET = {'alpha': [RobotHedgehog(5)], 'beta': [RobotHedgehog(6, 0.1, 0.0)]}
+
+
+def run_fleet(sim, duration, poses, obstacles=(), dt=0.005, t0=100.0):
+    out = []
+    for k in range(int(duration / dt) + 1):
+        t = t0 + k * dt
+        for name, (x, y, yaw) in poses.items():
+            sim.update_robot(t, x, y, yaw, 0.0, 0.0, 0.0, robot=name)
+        for address, (x, y) in obstacles:
+            sim.update_obstacle(address, t, x, y, 0.0, 0.0)
+        out += sim.step(t)
+    return out
+
+
+def test_a_fleet_shares_one_tdma_cycle_and_each_host_marks_the_others():
+    sim = HedgehogSimulator(SimConfig(**CLEAN), robots=FLEET)
+    samples = run_fleet(sim, 10.0, {'alpha': (1.0, 1.0, 0.0), 'beta': (2.0, 1.0, math.pi / 2)},
+                        obstacles=[(11, (0.5, 0.5))])
+    per = {a: [s for s in samples if s.address == a] for a in (5, 6, 11)}
+    for address, rows in per.items():
+        assert len(rows) == pytest.approx(160 / 3, abs=2), address   # 16 Hz over 3 hedgehogs
+    # beta's hedgehog sits 0.1 m ahead of its centre, and beta faces +y: (2.0, 1.1)
+    assert (per[6][0].x_m, per[6][0].y_m) == pytest.approx((2.0, 1.1))
+    assert all(s.flags == 0x02 for s in per[5] + per[6])     # robots' own, as simulated
+    assert all(s.flags == 0x42 for s in per[11])
+    for name, own in (('alpha', 5), ('beta', 6)):
+        received = sim.received_by(samples, name)
+        assert [s.address for s in received] == [s.address for s in samples]
+        for s in received:
+            assert s.flags == (0x02 if s.address == own else 0x42), (name, s.address)
+
+
+def test_a_fleet_robot_without_ground_truth_leaves_the_cycle():
+    sim = HedgehogSimulator(SimConfig(**CLEAN), robots=FLEET)
+    samples = run_fleet(sim, 5.0, {'alpha': (1.0, 1.0, 0.0)})
+    assert {s.address for s in samples} == {5}
+    assert len(samples) == pytest.approx(80, abs=2)
+
+
+@pytest.mark.parametrize('robots, message', [
+    ({'alpha': [RobotHedgehog(5)], 'beta': [RobotHedgehog(5)]}, 'distinct'),
+    ({'alpha': []}, 'at least one hedgehog'),
+    ({}, 'at least one hedgehog')])
+def test_a_fleet_with_bad_hedgehogs_is_refused(robots, message):
+    with pytest.raises(ValueError, match=message):
+        HedgehogSimulator(SimConfig(**CLEAN), robots=robots)
+
+
+def test_unknown_robot_and_obstacle_on_a_robot_address_are_refused():
+    sim = HedgehogSimulator(SimConfig(**CLEAN), robots=FLEET)
+    with pytest.raises(KeyError, match='gamma'):
+        sim.update_robot(0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, robot='gamma')
+    with pytest.raises(ValueError, match="robot 'beta'"):
+        sim.update_obstacle(6, 0.0, 1.0, 1.0, 0.0, 0.0)
+    assert sim.robot_addresses('beta') == [6]

@@ -82,7 +82,11 @@ class SimHedgehogsNode:
             return
         stamp = msg.header.stamp.to_sec() if not msg.header.stamp.is_zero() else \
             rospy.Time.now().to_sec()
-        self.sim.update_obstacle(address, stamp, p.x, p.y, v.x, v.y)
+        try:
+            self.sim.update_obstacle(address, stamp, p.x, p.y, v.x, v.y)
+        except ValueError as error:   # the address of a robot's hedgehog
+            self.bad_obstacle_messages += 1
+            rospy.logwarn_throttle(5.0, 'sim_hedgehogs: obstacle odometry ignored: %s' % error)
 
     def _on_silent(self, msg: UInt8MultiArray) -> None:
         silent = sorted(bytearray(msg.data))   # uint8[] arrives as bytes

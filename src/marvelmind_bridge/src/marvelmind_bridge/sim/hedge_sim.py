@@ -10,10 +10,16 @@ an outlier jump, or marks the sample as a dropout (``flags`` bit 0, coordinates 
 with the device clock (ms since the device's wake-up, not ROS time, ``flags`` bit 1 set) and
 releases it ``latency_s`` later, like a real hedgehog whose fix reaches the host after the
 ultrasound flight, processing and transfer.
+
+A fleet shares one Marvelmind system, so one simulator serves every robot: ``robots`` maps each
+robot's name to its hedgehogs (default: one robot, name ``''``, with ``config.robot_hedgehogs``),
+ground truth arrives per robot (``update_robot(..., robot=name)``) and every hedgehog of every
+robot and obstacle takes part in the one TDMA cycle. Each robot's host receives every sample, with
+``flags`` bit 6 (other hedgehog) on those not on that robot (:meth:`received_by`).
 """
 import math
-from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Tuple
+from dataclasses import dataclass, field, replace
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -102,13 +108,29 @@ class _Truth:
 
 
 class HedgehogSimulator:
-    """Feed ground truth with :meth:`update_robot` / :meth:`update_obstacle`, call :meth:`step`."""
+    """Feed ground truth with :meth:`update_robot` / :meth:`update_obstacle`, call :meth:`step`.
+    ``robots``: name -> that robot's hedgehogs (module docstring); None = one robot ``''`` with
+    ``config.robot_hedgehogs``. Raises ValueError for an empty robot or an address used twice."""
 
-    def __init__(self, config: SimConfig = SimConfig()):
+    def __init__(self, config: SimConfig = SimConfig(),
+                 robots: Optional[Mapping[str, Sequence[RobotHedgehog]]] = None):
         config.validate()
         self.config = config
+        if robots is None:
+            robots = {'': list(config.robot_hedgehogs)}
+        self.robots: Dict[str, List[RobotHedgehog]] = {str(name): list(hedgehogs)
+                                                       for name, hedgehogs in robots.items()}
+        addresses = [h.address for hedgehogs in self.robots.values() for h in hedgehogs]
+        if not self.robots or any(not hedgehogs for hedgehogs in self.robots.values()):
+            raise ValueError('robots: every robot needs at least one hedgehog, got %r'
+                             % {name: [h.address for h in hs] for name, hs in self.robots.items()})
+        if len(set(addresses)) != len(addresses) or not all(1 <= a <= 255 for a in addresses):
+            raise ValueError('robots: hedgehog addresses must be distinct and 1 .. 255, got %r'
+                             % sorted(addresses))
+        self._owner: Dict[int, Tuple[str, RobotHedgehog]] = {
+            h.address: (name, h) for name, hedgehogs in self.robots.items() for h in hedgehogs}
         self._rng = np.random.default_rng(config.seed)
-        self._robot: Optional[_Truth] = None
+        self._robot_truth: Dict[str, _Truth] = {}
         self._obstacles: Dict[int, _Truth] = {}
         self._next_slot_s: Optional[float] = None
         self._first_slot_s: Optional[float] = None
@@ -120,13 +142,38 @@ class HedgehogSimulator:
         self.rebooted = False
 
     def update_robot(self, t: float, x: float, y: float, yaw: float,
-                     vx: float, vy: float, omega: float) -> None:
-        """Robot base_link ground truth; vx, vy are map-frame velocities."""
-        self._robot = _Truth(t, x, y, vx, vy, yaw, omega)
+                     vx: float, vy: float, omega: float, robot: str = '') -> None:
+        """Robot base_link ground truth of the robot named ``robot`` (KeyError for a name not in
+        ``robots``); vx, vy are map-frame velocities."""
+        if robot not in self.robots:
+            raise KeyError('robot %r is not one of %s' % (robot, sorted(self.robots)))
+        self._robot_truth[robot] = _Truth(t, x, y, vx, vy, yaw, omega)
 
     def update_obstacle(self, address: int, t: float, x: float, y: float,
                         vx: float, vy: float) -> None:
+        """An obstacle hedgehog's ground truth (map-frame velocities); an address that is a
+        robot's hedgehog raises ValueError."""
+        if int(address) in self._owner:
+            raise ValueError('obstacle address %d is a hedgehog of robot %r'
+                             % (int(address), self._owner[int(address)][0]))
         self._obstacles[int(address)] = _Truth(t, x, y, vx, vy)
+
+    def robot_addresses(self, robot: str = '') -> List[int]:
+        """The hedgehog addresses of the robot named ``robot``."""
+        return [h.address for h in self.robots[robot]]
+
+    def received_by(self, samples: Sequence[SimSample], robot: str = '') -> List[SimSample]:
+        """The samples as the host of robot ``robot`` receives them: ``flags`` bit 6 (other
+        hedgehog) set on every sample not of its own hedgehogs (when mark_other_hedgehogs),
+        cleared on its own."""
+        own = set(self.robot_addresses(robot))
+        out = []
+        for sample in samples:
+            flags = sample.flags & ~FLAG_OTHER_HEDGEHOG
+            if sample.address not in own and self.config.mark_other_hedgehogs:
+                flags |= FLAG_OTHER_HEDGEHOG
+            out.append(sample if flags == sample.flags else replace(sample, flags=flags))
+        return out
 
     def set_silent(self, addresses) -> None:
         """These obstacle hedgehogs stop reporting (a flat battery, an occlusion) until the
@@ -137,8 +184,9 @@ class HedgehogSimulator:
         """Hedgehogs taking part in the TDMA cycle at time t, in slot order."""
         timeout = self.config.ground_truth_timeout_s
         present = []
-        if self._robot is not None and t - self._robot.t <= timeout:
-            present += [h.address for h in self.config.robot_hedgehogs]
+        for name, truth in self._robot_truth.items():
+            if t - truth.t <= timeout:
+                present += [h.address for h in self.robots[name]]
         present += [a for a, tr in self._obstacles.items()
                     if t - tr.t <= timeout and a not in self.silent]
         return sorted(set(present))
@@ -168,14 +216,17 @@ class HedgehogSimulator:
 
     def _truth_point(self, address: int, t: float) -> Optional[Tuple[float, float, float]]:
         """(x, y, yaw) of the hedgehog at t, extrapolated from the latest ground truth."""
-        for h in self.config.robot_hedgehogs:
-            if h.address == address:
-                tr = self._robot
+        owner = self._owner.get(address)
+        if owner is not None:
+            name, h = owner
+            tr = self._robot_truth.get(name)
+            if tr is not None:
                 dt = self._clamped_dt(t, tr)
                 yaw = tr.yaw + tr.omega * dt
                 c, s = math.cos(yaw), math.sin(yaw)
                 return (tr.x + tr.vx * dt + c * h.offset_x_m - s * h.offset_y_m,
                         tr.y + tr.vy * dt + s * h.offset_x_m + c * h.offset_y_m, yaw)
+            return None
         tr = self._obstacles.get(address)
         if tr is None:
             return None
@@ -206,7 +257,7 @@ class HedgehogSimulator:
             return
         x, y, yaw = truth
         z = cfg.hedgehog_height_m
-        is_robot = any(h.address == address for h in cfg.robot_hedgehogs)
+        is_robot = address in self._owner
         flags = FLAG_TIMESTAMP_MS
         if not is_robot and cfg.mark_other_hedgehogs:
             flags |= FLAG_OTHER_HEDGEHOG
