@@ -2,12 +2,13 @@
 room it leaves, the arena-vs-obstacle priority, the controller hook and one closed loop that
 collides without it. Expectations computed by hand in each docstring (robot radius 0.235 m,
 d_safe 0.03 m, v_max 0.26 m/s per body axis, Ts 0.1 s, lookahead 3.5 s = 35 steps)."""
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
-from mecanum_nav.controller.mpc import MpcController
+from mecanum_nav.controller.mpc import ESCAPE_HOLD_S, MpcController
 from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.escape import EscapePlanner, better, capture, fan_paths, obstacle_paths, \
     safety_radii
@@ -153,6 +154,37 @@ def test_controller_applies_the_escape_when_cornered(candidates):
         assert result.candidates[-1][0] == 'escape' and result.topology == 'escape'
     end = result.X[-1]
     assert end[0] + end[1] < state[0] + state[1] - 0.1
+
+
+def test_after_an_escape_the_controller_keeps_its_course_for_the_hold():
+    """Three candidates, the corner of the first test: the escape is applied, and for
+    ESCAPE_HOLD_S the homotopy keeps the plan warm-started from it (homotopy.choose keep_first):
+    each following step applies the first candidate while it is feasible, then the hold ends."""
+    controller = MpcController(SETTINGS.replace(homotopy_candidates=3))
+    state = np.array([2.4, 2.4, 0.0])
+    obstacle = _corner_obstacle()[0]
+    result = controller.step(state, state, [obstacle])
+    assert result.escape
+    hold = int(round(ESCAPE_HOLD_S / SETTINGS.Ts))
+    assert controller._escape_hold == hold
+    kept = 0
+    for k in range(1, hold + 3):
+        state = result.X[1]
+        moved = dataclasses.replace(obstacle, x=obstacle.x + k * SETTINGS.Ts * obstacle.vx,
+                                    y=obstacle.y + k * SETTINGS.Ts * obstacle.vy)
+        result = controller.step(state, state, [moved])
+        if result.escape:
+            continue
+        if controller._escape_hold > 0 and result.candidates and result.candidates[0][2]:
+            assert result.topology == result.candidates[0][0], (k, result.candidates)
+            kept += 1
+    assert kept >= 1
+    # without a threat the hold runs out, one step at a time
+    for _ in range(hold):
+        before = controller._escape_hold
+        controller.step(state, state, [])
+        assert controller._escape_hold == max(before - 1, 0)
+    assert controller._escape_hold == 0
 
 
 def test_controller_without_a_threat_does_not_escape():

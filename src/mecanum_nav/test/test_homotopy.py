@@ -117,6 +117,16 @@ def test_choose_never_keeps_an_infeasible_previous():
     assert H.choose(c, L1, 10.0).label == 'right 1'
 
 
+def test_choose_keep_first_keeps_the_warm_started_plan_while_it_is_feasible():
+    # after an escape: the first candidate (warm-started from the escape) twice the cost of the
+    # other side is kept; once infeasible, the usual rule picks the feasible other side
+    c = [H.Candidate('right 1', True, 8.0, None, R1), H.Candidate('left 1', True, 4.0, None, L1)]
+    assert H.choose(c, L1, 0.2, keep_first=True).label == 'right 1'
+    assert H.choose(c, L1, 0.2).label == 'left 1'
+    c[0].feasible = False
+    assert H.choose(c, R1, 0.2, keep_first=True).label == 'left 1'
+
+
 def test_choose_keeps_the_topology_when_the_nearest_obstacle_changes():
     # The applied plan passed 1 on the left; now 2 is nearer: the same plan (left of 1, right of
     # 2) is the previous topology still, an alternative passing 1 on the right is not.

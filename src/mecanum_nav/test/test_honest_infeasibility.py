@@ -11,7 +11,7 @@ import pytest
 
 from mecanum_nav import homotopy, markers
 from mecanum_nav.controller.mpc import (MpcController, fallback_candidates,
-                                        least_violation_search)
+                                        least_violation_search, still_rows)
 from mecanum_nav.controller.qp import ScpIterate
 from mecanum_nav.controller.settings import ControllerSettings
 from mecanum_nav.model import step_kinematics
@@ -109,10 +109,43 @@ def test_the_search_counts_every_obstacle_row_it_is_given():
     fast = ObstacleState(1.0 + INFLATION + 0.1 + 0.1, 1.0, vx=-2.0, radius=0.1, is_static=False)
     outcome = least_violation_search(state, rows_of(*posts, fast), s, s.gamma)
     candidates = fallback_candidates(state, rows_of(*posts, fast), s)
-    least = min(applied_violation(state, u, posts + [fast], s.gamma) for u in candidates)
+    # the posts stand still: only candidates that keep their barriers count (next test)
+    clear = [u for u in candidates
+             if applied_violation(state, u, posts, s.gamma) <= s.cbf_tolerance]
+    least = min(applied_violation(state, u, posts + [fast], s.gamma) for u in clear)
     assert outcome.kind == 'unsafe' and outcome.violation == pytest.approx(least, rel=1e-6)
     assert least > 0.0
     assert least_violation_search(state, rows_of(*posts), s, s.gamma).violation == 0.0
+
+
+def test_a_mover_never_pushes_the_robot_into_an_obstacle_that_stands_still():
+    # A post 2 cm outside the safety circle at -x, a mover closing from +x at 0.5 m/s with an
+    # uncertain velocity (a growing disc). Away from the mover is into the post. Standing still
+    # keeps the post's barrier (h(x_1) = h(x_0) >= 0.9 h(x_0)) and every input the search takes
+    # must too: the mover's violation is minimised among those only, and reported (unsafe).
+    s = ControllerSettings().validate()
+    state = np.array([1.0, 1.0, 0.0])
+    post = ObstacleState(1.0 - (INFLATION + 0.1 + 0.02), 1.0, radius=0.1)
+    mover = ObstacleState(1.0 + INFLATION + 0.1 + 0.03, 1.0, vx=-0.5, radius=0.1,
+                          is_static=False, velocity_std=0.2)
+    rows = rows_of(post, mover)
+    assert list(still_rows(rows)) == [True, False]
+    outcome = least_violation_search(state, rows, s, s.gamma)
+    assert outcome.still_violation == 0.0
+    assert applied_violation(state, outcome.u, [post], s.gamma) <= s.cbf_tolerance
+    candidates = fallback_candidates(state, rows, s)
+    clear = [u for u in candidates
+             if applied_violation(state, u, [post], s.gamma) <= s.cbf_tolerance]
+    assert len(clear) < len(candidates)          # some candidates do drive into the post
+    # the mover's violation is recomputed without its growing radius here, so compare through
+    # the search itself: the pick is the least violating of the candidates clear of the post
+    alone = [least_violation_search(state, rows, s, s.gamma, inputs=u[None]) for u in clear]
+    assert outcome.violation == pytest.approx(min(o.violation for o in alone), abs=1e-12)
+    assert outcome.kind == 'unsafe' and outcome.violation > 0.0
+    # without the post, the robot would have fled straight towards where it stands
+    free = least_violation_search(state, rows_of(mover), s, s.gamma)
+    assert applied_violation(state, free.u, [post], s.gamma) > s.cbf_tolerance
+    assert free.violation < outcome.violation
 
 
 def test_turning_candidates_are_in_the_search():

@@ -262,16 +262,20 @@ class Candidate:
 
 
 def choose(candidates: Sequence[Candidate], previous: Optional[tuple], hysteresis: float,
-           margin: float = 0.0):
+           margin: float = 0.0, keep_first: bool = False):
     """The candidate to apply: the cheapest feasible one, except that a candidate in the previous
     topology (``same_topology``) is kept while it is feasible and costs at most
     (1 + hysteresis) times the cheapest plus ``margin`` (an absolute cost: near the goal or
     while holding every cost is close to zero, and a relative band alone lets noise flip the
     side). With no feasible candidate, the one whose applied step violates the barrier least,
     then the cheapest: an alternative never replaces the plan from the usual warm start with more
-    violation on the step the robot executes."""
+    violation on the step the robot executes. ``keep_first``: the first candidate (the plan from
+    the usual warm start) whenever it is feasible, whatever the others cost (the controller's hold
+    after an escape)."""
     if not candidates:
         raise ValueError('choose() needs at least one candidate')
+    if keep_first and candidates[0].feasible:
+        return candidates[0]
     pool = [c for c in candidates if c.feasible]
     if not pool:
         return min(candidates, key=lambda c: (c.violation, c.cost))

@@ -40,6 +40,13 @@ HYSTERESIS_MARGIN_M = 0.01
 the horizon costs (0.5 Q_x (1 cm)^2 N) more than the cheapest: an absolute band besides the
 relative ``homotopy_hysteresis``, for the near-zero costs of a robot holding or arriving."""
 
+ESCAPE_HOLD_S = 1.0
+"""[s] after an applied escape (homotopy_candidates > 1) the homotopy keeps the plan warm-started
+from it (the escape's course) while that stays feasible, whatever an alternative costs: the escape
+was chosen for room over its lookahead, which the tracking cost does not see, and an alternative
+adopted for its cost one step later would take the robot back towards the capture it fled (a side
+switch per escape)."""
+
 
 @dataclass
 class StepResult:
@@ -154,6 +161,9 @@ class MpcController(object):
         self._candidate_lanes = {}    # (side, obstacle id) -> back-end lane
         self._escape = EscapePlanner()
         self.escapes = 0              # steps whose applied plan is the escape (StepResult.escape)
+        self._escape_hold = 0         # steps the escape's course is still kept (ESCAPE_HOLD_S)
+        self._holding = False         # ... in this step
+        self._threats = None          # (threatening mover indices, ids, direction) of this step
         self._prev_U = None
         self._prev_decay = None
         self._fallback_shifts = 0
@@ -346,6 +356,9 @@ class MpcController(object):
         overrun = bool(sol.overrun)
         escaped = escape is not None and s.homotopy_candidates == 1 and bool(sol.success)
         candidates, topology = [], ''
+        self._threats = None
+        self._holding = self._escape_hold > 0   # an escape was applied within ESCAPE_HOLD_S
+        self._escape_hold = max(self._escape_hold - 1, 0)
         if s.homotopy_candidates > 1 and s.controller != 'mpc' and rows.shape[0]:
             t_candidates, solver_time_main = time.perf_counter(), sol.solver_time
             sol, candidates, topology = self._homotopy(sol, p, state, x_ref, rows, obstacles,
@@ -360,6 +373,10 @@ class MpcController(object):
                                                   slot_rows, gamma_eff, candidates)
             topology = 'escape' if escaped else topology
         self.escapes += int(escaped)
+        if topology and self._threats is not None and sol.success:
+            # the side switch count is on the plan applied: the chosen candidate or the escape
+            self._count_switch(sol.X if sol.X is not None else rollout(state, sol.U, s.Ts),
+                               rows, *self._threats)
 
         fallback = None
         h_slots = None
@@ -380,7 +397,7 @@ class MpcController(object):
                 # The plan needs slack on the applied step: is there an input that needs less?
                 own, search = self._least_violation(state, U[0], rows, gamma_eff)
                 violation, search_violation = own.violation, search.violation
-                if (search.violation, search.arena) < (own.violation, own.arena):
+                if search.rank < own.rank:
                     U, X, r_slots = self._hold_input(state, search.u, slot_rows, gamma_eff)
                     decay, arena_slack, h_slots, fallback = None, 0.0, None, search.kind
                     violation = search.violation
@@ -485,7 +502,7 @@ class MpcController(object):
             if better(key_escape, key_plan) and (feasible or not plan_feasible and
                                                  violation <= plan_violation):
                 chosen, escaped = candidate, True
-                self._topology = None  # the escape has no side; the next step labels it
+                self._escape_hold = int(round(ESCAPE_HOLD_S / s.Ts))
         chosen.iterations, chosen.solver_time = iterations, solver_time
         return chosen, escaped
 
@@ -579,9 +596,11 @@ class MpcController(object):
                                               max(s.homotopy_candidates - 1, 1), among=movers)
         if not near:
             self._topology, self._committed, self._candidate_plans = None, None, {}
+            self._threats = None
             return sol, [], ''
         first = near[0]
         ids = [getattr(ob, 'id', i) for i, ob in enumerate(obstacles)]
+        self._threats = (near, ids, direction)
         applied = self._topology
 
         def label(X):
@@ -635,13 +654,14 @@ class MpcController(object):
                                            violation))
         alive = {self._topology_key(side, i, topologies) for side, i in topologies}
         self._candidate_plans = {k: v for k, v in self._candidate_plans.items() if k in alive}
+        # after an escape its course (the plan warm-started from it) is kept: ESCAPE_HOLD_S
         chosen = homotopy.choose(pool, applied, s.homotopy_hysteresis,
-                                 margin=HYSTERESIS_MARGIN_M ** 2 * 0.5 * s.Q[0] * s.N)
+                                 margin=HYSTERESIS_MARGIN_M ** 2 * 0.5 * s.Q[0] * s.N,
+                                 keep_first=self._holding)
         if len(pool) > 1 and chosen is pool[1]:
             self._adopt_alternative(key, pool[0].result[1], sol, rows[first], direction)
         if chosen.topology:
             self._topology = chosen.topology
-        self._count_switch(chosen.result[1], rows, near, ids, direction)
         best = chosen.result[0]
         best.iterations, best.solver_time = iterations, solver_time
         return best, [(c.label, c.result[1], c.feasible, c.cost) for c in pool], chosen.label
@@ -877,18 +897,28 @@ def _held_rollouts(state, inputs, Ts, steps):
     return X
 
 
+def still_rows(rows):
+    """(M,) bool: the obstacle rows that stand still for certain (zero velocity, zero velocity
+    std: a static obstacle, or a parked one seen exactly). Standing still never violates their
+    D-CBF from outside the safety circle, so the least-violation search gives them way first: a
+    wall or a post cannot give way, while the prediction of a mover (worse: the growing disc of
+    a hedgehog that went silent) is a belief that may be wrong."""
+    rows = np.asarray(rows, dtype=float).reshape(-1, OBSTACLE_FIELDS)
+    return (rows[:, COL.VX] == 0.0) & (rows[:, COL.VY] == 0.0) & (rows[:, COL.VELOCITY_STD] == 0.0)
+
+
 def _held_violations(X, rows, settings, gamma_eff):
     """Per candidate (C,) of held rollouts X (C, H + 1, 3): the D-CBF violation of its first step
-    (applied) and of all H steps [m^2], both 0 within cbf_tolerance, against every enabled
-    obstacle row with its constant-velocity prediction and grown radius. With the 'decay'
-    relaxation w in [0, 1] is free, so the row h(x+) >= w (1 - gamma) h(x) needs only
-    h(x+) >= (1 - gamma) min(h(x), 0)."""
+    (applied), of all H steps, and of its first step against the obstacles that stand still
+    (``still_rows``) [m^2], each 0 within cbf_tolerance, against every enabled obstacle row with
+    its constant-velocity prediction and grown radius. With the 'decay' relaxation w in [0, 1] is
+    free, so the row h(x+) >= w (1 - gamma) h(x) needs only h(x+) >= (1 - gamma) min(h(x), 0)."""
     s = settings
     C, H = X.shape[0], X.shape[1] - 1
     rows = np.asarray(rows, dtype=float).reshape(-1, OBSTACLE_FIELDS)
     rows = rows[rows[:, COL.ENABLED] > 0.5]
     if rows.shape[0] == 0:
-        return np.zeros(C), np.zeros(C)
+        return np.zeros(C), np.zeros(C), np.zeros(C)
     radii = predicted_safety_radii(s.robot_radius + s.d_safe + rows[:, COL.RADIUS],
                                    rows[:, COL.VELOCITY_STD], s.Ts, H + 1,
                                    s.max_velocity_inflation)                      # (H+1, M)
@@ -901,8 +931,9 @@ def _held_violations(X, rows, settings, gamma_eff):
     needed = np.maximum((1.0 - gamma_eff) * previous - h[:, 1:], 0.0)               # (C, H, M)
     applied = np.max(needed[:, 0], axis=1)
     held = np.max(needed, axis=(1, 2))
+    still = np.max(needed[:, 0, still_rows(rows)], axis=1, initial=0.0)
     tol = s.cbf_tolerance
-    return np.where(applied > tol, applied, 0.0), np.where(held > tol, held, 0.0)
+    return tuple(np.where(v > tol, v, 0.0) for v in (applied, held, still))
 
 
 @dataclass
@@ -917,17 +948,27 @@ class SearchOutcome:
     held_violation's."""
     violation: float
     """D-CBF violation of the applied step [m^2] (0: satisfied within cbf_tolerance)."""
+    still_violation: float
+    """Its part against the obstacles that stand still (``still_rows``) [m^2]."""
     arena: float
     """How far the applied step ends outside the arena [m]."""
     held_violation: float
     """D-CBF violation over the FALLBACK_HORIZON held steps plus their arena violation."""
 
+    @property
+    def rank(self):
+        """What decides between two inputs' outcomes (smaller is safer): the applied step's
+        violation against the obstacles that stand still, against all, its arena excursion."""
+        return self.still_violation, self.violation, self.arena
+
 
 def least_violation_search(state, rows, settings, gamma_eff, inputs=None, wanted=None):
     """The best of fallback_candidates (or of ``inputs`` (C, 3)), each held for
     FALLBACK_HORIZON steps, against every enabled obstacle row (its prediction, grown radius)
-    and the arena. Ranked, in this order: the applied step's D-CBF violation (an obstacle is a
-    person), how far the applied step ends outside the arena (the arena is a marked area: it
+    and the arena. Ranked, in this order: the applied step's D-CBF violation against the
+    obstacles that stand still (``still_rows``: standing still always satisfies it from outside
+    their safety circles, so the robot is never pushed into a wall or a post by a mover's
+    prediction), its D-CBF violation against all (an obstacle is a person), how far the applied step ends outside the arena (the arena is a marked area: it
     gives way to an obstacle, never the other way round), the violation over the held steps
     (D-CBF [m^2] plus arena [m]), then the distance to ``wanted`` (the input the plan wanted: the
     search then changes it as little as safety needs), else the smallest speed (zero first
@@ -937,17 +978,18 @@ def least_violation_search(state, rows, settings, gamma_eff, inputs=None, wanted
     U = fallback_candidates(state, rows, s) if inputs is None else \
         np.asarray(inputs, dtype=float).reshape(-1, 3)
     X = _held_rollouts(state, U, s.Ts, FALLBACK_HORIZON)
-    applied, held = _held_violations(X, rows, s, gamma_eff)
+    applied, held, still = _held_violations(X, rows, s, gamma_eff)
     arena_now = _arena_excess(X[:, 1:2], s.arena)
     held = held + _arena_excess(X[:, 1:], s.arena)
     last = np.linalg.norm(U if wanted is None else U - np.asarray(wanted, dtype=float), axis=1)
-    best = int(np.lexsort((last, held, arena_now, applied))[0])
+    best = int(np.lexsort((last, held, arena_now, applied, still))[0])
     u = U[best].copy()
     if applied[best] > 0.0:
         kind = 'unsafe'
     else:
         kind = 'escape' if np.any(u) else 'stop'
-    return SearchOutcome(u, kind, float(applied[best]), float(arena_now[best]), float(held[best]))
+    return SearchOutcome(u, kind, float(applied[best]), float(still[best]),
+                         float(arena_now[best]), float(held[best]))
 
 
 def fallback_search(state, slot_rows, settings, gamma_eff):
@@ -969,7 +1011,7 @@ def _wrap_scalar(angle):
     return wrapped + 2.0 * math.pi if wrapped <= -math.pi else wrapped
 
 
-__all__ = ['StepResult', 'MpcController', 'fallback_search', 'fallback_candidates',
+__all__ = ['StepResult', 'MpcController', 'fallback_search', 'fallback_candidates', 'still_rows',
            'least_violation_search', 'SearchOutcome', 'SEARCH_DIRECTIONS', 'SEARCH_TURN_FRACTION',
            'arena_violation', 'side_rule_guess', 'FALLBACK_HORIZON', 'SIDE_RULE_OFFSET',
            'SIDE_RULE_SPEED_FRACTION']
