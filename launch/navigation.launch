@@ -17,6 +17,13 @@
   <arg name="localisation_timeout_s" default="" doc="s, hedge_bridge stale_timeout_s override ('' = bridge_config's)"/>
   <arg name="odometry_timeout_s" default="0.15" doc="s, mpc_dcbf stops when /robot/odometry is older"/>
   <arg name="output" default="log" doc="screen | log for the nodes' console output"/>
+  <!-- A fleet robot (README "Fleet in the graph"): the including file puts this file in the
+       robot's namespace (<group ns="NAME">); every topic and private parameter below is relative,
+       so at the root they are the single robot's global names. -->
+  <arg name="robot" default="" doc="the robot's name in a fleet ('' = the single robot): its tf frames become NAME/odom, NAME/base_link"/>
+  <arg name="robot_address" default="" doc="the robot's hedgehog address ('' = bridge_config's and tracker_config's); mounting offset 0 unless robot.launch sets it"/>
+  <arg name="obstacle_addresses" default="" doc="YAML list of hedgehog addresses tracked as moving obstacles, e.g. the other fleet robots' ('' = tracker_config's)"/>
+  <arg name="obstacle_radii" default="" doc="YAML list of their radii [m], same order"/>
 
   <include file="$(find marvelmind_bridge)/launch/hedge_bridge.launch">
     <arg name="config" value="$(arg bridge_config)"/>
@@ -25,7 +32,7 @@
     <arg name="driver_ns" value="$(arg driver_ns)"/>
     <arg name="output" value="$(arg output)"/>
   </include>
-  <param name="/hedge_bridge/stale_timeout_s" value="$(arg localisation_timeout_s)" type="double"
+  <param name="hedge_bridge/stale_timeout_s" value="$(arg localisation_timeout_s)" type="double"
          if="$(eval localisation_timeout_s != '')"/>
 
   <include file="$(find mecanum_base)/launch/base.launch">
@@ -48,4 +55,20 @@
     <param name="wait_for_mission_start" value="$(arg wait_for_mission_start)"/>
     <param name="odometry_timeout_s" value="$(arg odometry_timeout_s)" type="double"/>
   </node>
+  <!-- Per robot (after the nodes' own parameter files, which they override). -->
+  <group if="$(eval robot_address != '')">
+    <rosparam param="hedge_bridge/robot_hedgehogs" subst_value="true">[{address: $(arg robot_address), offset_x_m: 0.0, offset_y_m: 0.0}]</rosparam>
+    <param name="hedge_bridge/hedge_pos_address" value="$(arg robot_address)" type="int"/>
+    <param name="obstacle_tracker/robot_address" value="$(arg robot_address)" type="int"/>
+  </group>
+  <group if="$(eval obstacle_addresses != '')">
+    <rosparam param="obstacle_tracker/obstacle_addresses" subst_value="true">$(arg obstacle_addresses)</rosparam>
+    <rosparam param="obstacle_tracker/obstacle_radii_m" subst_value="true">$(arg obstacle_radii)</rosparam>
+  </group>
+  <group if="$(eval robot != '')">
+    <param name="hedge_bridge/odom_frame" value="$(arg robot)/odom"/>
+    <param name="hedge_bridge/base_frame" value="$(arg robot)/base_link"/>
+    <param name="base_node/odom_frame" value="$(arg robot)/odom"/>
+    <param name="base_node/base_frame" value="$(arg robot)/base_link"/>
+  </group>
 </launch>

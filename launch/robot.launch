@@ -3,7 +3,10 @@
        roslaunch launch/robot.launch hedge_port:=/dev/marvelmind motor_port:=/dev/mecanum_motor_board
      Goals come from RViz ("2D Nav Goal", launch/monitor.launch on the base station) or
      /move_base_simple/goal; a scenario file gives a trajectory and static obstacles instead.
-     Arguments: src/mecanum_nav/README.md, section "Launch files". -->
+     A fleet robot runs the same file in its namespace (README "Two real robots on one Marvelmind
+     map"), its tracker knowing the other robots' hedgehogs:
+       roslaunch launch/robot.launch robot:=robot0 robot_address:=1 other_robot_addresses:="[2]" other_robot_radii:="[0.235]"
+     Arguments: top-level README.md, section "Launch files". -->
 <launch>
   <!-- numpy's OpenBLAS worker threads busy-wait between the nodes' small matrix products and burn
        a core each in a multi-threaded rospy node: one thread per node (applies to every node
@@ -30,8 +33,13 @@
   <arg name="latency_s" default="0.05" doc="s, Marvelmind fix latency compensated by hedge_bridge"/>
   <arg name="record" default="false" doc="rosbag of all topics (~/.ros/mecanum_robot_*.bag)"/>
   <arg name="output" default="screen" doc="screen | log"/>
+  <arg name="robot" default="" doc="the robot's name in a fleet, also its namespace ('' = the single robot, global names)"/>
+  <arg name="other_robot_addresses" default="[]" doc="hedgehog addresses of the other fleet robots (YAML list), tracked as moving obstacles"/>
+  <arg name="other_robot_radii" default="[]" doc="their robot radii in m (YAML list, same order)"/>
 
   <param name="/use_sim_time" value="false"/>
+
+  <group ns="$(eval robot or '/')">
 
   <node if="$(arg upstream_marvelmind)" pkg="marvelmind_nav" type="hedge_rcv_bin"
         name="hedge_rcv_bin" args="$(arg hedge_port) $(arg hedge_baud)" output="$(arg output)"
@@ -61,13 +69,15 @@
     <arg name="latency_s" value="$(arg latency_s)"/>
     <arg name="localisation_timeout_s" value="$(arg localisation_timeout_s)"/>
     <arg name="output" value="$(arg output)"/>
+    <arg name="robot" value="$(arg robot)"/>
+    <arg name="robot_address" value="$(arg robot_address)"/>
+    <!-- the moving obstacles' hedgehogs, then the other robots' -->
+    <arg name="obstacle_addresses" value="$(eval str(eval(obstacle_addresses) + eval(other_robot_addresses)))"/>
+    <arg name="obstacle_radii" value="$(eval str(eval(obstacle_radii) + eval(other_robot_radii)))"/>
   </include>
-  <!-- Hedgehog address and mounting offset (overrides bridge.yaml's robot_hedgehogs). -->
-  <rosparam param="/hedge_bridge/robot_hedgehogs" subst_value="true">[{address: $(arg robot_address), offset_x_m: $(arg hedge_offset_x), offset_y_m: $(arg hedge_offset_y)}]</rosparam>
-  <param name="/hedge_bridge/hedge_pos_address" value="$(arg robot_address)" type="int"/>
-  <param name="/obstacle_tracker/robot_address" value="$(arg robot_address)" type="int"/>
-  <rosparam param="/obstacle_tracker/obstacle_addresses" subst_value="true">$(arg obstacle_addresses)</rosparam>
-  <rosparam param="/obstacle_tracker/obstacle_radii_m" subst_value="true">$(arg obstacle_radii)</rosparam>
+  <!-- The hedgehog's mounting offset (overrides navigation.launch's zero offset). -->
+  <rosparam param="hedge_bridge/robot_hedgehogs" subst_value="true">[{address: $(arg robot_address), offset_x_m: $(arg hedge_offset_x), offset_y_m: $(arg hedge_offset_y)}]</rosparam>
 
   <node pkg="rosbag" type="record" name="record" args="-a -o mecanum_robot" if="$(arg record)"/>
+  </group>
 </launch>

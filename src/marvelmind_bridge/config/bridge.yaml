@@ -36,8 +36,8 @@ stale_timeout_s: 1.0             # no valid fix for this long -> stale (diagnost
 arena: [-0.5, 2.5, -0.5, 2.5]    # x_min, x_max, y_min, y_max of the arena, m (map frame)
 arena_margin_m: 0.5              # fixes outside arena + margin are dropped, m
 timestamp_reset_after: 5         # consecutive backwards timestamps accepted as a device clock restart
-odom_topic: /odom                # nav_msgs/Odometry, twist in base_link
-cmd_vel_topic: /cmd_vel          # used as twist when /odom is silent
+odom_topic: odom                 # nav_msgs/Odometry, twist in base_link
+cmd_vel_topic: cmd_vel           # used as twist when /odom is silent
 odom_timeout_s: 0.5              # /odom older than this -> use /cmd_vel, s
 odom_velocity_std: [0.03, 0.03, 0.05]     # v_long m/s, v_lat m/s, omega rad/s
 cmd_vel_velocity_std: [0.1, 0.1, 0.2]     # same, for the commanded twist

@@ -66,9 +66,9 @@ class HedgeBridgeNode:
         self.bad_input = {'odometry': 0, 'cmd_vel': 0, 'imu_fusion': 0}
         self.published = 0
         self._last_warn = {}
-        self.pub_odom = rospy.Publisher('/robot/odometry', Odometry, queue_size=10)
-        self.pub_pose = rospy.Publisher('/robot/pose', PoseWithCovarianceStamped, queue_size=10)
-        self.pub_tracks = rospy.Publisher('/hedgehogs/odometry', Odometry, queue_size=50)
+        self.pub_odom = rospy.Publisher('robot/odometry', Odometry, queue_size=10)
+        self.pub_pose = rospy.Publisher('robot/pose', PoseWithCovarianceStamped, queue_size=10)
+        self.pub_tracks = rospy.Publisher('hedgehogs/odometry', Odometry, queue_size=50)
         self.updater = make_updater('marvelmind')
         self.updater.add(ROBOT_STATUS, self._diagnose_robot)
         self.updater.add(TRACKS_STATUS, self._diagnose_tracks)

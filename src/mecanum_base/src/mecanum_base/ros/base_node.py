@@ -79,16 +79,16 @@ class BaseNode:
         self.accel_limited_ticks = 0
         self._last_feedback_stamp = None
 
-        self.wheel_cmd_pub = rospy.Publisher('/wheel_cmd', JointState, queue_size=10)
-        self.odom_pub = rospy.Publisher('/odom', Odometry, queue_size=10)
+        self.wheel_cmd_pub = rospy.Publisher('wheel_cmd', JointState, queue_size=10)
+        self.odom_pub = rospy.Publisher('odom', Odometry, queue_size=10)
         self.tf_broadcaster = tf2_ros.TransformBroadcaster() if self.publish_tf else None
         self.updater = make_updater('mecanum_base')
         self.updater.add(WATCHDOG_TASK, self.diagnose_watchdog)
         self.wheel_cmd_diagnostic = diagnostic_updater.HeaderlessTopicDiagnostic(
             '/wheel_cmd', self.updater, diagnostic_updater.FrequencyStatusParam(
                 {'min': settings.rate_hz, 'max': settings.rate_hz}, RATE_TOLERANCE, 10))
-        rospy.Subscriber('/cmd_vel', Twist, self.on_cmd_vel, queue_size=10)
-        rospy.Subscriber('/wheel_states', JointState, self.on_wheel_states, queue_size=20)
+        rospy.Subscriber('cmd_vel', Twist, self.on_cmd_vel, queue_size=10)
+        rospy.Subscriber('wheel_states', JointState, self.on_wheel_states, queue_size=20)
         self._diagnostics_due = None
         self._timer = rospy.Timer(rospy.Duration(self.period_s), self.on_tick)
 

@@ -46,7 +46,7 @@ class MotorDriverNode:
         self.rejected_commands = 0
         self.frames_sent = 0
 
-        self.wheel_states_pub = rospy.Publisher('/wheel_states', JointState, queue_size=20)
+        self.wheel_states_pub = rospy.Publisher('wheel_states', JointState, queue_size=20)
         self.updater = make_updater(link.port)
         self.updater.add('motor board link', self.diagnose_link)
         # The V frames are the board's heartbeat: too few and the board stops the motors.
@@ -54,7 +54,7 @@ class MotorDriverNode:
             diagnostic_updater.FrequencyStatusParam({'min': send_rate_hz, 'max': send_rate_hz},
                                                     RATE_TOLERANCE, 10), 'V frames to the board')
         self.updater.add(self.sent_frames_diagnostic)
-        rospy.Subscriber('/wheel_cmd', JointState, self.on_wheel_cmd, queue_size=10)
+        rospy.Subscriber('wheel_cmd', JointState, self.on_wheel_cmd, queue_size=10)
         self._reader = threading.Thread(target=self.read_loop, name='motor_board_reader',
                                         daemon=True)
         self._reader.start()

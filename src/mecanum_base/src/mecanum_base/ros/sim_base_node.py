@@ -52,8 +52,8 @@ class SimBaseNode:
         self._stopped_for_timeout = False
 
         self.clock_pub = rospy.Publisher('/clock', Clock, queue_size=10) if publish_clock else None
-        self.wheel_states_pub = rospy.Publisher('/wheel_states', JointState, queue_size=10)
-        self.truth_pub = rospy.Publisher('/sim/ground_truth', Odometry, queue_size=10)
+        self.wheel_states_pub = rospy.Publisher('wheel_states', JointState, queue_size=10)
+        self.truth_pub = rospy.Publisher('sim/ground_truth', Odometry, queue_size=10)
         self.diag_every = max(1, int(round(physics_rate_hz)))   # once per simulated second
         self._diag_wall = None
         self._diag_sim_ns = None
@@ -66,7 +66,7 @@ class SimBaseNode:
         self.wheel_states_diagnostic = diagnostic_updater.HeaderlessTopicDiagnostic(
             '/wheel_states', self.updater, diagnostic_updater.FrequencyStatusParam(
                 {'min': publish_rate_hz, 'max': publish_rate_hz}, RATE_TOLERANCE, 10))
-        rospy.Subscriber('/wheel_cmd', JointState, self.on_wheel_cmd, queue_size=10)
+        rospy.Subscriber('wheel_cmd', JointState, self.on_wheel_cmd, queue_size=10)
 
     def on_wheel_cmd(self, msg: JointState):
         speeds = wheel_vector(msg, 'velocity')

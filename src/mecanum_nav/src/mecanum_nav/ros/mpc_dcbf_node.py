@@ -79,7 +79,7 @@ class MpcDcbfNode:
         self.last_status = None
         self.diagnosis = (DiagnosticStatus.WARN, 'starting', '')   # level, message, safety
 
-        self.pub_cmd = rospy.Publisher('/cmd_vel', Twist, queue_size=2)
+        self.pub_cmd = rospy.Publisher('cmd_vel', Twist, queue_size=2)
         self.pub_predicted = rospy.Publisher('~predicted_path', Path, queue_size=2)
         self.pub_reference = rospy.Publisher('~reference_path', Path, queue_size=1, latch=True)
         self.pub_status = rospy.Publisher('~status', ControllerStatus, queue_size=5)
@@ -90,9 +90,9 @@ class MpcDcbfNode:
         self.cmd_rate = {'min': 0.9 * rate_hz, 'max': 1.1 * rate_hz}
         self.cmd_diagnostic = HeaderlessTopicDiagnostic(
             '/cmd_vel', self.updater, FrequencyStatusParam(self.cmd_rate, 0.0, 10))
-        rospy.Subscriber('/robot/odometry', Odometry, self.on_odometry, queue_size=2)
-        rospy.Subscriber('/obstacles', ObstacleArray, self.on_obstacles, queue_size=2)
-        rospy.Subscriber('/move_base_simple/goal', PoseStamped, self.on_goal, queue_size=2)
+        rospy.Subscriber('robot/odometry', Odometry, self.on_odometry, queue_size=2)
+        rospy.Subscriber('obstacles', ObstacleArray, self.on_obstacles, queue_size=2)
+        rospy.Subscriber('move_base_simple/goal', PoseStamped, self.on_goal, queue_size=2)
         rospy.Subscriber('~path', Path, self.on_path, queue_size=1)
         rospy.Subscriber('~stop', Bool, self.on_stop, queue_size=1)
         if options.wait_for_mission_start:

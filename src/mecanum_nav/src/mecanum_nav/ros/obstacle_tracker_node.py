@@ -46,13 +46,13 @@ class ObstacleTrackerNode:
         self.robot_xy = None
         self.robot_stamp = None
         self.refused_frame = 0
-        self.pub_obstacles = rospy.Publisher('/obstacles', ObstacleArray, queue_size=2)
+        self.pub_obstacles = rospy.Publisher('obstacles', ObstacleArray, queue_size=2)
         self.pub_markers = rospy.Publisher('~markers', MarkerArray, queue_size=2)
         self.updater = make_updater('marvelmind')
         self.updater.add('obstacles', self.diagnose)
         self.obstacles_now = []
-        rospy.Subscriber('/hedgehogs/odometry', Odometry, self.on_hedgehog, queue_size=20)
-        rospy.Subscriber('/robot/odometry', Odometry, self.on_robot, queue_size=2)
+        rospy.Subscriber('hedgehogs/odometry', Odometry, self.on_hedgehog, queue_size=20)
+        rospy.Subscriber('robot/odometry', Odometry, self.on_robot, queue_size=2)
         self.robot_address = settings.robot_address
         self.raw_fix_window_s = settings.raw_fix_window_s
         self.raw_fixes = collections.defaultdict(collections.deque)   # address -> (t, x, y)
