@@ -29,6 +29,7 @@
   <arg name="localisation_timeout_s" default="" doc="s, hedge_bridge stale timeout override ('' = its config)"/>
   <arg name="odometry_timeout_s" default="0.15" doc="s, mpc_dcbf stops when /robot/odometry is older"/>
   <arg name="latency_s" default="0.05" doc="s, simulated Marvelmind latency (also compensated by hedge_bridge)"/>
+  <arg name="fleet" default="false" doc="true: the scenario lists robots: (a fleet), each robot in its namespace (README &quot;Fleet in the graph&quot;); a fleet scenario without it, or a single robot with it, stops with an error naming this argument"/>
 
   <param name="/use_sim_time" value="true"/>
 
@@ -36,15 +37,6 @@
         required="true">
     <param name="scenario" value="$(arg scenario)"/>
   </node>
-
-  <include file="$(find mecanum_base)/launch/sim_base.launch">
-    <arg name="speed" value="$(arg speed)"/>
-  </include>
-  <!-- The start pose comes from the scenario (validated by its loader). -->
-  <param name="/sim_base/initial_x" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_x"/>
-  <param name="/sim_base/initial_y" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_y"/>
-  <param name="/sim_base/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_yaw"/>
-  <param name="/sim_base/seed" value="$(arg seed)" type="int"/>
 
   <include file="$(find marvelmind_bridge)/launch/sim_hedgehogs.launch">
     <arg name="seed" value="$(arg seed)"/>
@@ -55,22 +47,45 @@
   <param name="/sim_hedgehogs/dropouts_enabled" value="$(arg noise)"/>
   <param name="/sim_hedgehogs/outliers_enabled" value="$(arg noise)"/>
 
-  <include file="$(dirname)/navigation.launch">
-    <arg name="scenario" value="$(arg scenario)"/>
-    <arg name="controller_overrides" value="$(arg controller_overrides)"/>
-    <arg name="wait_for_mission_start" value="true"/>
-    <arg name="driver_ns" value="$(arg driver_ns)"/>
-    <arg name="localisation_timeout_s" value="$(arg localisation_timeout_s)"/>
-    <arg name="odometry_timeout_s" value="$(arg odometry_timeout_s)"/>
-    <arg name="latency_s" value="$(arg latency_s)"/>
-    <arg name="output" value="$(arg output)"/>
-  </include>
-  <param name="/hedge_bridge/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_yaw"/>
-  <param name="/hedge_bridge/initial_yaw_std_rad" type="double" value="$(arg initial_yaw_std)"/>
-  <!-- Stale timeout from the scenario's hedgehog count (launch_helpers.localisation_timeout_s):
-       0.2 s with the robot's hedgehog alone, 3 fix periods when obstacles share the 16 Hz. -->
-  <param name="/hedge_bridge/stale_timeout_s" type="double" if="$(eval localisation_timeout_s == '')"
-         command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) localisation_timeout_s"/>
+  <!-- A fleet: the robots are started by fleet_launcher, each in its namespace (roslaunch cannot
+       loop over the scenario's robots while it parses). -->
+  <group if="$(arg fleet)">
+    <param name="/sim_hedgehogs/robots" type="yaml" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) hedgehog_robots"/>
+    <node pkg="mecanum_nav" type="fleet_launcher" name="fleet_launcher" output="screen" required="true">
+      <param name="scenario" value="$(arg scenario)"/>
+      <param name="robot_launch" value="$(dirname)/fleet_robot.launch"/>
+      <rosparam param="args" subst_value="true">{speed: '$(arg speed)', seed: '$(arg seed)', initial_yaw_std: '$(arg initial_yaw_std)', controller_overrides: "$(arg controller_overrides)", odometry_timeout_s: '$(arg odometry_timeout_s)', latency_s: '$(arg latency_s)', output: '$(arg output)'}</rosparam>
+    </node>
+  </group>
+
+  <group unless="$(arg fleet)">
+    <include file="$(find mecanum_base)/launch/sim_base.launch">
+      <arg name="speed" value="$(arg speed)"/>
+    </include>
+    <!-- The start pose comes from the scenario (validated by its loader). -->
+    <param name="/sim_base/initial_x" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_x"/>
+    <param name="/sim_base/initial_y" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_y"/>
+    <param name="/sim_base/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_yaw"/>
+    <param name="/sim_base/seed" value="$(arg seed)" type="int"/>
+
+    <include file="$(dirname)/navigation.launch">
+      <arg name="scenario" value="$(arg scenario)"/>
+      <arg name="controller_overrides" value="$(arg controller_overrides)"/>
+      <arg name="wait_for_mission_start" value="true"/>
+      <arg name="driver_ns" value="$(arg driver_ns)"/>
+      <arg name="localisation_timeout_s" value="$(arg localisation_timeout_s)"/>
+      <arg name="odometry_timeout_s" value="$(arg odometry_timeout_s)"/>
+      <arg name="latency_s" value="$(arg latency_s)"/>
+      <arg name="output" value="$(arg output)"/>
+    </include>
+    <param name="/hedge_bridge/initial_yaw" type="double" command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) start_yaw"/>
+    <param name="/hedge_bridge/initial_yaw_std_rad" type="double" value="$(arg initial_yaw_std)"/>
+    <!-- Stale timeout from the scenario's hedgehog count (launch_helpers.localisation_timeout_s):
+         0.2 s with the robot's hedgehog alone, 3 fix periods when obstacles share the 16 Hz. -->
+    <param name="/hedge_bridge/stale_timeout_s" type="double" if="$(eval localisation_timeout_s == '')"
+           command="/usr/bin/python3 -m mecanum_nav.offline.launch_helpers $(arg scenario) localisation_timeout_s"/>
+
+  </group>
 
   <node pkg="mecanum_nav" type="mission_monitor" name="mission_monitor" output="screen"
         required="true">

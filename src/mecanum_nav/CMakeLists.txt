@@ -23,7 +23,7 @@ catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs dynamic_rec
 # mpc_dcbf_node is the deprecated name of mpc_dcbf (kept for one release, README "Renamed
 # executables").
 mecanum_install_programs(nodes/mpc_dcbf nodes/obstacle_tracker nodes/sim_obstacles
-  nodes/mission_monitor nodes/mpc_dcbf_node scripts/bench scripts/campaign
+  nodes/mission_monitor nodes/mpc_dcbf_node nodes/fleet_launcher scripts/bench scripts/campaign
   scripts/scenario_value scripts/simulate)
 mecanum_install_share(config scenarios campaigns)
 mecanum_add_tests()

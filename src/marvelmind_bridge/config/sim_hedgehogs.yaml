@@ -21,6 +21,7 @@ pair_angle_offset_deg: 0.0       # angle reported when the robot's yaw is 0, deg
 mark_other_hedgehogs: true       # flags bit 6 (data for another hedgehog) on non-robot samples
 ground_truth_timeout_s: 1.0      # a hedgehog without ground truth this long leaves the TDMA cycle, s
 tick_rate_hz: 200.0              # internal scheduling tick, Hz
-ground_truth_topic: /sim/ground_truth
+ground_truth_topic: sim/ground_truth   # relative: in each robot's namespace with robots
 obstacle_topic: /sim/obstacle_odometry
 silent_topic: /sim/silent_hedgehogs   # addresses that do not report now (a scenario's silent intervals)
+robots: {}                       # a fleet: {NAME: [{address, offset_x_m, offset_y_m}], ...} (sim.launch fleet:=true); {} = one robot (robot_hedgehogs)

@@ -266,11 +266,30 @@ class SimHedgehogsSettings(NodeSettings):
     obstacle_topic: str = setting(doc='nav_msgs/Odometry of the moving obstacles')
     silent_topic: str = setting(doc='std_msgs/UInt8MultiArray: the obstacle hedgehog addresses '
                                 'that do not report now (the scenario player)')
+    robots: dict = setting('m', 'a fleet: robot name (its namespace) -> its hedgehogs (like '
+                           'robot_hedgehogs), replacing robot_hedgehogs; each robot\'s ground '
+                           'truth is NAME/ground_truth_topic, its driver topics NAME/hedge_pos_ang '
+                           '...; {} = one robot, topics in this node\'s namespace')
 
     def check(self, namespace=''):
         if self.outlier_max_m < self.outlier_min_m:
             raise ParameterError('outlier_max_m', self.outlier_max_m,
                                  '>= outlier_min_m = %r' % self.outlier_min_m, namespace)
+        for name, hedgehogs in self.robots.items():
+            try:
+                parse_robot_hedgehogs(hedgehogs)
+            except ValueError as error:
+                raise ParameterError('robots.%s' % name, hedgehogs, '%s (%s)' % (
+                    ROBOT_HEDGEHOGS_ACCEPTED, error), namespace)
+        if self.robots and self.ground_truth_topic.startswith('/'):
+            raise ParameterError('ground_truth_topic', self.ground_truth_topic,
+                                 'a relative name with robots (resolved in each robot\'s '
+                                 'namespace)', namespace)
+
+    def fleet_robots(self):
+        """robots as name -> [RobotHedgehog] (None without a fleet)."""
+        return {str(name): parse_robot_hedgehogs(hedgehogs)
+                for name, hedgehogs in self.robots.items()} or None
 
     def sim_config(self) -> SimConfig:
         return SimConfig(

@@ -106,3 +106,44 @@ def run_outcome(reached, mode_label, status_text=''):
         return 'stalled'
     return 'not_reached'
 
+
+
+class RobotPairs:
+    """Robot-robot clearance of a fleet from ground truth: ``||p_i - p_j|| - r_i - r_j`` for every
+    pair, its minimum [m] (inf with one robot) and the contact events (a pair starting to touch,
+    clearance < 0, counts once until it separates)."""
+
+    def __init__(self, radii):
+        self.radii = list(radii)
+        self.min_clearance = math.inf
+        self.contacts = 0
+        self._touching = set()
+
+    def update(self, positions):
+        """positions: each robot's (x, y), in the order of ``radii``."""
+        for i in range(len(positions)):
+            for j in range(i):
+                gap = math.hypot(positions[i][0] - positions[j][0],
+                                 positions[i][1] - positions[j][1]) - self.radii[i] - self.radii[j]
+                self.min_clearance = min(self.min_clearance, gap)
+                if gap < 0.0 and (i, j) not in self._touching:
+                    self.contacts += 1
+                    self._touching.add((i, j))
+                elif gap >= 0.0:
+                    self._touching.discard((i, j))
+
+
+def fleet_metrics(per_robot, pair_min, pair_collisions, arrived, t_end):
+    """The fleet's metrics: ``robots`` (name -> single-robot metrics), the smallest robot-robot
+    clearance [m] (None with one robot), the robot-robot contact events, whether every robot
+    arrived, and the makespan [s] (when the last robot arrived and stayed; None if one did not)."""
+    reached = all(m['reached'] for m in per_robot.values())
+    return {
+        'robots': per_robot,
+        'all_reached': bool(reached),
+        'min_robot_robot_clearance_m': None if not math.isfinite(pair_min) else round(pair_min, 6),
+        'robot_robot_collisions': int(pair_collisions),
+        'makespan_s': round(max(a for a in arrived), 3)
+        if reached and all(a is not None for a in arrived) else None,
+        'simulated_time_s': round(t_end, 3),
+    }

@@ -647,6 +647,30 @@ def scenario_from_dict(data: Dict[str, Any], default_name: str = 'scenario') -> 
     return scenario
 
 
+def fleet_robot_mapping(data: Dict[str, Any], index: int,
+                        default_name: str = 'scenario') -> Dict[str, Any]:
+    """Robot ``index``'s single-robot view of the fleet scenario mapping ``data``, as a scenario
+    mapping: the shared keys, the robot's start, goal or path, the scenario's ``controller:`` with
+    the robot's overrides over it, named ``FLEET/ROBOT`` (unvalidated: ``scenario_from_dict``
+    validates it)."""
+    raw = data['robots'][index]
+    where = 'robots[%d]' % index
+    controller = dict(data.get('controller') or {}) if isinstance(
+        data.get('controller') or {}, dict) else data.get('controller')
+    if raw.get('controller') is not None:
+        if not isinstance(raw['controller'], dict):
+            raise ValueError('%s.controller: expected a mapping of ControllerSettings '
+                             'overrides, got %r' % (where, raw['controller']))
+        controller.update(raw['controller'])
+    shared = {key: value for key, value in data.items() if key not in ('robots', 'name')}
+    view = dict(shared, name='%s/%s' % (data.get('name', default_name), raw.get('name')),
+                controller=controller)
+    for key in ('start', 'goal', 'path'):
+        if raw.get(key) is not None:
+            view[key] = raw[key]
+    return view
+
+
 def _fleet_from_dict(data: Dict[str, Any], default_name: str) -> Scenario:
     """A fleet scenario: ``robots:`` instead of ``start`` and ``goal``/``path``. Each robot's
     view is validated as a single-robot scenario (its start, goal or path and controller
@@ -660,7 +684,6 @@ def _fleet_from_dict(data: Dict[str, Any], default_name: str) -> Scenario:
         raise ValueError('robots: expected a non-empty list of robots (name, address, start, '
                          'goal or path), got %r' % (raw_robots,))
     name = data.get('name', default_name)
-    shared = {key: value for key, value in data.items() if key not in ('robots', 'name')}
     obstacle_addresses = {m.get('address') for m in (data.get('moving_obstacles') or [])
                           if isinstance(m, dict)}
     robots, names, addresses = [], [], []
@@ -681,17 +704,7 @@ def _fleet_from_dict(data: Dict[str, Any], default_name: str) -> Scenario:
             raise ValueError('%s.address: %d is already %s' % (
                 where, address, 'another robot\'s' if address in addresses
                 else 'a moving obstacle\'s'))
-        controller = dict(data.get('controller') or {}) if isinstance(
-            data.get('controller') or {}, dict) else data.get('controller')
-        if raw.get('controller') is not None:
-            if not isinstance(raw['controller'], dict):
-                raise ValueError('%s.controller: expected a mapping of ControllerSettings '
-                                 'overrides, got %r' % (where, raw['controller']))
-            controller.update(raw['controller'])
-        view = dict(shared, name='%s/%s' % (name, robot_name), controller=controller)
-        for key in ('start', 'goal', 'path'):
-            if raw.get(key) is not None:
-                view[key] = raw[key]
+        view = fleet_robot_mapping(data, i, default_name)
         try:
             robot_scenario = scenario_from_dict(view, default_name=name)
         except ValueError as error:

@@ -22,11 +22,12 @@ from std_msgs.msg import String, Time
 
 from mecanum_common.conversions import quaternion_to_yaw
 from mecanum_common.ros.node import guarded_timer, make_updater, or_exit, read_settings
-from mecanum_nav.mission import MissionJudge
+from mecanum_nav.mission import MissionJudge, RobotPairs, fleet_metrics
 from mecanum_nav.msg import ControllerStatus, ObstacleArray
 from mecanum_nav.node_settings import MissionMonitorSettings
 from mecanum_nav.obstacle_tracker import tracking_errors
 from mecanum_nav.obstacles import ObstacleState
+from mecanum_nav.ros.namespaces import robot_topic
 from mecanum_nav.runlog import RunLogRecorder, save_run
 
 NODE = 'mission_monitor'
@@ -56,8 +57,14 @@ def draw_figures(out, scenario):
                                                       done.stderr.strip()[-2000:]))
 
 
-class MissionMonitorNode:
-    def __init__(self, scenario, options):
+class RobotMission:
+    """One robot's mission (the single robot's, or a fleet robot's in its namespace): its
+    ground truth, estimate, command and controller status, its judge and run log against the
+    scenario's obstacles, and its report."""
+
+    def __init__(self, monitor, robot, scenario, options):
+        self.monitor = monitor
+        self.robot = robot
         self.scenario = scenario
         self.options = options
         s = scenario.controller
@@ -70,36 +77,19 @@ class MissionMonitorNode:
         self.recorder = RunLogRecorder(scenario_name=scenario.name, controller=s.controller,
                                        solver=s.solver, Ts=s.Ts, robot_radius=s.robot_radius,
                                        d_safe=s.d_safe)
-        self.radius_of = {m.address: m.radius for m in scenario.moving_obstacles}
-        self.moving = {}
         self.truth = None
         self.estimate = None
         self.u = np.zeros(3)
         self.status = None
-        self.mission_start = None
-        self.done = False
-        self.last_progress = -math.inf
-        self.wall_start = time.monotonic()
-        self.pub_result = rospy.Publisher('~result', String, queue_size=1, latch=True)
-        self.updater = make_updater('simulation')
-        self.updater.add('mission', self.diagnose)
-        self.summary = None
         self.safety_counts = {}   # ControllerStatus.safety of the latest status, per recorded row
         # The tracker's moving obstacles against the ground truth: the tracking error in the report.
-        # (Set before any subscriber: on_obstacle may run at once.)
-        self.truth_stamp = {}
         self.tracking_pairs = deque(maxlen=TRACKING_PAIRS_KEPT)
-        rospy.Subscriber('/sim/ground_truth', Odometry, self.on_truth, queue_size=5)
-        rospy.Subscriber('/sim/obstacle_odometry', Odometry, self.on_obstacle, queue_size=20)
-        rospy.Subscriber('/robot/odometry', Odometry, self.on_estimate, queue_size=5)
-        rospy.Subscriber('/cmd_vel', Twist, self.on_cmd, queue_size=5)
-        rospy.Subscriber('/mpc_dcbf/status', ControllerStatus, self.on_status, queue_size=5)
-        rospy.Subscriber('/mission/start', Time, self.on_start, queue_size=1)
-        rospy.Subscriber('/obstacles', ObstacleArray, self.on_tracked, queue_size=5)
-        rospy.loginfo('%s: scenario %s, time limit %.0f s, goal tolerance %.3f m / %.3f rad, '
-                      'report to %s', NODE, scenario.name, options['time_limit_s'],
-                      options['goal_tolerance_m'], options['goal_tolerance_rad'], options['out'])
-        self.timer = guarded_timer(1.0 / options['rate_hz'], self.timer_step, NODE)
+        for topic, kind, callback in (
+                ('sim/ground_truth', Odometry, self.on_truth),
+                ('robot/odometry', Odometry, self.on_estimate), ('cmd_vel', Twist, self.on_cmd),
+                ('mpc_dcbf/status', ControllerStatus, self.on_status),
+                ('obstacles', ObstacleArray, self.on_tracked)):
+            rospy.Subscriber(robot_topic(robot, topic), kind, callback, queue_size=5)
 
     def on_truth(self, msg):
         self.truth = pose_of(msg)
@@ -107,28 +97,17 @@ class MissionMonitorNode:
     def on_estimate(self, msg):
         self.estimate = pose_of(msg)
 
-    def on_obstacle(self, msg):
-        match = OBSTACLE_FRAME.match(msg.child_frame_id)
-        if match is None:
-            return
-        address = int(match.group(1))
-        p, v = msg.pose.pose.position, msg.twist.twist.linear
-        self.moving[address] = ObstacleState(x=p.x, y=p.y, vx=v.x, vy=v.y,
-                                             radius=self.radius_of.get(address, 0.1),
-                                             id=address, is_static=False)
-        self.truth_stamp[address] = msg.header.stamp.to_sec()
-
     def on_tracked(self, msg):
         """Pair every tracked moving obstacle with its ground truth predicted (at its velocity)
         to the array's stamp."""
-        if self.mission_start is None:
+        if self.monitor.mission_start is None:
             return
         stamp = msg.header.stamp.to_sec()
         for obstacle in msg.obstacles:
-            truth = self.moving.get(obstacle.id)
+            truth = self.monitor.moving.get(obstacle.id)
             if obstacle.is_static or truth is None:
                 continue
-            dt = stamp - self.truth_stamp.get(obstacle.id, stamp)
+            dt = stamp - self.monitor.truth_stamp.get(obstacle.id, stamp)
             if abs(dt) > 0.5:
                 continue   # ground truth too old to compare with
             self.tracking_pairs.append((
@@ -141,6 +120,141 @@ class MissionMonitorNode:
 
     def on_status(self, msg):
         self.status = msg
+
+    def step(self, t, obstacles):
+        """Records one row at mission time t; returns the judge's outcome (None while running)."""
+        x = self.truth.copy()
+        clearances = [math.hypot(x[0] - o.x, x[1] - o.y) - o.radius - self.robot_radius
+                      for o in obstacles]
+        outcome = self.judge.update(t, x, clearances)
+        status = self.status
+        extra = {}
+        if status is not None:
+            extra = dict(cost=status.cost, solve_time=status.solve_time, slack=status.max_slack,
+                         success=status.success,
+                         fallback=status.solver_status if status.fallback_used else None,
+                         safety=status.safety or 'none')
+            safety = status.safety or 'none'
+            self.safety_counts[safety] = self.safety_counts.get(safety, 0) + 1
+        self.recorder.append(t, x, self.u, self.reference.pose_at(t), obstacles,
+                             x_measured=self.estimate if self.estimate is not None else x,
+                             wall_time=time.monotonic() - self.monitor.wall_start, **extra)
+        if t - self.monitor.last_progress >= self.options['progress_period_s']:
+            rospy.loginfo('%s: %s%s', NODE, self.robot + ': ' if self.robot else '',
+                          self.judge.progress_line(t, x))
+        return outcome
+
+    def report(self, out):
+        """Writes the robot's report into out; returns (summary, metrics, tracking errors)."""
+        verdict = self.judge.verdict()
+        summary = dict(scenario=self.scenario.name, **verdict)
+        metrics = {}
+        try:
+            judged = dataclasses.replace(self.scenario,
+                                         goal_tolerance_m=self.options['goal_tolerance_m'],
+                                         goal_tolerance_rad=self.options['goal_tolerance_rad'])
+            plots = self.options['write_plots']
+            # the raw series are kept either way (graph campaigns read inputs and solve times)
+            metrics = save_run(self.recorder.to_log(), judged, out, run_log=True)
+            if plots:
+                draw_figures(out, judged)
+        except Exception as error:   # the verdict must still come out
+            rospy.logerr('%s: writing the report failed: %r', NODE, error)
+            summary['report_error'] = repr(error)
+        summary['rms_tracking_error_m'] = metrics.get('rms_tracking_error_m')
+        summary['collisions'] = metrics.get('collisions')
+        summary['control_steps'] = metrics.get('control_steps')
+        summary['solve_time_mean_ms'] = metrics.get('solve_time_mean_ms')
+        summary['mission_start_s'] = self.monitor.mission_start.to_sec()
+        summary['goal_tolerance_m'] = self.options['goal_tolerance_m']
+        summary['goal_tolerance_rad'] = self.options['goal_tolerance_rad']
+        summary['safety_counts'] = dict(sorted(self.safety_counts.items()))
+        errors = tracking_errors(list(self.tracking_pairs))
+        summary['obstacle_tracking'] = dict(
+            samples=errors.samples, rms_position_m=_rounded(errors.position_rms_m),
+            max_position_m=_rounded(errors.position_max_m),
+            rms_velocity_m_s=_rounded(errors.velocity_rms_m_s),
+            max_velocity_m_s=_rounded(errors.velocity_max_m_s))
+        if self.status is not None:   # how the navigator ended (run_outcome reads it)
+            summary['final_mode'] = self.status.mode_name
+            summary['final_status'] = self.status.solver_status
+        summary['out'] = out
+        write_json(out, 'mission.json', summary)
+        return summary, metrics, errors
+
+
+def write_json(out, name, data):
+    try:
+        os.makedirs(out, exist_ok=True)
+        with open(os.path.join(out, name), 'w') as stream:
+            json.dump(data, stream, indent=2)
+            stream.write('\n')
+    except OSError as error:
+        rospy.logerr('%s: cannot write %s: %s', NODE, out, error)
+
+
+def summary_lines(name, outcome, summary, errors):
+    """The printed summary of one robot's mission."""
+    lines = ['', '=== mission %s: %s ===' % (name, 'SUCCESS' if summary['success'] else 'FAILED'),
+             'outcome: %s' % outcome,
+             'time to goal: %s' % ('%.1f s' % summary['time_to_goal_s']
+                                   if summary['time_to_goal_s'] is not None else '-'),
+             'min clearance (ground truth): %s (limit %.3f m)' % (
+                 '%.3f m' % summary['min_clearance_m'] if summary['min_clearance_m']
+                 is not None else 'no obstacles', summary['clearance_limit_m']),
+             'collisions: %s' % ('yes' if summary['collision'] else 'no'),
+             'rms tracking error: %s m' % summary['rms_tracking_error_m'],
+             'obstacle tracking (tracker vs ground truth): %s' % (
+                 'RMS %.3f m / max %.3f m, RMS %.3f m/s / max %.3f m/s over %d samples' % (
+                     errors.position_rms_m, errors.position_max_m, errors.velocity_rms_m_s,
+                     errors.velocity_max_m_s, errors.samples)
+                 if errors.samples else 'no moving obstacles')]
+    return lines + ['problem: %s' % r for r in summary['reasons']]
+
+
+class MissionMonitorNode:
+    """Every robot's mission (one for a single-robot scenario, one per fleet robot, each in its
+    namespace) and, for a fleet, every robot pair; done when every robot is done."""
+
+    def __init__(self, scenario, options):
+        self.scenario = scenario
+        self.options = options
+        self.radius_of = {m.address: m.radius for m in scenario.moving_obstacles}
+        self.moving = {}
+        self.truth_stamp = {}
+        self.mission_start = None
+        self.done = False
+        self.last_progress = -math.inf
+        self.wall_start = time.monotonic()
+        self.pub_result = rospy.Publisher('~result', String, queue_size=1, latch=True)
+        self.updater = make_updater('simulation')
+        self.updater.add('mission', self.diagnose)
+        self.summary = None
+        # (Set before any subscriber: on_obstacle may run at once.)
+        views = [(r.name, r.scenario) for r in scenario.robots] if scenario.is_fleet else \
+            [('', scenario)]
+        self.missions = [RobotMission(self, name, view, options) for name, view in views]
+        self.pairs = RobotPairs([view.controller.robot_radius for _, view in views])
+        self.arrived = [None] * len(self.missions)   # mission time each robot arrived for good
+        rospy.Subscriber('/sim/obstacle_odometry', Odometry, self.on_obstacle, queue_size=20)
+        rospy.Subscriber('/mission/start', Time, self.on_start, queue_size=1)
+        rospy.loginfo('%s: scenario %s%s, time limit %.0f s, goal tolerance %.3f m / %.3f rad, '
+                      'report to %s', NODE, scenario.name, ' (robots %s)' % ', '.join(
+                          name for name, _ in views) if scenario.is_fleet else '',
+                      options['time_limit_s'], options['goal_tolerance_m'],
+                      options['goal_tolerance_rad'], options['out'])
+        self.timer = guarded_timer(1.0 / options['rate_hz'], self.timer_step, NODE)
+
+    def on_obstacle(self, msg):
+        match = OBSTACLE_FRAME.match(msg.child_frame_id)
+        if match is None:
+            return
+        address = int(match.group(1))
+        p, v = msg.pose.pose.position, msg.twist.twist.linear
+        self.moving[address] = ObstacleState(x=p.x, y=p.y, vx=v.x, vy=v.y,
+                                             radius=self.radius_of.get(address, 0.1),
+                                             id=address, is_static=False)
+        self.truth_stamp[address] = msg.header.stamp.to_sec()
 
     def on_start(self, msg):
         if self.mission_start is None:
@@ -159,106 +273,70 @@ class MissionMonitorNode:
             level, message = DiagnosticStatus.OK, ('running' if self.mission_start is not None
                                                    else 'waiting for /mission/start')
         stat.summary(level, message)
-        clearance = self.judge.min_clearance
+        clearance = min(m.judge.min_clearance for m in self.missions)
         stat.add('scenario', self.scenario.name)
-        stat.add('rows', len(self.recorder))
+        stat.add('rows', sum(len(m.recorder) for m in self.missions))
         stat.add('min_clearance_m', 'none' if math.isinf(clearance) else '%.3f' % clearance)
-        stat.add('collision', self.judge.collision)
+        stat.add('collision', any(m.judge.collision for m in self.missions))
+        if self.scenario.is_fleet:
+            stat.add('min_robot_robot_clearance_m', 'none' if math.isinf(
+                self.pairs.min_clearance) else '%.3f' % self.pairs.min_clearance)
+            stat.add('robot_robot_collisions', self.pairs.contacts)
         return stat
 
     def timer_step(self, _event):
         now = rospy.Time.now()
         if not now.is_zero():
             self.updater.update()
-        if self.done or self.mission_start is None or self.truth is None:
+        if self.done or self.mission_start is None or \
+                any(m.truth is None for m in self.missions):
             return
         t = (now - self.mission_start).to_sec()
         if t < 0:
             return
-        x = self.truth.copy()
         obstacles = self.obstacles()
-        clearances = [math.hypot(x[0] - o.x, x[1] - o.y) - o.radius - self.robot_radius
-                      for o in obstacles]
-        outcome = self.judge.update(t, x, clearances)
-        status = self.status
-        extra = {}
-        if status is not None:
-            extra = dict(cost=status.cost, solve_time=status.solve_time, slack=status.max_slack,
-                         success=status.success,
-                         fallback=status.solver_status if status.fallback_used else None,
-                         safety=status.safety or 'none')
-            safety = status.safety or 'none'
-            self.safety_counts[safety] = self.safety_counts.get(safety, 0) + 1
-        self.recorder.append(t, x, self.u, self.reference.pose_at(t), obstacles,
-                             x_measured=self.estimate if self.estimate is not None else x,
-                             wall_time=time.monotonic() - self.wall_start, **extra)
+        outcomes = [m.step(t, obstacles) for m in self.missions]
+        self.pairs.update([m.truth[:2] for m in self.missions])
         if t - self.last_progress >= self.options['progress_period_s']:
             self.last_progress = t
-            rospy.loginfo('%s: %s', NODE, self.judge.progress_line(t, x))
-        if outcome is not None:
+        if all(outcome is not None for outcome in outcomes):
             self.done = True
-            self.finish(outcome)
+            self.finish(outcomes, t)
 
-    def finish(self, outcome):
-        verdict = self.judge.verdict()
-        summary = dict(scenario=self.scenario.name, **verdict)
-        metrics = {}
+    def finish(self, outcomes, t):
         out = self.options['out']
-        try:
-            judged = dataclasses.replace(self.scenario,
-                                         goal_tolerance_m=self.options['goal_tolerance_m'],
-                                         goal_tolerance_rad=self.options['goal_tolerance_rad'])
-            plots = self.options['write_plots']
-            # the raw series are kept either way (graph campaigns read inputs and solve times)
-            metrics = save_run(self.recorder.to_log(), judged, out, run_log=True)
-            if plots:
-                draw_figures(out, judged)
-        except Exception as error:   # the verdict must still come out
-            rospy.logerr('%s: writing the report failed: %r', NODE, error)
-            summary['report_error'] = repr(error)
-        summary['rms_tracking_error_m'] = metrics.get('rms_tracking_error_m')
-        summary['collisions'] = metrics.get('collisions')
-        summary['control_steps'] = metrics.get('control_steps')
-        summary['solve_time_mean_ms'] = metrics.get('solve_time_mean_ms')
-        summary['mission_start_s'] = self.mission_start.to_sec()
-        summary['goal_tolerance_m'] = self.options['goal_tolerance_m']
-        summary['goal_tolerance_rad'] = self.options['goal_tolerance_rad']
-        summary['safety_counts'] = dict(sorted(self.safety_counts.items()))
-        errors = tracking_errors(list(self.tracking_pairs))
-        summary['obstacle_tracking'] = dict(
-            samples=errors.samples, rms_position_m=_rounded(errors.position_rms_m),
-            max_position_m=_rounded(errors.position_max_m),
-            rms_velocity_m_s=_rounded(errors.velocity_rms_m_s),
-            max_velocity_m_s=_rounded(errors.velocity_max_m_s))
-        if self.status is not None:   # how the navigator ended (run_outcome reads it)
-            summary['final_mode'] = self.status.mode_name
-            summary['final_status'] = self.status.solver_status
-        summary['out'] = out
-        try:
-            os.makedirs(out, exist_ok=True)
-            with open(os.path.join(out, 'mission.json'), 'w') as stream:
-                json.dump(summary, stream, indent=2)
-                stream.write('\n')
-        except OSError as error:
-            rospy.logerr('%s: cannot write %s: %s', NODE, out, error)
+        if not self.scenario.is_fleet:
+            summary, _, errors = self.missions[0].report(out)
+            lines = summary_lines(self.scenario.name, outcomes[0], summary, errors)
+        else:
+            per_robot, lines, robots = {}, [], {}
+            for mission, outcome in zip(self.missions, outcomes):
+                robot_summary, metrics, errors = mission.report(os.path.join(out, mission.robot))
+                robots[mission.robot], per_robot[mission.robot] = robot_summary, metrics
+                lines += summary_lines(mission.scenario.name, outcome, robot_summary, errors)
+            metrics = fleet_metrics(per_robot, self.pairs.min_clearance, self.pairs.contacts,
+                                    [m.judge.reached_at for m in self.missions], t)
+            write_json(out, 'metrics.json', metrics)
+            reasons = ['%s: %s' % (name, reason) for name, s in robots.items()
+                       for reason in s['reasons']]
+            if self.pairs.contacts:
+                reasons.append('%d robot-robot contacts' % self.pairs.contacts)
+            summary = dict(
+                scenario=self.scenario.name, success=not reasons, reasons=reasons,
+                outcome='reached' if metrics['all_reached'] else 'timeout', robots=robots,
+                **{key: metrics[key] for key in ('all_reached', 'min_robot_robot_clearance_m',
+                                                 'robot_robot_collisions', 'makespan_s')},
+                out=out)
+            write_json(out, 'mission.json', summary)
+            lines += ['', '=== fleet %s: %s ===' % (self.scenario.name, 'SUCCESS' if
+                                                    summary['success'] else 'FAILED'),
+                      'all reached: %s, makespan: %s s' % (summary['all_reached'],
+                                                          summary['makespan_s']),
+                      'min robot-robot clearance (ground truth): %s m, contacts: %d' % (
+                          summary['min_robot_robot_clearance_m'],
+                          summary['robot_robot_collisions'])]
         self.summary = summary
         self.pub_result.publish(String(data=json.dumps(summary)))
-        lines = ['', '=== mission %s: %s ===' % (self.scenario.name,
-                                                  'SUCCESS' if summary['success'] else 'FAILED'),
-                 'outcome: %s' % outcome,
-                 'time to goal: %s' % ('%.1f s' % summary['time_to_goal_s']
-                                       if summary['time_to_goal_s'] is not None else '-'),
-                 'min clearance (ground truth): %s (limit %.3f m)' % (
-                     '%.3f m' % summary['min_clearance_m'] if summary['min_clearance_m']
-                     is not None else 'no obstacles', summary['clearance_limit_m']),
-                 'collisions: %s' % ('yes' if summary['collision'] else 'no'),
-                 'rms tracking error: %s m' % summary['rms_tracking_error_m'],
-                 'obstacle tracking (tracker vs ground truth): %s' % (
-                     'RMS %.3f m / max %.3f m, RMS %.3f m/s / max %.3f m/s over %d samples' % (
-                         errors.position_rms_m, errors.position_max_m, errors.velocity_rms_m_s,
-                         errors.velocity_max_m_s, errors.samples)
-                     if errors.samples else 'no moving obstacles')]
-        lines += ['problem: %s' % r for r in summary['reasons']]
         lines.append('report: %s' % out)
         rospy.loginfo('%s: %s', NODE, '\n'.join(lines))
         if self.options['shutdown_when_done']:

@@ -22,6 +22,7 @@ from mecanum_nav import markers
 from mecanum_nav.msg import ControllerStatus
 from mecanum_nav.node_settings import SimObstaclesSettings
 from mecanum_nav.ros import marker_msgs
+from mecanum_nav.ros.namespaces import robot_names, robot_topic
 
 NODE = 'sim_obstacles'
 
@@ -55,34 +56,45 @@ class SimObstaclesNode:
         self.updater.add('scenario player', self.diagnose)
         self.mission_time_s = 0.0
         self.period_s = 1.0 / rate_hz
-        self.controller_ready = not wait_for_controller
+        # per robot (a fleet: every robot; README "Fleet in the graph"): the mission starts when
+        # each one is localised and its controller is ready
+        self.robots = robot_names(scenario)
+        self.controller_ready = {robot: not wait_for_controller for robot in self.robots}
+        self.localised = set()
         if wait_for_robot:
-            self.robot_sub = rospy.Subscriber('/robot/odometry', Odometry, self.on_robot,
-                                              queue_size=1)
+            for robot in self.robots:
+                rospy.Subscriber(robot_topic(robot, 'robot/odometry'), Odometry, self.on_robot,
+                                 callback_args=robot, queue_size=1)
         else:
             self.robot_seen = rospy.Time(0)
         if wait_for_controller:
             # the controller may take long to start (CasADi build on a loaded machine): the
             # mission must not run without it
-            self.status_sub = rospy.Subscriber('/mpc_dcbf/status', ControllerStatus,
-                                               self.on_status, queue_size=1)
+            for robot in self.robots:
+                rospy.Subscriber(robot_topic(robot, 'mpc_dcbf/status'), ControllerStatus,
+                                 self.on_status, callback_args=robot, queue_size=1)
         rospy.loginfo('%s: scenario %s, %d static and %d moving obstacles (hedgehogs %s)', NODE,
                       scenario.name, len(scenario.static_obstacles),
                       len(scenario.moving_obstacles),
                       [m.address for m in scenario.moving_obstacles])
         self.timer = guarded_timer(self.period_s, self.timer_step, NODE)
 
-    def on_robot(self, _msg):
-        if self.robot_seen is None and self.controller_ready:
+    def on_robot(self, _msg, robot):
+        if self.robot_seen is not None or not self.controller_ready[robot]:
+            return
+        self.localised.add(robot)
+        if len(self.localised) == len(self.robots):
             self.robot_seen = rospy.Time.now()
-            rospy.loginfo('%s: robot localisation and controller are up; mission starts in '
-                          '%.1f s', NODE, self.start_delay_s)
+            rospy.loginfo('%s: robot localisation and controller are up%s; mission starts in '
+                          '%.1f s', NODE, ' for %s' % ', '.join(self.robots)
+                          if self.robots != [''] else '', self.start_delay_s)
 
-    def on_status(self, msg):
+    def on_status(self, msg, robot):
         # ready = solving or waiting for the mission with fresh inputs (not stopped for them)
-        if not self.controller_ready and msg.mode != ControllerStatus.MODE_STOPPED:
-            self.controller_ready = True
-            rospy.loginfo('%s: controller ready (%s)', NODE, msg.mode_name)
+        if not self.controller_ready[robot] and msg.mode != ControllerStatus.MODE_STOPPED:
+            self.controller_ready[robot] = True
+            rospy.loginfo('%s: controller%s ready (%s)', NODE,
+                          ' of ' + robot if robot else '', msg.mode_name)
 
     def diagnose(self, stat):
         """diagnostic_updater task 'sim_obstacles: scenario player'."""
