@@ -263,4 +263,7 @@ def test_shipped_yaml_equals_defaults():
     import yaml
     path = os.path.join(os.path.dirname(__file__), '..', 'config', 'controller.yaml')
     with open(path) as f:
-        assert ControllerSettings.from_dict(yaml.safe_load(f)) == ControllerSettings().validate()
+        shipped = ControllerSettings.from_dict(yaml.safe_load(f))
+    # the one difference: the real-time guard of the deployed node (offline runs have none)
+    assert ControllerSettings().qp_time_limit is None and shipped.qp_time_limit == 0.05
+    assert shipped == ControllerSettings(qp_time_limit=0.05).validate()
