@@ -85,9 +85,10 @@ class StepResult:
     or 'unsafe' (none does; the least-violating one is applied)."""
     safety: str = 'none'
     """Which safety mechanism acted on the applied step (ControllerStatus.safety): 'none',
-    'slack-later' (slack beyond the applied step only), 'fallback-plan', 'fallback-stop' (the
-    search's stop or escape) or 'unsafe' (the applied step violates the D-CBF: nothing found
-    satisfies it)."""
+    'slack-later' (slack beyond the applied step only), 'fallback-plan' (the shifted previous
+    plan), 'fallback-stop' (the least-violation search's input, standing still or moving away,
+    that satisfies the applied step) or 'unsafe' (the applied step violates the D-CBF: nothing
+    found satisfies it)."""
     solver: str = ''
     iterations: int = 0
     """Solver iterations (QP solves for the SCP back-ends, including the re-centred ones a slack

@@ -68,7 +68,8 @@ ESTIMATE_JUMP_MARGIN_M = 0.15
 # Translation scales tried by cone_limited, largest first (0: rotation only).
 CONE_SCALES = (1.0, 0.5, 0.25, 0.125, 0.0)
 # StepResult.safety of a command from the fallback search after a failed step, by its kind.
-SEARCH_SAFETY = {'stop': 'fallback-stop', 'escape': 'fallback-plan', 'unsafe': 'unsafe'}
+SEARCH_SAFETY = {'stop': 'fallback-stop', 'escape': 'fallback-stop', 'unsafe': 'unsafe'}
+"""The safety label of a least-violation search's pick, as MpcController.step labels it."""
 
 
 @dataclass
