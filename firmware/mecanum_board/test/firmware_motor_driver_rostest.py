@@ -113,10 +113,13 @@ class FirmwareMotorDriverTest(unittest.TestCase):
 
     # ---- tests ---------------------------------------------------------------------------------
     def test_a_driver_logs_the_firmware_banner(self):
+        # The banner comes at boot, possibly before this test's /rosout subscription connected:
+        # the driver keeps it in its diagnostics (board_info) too, which are published at 1 Hz.
         self.assertTrue(self.sim.board.commands_received, 'the driver never reached the board')
-        self.assertTrue(self.wait_for(
-            lambda: self.logs_since(0, 'motor board: mecanum_board firmware %s, protocol %s'
-                                    % (config.FIRMWARE_VERSION, config.PROTOCOL_VERSION)), 3.0))
+        banner = 'mecanum_board firmware %s, protocol %s' % (config.FIRMWARE_VERSION,
+                                                             config.PROTOCOL_VERSION)
+        _, values = self.last_diagnostic_values(0.0)
+        self.assertIn(banner, values.get('board_info', ''))
 
     def test_b_commanded_speeds_become_wheel_states(self):
         commanded = [2.0, -3.0, 4.0, 1.5]

@@ -43,6 +43,7 @@ class MotorDriverNode:
         self._board_flags = 0
         self.frames_received = 0
         self.corrupt_frames = 0
+        self.board_info = ''   # the board's last info line (its boot banner: firmware, protocol)
         self.rejected_commands = 0
         self.frames_sent = 0
 
@@ -134,6 +135,7 @@ class MotorDriverNode:
             return
         self.frames_received += 1
         if isinstance(parsed, InfoFrame):
+            self.board_info = parsed.text
             rospy.loginfo('motor board: %s', parsed.text)
             return
         self.handle_encoder(parsed)
@@ -170,6 +172,7 @@ class MotorDriverNode:
         stat.add('overlong_lines', str(self.link.overlong_lines))
         stat.add('frames_sent', str(self.frames_sent))
         stat.add('rejected_wheel_cmd', str(self.rejected_commands))
+        stat.add('board_info', self.board_info)
         return stat
 
     def shutdown(self):
