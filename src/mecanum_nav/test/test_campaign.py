@@ -205,7 +205,7 @@ def test_cli_rejects_a_bad_spec_with_exit_code_2(tmp_path):
 
 def test_ctrl_c_keeps_finished_results_and_the_rerun_finishes_the_rest(tmp_path):
     path = tmp_path / 'spec.yaml'
-    total = 120  # about 0.1 s each: the interrupt lands long before the end
+    total = 12  # 0.5 - 1 s each: the interrupt (after the second result) lands long before the end
     path.write_text(yaml.safe_dump(dict(SHORT_SPEC, families={'random_setpoint': {'count': total}},
                                         defaults={'duration_s': 10.0})))
     out = tmp_path / 'out'
