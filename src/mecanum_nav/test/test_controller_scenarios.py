@@ -47,8 +47,10 @@ def test_symmetric_encounter_is_passed_by_the_production_backend(name):
         assert np.all(clearance[1:][inside] >= clearance[:-1][inside] - 1e-6)
 
 
-SHIPPED = sorted(os.path.splitext(os.path.basename(p))[0]
-                 for p in glob.glob(os.path.join(SCENARIOS, '*.yaml')))
+SHIPPED_FILES = sorted(p for p in glob.glob(os.path.join(SCENARIOS, '*.yaml'))
+                       if not load_scenario(p).is_fleet)   # fleets: test_shipped_fleets_...
+SHIPPED = [os.path.splitext(os.path.basename(p))[0] for p in SHIPPED_FILES]
+FLEETS = sorted(p for p in glob.glob(os.path.join(SCENARIOS, '*.yaml')) if load_scenario(p).is_fleet)
 
 
 @pytest.mark.parametrize('case', ['symmetric/' + n for n in sorted(SYMMETRIC)] + SHIPPED)
@@ -80,8 +82,7 @@ def _wheel_speeds(u, r=0.04, lx=0.115, ly=0.135):
                             vx - vy + k * wz]) / r
 
 
-@pytest.mark.parametrize('path', sorted(glob.glob(os.path.join(SCENARIOS, '*.yaml'))),
-                         ids=os.path.basename)
+@pytest.mark.parametrize('path', SHIPPED_FILES, ids=os.path.basename)
 def test_paper_scenario_commands_never_rescaled_by_the_base(path):
     """Every shipped scenario, path-layer ones included: no command the base would rescale, and
     the goal reached (refused, for the one whose goal no collision-free path leads to)."""
@@ -91,3 +92,17 @@ def test_paper_scenario_commands_never_rescaled_by_the_base(path):
     speeds = _wheel_speeds(log.u[log.control_step])
     assert np.max(np.abs(speeds)) <= 20.0 + 1e-6
     assert metrics['reached'] == (scenario.name not in REFUSED_SCENARIOS)
+
+
+@pytest.mark.parametrize('path', FLEETS, ids=os.path.basename)
+def test_shipped_fleets_arrive_without_contact(path):
+    """Every shipped fleet scenario offline (FleetSimulator, ideal feed, each robot's Navigator):
+    every robot arrives, no robot-robot contact, no collision with an obstacle, within the
+    issue's 30 s makespan."""
+    from mecanum_nav.offline.fleet import FleetSimulator
+    scenario = load_scenario(path)
+    metrics = FleetSimulator(scenario).run()
+    assert metrics['all_reached'], metrics
+    assert metrics['robot_robot_collisions'] == 0 and metrics['min_robot_robot_clearance_m'] > 0.0
+    assert all(m['collisions'] == 0 for m in metrics['robots'].values())
+    assert metrics['makespan_s'] <= 30.0

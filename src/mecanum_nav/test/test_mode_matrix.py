@@ -40,7 +40,8 @@ TIME_FACTOR = 1.25
 layer's detours keep a clearance margin the bare goal does not)."""
 OVERTAKE_FACTOR = 2.0
 NO_PATH = {'sealed_wall': 'a wall of posts seals the arena: no collision-free path exists'}
-GOAL_SCENARIOS = [name for name in shipped_scenarios() if load_scenario(name).is_setpoint]
+GOAL_SCENARIOS = [name for name in shipped_scenarios()
+                  if load_scenario(name).is_setpoint and not load_scenario(name).is_fleet]
 
 
 def base_changes(log, Ts, max_wheel_accel=None):
