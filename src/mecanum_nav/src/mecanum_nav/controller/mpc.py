@@ -428,9 +428,12 @@ class MpcController(object):
             topology = 'escape' if escaped else topology
         self.escapes += int(escaped)
         if topology and self._threats is not None and sol.success:
-            # the side switch count is on the plan applied: the chosen candidate or the escape
-            self._count_switch(sol.X if sol.X is not None else rollout(state, sol.U, s.Ts),
-                               rows, *self._threats)
+            # The side switch count is on the plan applied (the chosen candidate or the escape)
+            # when it is feasible: a plan that needs slack is an emergency, not a route, and a
+            # wedged robot's slack plans flip sides while it stands still.
+            feasible, _, X_applied, _ = self._score(sol, state, x_ref, slot_rows, gamma_eff)
+            if feasible:
+                self._count_switch(X_applied, rows, *self._threats)
 
         fallback = None
         h_slots = None
