@@ -76,14 +76,3 @@ def test_the_navigator_shrinks_the_arena_by_k_sigma_of_the_pose_estimate():
     # no covariance (the ideal feed): no margin
     navigator.pose = PoseEstimate(now, state)
     assert navigator.robot_inflation() == 0.0
-
-
-def test_a_robot_already_within_the_margin_is_held_where_it_is_not_pushed_or_let_out():
-    # 1 cm from the x_max wall, margin 3 cm: that side is bounded at the robot's x (2.49 m), so
-    # holding still is feasible (no arena slack, no shove inwards) and it cannot go farther out
-    controller = MpcController(SETTINGS)
-    state = np.array([X_MAX - 0.01, 1.0, 0.0])
-    result = controller.step(state, state, [], arena_margin=0.03)
-    assert np.all(np.abs(result.X[:, 0] - state[0]) <= 1e-3)
-    outwards = controller.step(state, np.array([X_MAX + 0.3, 1.0, 0.0]), [], arena_margin=0.03)
-    assert np.max(outwards.X[:, 0]) <= state[0] + 1e-3

@@ -164,7 +164,7 @@ class MpcController(object):
         self.escapes = 0              # steps whose applied plan is the escape (StepResult.escape)
         self._escape_hold = 0         # steps the escape's course is still kept (ESCAPE_HOLD_S)
         self._holding = False         # ... in this step
-        self._margin_cache = (None, None)   # (settings, the last of them with a shrunk arena)
+        self._margin_cache = (None, {})   # (settings, {margin [mm]: settings, arena shrunk})
         self._threats = None          # (threatening mover indices, ids, direction) of this step
         self._prev_U = None
         self._prev_decay = None
@@ -316,12 +316,9 @@ class MpcController(object):
         ``previous_input`` (3,): the command the base executes now, u_{-1} of the wheel-speed rate
         rows (None: the input this controller returned last, zero after reset()).
         ``arena_margin`` [m]: this step keeps the robot centre that far inside the arena (QP rows,
-        fallback and search; the escape decides on the arena itself), e.g. k sigma of the pose estimate, so that the true
+        fallback, search and escape alike), e.g. k sigma of the pose estimate, so that the true
         centre stays inside while the estimate does; at most a quarter of the arena's smaller
-        side, and never beyond where the robot is (a side the robot is closer to than the
-        margin is bounded at the robot's position, or at the arena itself when the robot is
-        outside: the shrink never makes the robot "outside" and flee). ValueError for a
-        negative or non-finite margin."""
+        side. ValueError for a negative or non-finite margin."""
         try:
             margin = float(arena_margin)
         except (TypeError, ValueError):
@@ -329,40 +326,30 @@ class MpcController(object):
         if not math.isfinite(margin) or margin < 0.0:
             raise ValueError('arena_margin must be a finite number >= 0 m, got %r'
                              % (arena_margin,))
-        configured = self._escape_settings = self._settings
         if margin == 0.0:
             return self._step(state, x_ref, obstacles, previous_input)
-        # The escape keeps the configured arena: whether an escape has to leave the arena is a
-        # question about the arena itself, not about the margin (a soft preference of the QP
-        # rows, the fallback and the search); a shrunk arena made corners look sealed and the
-        # escape left the arena by 0.4 m (head_on_0016, paper mode).
-        self._settings = self._margin_settings(margin, state)
+        configured = self._settings
+        self._settings = self._margin_settings(margin)
         try:
             return self._step(state, x_ref, obstacles, previous_input)
         finally:
             self._settings = configured
 
-    def _margin_settings(self, margin, state):
-        """The settings with the arena shrunk by ``margin`` [m] (capped at a quarter of the
-        arena's smaller side; each side no farther in than the robot's position ``state``, nor
-        out beyond the arena), rounded to 1 mm; the last one is kept while it applies."""
+    def _margin_settings(self, margin):
+        """The settings with the arena shrunk by ``margin`` [m] (rounded up to 1 mm, capped at a
+        quarter of the arena's smaller side), built once per margin and kept until the settings
+        change."""
         s = self._settings
-        x_min, x_max, y_min, y_max = s.arena
-        d = min(margin, 0.25 * min(x_max - x_min, y_max - y_min))
-        try:
-            px, py = float(state[0]), float(state[1])
-        except (TypeError, ValueError, IndexError):
-            px = py = math.nan   # _check_inputs names the bad state
-        if not (math.isfinite(px) and math.isfinite(py)):
-            px, py = 0.5 * (x_min + x_max), 0.5 * (y_min + y_max)
-        arena = tuple(round(v, 3) for v in (
-            min(x_min + d, max(px, x_min)), max(x_max - d, min(px, x_max)),
-            min(y_min + d, max(py, y_min)), max(y_max - d, min(py, y_max))))
-        cached_for, cached = self._margin_cache
-        if cached_for is not s or cached.arena != arena:
-            cached = dataclasses.replace(s, arena=arena)
-            self._margin_cache = (s, cached)
-        return cached
+        if self._margin_cache[0] is not s:
+            self._margin_cache = (s, {})
+        key = int(math.ceil(margin * 1000.0 - 1e-9))
+        shrunk = self._margin_cache[1].get(key)
+        if shrunk is None:
+            x_min, x_max, y_min, y_max = s.arena
+            d = min(key / 1000.0, 0.25 * min(x_max - x_min, y_max - y_min))
+            shrunk = dataclasses.replace(s, arena=(x_min + d, x_max - d, y_min + d, y_max - d))
+            self._margin_cache[1][key] = shrunk
+        return shrunk
 
     def _step(self, state, x_ref, obstacles, previous_input):
         """step() with the step's settings in place."""
@@ -396,8 +383,7 @@ class MpcController(object):
             U_guess = side_rule_guess(state, x_ref, slot_rows, U_guess, s)
         escape = None
         if s.escape_lookahead_s > 0 and s.controller != 'mpc' and rows.shape[0]:
-            escape = self._escape.plan(state, U_guess, rows, self._escape_settings,
-                                       mover_mask(rows, obstacles))
+            escape = self._escape.plan(state, U_guess, rows, s, mover_mask(rows, obstacles))
             if escape.U is None:
                 escape = None
             elif s.homotopy_candidates == 1:
@@ -550,9 +536,8 @@ class MpcController(object):
         solver_time = sol.solver_time + candidate.solver_time
         chosen, escaped = sol, False
         if candidate.success:
-            e = self._escape_settings
-            key_escape = self._escape.plan_key(state, candidate.U, rows, e)
-            key_plan = self._escape.plan_key(state, sol.U, rows, e) if sol.success else \
+            key_escape = self._escape.plan_key(state, candidate.U, rows, s)
+            key_plan = self._escape.plan_key(state, sol.U, rows, s) if sol.success else \
                 (-math.inf, -math.inf)
             plan_feasible, _, _, plan_violation = self._score(sol, state, x_ref, slot_rows,
                                                               gamma_eff)
