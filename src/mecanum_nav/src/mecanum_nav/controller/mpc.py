@@ -164,6 +164,7 @@ class MpcController(object):
         self.escapes = 0              # steps whose applied plan is the escape (StepResult.escape)
         self._escape_hold = 0         # steps the escape's course is still kept (ESCAPE_HOLD_S)
         self._holding = False         # ... in this step
+        self._margin_cache = (None, {})   # (settings, {margin [mm]: settings, arena shrunk})
         self._threats = None          # (threatening mover indices, ids, direction) of this step
         self._prev_U = None
         self._prev_decay = None
@@ -310,10 +311,48 @@ class MpcController(object):
 
     # -- the step -------------------------------------------------------------------------------
 
-    def step(self, state, x_ref, obstacles=(), previous_input=None):
+    def step(self, state, x_ref, obstacles=(), previous_input=None, arena_margin=0.0):
         """One MPC step from state (3,) tracking x_ref (N+1, 3) among obstacles.
         ``previous_input`` (3,): the command the base executes now, u_{-1} of the wheel-speed rate
-        rows (None: the input this controller returned last, zero after reset())."""
+        rows (None: the input this controller returned last, zero after reset()).
+        ``arena_margin`` [m]: this step keeps the robot centre that far inside the arena (QP rows,
+        fallback, search and escape alike), e.g. k sigma of the pose estimate, so that the true
+        centre stays inside while the estimate does; at most a quarter of the arena's smaller
+        side. ValueError for a negative or non-finite margin."""
+        try:
+            margin = float(arena_margin)
+        except (TypeError, ValueError):
+            margin = math.nan
+        if not math.isfinite(margin) or margin < 0.0:
+            raise ValueError('arena_margin must be a finite number >= 0 m, got %r'
+                             % (arena_margin,))
+        if margin == 0.0:
+            return self._step(state, x_ref, obstacles, previous_input)
+        configured = self._settings
+        self._settings = self._margin_settings(margin)
+        try:
+            return self._step(state, x_ref, obstacles, previous_input)
+        finally:
+            self._settings = configured
+
+    def _margin_settings(self, margin):
+        """The settings with the arena shrunk by ``margin`` [m] (rounded up to 1 mm, capped at a
+        quarter of the arena's smaller side), built once per margin and kept until the settings
+        change."""
+        s = self._settings
+        if self._margin_cache[0] is not s:
+            self._margin_cache = (s, {})
+        key = int(math.ceil(margin * 1000.0 - 1e-9))
+        shrunk = self._margin_cache[1].get(key)
+        if shrunk is None:
+            x_min, x_max, y_min, y_max = s.arena
+            d = min(key / 1000.0, 0.25 * min(x_max - x_min, y_max - y_min))
+            shrunk = dataclasses.replace(s, arena=(x_min + d, x_max - d, y_min + d, y_max - d))
+            self._margin_cache[1][key] = shrunk
+        return shrunk
+
+    def _step(self, state, x_ref, obstacles, previous_input):
+        """step() with the step's settings in place."""
         t_start = time.perf_counter()
         cpu_start = time.process_time()
         s = self._settings

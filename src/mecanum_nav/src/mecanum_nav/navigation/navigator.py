@@ -384,10 +384,7 @@ class Navigator:
         if report is None:
             return []
         o = self.options
-        grow = 0.0
-        if self.pose is not None and grown and any(self.pose.position_covariance):
-            grow = inflation(self.pose.position_covariance, o.robot_uncertainty_sigmas,
-                             o.max_robot_inflation_m)
+        grow = self.robot_inflation() if grown else 0.0
         if now - report.received > o.obstacles_timeout_s:
             return grown_discs(report, now, o.stale_growth_speed_m_s, o.stale_growth_max_m, grow)
         dt = min(max(now - report.stamp, 0.0), o.obstacles_timeout_s)
@@ -397,6 +394,18 @@ class Navigator:
                               radius=b.radius + grow, id=b.id, is_static=b.is_static,
                               velocity_std=b.velocity_std, age=b.age + dt)
                 for b in report.obstacles]
+
+    def robot_inflation(self):
+        """[m] how much the robot's own position uncertainty grows what the controller keeps
+        clear: robot_uncertainty_sigmas x the largest std of the pose estimate's position
+        covariance, capped at max_robot_inflation_m (0 without a covariance, e.g. the ideal
+        feed). Every obstacle's radius grows by it, and the arena shrinks by it (the controller
+        keeps the estimate that far inside, so the true centre stays inside the arena)."""
+        if self.pose is None or not any(self.pose.position_covariance):
+            return 0.0
+        o = self.options
+        return inflation(self.pose.position_covariance, o.robot_uncertainty_sigmas,
+                         o.max_robot_inflation_m)
 
     def controller_obstacles(self, state, obstacles):
         s = self.settings
@@ -607,7 +616,8 @@ class Navigator:
             else self.known_obstacles(now)
         x_ref = np.tile(state, (self.settings.N + 1, 1))
         slots = self.controller_obstacles(state, obstacles)
-        result = self.controller.step(state, x_ref, slots, previous_input=self.applied)
+        result = self.controller.step(state, x_ref, slots, previous_input=self.applied,
+                                      arena_margin=self.robot_inflation())
         self.counts['holds'] += 1
         return self._command(state, obstacles, slots, result, x_ref, Mode.STOPPED, reason, text)
 
@@ -697,7 +707,8 @@ class Navigator:
             else self._hold_setpoint(state)
         x_ref = np.tile(setpoint, (self.settings.N + 1, 1))
         slots = self.controller_obstacles(state, obstacles)
-        result = self.controller.step(state, x_ref, slots, previous_input=self.applied)
+        result = self.controller.step(state, x_ref, slots, previous_input=self.applied,
+                                      arena_margin=self.robot_inflation())
         self.counts['holds'] += 1
         mode = self.mode if self.reference is not None or self.rejection else Mode.IDLE
         return self._command(state, obstacles, slots, result, x_ref, mode, reason, text)
@@ -716,7 +727,8 @@ class Navigator:
                 return self._hold(now, state, obstacles, Reason.GOAL_REFUSED, self.rejection)
         x_ref = self._tracked(t, state, nominal).sample(t, s.Ts, s.N + 1)
         slots = self.controller_obstacles(state, obstacles)
-        result = self.controller.step(state, x_ref, slots, previous_input=self.applied)
+        result = self.controller.step(state, x_ref, slots, previous_input=self.applied,
+                                      arena_margin=self.robot_inflation())
         self.counts['steps'] += 1
         final = self.reference.final_pose()
         finished = math.isinf(self.reference.duration()) or self.reference.is_finished(t)
