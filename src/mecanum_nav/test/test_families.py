@@ -1,13 +1,15 @@
 """Scenario families: every generated scenario is valid, reproducible from its seed, in the schema,
-and has the geometry its family promises (head-on, overtaking, pincer, clutter, noise ranges)."""
+and has the geometry its family promises (head-on, overtaking, pincer, clutter, noise ranges; the
+fleets' antipodal swap, crossing streams and random pairs, with starts and goals clear of each
+other)."""
 import math
 
 import numpy as np
 import pytest
 import yaml
 
-from mecanum_nav.offline.families import (FAMILIES, SIGHTING_TIME_S, FamilyError,
-                                          family_parameters, generate_scenario,
+from mecanum_nav.offline.families import (FAMILIES, FLEET_FAMILIES, SIGHTING_TIME_S,
+                                          FamilyError, family_parameters, generate_scenario,
                                           validity_problems)
 from mecanum_nav.offline.campaign import scenario_yaml
 from mecanum_nav.scenario import load_scenario, scenario_from_dict
@@ -225,3 +227,113 @@ def test_cornering_starts_in_a_corner_and_drives_the_obstacles_into_it():
             # 45 deg +- 20 deg toward the corner: both components outward, each >= sin 25 deg
             assert np.all(sign * velocity >= math.sin(math.radians(25.0)) *
                           np.linalg.norm(velocity) - 1e-3)
+
+
+# ------------------------------------------------------------------------------ fleet families
+
+def _fleet(data):
+    """The scenario of a generated fleet mapping, through its YAML text (as a campaign writes)."""
+    return scenario_from_dict(yaml.safe_load(scenario_yaml(data)))
+
+
+@pytest.mark.parametrize('family', FLEET_FAMILIES)
+def test_every_fleet_case_is_valid_with_starts_and_goals_clear_of_each_other(family):
+    counts = set()
+    for index in range(PER_FAMILY):
+        data = _generate(family, index)
+        scenario = _fleet(data)
+        assert scenario.is_fleet and validity_problems(scenario) == []
+        robots = scenario.robots
+        counts.add(len(robots))
+        assert [r.name for r in robots] == ['robot%d' % i for i in range(len(robots))]
+        assert [r.address for r in robots] == list(range(1, len(robots) + 1))
+        assert all(m.address >= 11 for m in scenario.moving_obstacles)
+        settings = robots[0].scenario.controller
+        assert (settings.robot_radius, settings.v_max) == (0.235, 0.26)
+        need = 2 * settings.robot_radius + settings.d_safe
+        for i, a in enumerate(robots):
+            for b in robots[:i]:
+                for pa, pb in ((a.scenario.start, b.scenario.start),
+                               (a.scenario.goal, b.scenario.goal)):
+                    assert math.hypot(pa[0] - pb[0], pa[1] - pb[1]) >= need, (index, a.name)
+                if family != 'fleet_swap':   # in the swap a goal is another robot's start
+                    for pa, pb in ((a.scenario.start, b.scenario.goal),
+                                   (a.scenario.goal, b.scenario.start)):
+                        assert math.hypot(pa[0] - pb[0], pa[1] - pb[1]) >= need
+        # movers clear of every robot's start for SIGHTING_TIME_S, statics of starts and goals
+        for t in np.arange(0.0, SIGHTING_TIME_S + 1e-9, 0.01):
+            for obstacle in scenario.obstacles_at(float(t)):
+                for robot in robots:
+                    start = robot.scenario.start
+                    assert math.hypot(start[0] - obstacle.x, start[1] - obstacle.y) >= \
+                        settings.robot_radius + obstacle.radius + settings.d_safe
+    expected = {'fleet_swap': set(range(2, 7)), 'fleet_crossing': {4},
+                'fleet_random': {2, 3, 4}}[family]
+    assert counts == expected
+
+
+def test_fleet_swap_robots_are_on_the_circle_and_go_to_the_antipodal_point():
+    # 4 robots, radius 1 m round the arena centre (1, 1), the first at 0 deg, facing the centre
+    data = _generate('fleet_swap', 0, robots=4, circle_radius_m=1.0, phase_deg=0.0)
+    starts = [r['start'] for r in data['robots']]
+    goals = [r['goal'] for r in data['robots']]
+    pi = round(math.pi, 4)
+    assert starts == [[2.0, 1.0, pi], [1.0, 2.0, round(-math.pi / 2, 4)],
+                      [0.0, 1.0, 0.0], [1.0, 0.0, round(math.pi / 2, 4)]]
+    assert goals == [[0.0, 1.0, pi], [1.0, 0.0, round(-math.pi / 2, 4)],
+                     [2.0, 1.0, 0.0], [1.0, 2.0, round(math.pi / 2, 4)]]
+    # 3 robots at 90 deg on 1.2 m: (1, 2.2), (1 - 1.2 sin 120, 1 + 1.2 cos 120), ...
+    data = _generate('fleet_swap', 0, robots=3, circle_radius_m=1.2, phase_deg=90.0)
+    for robot, angle in zip(data['robots'], (90.0, 210.0, 330.0)):
+        a = math.radians(angle)
+        assert robot['start'][:2] == pytest.approx([1.0 + 1.2 * math.cos(a),
+                                                    1.0 + 1.2 * math.sin(a)], abs=1e-4)
+        assert robot['goal'][:2] == pytest.approx([1.0 - 1.2 * math.cos(a),
+                                                   1.0 - 1.2 * math.sin(a)], abs=1e-4)
+    # random draws: always antipodal through the centre
+    for index in range(10):
+        for robot in _generate('fleet_swap', index)['robots']:
+            midpoint = (np.array(robot['start'][:2]) + np.array(robot['goal'][:2])) / 2.0
+            assert midpoint == pytest.approx([1.0, 1.0], abs=1e-4)
+
+
+def test_fleet_crossing_has_two_perpendicular_streams():
+    for index in range(10):
+        data = _generate('fleet_crossing', index, robots_per_stream=2)
+        directions = []
+        for robot in data['robots']:
+            delta = np.array(robot['goal'][:2]) - np.array(robot['start'][:2])
+            directions.append(tuple(np.round(delta / np.linalg.norm(delta), 6)))
+            assert 1.8 - 1e-3 <= np.linalg.norm(delta) <= 2.4 + 1e-3
+        assert directions == [(1.0, 0.0)] * 2 + [(0.0, 1.0)] * 2
+    assert len(_generate('fleet_crossing', 0, robots_per_stream=3)['robots']) == 6
+
+
+def test_fleet_seeds_reproduce_and_do_not_depend_on_the_count():
+    for family in FLEET_FAMILIES:
+        first = scenario_yaml(_generate(family, 3, seed=11))
+        assert scenario_yaml(_generate(family, 3, seed=11)) == first
+        assert scenario_yaml(_generate(family, 3, seed=12)) != first
+        assert generate_scenario(family, 3, family_parameters(family, {'count': 300}), 11) == \
+            yaml.safe_load(first)
+
+
+def test_fleet_family_parameters_are_checked():
+    with pytest.raises(FamilyError, match=r'families.fleet_swap.robots: expected integers in '
+                                          r'\[2, 10\], got 1'):
+        family_parameters('fleet_swap', {'robots': 1})
+    with pytest.raises(FamilyError, match=r'families.fleet_crossing.robots_per_stream'):
+        family_parameters('fleet_crossing', {'robots_per_stream': [0, 2]})
+    with pytest.raises(FamilyError, match='do not fit on a circle'):
+        _generate('fleet_swap', 0, robots=10, circle_radius_m=0.5)
+    assert set(FLEET_FAMILIES).isdisjoint(FAMILIES)   # the default campaign's families
+
+
+def test_fleet_validity_names_two_robots_on_top_of_each_other():
+    scenario = scenario_from_dict({'duration': 5.0, 'robots': [
+        {'name': 'a', 'address': 1, 'start': [0.0, 0.0, 0.0], 'goal': [2.0, 0.0, 0.0]},
+        {'name': 'b', 'address': 2, 'start': [0.48, 0.0, 0.0], 'goal': [2.0, 0.2, 0.0]}]})
+    problems = validity_problems(scenario)
+    assert problems == ['a and b: starts 0.480 m apart, inside their safety circles (0.500 m)',
+                        'a and b: final poses 0.200 m apart, inside their safety circles '
+                        '(0.500 m)']

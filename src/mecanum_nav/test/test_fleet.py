@@ -1,8 +1,10 @@
 """Fleet scenarios (issue 20, parts 1 and 2 offline): the ``robots:`` schema and its validation,
 and one Navigator per robot in one arena (offline.fleet), with real CasADi solves: robots that
-swap places arrive without touching, and the robot-robot metrics count a real contact."""
+swap places arrive without touching, the robot-robot metrics count a real contact, and the
+deadlock check (the Marvelmind feed of a fleet: test_feed_fleet.py)."""
 import math
 
+import numpy as np
 import pytest
 
 from mecanum_nav.offline.fleet import FleetSimulator
@@ -109,4 +111,41 @@ def test_simulate_runs_a_fleet_file(tmp_path):
     assert main([str(path), '--out', str(tmp_path / 'out'), '--quiet']) == 0
     metrics = json.loads((tmp_path / 'out' / 'metrics.json').read_text())
     assert metrics['all_reached'] and set(metrics['robots']) == {'robot0', 'robot1'}
-    assert main([str(path), '--feed', 'marvelmind', '--out', str(tmp_path / 'x')]) == 2
+    assert metrics['feed'] == 'ideal' and (tmp_path / 'out' / 'fleet_paths.png').is_file()
+    # --compare runs single robots; --controller applies to every robot
+    assert main([str(path), '--compare', '--out', str(tmp_path / 'x')]) == 2
+
+
+def test_an_unknown_shared_avoidance_mode_is_refused():
+    with pytest.raises(ValueError, match='shared_avoidance: expected one of off'):
+        FleetSimulator(scenario_from_dict(antipodal(2)), shared_avoidance='plans')
+
+
+def test_deadlock_is_no_arrival_and_under_5_cm_of_progress_in_the_last_5_s():
+    from mecanum_nav.offline.fleet import goal_progress, is_deadlocked
+    t = np.arange(0.0, 20.05, 0.1)
+    goal = np.array([2.0, 0.0, 0.0])
+    # 1 m from the goal, closing in at 1 cm/s for the last 5 s: 5 cm of progress
+    x = np.zeros((t.size, 3))
+    x[:, 0] = np.where(t < 15.0, 1.0, 1.0 + 0.01 * (t - 15.0))
+    assert goal_progress(t, x, goal) == pytest.approx(0.05)
+    assert not is_deadlocked(False, goal_progress(t, x, goal))
+    # standing still 1 m away: deadlocked unless it arrived
+    x[:, 0] = 1.0
+    assert goal_progress(t, x, goal) == pytest.approx(0.0)
+    assert is_deadlocked(False, 0.0) and not is_deadlocked(True, 0.0)
+    # pushed away: negative progress, deadlocked
+    x[:, 0] = np.where(t < 15.0, 1.0, 1.0 - 0.02 * (t - 15.0))
+    assert goal_progress(t, x, goal) == pytest.approx(-0.1)
+    # a run shorter than the window: over the whole run
+    assert goal_progress(t[:11], np.array([[1.0 + 0.1 * k, 0.0, 0.0] for k in range(11)]),
+                         goal) == pytest.approx(1.0)
+
+
+def test_each_robot_of_a_fleet_run_reports_its_deadlock_check():
+    metrics = FleetSimulator(scenario_from_dict(antipodal(2, duration=4.0))).run()
+    # 4 s are not enough for 2 m: nobody arrived, but both were still closing in
+    assert not metrics['all_reached'] and metrics['robots_arrived'] == 0
+    assert metrics['deadlocked_robots'] == [] and not metrics['deadlock']
+    for robot in metrics['robots'].values():
+        assert robot['progress_last_window_m'] > 0.3 and robot['deadlocked'] is False

@@ -9,11 +9,13 @@ Dask.
 A campaign spec (YAML, README section "Campaigns") names scenario families
 (``mecanum_nav.offline.families``), their counts and parameter ranges, controller settings and plant
 imperfections. Every scenario is written to ``<out>/scenarios/<case>.yaml`` (replay one with
-``rosrun mecanum_nav simulate FILE``), run by ``ClosedLoopSimulator``, and its result written to
-``<out>/results/<case>.json`` as soon as it arrives, so an interrupted campaign keeps what finished
-and a re-run with the same ``--out`` skips those cases (a result counts only if its scenario file
-and controller are byte-identical: its ``case_sha`` matches). At the end (also after Ctrl-C)
-``campaign_report`` writes ``summary.json``, ``report.md`` and the figures.
+``rosrun mecanum_nav simulate FILE``), run by ``ClosedLoopSimulator`` (a fleet case, a ``robots:``
+scenario of the ``fleet_*`` families, by ``offline.fleet.FleetSimulator`` with the campaign's
+feed), and its result written to ``<out>/results/<case>.json`` as soon as it arrives, so an
+interrupted campaign keeps what finished and a re-run with the same ``--out`` skips those cases (a
+result counts only if its scenario file and controller are byte-identical: its ``case_sha``
+matches). At the end (also after Ctrl-C) ``campaign_report`` writes ``summary.json``,
+``report.md`` and the figures.
 
 Execution: a local pool of W processes (``ProcessPoolExecutor``, spawn context: CasADi is never
 forked), or with ``--scheduler tcp://host:8786`` an existing Dask distributed cluster. Each worker
@@ -43,14 +45,16 @@ from typing import Dict, List, Optional
 
 import yaml
 
-from mecanum_nav.offline.campaign_records import record_from_metrics, scaled_counts
+from mecanum_nav.offline.campaign_records import (fleet_record_from_metrics, record_from_metrics,
+                                                  scaled_counts)
 
 CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
 SPEC_KEYS = ('name', 'description', 'seed', 'arena', 'controller', 'plant', 'defaults',
              'families', 'mode')
 SPEC_MODES = ('shipped', 'paper', 'both')   # families.MODES, or both side by side
 CASE_FIELDS = ('case_id', 'scenario_name', 'family', 'index', 'controller', 'mode', 'case_sha')
-MAX_CACHED_CONTROLLERS = 8  # per worker thread; a campaign uses one per --compare controller
+MAX_CACHED_CONTROLLERS = 12  # per worker thread; a campaign uses one per --compare controller
+                             # and, in a fleet case, one per robot
 INTERRUPTED_EXIT_CODE = 130
 
 
@@ -71,6 +75,13 @@ class Case:
     mode: str = 'shipped'
     """'shipped' (a goal gets the path layer and the candidates, as a clicked goal) or 'paper'
     (the paper's controller); ``families.generate_scenario``."""
+    fleet_robots: Optional[int] = None
+    """The number of robots of a fleet case (a ``robots:`` scenario, run by
+    ``offline.fleet``); None for a single robot."""
+
+    @property
+    def is_fleet(self) -> bool:
+        return self.fleet_robots is not None
 
     @property
     def sha(self) -> str:
@@ -79,9 +90,12 @@ class Case:
 
     def task(self) -> dict:
         """What a worker needs (plain data, cheap to pickle to a remote Dask worker)."""
-        return {'case_id': self.case_id, 'scenario_name': self.scenario_name,
+        task = {'case_id': self.case_id, 'scenario_name': self.scenario_name,
                 'family': self.family, 'index': self.index, 'controller': self.controller,
                 'mode': self.mode, 'scenario_yaml': self.scenario_yaml, 'case_sha': self.sha}
+        if self.is_fleet:
+            task['fleet_robots'] = self.fleet_robots
+        return task
 
 
 # ------------------------------------------------------------------------------------------ spec
@@ -181,7 +195,8 @@ def build_cases(spec: dict, count: Optional[int] = None, compare: bool = False) 
                     case_id = name if controller is None else '%s__%s' % (name, controller)
                     cases.append(Case(case_id=case_id, scenario_name=name, family=family,
                                       index=index, controller=chosen, scenario_yaml=text,
-                                      mode=mode))
+                                      mode=mode, fleet_robots=len(data['robots'])
+                                      if data.get('robots') else None))
     return cases
 
 
@@ -197,13 +212,15 @@ def scenario_yaml(data: dict) -> str:
 _WORKER_STATE = threading.local()
 
 
-def _controller_for(settings):
-    """This thread's controller for ``settings``, built on first use (CasADi build once)."""
+def _controller_for(settings, instance=0):
+    """This thread's controller for ``settings``, built on first use (CasADi build once);
+    ``instance``: which of several with the same settings (the robots of a fleet case each need
+    their own)."""
     from mecanum_nav.controller.mpc import MpcController
     cache = getattr(_WORKER_STATE, 'controllers', None)
     if cache is None:
         cache = _WORKER_STATE.controllers = {}
-    key = json.dumps(settings.to_dict(), sort_keys=True)
+    key = json.dumps(settings.to_dict(), sort_keys=True) + '#%d' % instance
     if key not in cache:
         if len(cache) >= MAX_CACHED_CONTROLLERS:
             cache.pop(next(iter(cache)))
@@ -219,6 +236,8 @@ def run_case(task: dict) -> dict:
     """
     started = time.perf_counter()
     record = {key: task[key] for key in CASE_FIELDS}
+    if task.get('fleet_robots') is not None:
+        record['fleet_robots'] = task['fleet_robots']   # also in an error record
     record.update(host=socket.gethostname(), pid=os.getpid(), error=None)
     try:
         record.update(_simulate_case(task))
@@ -233,6 +252,8 @@ def _simulate_case(task):
     from mecanum_nav.scenario import scenario_from_dict
     scenario = scenario_from_dict(yaml.safe_load(task['scenario_yaml']),
                                   default_name=task['scenario_name'])
+    if scenario.is_fleet:
+        return _simulate_fleet_case(task, scenario)
     settings = scenario.controller.replace(controller=task['controller'])
     safety_counts = {}
 
@@ -245,6 +266,23 @@ def _simulate_case(task):
                                     controller=task['controller'])
     log = simulator.run()
     return case_metrics(log, scenario, safety_counts)
+
+
+def _simulate_fleet_case(task, scenario):
+    """A fleet case through ``offline.fleet.FleetSimulator`` (its feed: the scenario's
+    plant.localisation, the campaign's), one reused controller per robot."""
+    from mecanum_nav.offline.fleet import FleetSimulator
+    seen = {}
+    controllers = []
+    for robot in scenario.robots:
+        settings = robot.scenario.controller.replace(controller=task['controller'])
+        key = json.dumps(settings.to_dict(), sort_keys=True)
+        controllers.append(_controller_for(settings, seen.get(key, 0)))
+        seen[key] = seen.get(key, 0) + 1
+    simulator = FleetSimulator(scenario, prebuilt_controllers=controllers,
+                               controller=task['controller'])
+    metrics = simulator.run()
+    return fleet_record_from_metrics(metrics, scenario, simulator.logs)
 
 
 # The fields of ``compute_metrics`` a campaign record keeps (offline and graph loops alike).
@@ -449,6 +487,12 @@ def write_scenarios(out_dir, cases: List[Case]):
                 stream.write(case.scenario_yaml)
 
 
+def graph_candidates(cases: List[Case]) -> List[Case]:
+    """The cases the ``--graph`` sample is drawn from: sim.launch runs one robot, so a fleet
+    case stays offline."""
+    return [case for case in cases if not case.is_fleet]
+
+
 def run_campaign(spec: dict, out_dir: str, count=None, workers=1, scheduler=None, compare=False,
                  progress=True, report=True, graph=None) -> dict:
     """Generate, run (skipping finished cases), write results and the report; returns a dict
@@ -480,7 +524,8 @@ def run_campaign(spec: dict, out_dir: str, count=None, workers=1, scheduler=None
         if not scheduler:
             graph_campaign.check_environment()
         graph_tasks = [graph_campaign.graph_task(case, out_dir, graph)
-                       for case in graph_campaign.select_sample(cases, graph.sample)]
+                       for case in graph_campaign.select_sample(graph_candidates(cases),
+                                                                graph.sample)]
         os.makedirs(os.path.join(out_dir, 'graph', 'results'), exist_ok=True)
         graph_results = graph_campaign.read_finished_graph(out_dir, graph_tasks)
     graph_skipped = len(graph_results)

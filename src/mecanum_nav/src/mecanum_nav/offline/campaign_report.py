@@ -1,7 +1,9 @@
 """Campaign report: rates with Wilson confidence intervals, the paper's table columns, worst cases.
 
 ``summarise`` turns the per-case records of ``campaign.run_case`` into ``summary.json`` (per
-controller, overall and per family; every field in the package README, section "Campaigns");
+controller, overall and per family; every field in the package README, section "Campaigns"; with
+fleet cases also ``fleet``: robot-robot collisions, deadlocks, makespan, robots arrived, per
+shared-avoidance mode);
 ``write_campaign_report`` also writes ``report.md`` and three figures (matplotlib, Agg):
 ``clearance_hist.png``, ``time_to_goal_hist.png`` and ``failures_scatter.png``.
 """
@@ -178,9 +180,141 @@ def summarise(records: Sequence[dict], out_dir: str, spec: Optional[dict] = None
             'min_clearance_m': r['min_clearance_m'], 'reached': r['reached'],
             'final_position_error_m': r['final_position_error_m'],
             'replay': replay_command(out_dir, r)} for r in worst]
+    fleet = [r for r in records if is_fleet_record(r)]
+    if fleet:
+        summary['fleet'] = fleet_section(fleet)
     if graph is not None:
         summary['graph_vs_offline'] = graph_section(graph, records)
     return summary
+
+
+# ------------------------------------------------------------------------------------- fleets
+
+FLEET_DEFINITIONS = {
+    'case': 'a fleet case (fleet_* families) is one run of every robot in one arena; in the '
+            'tables above it counts once: reached = every robot arrived, time to goal = '
+            'makespan, collision = any robot touching an obstacle or another robot, min '
+            'clearance = the smallest to an obstacle or between two robots (a margin '
+            'violation: below d_safe - 5 mm against either)',
+    'robot_robot_collision': 'a case in which two robots touched (centre distance below '
+                             'the sum of their radii at a control instant or a plant sub-step)',
+    'deadlock': 'a case in which at least one robot deadlocked: it did not arrive (not within '
+                'its goal tolerances at the end of the run) and its distance to its goal '
+                'position shrank by less than %g m over the last %g s of the run',
+    'robots_arrived': 'robots within their goal tolerances at the end of the run (settled), '
+                      'over every robot of every case (the robots of an error case count as '
+                      'not arrived)',
+    'makespan': 'when the last robot of a case arrived and stayed, over the cases in which '
+                'every robot arrived',
+    'min_robot_robot_clearance': 'the smallest robot-robot clearance (centre distance minus '
+                                 'both radii) of a case at any plant sub-step',
+    'shared_avoidance': 'how a robot knows the others: off = each predicts every other robot at '
+                        'constant velocity from what it sees (no shared plans); a row per mode',
+    'reached_tolerance': "with the marvelmind feed a robot's arrival is judged on its true pose "
+                         "with the mission monitor's ground-truth tolerances (max of the "
+                         "scenario's and 0.10 m / 0.25 rad), as simulate judges a single robot",
+}
+SHARED_AVOIDANCE_LABELS = {'off': 'off (constant-velocity prediction)'}
+
+
+def is_fleet_record(record) -> bool:
+    """A fleet case's record (``campaign_records.fleet_record_from_metrics``, or an error
+    record of a fleet case)."""
+    return record.get('fleet_robots') is not None
+
+
+def summarise_fleet_group(records: Sequence[dict]) -> dict:
+    """The fleet figures of one group of fleet case records (FLEET_DEFINITIONS): rates over
+    every case of the group, errors included (an error is no collision and no deadlock, but
+    its robots did not arrive), robots arrived over every robot."""
+    everything = list(records)
+    cases = len(everything)
+    ok = [r for r in everything if not r.get('error')]
+    robots = sum(int(r.get('fleet_robots') or 0) for r in everything)
+    makespans = [r['makespan_s'] for r in ok if r.get('makespan_s') is not None]
+    clearance = [r['min_robot_robot_clearance_m'] for r in ok
+                 if r.get('min_robot_robot_clearance_m') is not None]
+    return {
+        'cases': cases,
+        'error_cases': cases - len(ok),
+        'robots': robots,
+        'robot_robot_collision_rate': _rate(sum(1 for r in ok if r['robot_robot_collisions']),
+                                            cases),
+        'robot_robot_collisions': sum(r['robot_robot_collisions'] for r in ok),
+        'deadlock_rate': _rate(sum(1 for r in ok if r['deadlock']), cases),
+        'deadlocked_robots': sum(r['deadlocked_robots'] for r in ok),
+        'robots_arrived_rate': _rate(sum(r['robots_arrived'] for r in ok), robots),
+        'all_arrived_rate': _rate(sum(1 for r in ok if r['reached']), cases),
+        'makespan_cases': len(makespans),
+        'makespan_mean_s': _mean(makespans),
+        'makespan_max_s': max(makespans) if makespans else None,
+        'min_robot_robot_clearance_min_m': round(min(clearance), 6) if clearance else None,
+        'min_robot_robot_clearance_median_m': _percentiles(clearance, 50)[0],
+    }
+
+
+def fleet_section(records: Sequence[dict]) -> dict:
+    """summary.json's ``fleet``: the definitions, and per variant (controller, mode) and
+    shared-avoidance mode the fleet figures ``overall`` and per family."""
+    from mecanum_nav.offline.fleet import DEADLOCK_PROGRESS_M, DEADLOCK_WINDOW_S
+    definitions = dict(FLEET_DEFINITIONS)
+    definitions['deadlock'] = definitions['deadlock'] % (DEADLOCK_PROGRESS_M, DEADLOCK_WINDOW_S)
+    section = {'definitions': definitions, 'deadlock_window_s': DEADLOCK_WINDOW_S,
+               'deadlock_progress_m': DEADLOCK_PROGRESS_M, 'variants': {}}
+    for name in sorted({variant(r) for r in records}):
+        mine = [r for r in records if variant(r) == name]
+        # error records carry no mode: they belong to the case's only one ('off' so far)
+        modes = sorted({r.get('shared_avoidance') or 'off' for r in mine})
+        section['variants'][name] = {
+            mode: {'overall': summarise_fleet_group(
+                [r for r in mine if (r.get('shared_avoidance') or 'off') == mode]),
+                   'families': {family: summarise_fleet_group(
+                       [r for r in mine if r['family'] == family
+                        and (r.get('shared_avoidance') or 'off') == mode])
+                       for family in sorted({r['family'] for r in mine})}}
+            for mode in modes}
+    return section
+
+
+FLEET_HEADER = ('| Group | Shared avoidance | Cases | Robots | Errors | '
+                'Robot-robot collision rate [95 % CI] | Deadlock rate [95 % CI] | '
+                'Robots arrived [95 % CI] | All robots arrived [95 % CI] | '
+                'Makespan mean / max [s] | Min robot-robot clearance min / median [m] |\n'
+                '|---|---|---|---|---|---|---|---|---|---|---|')
+
+
+def _fleet_row(label, mode, group):
+    return '| %s | %s | %d | %d | %d | %s | %s | %s | %s | %s / %s | %s / %s |' % (
+        label, SHARED_AVOIDANCE_LABELS.get(mode, mode), group['cases'], group['robots'],
+        group['error_cases'], _pct(group['robot_robot_collision_rate']),
+        _pct(group['deadlock_rate']), _pct(group['robots_arrived_rate']),
+        _pct(group['all_arrived_rate']), _num(group['makespan_mean_s'], '%.1f'),
+        _num(group['makespan_max_s'], '%.1f'),
+        _num(group['min_robot_robot_clearance_min_m'], '%.3f'),
+        _num(group['min_robot_robot_clearance_median_m'], '%.3f'))
+
+
+def fleet_markdown(section: dict) -> List[str]:
+    """The report's "Fleets" section: a row per family and shared-avoidance mode."""
+    d = section['definitions']
+    lines = ['## Fleets: robots among robots', '']
+    for label, key in (('Fleet case', 'case'), ('Robot-robot collision', 'robot_robot_collision'),
+                       ('Deadlock', 'deadlock'), ('Robots arrived', 'robots_arrived'),
+                       ('Makespan', 'makespan'),
+                       ('Min robot-robot clearance', 'min_robot_robot_clearance'),
+                       ('Shared avoidance', 'shared_avoidance'),
+                       ('Arrival', 'reached_tolerance')):
+        lines.append('- %s: %s.' % (label, d[key]))
+    lines.append('')
+    for name, modes in section['variants'].items():
+        lines += ['### %s' % name, '', FLEET_HEADER]
+        for mode, groups in modes.items():
+            lines.append(_fleet_row('**all fleets**', mode, groups['overall']))
+        for mode, groups in modes.items():
+            lines += [_fleet_row(family, mode, group)
+                      for family, group in groups['families'].items()]
+        lines.append('')
+    return lines
 
 
 # ---------------------------------------------------------------------------- graph vs offline
@@ -511,6 +645,8 @@ def report_markdown(summary: dict) -> str:
         lines += [_group_rows(name, group)[0] for name, group in summary['overall'].items()]
         lines.append('')
     lines += modes_markdown(summary)
+    if 'fleet' in summary:
+        lines += fleet_markdown(summary['fleet'])
     if 'graph_vs_offline' in summary:
         lines += graph_markdown(summary['graph_vs_offline'])
     if summary['error_cases']:
@@ -585,23 +721,32 @@ def write_figures(records: Sequence[dict], out_dir: str, arena=None):
               and r['margin_violation']),
              ('not reached', 'tab:blue', lambda r: not r['collisions'] and not r['margin_violation']
               and not r['reached']))
+    def routes(record):
+        # every robot's start and goal of a fleet case, the one robot's otherwise
+        return list(zip(record.get('robot_starts') or [record['start']],
+                        record.get('robot_goals') or [record['goal']]))
+
     for label, colour, test in kinds:
         chosen = [r for r in ok if test(r)]
-        for r in chosen:
-            axis.plot([r['start'][0], r['goal'][0]], [r['start'][1], r['goal'][1]], '-',
+        pairs = [pair for r in chosen for pair in routes(r)]
+        for start, goal in pairs:
+            axis.plot([start[0], goal[0]], [start[1], goal[1]], '-',
                       color=colour, alpha=0.25, lw=0.8)
         if chosen:
-            axis.plot([r['start'][0] for r in chosen], [r['start'][1] for r in chosen], 'o',
+            axis.plot([p[0][0] for p in pairs], [p[0][1] for p in pairs], 'o',
                       color=colour, ms=4, label='%s: start (%d)' % (label, len(chosen)))
-            axis.plot([r['goal'][0] for r in chosen], [r['goal'][1] for r in chosen], '*',
+            axis.plot([p[1][0] for p in pairs], [p[1][1] for p in pairs], '*',
                       color=colour, ms=7, label='%s: goal' % label)
     axis.set_aspect('equal')
     axis.set_xlabel('x [m]')
     axis.set_ylabel('y [m]')
     axis.set_title('Failures: start (o) and goal (*) of each failed run, all controllers')
     axis.grid(True, alpha=0.3)
-    if any(is_failure(r) for r in ok):
+    if axis.get_legend_handles_labels()[0]:
         axis.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.0, 1.0))
+    elif any(is_failure(r) for r in ok):   # arena excursions only (not drawn)
+        axis.text(0.5, 0.5, 'no collision, margin violation or missed goal',
+                  transform=axis.transAxes, ha='center')
     else:
         axis.text(0.5, 0.5, 'no failures', transform=axis.transAxes, ha='center')
     figure.tight_layout()

@@ -13,9 +13,16 @@ time the tracker needs for its first fixes and a velocity; a contact before that
 about the controller), the goal (or the path's final pose) is clear of every static safety
 circle, and obstacles do not start on the robot. Positions are drawn again until that holds.
 
+Fleet families (``FLEET_FAMILIES``, issue 20: ``fleet_swap``, ``fleet_crossing``,
+``fleet_random``) give a ``robots:`` scenario instead (robot0, robot1, ... at hedgehog addresses
+1, 2, ...), valid the same way for every robot (a mover clear of every robot's start for
+SIGHTING_TIME_S, a static of every start and goal), and no two robots' starts, nor two goals,
+inside each other's safety circles (2 robot radii + d_safe, plus CLEAR_MARGIN_M); ``FAMILIES``
+stays the single-robot ones (the default campaign runs every one of them).
+
 Parameters are either one value or ``[low, high]`` (drawn uniformly; integers for the obstacle
-counts); ``FAMILY_PARAMETERS`` lists each family's keys and defaults (README, section
-"Campaigns"). A campaign tool, so it lives in the offline layer, but it needs numpy and the
+and robot counts); ``FAMILY_PARAMETERS`` and ``FLEET_FAMILY_PARAMETERS`` list each family's keys
+and defaults (README, section "Campaigns"). A campaign tool, so it lives in the offline layer, but it needs numpy and the
 scenario module only (no CasADi, no matplotlib).
 """
 import math
@@ -92,8 +99,31 @@ FAMILY_PARAMETERS = {
                 'wall_offset_m': [0.02, 0.25], 'wall_static_fraction': 0.5,
                 'passage_extra_m': 0.03, 'duration_s': 45.0},
 }
-FAMILIES = tuple(FAMILY_PARAMETERS)
-INTEGER_KEYS = ('count', 'static_obstacles', 'moving_obstacles')
+FAMILIES = tuple(FAMILY_PARAMETERS)   # the single-robot families (the default campaign's)
+# Fleet families (issue 20): several robots in one arena, ``robots:`` scenarios run by
+# offline.fleet; every robot gets the campaign's controller (robot radius 0.235 m and the
+# paper's limits by default). Robots are robot0, robot1, ... with hedgehog addresses 1, 2, ...
+FLEET_FAMILY_PARAMETERS = {
+    # the classic benchmark: robots evenly on a circle round the arena centre, each to the
+    # antipodal point, facing the centre
+    'fleet_swap': {'robots': [2, 6], 'circle_radius_m': [0.9, 1.3], 'phase_deg': [0.0, 360.0],
+                   'duration_s': 30.0},
+    # two streams crossing at right angles near the arena centre: robots_per_stream side by
+    # side lane_spacing_m apart, one stream along +x, the other along +y, travel_m each; a
+    # stream's segment is shifted back along its direction by stream_offset_m (who is first)
+    'fleet_crossing': {'robots_per_stream': 2, 'lane_spacing_m': [0.6, 0.8],
+                       'travel_m': [1.8, 2.4], 'centre_offset_m': [-0.15, 0.15],
+                       'stream_offset_m': [-0.2, 0.2], 'duration_s': 30.0},
+    # random start/goal pairs (all starts and goals clear of one another), movers crossing
+    # the robots' routes
+    'fleet_random': {'robots': [2, 4], 'moving_obstacles': [0, 3], 'travel_m': [1.0, 2.4],
+                     'duration_s': 30.0},
+}
+FLEET_FAMILIES = tuple(FLEET_FAMILY_PARAMETERS)
+ALL_FAMILY_PARAMETERS = dict(FAMILY_PARAMETERS, **FLEET_FAMILY_PARAMETERS)
+ALL_FAMILIES = FAMILIES + FLEET_FAMILIES
+MAX_FLEET_ROBOTS = FIRST_MOVING_ADDRESS - 1   # robot addresses 1 .. 10, movers 11, 12, ...
+INTEGER_KEYS = ('count', 'static_obstacles', 'moving_obstacles', 'robots', 'robots_per_stream')
 
 
 class FamilyError(ValueError):
@@ -105,17 +135,17 @@ class FamilyError(ValueError):
 def family_parameters(family: str, overrides: Dict[str, Any], where: str = '') -> Dict[str, Any]:
     """The family's parameters: defaults, then ``overrides``; unknown keys raise ``FamilyError``."""
     where = where or 'families.%s' % family
-    if family not in FAMILY_PARAMETERS:
-        raise FamilyError('%s: unknown family (known: %s)' % (where, ', '.join(FAMILIES)))
+    if family not in ALL_FAMILY_PARAMETERS:
+        raise FamilyError('%s: unknown family (known: %s)' % (where, ', '.join(ALL_FAMILIES)))
     params = dict(COMMON_PARAMETERS)
-    params.update(FAMILY_PARAMETERS[family])
+    params.update(ALL_FAMILY_PARAMETERS[family])
     if not isinstance(overrides, dict):
         raise FamilyError('%s: expected a mapping, got %r' % (where, overrides))
     for key in overrides:
         if key not in params:
             raise FamilyError('%s.%s: unknown key (allowed: %s)' % (where, key, ', '.join(params)))
     params.update(overrides)
-    params['plant'] = dict(FAMILY_PARAMETERS[family].get('plant', {}),
+    params['plant'] = dict(ALL_FAMILY_PARAMETERS[family].get('plant', {}),
                            **(overrides.get('plant') or {}))
     for key, value in params.items():
         if key in ('plant', 'controller', 'corner'):
@@ -134,7 +164,23 @@ def family_parameters(family: str, overrides: Dict[str, Any], where: str = '') -
         raise FamilyError('%s.controller: expected a mapping of ControllerSettings fields' % where)
     if family == 'clutter':
         _check_clutter(params, where)
+    if family in FLEET_FAMILIES:
+        _check_fleet(params, where)
     return params
+
+
+def _check_fleet(params, where):
+    """A fleet family's robot counts: 2 .. MAX_FLEET_ROBOTS robots (robots_per_stream: 1 ..
+    MAX_FLEET_ROBOTS / 2 per stream)."""
+    for key, low, high in (('robots', 2, MAX_FLEET_ROBOTS),
+                           ('robots_per_stream', 1, MAX_FLEET_ROBOTS // 2)):
+        if key not in params:
+            continue
+        value = params[key]
+        values = value if isinstance(value, list) else [value]
+        if not all(low <= v <= high for v in values):
+            raise FamilyError('%s.%s: expected integers in [%d, %d], got %r'
+                              % (where, key, low, high, value))
 
 
 def _check_clutter(params, where):
@@ -293,12 +339,13 @@ class _Builder(object):
         return (self.start[:2] + fraction * delta, delta / distance,
                 fraction * distance / self.nominal_speed())
 
-    def clear_of_start(self, position, radius, velocity=(0.0, 0.0)):
+    def clear_of_start(self, position, radius, velocity=(0.0, 0.0), start=None):
         """Clear of the start's safety circle (plus CLEAR_MARGIN_M) at t = 0 and, moving at
         ``velocity``, for the first SIGHTING_TIME_S: a mover that would reach a robot still
         standing at its start before the tracker has its first fixes and a velocity tests the
-        perception delay, not the controller."""
-        offset = np.asarray(position, dtype=float) - self.start[:2]
+        perception delay, not the controller. ``start``: that start (default: the robot's)."""
+        start = self.start if start is None else start
+        offset = np.asarray(position, dtype=float) - np.asarray(start, dtype=float)[:2]
         velocity = np.asarray(velocity, dtype=float)
         speed2 = float(velocity @ velocity)
         t = 0.0 if speed2 == 0.0 else min(max(-float(offset @ velocity) / speed2, 0.0),
@@ -492,6 +539,137 @@ class _Builder(object):
         self.repeat('a static obstacle that leaves a way through', attempt)
 
 
+class _FleetBuilder(_Builder):
+    """Draws one fleet scenario: every robot's start and goal, then the obstacles (each placed
+    with a random robot as ``start``/``goal``, ``use_robot``, by the single-robot patterns). A
+    mover keeps clear of every robot's start as a single robot's (``clear_of_start``), a static
+    obstacle of every start and goal; robots' starts are clear of one another, so are their
+    goals, by 2 robot radii + d_safe + CLEAR_MARGIN_M."""
+
+    def __init__(self, *args):
+        super(_FleetBuilder, self).__init__(*args)
+        self.starts: List[np.ndarray] = []
+        self.goals: List[np.ndarray] = []
+
+    def draw_fleet(self):
+        {'fleet_swap': self.draw_swap, 'fleet_crossing': self.draw_crossing,
+         'fleet_random': self.draw_random}[self.family]()
+        self.use_robot(0)
+
+    def use_robot(self, index):
+        self.start, self.goal = self.starts[index], self.goals[index]
+
+    def robot_distance(self):
+        """Centre distance two robots need (their safety circles plus CLEAR_MARGIN_M)."""
+        return 2.0 * self.settings.robot_radius + self.settings.d_safe + CLEAR_MARGIN_M
+
+    def add_robot(self, start, goal, start_heading, goal_heading, cross=True):
+        """Place a robot if its start is clear of the other starts and its goal of the other
+        goals (with ``cross``, also its start of their goals and its goal of their starts: in
+        the antipodal swap a goal is another robot's start, the robot that leaves it)."""
+        start = np.array([_round(start[0]), _round(start[1]), _round(start_heading)])
+        goal = np.array([_round(goal[0]), _round(goal[1]), _round(goal_heading)])
+        if not (self.inside(start, 0.1) and self.inside(goal, 0.1)):
+            return False
+        need = self.robot_distance()
+        pairs = [(start, self.starts), (goal, self.goals)]
+        if cross:
+            pairs += [(start, self.goals), (goal, self.starts)]
+        for point, others in pairs:
+            if any(math.hypot(point[0] - o[0], point[1] - o[1]) < need for o in others):
+                return False
+        self.starts.append(start)
+        self.goals.append(goal)
+        return True
+
+    def centre(self):
+        x_min, x_max, y_min, y_max = self.arena
+        return np.array([(x_min + x_max) / 2.0, (y_min + y_max) / 2.0])
+
+    def draw_swap(self):
+        """``robots`` evenly on a circle of circle_radius_m round the arena centre (the first at
+        phase_deg), each to the antipodal point, start and goal facing the centre."""
+        count = self.value('robots', integer=True)
+        radius = self.value('circle_radius_m')
+        phase = math.radians(self.value('phase_deg'))
+        if 2.0 * radius * math.sin(math.pi / count) < self.robot_distance():
+            raise FamilyError('%s #%d: %d robots do not fit on a circle of %.3f m (neighbours '
+                              '%.3f m apart, %.3f m needed)' % (
+                                  self.family, self.index, count, radius,
+                                  2.0 * radius * math.sin(math.pi / count),
+                                  self.robot_distance()))
+        centre = self.centre()
+        for i in range(count):
+            angle = phase + 2.0 * math.pi * i / count
+            heading = math.atan2(math.sin(angle + math.pi), math.cos(angle + math.pi))
+            if not self.add_robot(centre + radius * _unit(angle), centre - radius * _unit(angle),
+                                  heading, heading, cross=False):
+                raise FamilyError('%s #%d: the circle of %.3f m does not fit the arena %r'
+                                  % (self.family, self.index, radius, self.arena))
+
+    def draw_crossing(self):
+        """Two streams of robots_per_stream robots side by side (lane_spacing_m apart), one
+        along +x, one along +y, crossing near the arena centre (centre_offset_m per axis); each
+        stream's segment of travel_m is shifted back along its direction by its own
+        stream_offset_m; every robot faces its direction of travel."""
+        count = self.value('robots_per_stream', integer=True)
+        for _ in range(MAX_DRAWS):
+            self.starts, self.goals = [], []
+            spacing, travel = self.value('lane_spacing_m'), self.value('travel_m')
+            centre = self.centre() + np.array([self.value('centre_offset_m'),
+                                               self.value('centre_offset_m')])
+            placed = True
+            for direction, normal in ((np.array([1.0, 0.0]), np.array([0.0, 1.0])),
+                                      (np.array([0.0, 1.0]), np.array([1.0, 0.0]))):
+                back = travel / 2.0 + self.value('stream_offset_m')
+                heading = math.atan2(direction[1], direction[0])
+                for k in range(count):
+                    lane = (k - (count - 1) / 2.0) * spacing
+                    start = centre + lane * normal - back * direction
+                    placed = placed and self.add_robot(start, start + travel * direction,
+                                                       heading, heading)
+            if placed:
+                return
+        raise FamilyError('%s #%d: no two streams of %d robots with lanes %r m apart and %r m '
+                          'of travel fit the arena %r' % (
+                              self.family, self.index, count, self.params['lane_spacing_m'],
+                              self.params['travel_m'], self.arena))
+
+    def draw_random(self):
+        """``robots`` random start/goal pairs travel_m apart, random headings, every start and
+        goal clear of the others."""
+        for i in range(self.value('robots', integer=True)):
+            for _ in range(MAX_DRAWS):
+                start = self.uniform_point(inset=0.1)
+                goal = start + self.value('travel_m') * _unit(self.rng.uniform(-math.pi, math.pi))
+                if self.add_robot(start, goal, self.rng.uniform(-math.pi, math.pi),
+                                  self.rng.uniform(-math.pi, math.pi)):
+                    break
+            else:
+                raise FamilyError('%s #%d: no start/goal pair for robot %d clear of the others'
+                                  % (self.family, self.index, i))
+
+    def clear_of_start(self, position, radius, velocity=(0.0, 0.0), start=None):
+        starts = self.starts if start is None else [start]
+        return all(_Builder.clear_of_start(self, position, radius, velocity, s) for s in starts)
+
+    def add_static(self, position, radius):
+        position = np.array([_round(position[0]), _round(position[1])])
+        radius = _round(radius)
+        if not (self.inside(position) and self.clear_of_start(position, radius)
+                and all(float(np.hypot(*(position - g[:2]))) >= self.safety_distance(radius)
+                        for g in self.goals)):
+            return False
+        self.static.append({'position': position.tolist(), 'radius': radius})
+        return True
+
+    def robots_section(self):
+        """The scenario's ``robots:`` list: robot0, robot1, ... at hedgehog addresses 1, 2, ..."""
+        return [{'name': 'robot%d' % i, 'address': 1 + i, 'start': start.tolist(),
+                 'goal': goal.tolist()} for i, (start, goal) in enumerate(zip(self.starts,
+                                                                              self.goals))]
+
+
 def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int,
                       controller: Dict[str, Any] = None, arena=DEFAULT_ARENA,
                       mode: str = MODE_SHIPPED) -> Dict[str, Any]:
@@ -521,8 +699,14 @@ def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int
             planner = dict(goal_defaults.path_layer)
     settings = ControllerSettings.from_dict(dict(ControllerSettings().to_dict(), **overrides,
                                                  arena=list(arena)))
-    builder = _Builder(family, index, params, settings, arena, seed)
-    if family == 'tracking_crossers':
+    if family in FLEET_FAMILIES:
+        builder = _FleetBuilder(family, index, params, settings, arena, seed)
+        builder.draw_fleet()
+    else:
+        builder = _Builder(family, index, params, settings, arena, seed)
+    if family in FLEET_FAMILIES:
+        pass
+    elif family == 'tracking_crossers':
         builder.draw_path()
     elif family == 'clutter':
         builder.draw_start_goal_by_walls()
@@ -532,7 +716,10 @@ def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int
         builder.draw_start_goal()
     clutter_planner = builder.clutter_planner(planner or {}) if family == 'clutter' else None
     for _ in range(builder.value('static_obstacles')):
-        if family == 'dense_clutter':
+        if family in FLEET_FAMILIES:
+            builder.use_robot(int(builder.rng.integers(0, len(builder.starts))))
+            builder.static_near_route()
+        elif family == 'dense_clutter':
             builder.static_anywhere()
         elif family == 'clutter':
             builder.static_keeping_a_path(clutter_planner)
@@ -544,6 +731,10 @@ def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int
     if family == 'pincer':
         if movers:
             builder.pincer_pair()
+    elif family in FLEET_FAMILIES:
+        for _ in range(movers):   # each crosses a random robot's route
+            builder.use_robot(int(builder.rng.integers(0, len(builder.starts))))
+            pattern()
     else:
         for _ in range(movers):
             pattern()
@@ -555,15 +746,20 @@ def generate_scenario(family: str, index: int, params: Dict[str, Any], seed: int
     data = {
         'name': name,
         'description': '%s #%d of the campaign generator (seed %d)' % (family, index, seed),
-        'start': builder.start.tolist(),
+    }
+    if family not in FLEET_FAMILIES:
+        data['start'] = builder.start.tolist()
+    data.update({
         'arena': [float(v) for v in arena],
         # every family dwells after arrival: a ram after arrival counts
         'duration': float(params['duration_s']) + float(params['dwell_s']),
         'settle_time_s': float(params['dwell_s']),
         'goal_tolerance_m': float(params['goal_tolerance_m']),
         'goal_tolerance_deg': float(params['goal_tolerance_deg']),
-    }
-    if builder.path is not None:
+    })
+    if family in FLEET_FAMILIES:
+        data['robots'] = builder.robots_section()
+    elif builder.path is not None:
         data['path'] = builder.path
     else:
         data['goal'] = builder.goal.tolist()
@@ -590,7 +786,11 @@ def case_name(family: str, index: int) -> str:
 def validity_problems(scenario: Scenario) -> List[str]:
     """What makes a scenario unfit for a campaign (empty list: fit): the start inside an
     obstacle's safety circle at t = 0, the final pose inside a static one, the start or the
-    final pose outside the arena."""
+    final pose outside the arena. A fleet: that for every robot (prefixed with its name), and
+    two robots' starts, or two robots' final poses, inside each other's safety circles (both
+    radii + d_safe)."""
+    if scenario.is_fleet:
+        return fleet_validity_problems(scenario)
     settings = scenario.controller
     problems = []
     final = scenario.final_pose()
@@ -611,3 +811,22 @@ def validity_problems(scenario: Scenario) -> List[str]:
             problems.append('%s (%.3f, %.3f) outside the arena' % (label, point[0], point[1]))
     return problems
 
+
+def fleet_validity_problems(scenario: Scenario) -> List[str]:
+    """``validity_problems`` of a fleet scenario (its docstring)."""
+    problems = []
+    robots = scenario.robots
+    for robot in robots:
+        problems += ['%s: %s' % (robot.name, p) for p in validity_problems(robot.scenario)]
+    for i, a in enumerate(robots):
+        for b in robots[:i]:
+            needed = a.scenario.controller.robot_radius + b.scenario.controller.robot_radius + \
+                max(a.scenario.controller.d_safe, b.scenario.controller.d_safe)
+            for label, pa, pb in (('starts', a.scenario.start, b.scenario.start),
+                                  ('final poses', a.scenario.final_pose(),
+                                   b.scenario.final_pose())):
+                distance = math.hypot(pa[0] - pb[0], pa[1] - pb[1])
+                if distance < needed:
+                    problems.append('%s and %s: %s %.3f m apart, inside their safety circles '
+                                    '(%.3f m)' % (b.name, a.name, label, distance, needed))
+    return problems

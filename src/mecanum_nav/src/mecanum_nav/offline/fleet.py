@@ -1,4 +1,4 @@
-"""Offline closed loop of a fleet: one Navigator per robot in one arena (issue 20, part 2).
+"""Offline closed loop of a fleet: one Navigator per robot in one arena (issue 20).
 
 Each robot of a fleet scenario (``Scenario.robots``) gets what a single robot gets in
 ``offline.simulator``: its own controller and ``Navigator`` built as mpc_dcbf builds them for its
@@ -7,45 +7,74 @@ arena and tolerances), its own plant. All robots advance in lockstep, one contro
 time: every robot observes, every navigator steps, then every plant integrates its command over
 the same sub-steps.
 
-What a robot sees (the ``ideal`` feed, ground truth): the scenario's obstacles and every other
-robot as a moving obstacle at its true pose with its current velocity (the applied body twist in
-the map frame), radius its robot radius, id its hedgehog address: each robot predicts the others
-at constant velocity and avoids them alone (no shared plans yet). The simulated Marvelmind feed
-(one TDMA cycle for every hedgehog, robots and obstacles) is not offered for fleets yet.
+What a robot sees (``feed``, default: the scenario's ``plant.localisation``):
+
+* ``ideal`` (ground truth): the scenario's obstacles and every other robot as a moving obstacle
+  at its true pose with its current velocity (the applied body twist in the map frame), radius
+  its robot radius, id its hedgehog address;
+* ``marvelmind``: one simulated Marvelmind system for the whole arena (``offline.feed``'s
+  ``MarvelmindSystem``: one TDMA cycle for every robot's hedgehog, its ``address``, and every
+  moving obstacle's), and per robot its own host, as the fleet's node graph has it: hedge_bridge's
+  core with that robot's hedgehog as the robot (the others are tracks), fed the samples its host
+  receives and its own wheel odometry, and the tracker's core, which reports the scenario's
+  movers and every other robot (by address, with its robot radius) as moving obstacles. The
+  stale timeout counts every hedgehog of the cycle. As in the single-robot loop the wheels then
+  lag their commands as sim_base's do, and a robot's goal is judged with the mission monitor's
+  ground-truth tolerances (``simulator.judged_scenario``).
+
+Either way each robot predicts the others at constant velocity and avoids them alone
+(``shared_avoidance`` 'off', the only mode so far: no robot knows another's plan; the place of
+the ablation once shared avoidance exists, ``SHARED_AVOIDANCE_MODES``).
 
 Metrics (``fleet_metrics``): per robot the single-robot metrics against the scenario's
-obstacles (``runlog.compute_metrics``), plus the smallest robot-robot clearance at every plant
-sub-step, the robot-robot contact events and the makespan (the time the last robot arrived).
+obstacles (``runlog.compute_metrics``) plus its deadlock check, the smallest robot-robot
+clearance at every plant sub-step, the robot-robot contact events, the robots that arrived, the
+deadlocked robots and the makespan (the time the last robot arrived).
+
+Deadlock (``deadlocked``): a robot that did not arrive (not within its goal tolerances at the
+end of the run) and whose distance to its goal position shrank by less than
+``DEADLOCK_PROGRESS_M`` (5 cm) over the last ``DEADLOCK_WINDOW_S`` (5 s) of the run (the whole
+run if shorter). A robot still closing in on its goal when the time ran out is slow, not
+deadlocked; one pushed away from it counts as deadlocked.
 """
+import dataclasses
 import math
 import time
-from typing import Dict, List
+from typing import Dict, List, Optional
 
 import numpy as np
 
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
 from mecanum_nav.obstacles import ObstacleState
-from mecanum_nav.offline.simulator import MecanumPlant, goal_errors, navigator_settings
+from mecanum_nav.offline.feed import FEEDS, MarvelmindSystem
+from mecanum_nav.offline.simulator import (MecanumPlant, goal_errors, judged_scenario,
+                                           navigator_settings, sim_base_time_constant_s)
 from mecanum_nav.runlog import RunLogRecorder, compute_metrics
 from mecanum_nav.scenario import Scenario
 
+SHARED_AVOIDANCE_OFF = 'off'
+SHARED_AVOIDANCE_MODES = (SHARED_AVOIDANCE_OFF,)
+"""How a robot knows the others: 'off' = each predicts the others at constant velocity from what
+it sees (no shared plans). A shared-avoidance mode is added here when it exists; the campaign
+report already has a row per mode."""
+DEADLOCK_WINDOW_S = 5.0     # [s] the window at the end of a run in which a deadlock shows
+DEADLOCK_PROGRESS_M = 0.05  # [m] less progress toward the goal than this over the window
 
-class FleetSimulator:
-    """Runs a fleet scenario offline (module docstring); ``run()`` returns ``fleet_metrics``."""
 
-    def __init__(self, scenario: Scenario, feed: str = 'ideal', navigator=None):
-        if not scenario.is_fleet:
-            raise ValueError('scenario %r has no robots: list (a single robot: run it with '
-                             'offline.simulator.ClosedLoopSimulator)' % scenario.name)
-        if feed != 'ideal':
-            raise ValueError('feed: a fleet runs with the ideal feed only so far, got %r' % feed)
-        self.scenario = scenario
-        self.navigator_settings = navigator or navigator_settings()
-        self.robots = scenario.robots
-        self.controllers = [MpcController(robot.scenario.controller) for robot in self.robots]
-        self.navigators: List[Navigator] = []
-        self.logs = {}
+class _IdealFleetFeed:
+    """Ground truth for every robot (module docstring)."""
+
+    def __init__(self, robots, views):
+        self.robots, self.views = robots, views
+
+    def advance(self, t, plants, scenario):
+        pass
+
+    def observe(self, index, t, plants, scenario):
+        plant, view = plants[index], self.views[index]
+        seen = view.obstacles_at(t) + self._others(index, plants)
+        return PoseEstimate(t, plant.measure()), ObstacleReport(t, t, seen), None
 
     def _others(self, index, plants):
         """Every other robot as a moving obstacle (true pose, map-frame velocity)."""
@@ -57,18 +86,102 @@ class FleetSimulator:
             v = plant.applied_twist
             out.append(ObstacleState(
                 x=float(plant.pose[0]), y=float(plant.pose[1]), vx=float(c * v[0] - s * v[1]),
-                vy=float(s * v[0] + c * v[1]), radius=float(robot.scenario.controller.robot_radius),
+                vy=float(s * v[0] + c * v[1]), radius=float(self.views[j].controller.robot_radius),
                 id=int(robot.address), is_static=False))
         return out
 
+
+class _MarvelmindFleetFeed:
+    """One simulated Marvelmind system, a host per robot (module docstring)."""
+
+    def __init__(self, scenario, robots, seed, noise):
+        self.names = [robot.name for robot in robots]
+        self.system = MarvelmindSystem(scenario, robots, seed, noise)
+
+    def advance(self, t, plants, scenario):
+        self.system.advance(t, {name: (plant.pose, plant.applied_twist)
+                                for name, plant in zip(self.names, plants)}, scenario)
+
+    def observe(self, index, t, plants, scenario):
+        return self.system.receivers[self.names[index]].observe(t, plants[index])
+
+
+class FleetSimulator:
+    """Runs a fleet scenario offline (module docstring); ``run()`` returns ``fleet_metrics``.
+
+    ``feed``: 'ideal' or 'marvelmind' (default: the scenario's ``plant.localisation``);
+    ``seed`` (default: the plant's) and ``noise`` seed and switch the marvelmind feed's noise,
+    dropouts and outliers. ``plant_settings``: every robot's plant (default: the scenario's).
+    ``settings_overrides`` (e.g. ``controller='mpc'``) apply to every robot's controller.
+    ``prebuilt_controllers``: one ``MpcController`` per robot built with exactly its settings,
+    to reuse (a campaign); ``run()`` resets them. ``shared_avoidance``: one of
+    ``SHARED_AVOIDANCE_MODES``."""
+
+    def __init__(self, scenario: Scenario, feed: Optional[str] = None, seed: Optional[int] = None,
+                 noise: bool = True, navigator=None, plant_settings=None,
+                 prebuilt_controllers: Optional[List[MpcController]] = None,
+                 shared_avoidance: str = SHARED_AVOIDANCE_OFF, **settings_overrides):
+        if not scenario.is_fleet:
+            raise ValueError('scenario %r has no robots: list (a single robot: run it with '
+                             'offline.simulator.ClosedLoopSimulator)' % scenario.name)
+        if shared_avoidance not in SHARED_AVOIDANCE_MODES:
+            raise ValueError('shared_avoidance: expected one of %s, got %r (shared avoidance '
+                             'does not exist yet)' % (', '.join(SHARED_AVOIDANCE_MODES),
+                                                     shared_avoidance))
+        plant = plant_settings or scenario.plant
+        self.feed = feed or plant.localisation
+        if self.feed not in FEEDS:
+            raise ValueError('feed: expected one of %s, got %r' % (', '.join(FEEDS), self.feed))
+        if self.feed == 'marvelmind' and plant.actuator_time_constant_s == 0.0:
+            # sim.launch's wheels follow their commands with sim_base's first-order lag
+            plant = dataclasses.replace(plant, actuator_time_constant_s=sim_base_time_constant_s())
+        self.plant_settings = plant
+        self.seed = int(plant.seed if seed is None else seed)
+        self.noise = bool(noise)
+        self.shared_avoidance = shared_avoidance
+        self.scenario = scenario
+        self.navigator_settings = navigator or navigator_settings()
+        self.robots = scenario.robots
+        self.views = [dataclasses.replace(
+            robot.scenario, plant=plant,
+            controller=robot.scenario.controller.replace(**settings_overrides)
+            if settings_overrides else robot.scenario.controller) for robot in self.robots]
+        self.judged = [judged_scenario(view, self.feed) for view in self.views]
+        if prebuilt_controllers is None:
+            self.controllers = [MpcController(view.controller) for view in self.views]
+        else:
+            if len(prebuilt_controllers) != len(self.views):
+                raise ValueError('prebuilt_controllers: expected one per robot (%d), got %d'
+                                 % (len(self.views), len(prebuilt_controllers)))
+            for robot, view, controller in zip(self.robots, self.views, prebuilt_controllers):
+                built = controller.settings.to_dict()
+                differing = sorted(key for key, value in view.controller.to_dict().items()
+                                   if built.get(key) != value)
+                if differing:
+                    raise ValueError('prebuilt_controllers: %s\'s was built with other settings '
+                                     '(%s differ)' % (robot.name, ', '.join(differing)))
+            self.controllers = list(prebuilt_controllers)
+        self.navigators: List[Navigator] = []
+        self.logs = {}
+
+    def _feed(self):
+        if self.feed == 'marvelmind':
+            return _MarvelmindFleetFeed(self.scenario, self.robots, self.seed, self.noise)
+        return _IdealFleetFeed(self.robots, self.views)
+
     def run(self) -> Dict:
         scenario = self.scenario
-        views = [robot.scenario for robot in self.robots]
+        views, judged = self.views, self.judged
         Ts = views[0].controller.Ts
         if any(abs(view.controller.Ts - Ts) > 1e-12 for view in views):
             raise ValueError('robots[].controller.Ts: every robot of a fleet runs at one control '
                              'period')
-        plants = [MecanumPlant(view.start, view.plant) for view in views]
+        # Every plant is stepped one sub-step at a time (lockstep, robot-robot clearance at every
+        # sub-step), each sub-step in one piece as the single-robot plant integrates it.
+        substeps = views[0].plant.substeps
+        plants = [MecanumPlant(view.start, dataclasses.replace(view.plant, substeps=1))
+                  for view in views]
+        feed = self._feed()
         recorders = [RunLogRecorder(scenario_name=view.name, controller=view.controller.controller,
                                     solver=view.controller.solver, Ts=Ts,
                                     robot_radius=view.controller.robot_radius,
@@ -76,6 +189,9 @@ class FleetSimulator:
         self.navigators = []
         for controller, view in zip(self.controllers, views):
             controller.reset()
+            if controller.settings.to_dict() != view.controller.to_dict():
+                controller.update_settings(
+                    homotopy_candidates=view.controller.homotopy_candidates)
             navigator = Navigator(controller, self.navigator_settings, view.goal_tolerance_m,
                                   view.goal_tolerance_rad)
             navigator.load_scenario(view)
@@ -87,24 +203,24 @@ class FleetSimulator:
         settled = [0.0] * len(views)
         arrived = [None] * len(views)
         steps = int(math.ceil(scenario.duration / Ts - 1e-9))
-        substeps = plants[0].settings.substeps
         pair_min = math.inf
         contact = {}                  # (i, j) -> in contact at the last sub-step
         pair_collisions = 0
         t = 0.0
+        feed.advance(0.0, plants, scenario)
         for k in range(steps):
             t = k * Ts
             commands = []
             for i, (navigator, plant, view) in enumerate(zip(self.navigators, plants, views)):
-                seen = view.obstacles_at(t) + self._others(i, plants)
+                pose, report, measured = feed.observe(i, t, plants, scenario)
                 wall = time.perf_counter()
-                command = navigator.step(t, PoseEstimate(t, plant.measure()),
-                                         ObstacleReport(t, t, seen))
+                command = navigator.step(t, pose, report)
                 wall = time.perf_counter() - wall
                 x_ref = command.x_ref[0] if command.x_ref is not None else plant.pose
-                recorders[i].append(t=t, x=plant.pose, u=command.twist, x_ref=x_ref,
-                                    obstacles=view.obstacles_at(t), result=command.result,
-                                    wall_time=wall, constrained=command.controller_obstacles,
+                recorders[i].append(t=t, x=plant.pose, x_measured=measured, u=command.twist,
+                                    x_ref=x_ref, obstacles=view.obstacles_at(t),
+                                    result=command.result, wall_time=wall,
+                                    constrained=command.controller_obstacles,
                                     safety=command.safety)
                 commands.append(command.twist)
             # Every plant over the same sub-steps; clearances to obstacles and between robots.
@@ -114,11 +230,13 @@ class FleetSimulator:
                 for i, (plant, command) in enumerate(zip(plants, commands)):
                     plant.step(command, h, t + n * h)
                 t_sub = t + (n + 1) * h
+                feed.advance(t_sub, plants, scenario)
                 for i, (plant, view) in enumerate(zip(plants, views)):
                     radius = view.controller.robot_radius
                     for obstacle in view.obstacles_at(t_sub):
                         clearance = math.hypot(plant.pose[0] - obstacle.x,
-                                               plant.pose[1] - obstacle.y) - radius - obstacle.radius
+                                               plant.pose[1] - obstacle.y) - \
+                            radius - obstacle.radius
                         if clearance < worst[i].get(obstacle.id, math.inf):
                             worst[i][obstacle.id] = clearance
                 for i in range(len(plants)):
@@ -139,8 +257,8 @@ class FleetSimulator:
                                                         plant.pose[1] - y_max))
                 position_error, heading_error = goal_errors(plant.pose, finals[i])
                 within = (t + Ts >= reference_ends[i] - 1e-9
-                          and position_error <= view.goal_tolerance_m
-                          and heading_error <= view.goal_tolerance_rad)
+                          and position_error <= judged[i].goal_tolerance_m
+                          and heading_error <= judged[i].goal_tolerance_rad)
                 settled[i] = settled[i] + Ts if within else 0.0
                 if within and arrived[i] is None:
                     arrived[i] = t + Ts
@@ -153,25 +271,54 @@ class FleetSimulator:
         else:
             t = steps * Ts
         per_robot = {}
-        for robot, recorder, plant, view, navigator in zip(self.robots, recorders, plants, views,
-                                                           self.navigators):
+        for robot, recorder, plant, view, judge, navigator, final in zip(
+                self.robots, recorders, plants, views, judged, self.navigators, finals):
             recorder.append_final(t=t, x=plant.pose, x_ref=view.reference().sample(t, Ts, 1)[0],
                                   obstacles=view.obstacles_at(t))
             log = recorder.to_log()
             log.topology_switches = navigator.topology_switches
             self.logs[robot.name] = log
-            per_robot[robot.name] = compute_metrics(log, view)
-        return fleet_metrics(per_robot, pair_min, pair_collisions, arrived, t)
+            metrics = compute_metrics(log, judge)
+            metrics['progress_last_window_m'] = round(goal_progress(log.t, log.x, final), 6)
+            metrics['deadlocked'] = is_deadlocked(metrics['reached'],
+                                                  metrics['progress_last_window_m'])
+            per_robot[robot.name] = metrics
+        metrics = fleet_metrics(per_robot, pair_min, pair_collisions, arrived, t)
+        metrics.update(feed=self.feed, shared_avoidance=self.shared_avoidance)
+        return metrics
+
+
+def goal_progress(t, x, goal, window_s=DEADLOCK_WINDOW_S) -> float:
+    """How much closer to its goal position a robot got over the last ``window_s`` of a run [m]
+    (the whole run if shorter; negative when it went away): the distance at the last logged
+    time <= t_end - window_s minus the distance at the end."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    distance = np.hypot(x[:, 0] - goal[0], x[:, 1] - goal[1])
+    before = np.nonzero(t <= t[-1] - window_s + 1e-9)[0]
+    return float(distance[before[-1] if before.size else 0] - distance[-1])
+
+
+def is_deadlocked(reached, progress_m) -> bool:
+    """Deadlock (module docstring): not arrived and less than DEADLOCK_PROGRESS_M of progress
+    toward the goal over the last DEADLOCK_WINDOW_S."""
+    return bool(not reached and progress_m < DEADLOCK_PROGRESS_M)
 
 
 def fleet_metrics(per_robot, pair_min, pair_collisions, arrived, t_end) -> Dict:
-    """The fleet's metrics: ``robots`` (name -> single-robot metrics), the smallest robot-robot
-    clearance [m] (None with one robot), the robot-robot contact events, whether every robot
-    arrived, and the makespan [s] (when the last robot arrived and stayed; None if one did not)."""
+    """The fleet's metrics: ``robots`` (name -> single-robot metrics, with ``deadlocked`` when
+    known), the smallest robot-robot clearance [m] (None with one robot), the robot-robot
+    contact events, whether every robot arrived, how many did, the deadlocked robots (module
+    docstring), and the makespan [s] (when the last robot arrived and stayed; None if one did
+    not)."""
     reached = all(m['reached'] for m in per_robot.values())
+    deadlocked = sorted(name for name, m in per_robot.items() if m.get('deadlocked'))
     return {
         'robots': per_robot,
         'all_reached': bool(reached),
+        'robots_arrived': sum(1 for m in per_robot.values() if m['reached']),
+        'deadlocked_robots': deadlocked,
+        'deadlock': bool(deadlocked),
         'min_robot_robot_clearance_m': None if not math.isfinite(pair_min) else round(pair_min, 6),
         'robot_robot_collisions': int(pair_collisions),
         'makespan_s': round(max(a for a in arrived), 3)
@@ -180,4 +327,5 @@ def fleet_metrics(per_robot, pair_min, pair_collisions, arrived, t_end) -> Dict:
     }
 
 
-__all__ = ['FleetSimulator', 'fleet_metrics']
+__all__ = ['DEADLOCK_PROGRESS_M', 'DEADLOCK_WINDOW_S', 'FleetSimulator', 'SHARED_AVOIDANCE_MODES',
+           'fleet_metrics', 'goal_progress', 'is_deadlocked']

@@ -98,6 +98,51 @@ def plot_path(log: RunLog, scenario, path):
     plt.close(figure)
 
 
+def plot_fleet_paths(logs, scenario, path):
+    """A fleet run (``offline.fleet``): every robot's path, start, goal and final outline, the
+    static obstacles and the movers' tracks. ``logs``: robot name -> RunLog."""
+    plt = _pyplot()
+    from matplotlib.patches import Circle, Rectangle
+    figure, axes = plt.subplots(figsize=(10, 7))
+    x_min, x_max, y_min, y_max = scenario.arena
+    axes.add_patch(Rectangle((x_min, y_min), x_max - x_min, y_max - y_min, fill=False,
+                             linestyle=':', color='grey', label='arena (robot centre bounds)'))
+    colours = plt.rcParams['axes.prop_cycle'].by_key()['color']
+    for k, robot in enumerate(scenario.robots):
+        log = logs[robot.name]
+        colour = colours[k % len(colours)]
+        axes.plot(log.x[:, 0], log.x[:, 1], '-', color=colour, lw=2,
+                  label='%s (hedgehog %d)' % (robot.name, robot.address))
+        axes.plot(*log.x[0, :2], 'o', color=colour)
+        final = robot.scenario.final_pose()
+        axes.plot(final[0], final[1], '*', ms=12, color=colour)
+        axes.add_patch(Circle(log.x[-1, :2], log.robot_radius, fill=False, color=colour,
+                              alpha=0.6))
+    for obstacle in scenario.static_obstacles:
+        axes.add_patch(Circle((obstacle.x, obstacle.y), obstacle.radius, color='black',
+                              alpha=0.6))
+    if scenario.moving_obstacles:
+        log = logs[scenario.robots[0].name]
+        for j in range(log.num_obstacles):
+            if log.obstacle_static[j]:
+                continue
+            track = log.obstacles[:, j]
+            seen = np.isfinite(track[:, 0])
+            axes.plot(track[seen, 0], track[seen, 1], ':', color='tab:orange', lw=1)
+    axes.set_aspect('equal')
+    axes.set_xlim(x_min - 0.4, x_max + 0.4)
+    axes.set_ylim(y_min - 0.4, y_max + 0.4)
+    axes.set_xlabel('x [m]')
+    axes.set_ylabel('y [m]')
+    axes.set_title('%s: %d robots (o start, * goal, outline at the end; movers dotted)'
+                   % (scenario.name, len(scenario.robots)), fontsize=10)
+    axes.grid(True, alpha=0.3)
+    axes.legend(loc='upper left', bbox_to_anchor=(1.02, 1.0), fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+
+
 def _time_series(path, t, series, title):
     plt = _pyplot()
     figure, axes = plt.subplots(len(series), 1, figsize=(8, 2.2 * len(series)), sharex=True,

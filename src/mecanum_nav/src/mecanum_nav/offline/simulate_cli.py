@@ -6,7 +6,9 @@
 
 SCENARIO is a shipped name (``rosrun mecanum_nav simulate --list``) or a YAML path. With
 ``--compare`` the scenario runs once per controller (MPC-DCBF, MPC-DC, unconstrained MPC) and a
-Markdown table like the paper's Table III is written next to the three reports.
+Markdown table like the paper's Table III is written next to the three reports. A fleet scenario
+(``robots:``) runs through ``offline.fleet`` with the same options but ``--compare`` (each applies
+to every robot) and writes the fleet's ``metrics.json`` and ``fleet_paths.png``.
 """
 import argparse
 import dataclasses
@@ -166,7 +168,7 @@ def run(argv):
         return 2
     out_dir = args.out or os.path.join('sim_results', scenario.name)
     if scenario.is_fleet:
-        return run_fleet(scenario, out_dir, args)
+        return run_fleet(scenario, out_dir, args, plant)
     if args.compare:
         results = []
         for controller in CONTROLLERS:
@@ -186,23 +188,38 @@ def run(argv):
     return 0
 
 
-def run_fleet(scenario, out_dir, args):
-    """A fleet scenario (``robots:``): offline.fleet, metrics.json with the fleet's metrics."""
-    if args.compare or args.controller or args.solver or args.seed is not None or \
-            args.noise_m is not None or args.lag_s is not None or args.feed == 'marvelmind':
-        sys.stderr.write('simulate: %s is a fleet scenario: it runs as the file says, with the '
-                         'ideal feed (no --compare, --controller, --solver, --seed, --noise-m, '
-                         '--lag-s or --feed marvelmind)\n' % scenario.name)
+def run_fleet(scenario, out_dir, args, plant):
+    """A fleet scenario (``robots:``): offline.fleet with the chosen feed (``--feed``, default
+    the scenario's plant.localisation; ``--seed`` seeds the marvelmind feed), ``--controller``
+    and ``--solver`` for every robot, ``plant`` (with --noise-m / --lag-s) for every robot's
+    plant; writes metrics.json (the fleet's metrics) and fleet_paths.png."""
+    if args.compare:
+        sys.stderr.write('simulate: %s is a fleet scenario: --compare runs single robots '
+                         '(run it once per --controller instead)\n' % scenario.name)
         return 2
     from mecanum_nav.offline.fleet import FleetSimulator
-    metrics = FleetSimulator(scenario).run()
+    from mecanum_nav.offline.report import plot_fleet_paths
+    overrides = {}
+    if args.controller:
+        overrides['controller'] = args.controller
+    if args.solver:
+        overrides['solver'] = args.solver
+    simulator = FleetSimulator(scenario, feed=args.feed, seed=plant.seed, plant_settings=plant,
+                               **overrides)
+    if not args.quiet:
+        sys.stderr.write('[%s] %d robots (%s), feed %s ...\n' % (
+            scenario.name, len(scenario.robots), ', '.join(r.name for r in scenario.robots),
+            simulator.feed))
+    metrics = simulator.run()
     os.makedirs(out_dir, exist_ok=True)
     with open(os.path.join(out_dir, 'metrics.json'), 'w') as stream:
         json.dump(metrics, stream, indent=2)
         stream.write('\n')
+    plot_fleet_paths(simulator.logs, scenario, os.path.join(out_dir, 'fleet_paths.png'))
     print(json.dumps({key: metrics[key] for key in (
-        'all_reached', 'makespan_s', 'min_robot_robot_clearance_m', 'robot_robot_collisions')}))
-    print('wrote metrics.json to %s' % out_dir)
+        'all_reached', 'robots_arrived', 'deadlocked_robots', 'makespan_s',
+        'min_robot_robot_clearance_m', 'robot_robot_collisions', 'feed')}))
+    print('wrote metrics.json and fleet_paths.png to %s' % out_dir)
     return 0
 
 
