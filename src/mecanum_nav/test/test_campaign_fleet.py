@@ -115,6 +115,11 @@ def test_fleet_figures_by_hand():
     assert (group['makespan_mean_s'], group['makespan_max_s']) == (15.0, 20.0)
     assert group['min_robot_robot_clearance_min_m'] == -0.01
     assert group['min_robot_robot_clearance_median_m'] == pytest.approx(0.1)
+    from mecanum_nav.offline.campaign import _fleet_line
+    assert _fleet_line(group) == (
+        '4 cases, 12 robots: robot-robot collisions in 1 (25.0 %), deadlocks in 1 (25.0 %), '
+        'robots arrived 58.3 %, makespan mean / max 15.0 / 20.0 s, min robot-robot clearance '
+        '-0.010 m')
 
 
 def test_a_campaign_without_fleet_cases_has_no_fleet_section(tmp_path):

@@ -781,6 +781,10 @@ def run(argv) -> int:
              outcome['skipped'], outcome['wall_time_s'], outcome['executor']))
     for label, group in sorted(summary['overall'].items()):
         print('  %s: %s' % (label, _one_line(group)))
+    for label, modes in sorted(summary.get('fleet', {}).get('variants', {}).items()):
+        for mode, groups in modes.items():
+            print('  %s fleets, shared avoidance %s: %s' % (label, mode,
+                                                           _fleet_line(groups['overall'])))
     missing = outcome['cases'] - len(outcome['results'])
     if graph is not None:
         section = summary['graph_vs_offline']
@@ -810,6 +814,20 @@ def _graph_line(group):
                                                pair('collision'), pair('margin_violation'),
                                                group['outcome_differs'])) if group['cases'] \
         else 'no cases compared'
+
+
+def _fleet_line(group):
+    def pct(rate):
+        return 'n/a' if rate['value'] is None else '%.1f %%' % (100 * rate['value'])
+    return ('%d cases, %d robots: robot-robot collisions in %d (%s), deadlocks in %d (%s), '
+            'robots arrived %s, makespan mean / max %s / %s s, min robot-robot clearance %s m'
+            % (group['cases'], group['robots'], group['robot_robot_collision_rate']['count'],
+               pct(group['robot_robot_collision_rate']), group['deadlock_rate']['count'],
+               pct(group['deadlock_rate']), pct(group['robots_arrived_rate']),
+               '-' if group['makespan_mean_s'] is None else '%.1f' % group['makespan_mean_s'],
+               '-' if group['makespan_max_s'] is None else '%.1f' % group['makespan_max_s'],
+               '-' if group['min_robot_robot_clearance_min_m'] is None
+               else '%.3f' % group['min_robot_robot_clearance_min_m']))
 
 
 def _one_line(group):
