@@ -133,3 +133,19 @@ def test_a_fleet_error_record_keeps_its_robot_count():
                        'index': 0, 'controller': 'mpc-dcbf', 'mode': 'shipped',
                        'case_sha': '0', 'scenario_yaml': 'robots: 3', 'fleet_robots': 2})
     assert record['error'] and record['fleet_robots'] == 2
+
+
+def test_a_fleet_case_is_what_its_replay_gives_also_when_run_again_in_one_worker():
+    # Fleet cases get fresh controllers (campaign._simulate_fleet_case): a second run in the
+    # same worker process, and the replay (a fresh FleetSimulator), give the same record.
+    from mecanum_nav.offline.fleet import FleetSimulator
+    from mecanum_nav.scenario import scenario_from_dict
+    spec = check_spec(dict(FLEET_SPEC, families={'fleet_swap': {'count': 1, 'robots': 3}}))
+    case = build_cases(spec)[0]
+    first, second = run_case(case.task()), run_case(case.task())
+    keys = ('min_robot_robot_clearance_m', 'makespan_s', 'min_clearance_m')
+    assert first['error'] is None
+    assert [first[k] for k in keys] == [second[k] for k in keys]
+    replay = FleetSimulator(scenario_from_dict(yaml.safe_load(case.scenario_yaml))).run()
+    assert replay['min_robot_robot_clearance_m'] == first['min_robot_robot_clearance_m']
+    assert replay['makespan_s'] == first['makespan_s']

@@ -19,7 +19,8 @@ matches). At the end (also after Ctrl-C) ``campaign_report`` writes ``summary.js
 
 Execution: a local pool of W processes (``ProcessPoolExecutor``, spawn context: CasADi is never
 forked), or with ``--scheduler tcp://host:8786`` an existing Dask distributed cluster. Each worker
-process (or thread) builds one controller per settings and reuses it for every case.
+process (or thread) builds one controller per settings and reuses it for every single-robot case
+(a fleet case builds its robots' controllers afresh: ``_simulate_fleet_case``).
 
 With ``--graph`` a deterministic sample of the cases then runs on the same executor through the
 whole ROS node graph (``graph_campaign``: ``sim.launch`` on a ROS master of its own per case),
@@ -53,8 +54,7 @@ SPEC_KEYS = ('name', 'description', 'seed', 'arena', 'controller', 'plant', 'def
              'families', 'mode')
 SPEC_MODES = ('shipped', 'paper', 'both')   # families.MODES, or both side by side
 CASE_FIELDS = ('case_id', 'scenario_name', 'family', 'index', 'controller', 'mode', 'case_sha')
-MAX_CACHED_CONTROLLERS = 12  # per worker thread; a campaign uses one per --compare controller
-                             # and, in a fleet case, one per robot
+MAX_CACHED_CONTROLLERS = 8  # per worker thread; a campaign uses one per --compare controller
 INTERRUPTED_EXIT_CODE = 130
 
 
@@ -212,15 +212,13 @@ def scenario_yaml(data: dict) -> str:
 _WORKER_STATE = threading.local()
 
 
-def _controller_for(settings, instance=0):
-    """This thread's controller for ``settings``, built on first use (CasADi build once);
-    ``instance``: which of several with the same settings (the robots of a fleet case each need
-    their own)."""
+def _controller_for(settings):
+    """This thread's controller for ``settings``, built on first use (CasADi build once)."""
     from mecanum_nav.controller.mpc import MpcController
     cache = getattr(_WORKER_STATE, 'controllers', None)
     if cache is None:
         cache = _WORKER_STATE.controllers = {}
-    key = json.dumps(settings.to_dict(), sort_keys=True) + '#%d' % instance
+    key = json.dumps(settings.to_dict(), sort_keys=True)
     if key not in cache:
         if len(cache) >= MAX_CACHED_CONTROLLERS:
             cache.pop(next(iter(cache)))
@@ -270,17 +268,14 @@ def _simulate_case(task):
 
 def _simulate_fleet_case(task, scenario):
     """A fleet case through ``offline.fleet.FleetSimulator`` (its feed: the scenario's
-    plant.localisation, the campaign's), one reused controller per robot."""
+    plant.localisation, the campaign's), with fresh controllers: a reset ``MpcController``
+    keeps its QP solver instances (their working sets), so a reused one starts from other
+    round-off than a fresh one, and robots interacting with each other carry a 1e-19
+    difference to another outcome (measured: fleet_crossing_0042 of the fleet spec touched
+    with reused controllers, not with fresh ones); fresh, a case is what its replay
+    (``simulate``) gives. After the first build in a process, a build takes about 25 ms."""
     from mecanum_nav.offline.fleet import FleetSimulator
-    seen = {}
-    controllers = []
-    for robot in scenario.robots:
-        settings = robot.scenario.controller.replace(controller=task['controller'])
-        key = json.dumps(settings.to_dict(), sort_keys=True)
-        controllers.append(_controller_for(settings, seen.get(key, 0)))
-        seen[key] = seen.get(key, 0) + 1
-    simulator = FleetSimulator(scenario, prebuilt_controllers=controllers,
-                               controller=task['controller'])
+    simulator = FleetSimulator(scenario, controller=task['controller'])
     metrics = simulator.run()
     return fleet_record_from_metrics(metrics, scenario, simulator.logs)
 
