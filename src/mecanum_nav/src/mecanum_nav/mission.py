@@ -134,13 +134,19 @@ class RobotPairs:
 
 
 def fleet_metrics(per_robot, pair_min, pair_collisions, arrived, t_end):
-    """The fleet's metrics: ``robots`` (name -> single-robot metrics), the smallest robot-robot
-    clearance [m] (None with one robot), the robot-robot contact events, whether every robot
-    arrived, and the makespan [s] (when the last robot arrived and stayed; None if one did not)."""
+    """The fleet's metrics (offline.fleet and mission_monitor alike): ``robots`` (name ->
+    single-robot metrics, with ``deadlocked`` when known), the smallest robot-robot clearance [m]
+    (None with one robot), the robot-robot contact events, whether every robot arrived, how many
+    did, the deadlocked robots (offline.fleet.is_deadlocked), and the makespan [s] (when the last
+    robot arrived and stayed; None if one did not)."""
     reached = all(m['reached'] for m in per_robot.values())
+    deadlocked = sorted(name for name, m in per_robot.items() if m.get('deadlocked'))
     return {
         'robots': per_robot,
         'all_reached': bool(reached),
+        'robots_arrived': sum(1 for m in per_robot.values() if m['reached']),
+        'deadlocked_robots': deadlocked,
+        'deadlock': bool(deadlocked),
         'min_robot_robot_clearance_m': None if not math.isfinite(pair_min) else round(pair_min, 6),
         'robot_robot_collisions': int(pair_collisions),
         'makespan_s': round(max(a for a in arrived), 3)

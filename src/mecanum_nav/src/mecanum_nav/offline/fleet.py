@@ -46,6 +46,7 @@ import numpy as np
 
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
+from mecanum_nav.mission import fleet_metrics
 from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.offline.feed import FEEDS, MarvelmindSystem
 from mecanum_nav.offline.simulator import (MecanumPlant, goal_errors, judged_scenario,
@@ -303,28 +304,6 @@ def is_deadlocked(reached, progress_m) -> bool:
     """Deadlock (module docstring): not arrived and less than DEADLOCK_PROGRESS_M of progress
     toward the goal over the last DEADLOCK_WINDOW_S."""
     return bool(not reached and progress_m < DEADLOCK_PROGRESS_M)
-
-
-def fleet_metrics(per_robot, pair_min, pair_collisions, arrived, t_end) -> Dict:
-    """The fleet's metrics: ``robots`` (name -> single-robot metrics, with ``deadlocked`` when
-    known), the smallest robot-robot clearance [m] (None with one robot), the robot-robot
-    contact events, whether every robot arrived, how many did, the deadlocked robots (module
-    docstring), and the makespan [s] (when the last robot arrived and stayed; None if one did
-    not)."""
-    reached = all(m['reached'] for m in per_robot.values())
-    deadlocked = sorted(name for name, m in per_robot.items() if m.get('deadlocked'))
-    return {
-        'robots': per_robot,
-        'all_reached': bool(reached),
-        'robots_arrived': sum(1 for m in per_robot.values() if m['reached']),
-        'deadlocked_robots': deadlocked,
-        'deadlock': bool(deadlocked),
-        'min_robot_robot_clearance_m': None if not math.isfinite(pair_min) else round(pair_min, 6),
-        'robot_robot_collisions': int(pair_collisions),
-        'makespan_s': round(max(a for a in arrived), 3)
-        if reached and all(a is not None for a in arrived) else None,
-        'simulated_time_s': round(t_end, 3),
-    }
 
 
 __all__ = ['DEADLOCK_PROGRESS_M', 'DEADLOCK_WINDOW_S', 'FleetSimulator', 'SHARED_AVOIDANCE_MODES',
