@@ -166,6 +166,7 @@ class MpcController(object):
         self._holding = False         # ... in this step
         self._margin_cache = (None, {})   # (settings, {margin [mm]: settings, arena shrunk})
         self._threats = None          # (threatening mover indices, ids, direction) of this step
+        self._applied_plan = (None, False)   # (X, feasible) of the candidate applied this step
         self._prev_U = None
         self._prev_decay = None
         self._fallback_shifts = 0
@@ -413,11 +414,11 @@ class MpcController(object):
                                                   slot_rows, gamma_eff, candidates)
             topology = 'escape' if escaped else topology
         self.escapes += int(escaped)
-        if topology and self._threats is not None and sol.success:
+        if topology and self._threats is not None:
             # The side switch count is on the plan applied (the chosen candidate or the escape)
             # when it is feasible: a plan that needs slack is an emergency, not a route, and a
             # wedged robot's slack plans flip sides while it stands still.
-            feasible, _, X_applied, _ = self._score(sol, state, x_ref, slot_rows, gamma_eff)
+            X_applied, feasible = self._applied_plan
             if feasible:
                 self._count_switch(X_applied, rows, *self._threats)
 
@@ -546,6 +547,7 @@ class MpcController(object):
                                                  violation <= plan_violation):
                 chosen, escaped = candidate, True
                 self._escape_hold = int(round(ESCAPE_HOLD_S / s.Ts))
+                self._applied_plan = (X, feasible)
         chosen.iterations, chosen.solver_time = iterations, solver_time
         return chosen, escaped
 
@@ -639,7 +641,6 @@ class MpcController(object):
                                               max(s.homotopy_candidates - 1, 1), among=movers)
         if not near:
             self._topology, self._committed, self._candidate_plans = None, None, {}
-            self._threats = None
             return sol, [], ''
         first = near[0]
         ids = [getattr(ob, 'id', i) for i, ob in enumerate(obstacles)]
@@ -705,6 +706,7 @@ class MpcController(object):
             self._adopt_alternative(key, pool[0].result[1], sol, rows[first], direction)
         if chosen.topology:
             self._topology = chosen.topology
+        self._applied_plan = (chosen.result[1], chosen.feasible)
         best = chosen.result[0]
         best.iterations, best.solver_time = iterations, solver_time
         return best, [(c.label, c.result[1], c.feasible, c.cost) for c in pool], chosen.label
