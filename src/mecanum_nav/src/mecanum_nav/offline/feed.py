@@ -213,20 +213,9 @@ class MarvelmindFeed:
         self.receiver = self.system.receivers['']
 
     @property
-    def hedgehogs(self):
-        return self.system.hedgehogs
-
-    @property
     def ingest(self):
+        """The receiver's bridge core (HedgeIngest)."""
         return self.receiver.ingest
-
-    @property
-    def tracker(self):
-        return self.receiver.tracker
-
-    @property
-    def estimate(self):
-        return self.receiver.estimate
 
     def advance(self, t, pose, twist, scenario):
         self.system.advance(t, {'': (pose, twist)}, scenario)

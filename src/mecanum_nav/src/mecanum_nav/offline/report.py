@@ -43,13 +43,34 @@ def _reference_curve(scenario, log):
     return np.array([reference.pose_at(t) for t in times])
 
 
-def plot_path(log: RunLog, scenario, path):
-    plt = _pyplot()
-    from matplotlib.patches import Circle, Rectangle
+def _arena_figure(plt, arena):
+    """A path figure's (figure, axes) with the arena (robot-centre bounds) drawn dotted."""
+    from matplotlib.patches import Rectangle
     figure, axes = plt.subplots(figsize=(10, 7))
-    x_min, x_max, y_min, y_max = scenario.arena
+    x_min, x_max, y_min, y_max = arena
     axes.add_patch(Rectangle((x_min, y_min), x_max - x_min, y_max - y_min, fill=False,
                              linestyle=':', color='grey', label='arena (robot centre bounds)'))
+    return figure, axes
+
+
+def _finish_arena_figure(axes, arena, title):
+    """Equal aspect, the arena plus 0.4 m on every side, axis labels [m], the title, a grid and
+    the legend beside the plot."""
+    x_min, x_max, y_min, y_max = arena
+    axes.set_aspect('equal')
+    axes.set_xlim(x_min - 0.4, x_max + 0.4)
+    axes.set_ylim(y_min - 0.4, y_max + 0.4)
+    axes.set_xlabel('x [m]')
+    axes.set_ylabel('y [m]')
+    axes.set_title(title, fontsize=10)
+    axes.grid(True, alpha=0.3)
+    axes.legend(loc='upper left', bbox_to_anchor=(1.02, 1.0), fontsize=8)
+
+
+def plot_path(log: RunLog, scenario, path):
+    plt = _pyplot()
+    from matplotlib.patches import Circle
+    figure, axes = _arena_figure(plt, scenario.arena)
     curve = _reference_curve(scenario, log)
     if curve is not None:
         axes.plot(curve[:, 0], curve[:, 1], '--', color='grey', label='reference')
@@ -84,15 +105,9 @@ def plot_path(log: RunLog, scenario, path):
                               label=None if 'safety' in labelled else 'safety circle (r + r_obs + d_safe)'))
         labelled.add('safety')
         axes.annotate('%d' % log.obstacle_ids[j], centre, ha='center', va='center', fontsize=8)
-    axes.set_aspect('equal')
-    axes.set_xlim(x_min - 0.4, x_max + 0.4)
-    axes.set_ylim(y_min - 0.4, y_max + 0.4)
-    axes.set_xlabel('x [m]')
-    axes.set_ylabel('y [m]')
-    axes.set_title('%s, %s: path\n(moving obstacles and robot outline at closest approach)'
-                   % (scenario.name, log.controller), fontsize=10)
-    axes.grid(True, alpha=0.3)
-    axes.legend(loc='upper left', bbox_to_anchor=(1.02, 1.0), fontsize=8)
+    _finish_arena_figure(axes, scenario.arena,
+                         '%s, %s: path\n(moving obstacles and robot outline at closest approach)'
+                         % (scenario.name, log.controller))
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)
@@ -102,11 +117,8 @@ def plot_fleet_paths(logs, scenario, path):
     """A fleet run (``offline.fleet``): every robot's path, start, goal and final outline, the
     static obstacles and the movers' tracks. ``logs``: robot name -> RunLog."""
     plt = _pyplot()
-    from matplotlib.patches import Circle, Rectangle
-    figure, axes = plt.subplots(figsize=(10, 7))
-    x_min, x_max, y_min, y_max = scenario.arena
-    axes.add_patch(Rectangle((x_min, y_min), x_max - x_min, y_max - y_min, fill=False,
-                             linestyle=':', color='grey', label='arena (robot centre bounds)'))
+    from matplotlib.patches import Circle
+    figure, axes = _arena_figure(plt, scenario.arena)
     colours = plt.rcParams['axes.prop_cycle'].by_key()['color']
     for k, robot in enumerate(scenario.robots):
         log = logs[robot.name]
@@ -129,15 +141,9 @@ def plot_fleet_paths(logs, scenario, path):
             track = log.obstacles[:, j]
             seen = np.isfinite(track[:, 0])
             axes.plot(track[seen, 0], track[seen, 1], ':', color='tab:orange', lw=1)
-    axes.set_aspect('equal')
-    axes.set_xlim(x_min - 0.4, x_max + 0.4)
-    axes.set_ylim(y_min - 0.4, y_max + 0.4)
-    axes.set_xlabel('x [m]')
-    axes.set_ylabel('y [m]')
-    axes.set_title('%s: %d robots (o start, * goal, outline at the end; movers dotted)'
-                   % (scenario.name, len(scenario.robots)), fontsize=10)
-    axes.grid(True, alpha=0.3)
-    axes.legend(loc='upper left', bbox_to_anchor=(1.02, 1.0), fontsize=8)
+    _finish_arena_figure(axes, scenario.arena,
+                         '%s: %d robots (o start, * goal, outline at the end; movers dotted)'
+                         % (scenario.name, len(scenario.robots)))
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)
