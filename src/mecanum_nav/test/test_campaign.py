@@ -1,6 +1,7 @@
 """Campaign runner and report: Wilson intervals by hand, spec checks, a real local pool of two spawn
 processes running real closed loops, resume after a partial run, Ctrl-C, --compare, and that a
 reused controller gives exactly the run a fresh one gives (the replay command reproduces a case)."""
+import dataclasses
 import json
 import os
 import signal
@@ -8,6 +9,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 import yaml
 
@@ -236,6 +238,27 @@ def test_a_prebuilt_controller_with_other_settings_is_refused():
     other = MpcController(scenario.controller.replace(gamma=0.3, v_max=0.2))
     with pytest.raises(ValueError, match=r'prebuilt_controller: .*\(gamma, v_max differ\)'):
         ClosedLoopSimulator(scenario, prebuilt_controller=other)
+
+
+def _commands_of(scenario, controller):
+    simulator = ClosedLoopSimulator(scenario, prebuilt_controller=controller, commands=True)
+    simulator.run()
+    return np.array([command.twist for command in simulator.commands])
+
+
+def test_a_reused_controller_commands_what_a_fresh_one_does():
+    """A campaign reuses one controller from case to case; the run must not depend on what the
+    controller solved before (qpOASES keeps its working set in the solver instance, so a reset
+    renews the instances): the second run of a case on the same controller commands, bit for
+    bit, what the first did."""
+    from mecanum_nav.controller.mpc import MpcController
+    scenario = dataclasses.replace(load_scenario('two_crossers'), duration=4.0)
+    controller = MpcController(scenario.controller)
+    first = _commands_of(scenario, controller)
+    second = _commands_of(scenario, controller)
+    assert first.shape == second.shape and len(first) == 40   # Ts 0.1 s
+    assert np.abs(first).max() > 0.1          # it moved
+    np.testing.assert_array_equal(first, second)
 
 
 def test_an_unknown_spec_name_lists_the_shipped_ones():

@@ -290,6 +290,11 @@ class BackendBase(object):
         """Forget every warm start (the next solve on each lane is a cold one)."""
         raise NotImplementedError
 
+    def renew_solvers(self):
+        """Replace every lane's solver state by a fresh instance, as a new back-end would have
+        it (a cold solve of an active-set QP solver still starts from the working set its
+        instance remembers; after this one it does not). No-op for a back-end without lanes."""
+
     def prepare_lanes(self, count):
         """Create the solver state of lanes 0 .. count-1 now, not on first use."""
 

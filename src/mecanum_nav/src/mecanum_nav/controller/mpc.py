@@ -152,8 +152,12 @@ class MpcController(object):
         """A copy of the current settings (change them with update_settings)."""
         return dataclasses.replace(self._settings)
 
-    def reset(self):
-        """Forget the warm start and the previous plan."""
+    def reset(self, fresh_solvers=False):
+        """Forget the warm start and the previous plan; with ``fresh_solvers`` also every solver
+        instance's memory (BackendBase.renew_solvers), so the next run is the one a newly built
+        controller would make: the offline loops reuse a controller from case to case this way,
+        and a replay of a case then gives its campaign record. (The node keeps its solvers on a
+        new goal: a warm working set is not a decision, only speed.)"""
         self._topology = None         # the applied plan's topology (homotopy.topology_of)
         self._committed = None        # ... with committed sides only (commit_rad): for the count
         self.topology_switches = 0    # committed sides of the applied plan changed (same_topology)
@@ -171,6 +175,8 @@ class MpcController(object):
         self._prev_decay = None
         self._fallback_shifts = 0
         self._last_u = np.zeros(3)    # the input step() returned last (previous_input default)
+        if fresh_solvers:
+            self._backend.renew_solvers()
         self._backend.reset()
 
     def update_settings(self, **changes):

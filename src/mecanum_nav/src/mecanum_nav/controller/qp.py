@@ -653,6 +653,12 @@ class QpBackend(BackendBase):
         for lane in self._lanes:
             lane.warm = False
 
+    def renew_solvers(self):
+        """A fresh solver instance on every lane created so far (about 7 ms each here), inputs
+        cleared: what a new back-end would have (BackendBase.renew_solvers)."""
+        self._lanes = [self._new_lane(number) for number in range(len(self._lanes))]
+        self._lane = self._lanes[self._lane_index]
+
     def component_times(self, repeats=200):
         """Median wall time [s] of one evaluation of the QP data Function ('qp_data') and of the
         rollout / nonlinear D-CBF check Function ('rollout_check') on lane 0's current inputs,

@@ -189,7 +189,7 @@ class FleetSimulator:
                                     d_safe=view.controller.d_safe) for view in views]
         self.navigators = []
         for controller, view in zip(self.controllers, views):
-            controller.reset()
+            controller.reset(fresh_solvers=True)
             if controller.settings.to_dict() != view.controller.to_dict():
                 controller.update_settings(
                     homotopy_candidates=view.controller.homotopy_candidates)

@@ -202,7 +202,7 @@ class ClosedLoopSimulator:
         """The navigator as mpc_dcbf builds it for this scenario (goal tolerances: the
         scenario's, which also end the run)."""
         scenario = self.scenario
-        self.controller.reset()
+        self.controller.reset(fresh_solvers=True)
         if self.controller.settings.to_dict() != self.settings.to_dict():
             self.controller.update_settings(homotopy_candidates=self.settings.homotopy_candidates)
         navigator = Navigator(self.controller, self.navigator_settings, scenario.goal_tolerance_m,
