@@ -250,3 +250,30 @@ def test_outside_a_corner_a_step_back_along_one_wall_counts():
                                      inputs=[[0.0, 0.0, 0.0], [0.26, 0.0, 0.0]])
     np.testing.assert_allclose(outcome.u, [0.26, 0.0, 0.0])
     assert outcome.arena == pytest.approx(math.hypot(0.274, 0.3), abs=1e-6)
+
+
+def test_an_obstacle_outside_the_slots_still_stops_the_applied_step():
+    # One QP slot, taken by a far post; a second post right ahead is only a "more" obstacle (as
+    # the navigator passes the ones its threat ranking leaves out). The QP does not see it and
+    # drives on at full speed; the applied-step check does, the search runs and the applied input
+    # keeps that post's one-step D-CBF (paper eq. 15, by hand), labelled as the search's pick.
+    s = ControllerSettings(max_obstacles=1)
+    state = np.array([1.0, 1.0, 0.0])
+    ref = np.tile([2.0, 1.0, 0.0], (s.N + 1, 1))
+    far = ObstacleState(-0.3, 2.3, radius=0.05)
+    ahead = ObstacleState(1.0 + INFLATION + 0.1 + 0.01, 1.0, radius=0.1)
+    blind = MpcController(s).step(state, ref, [far])
+    assert blind.u[0] > 0.2 and applied_violation(state, blind.u, [ahead], s.gamma) > 1e-3
+    result = MpcController(s).step(state, ref, [far], more_obstacles=[ahead])
+    assert result.search_violation == 0.0 and result.violation == 0.0
+    assert result.fallback is not None and result.safety == 'fallback-stop'
+    assert applied_violation(state, result.u, [ahead], s.gamma) <= s.cbf_tolerance
+    assert result.slack.shape == (1,)          # per-obstacle fields: the slot obstacles only
+
+
+def test_a_bad_more_obstacle_is_named():
+    controller = MpcController(ControllerSettings())
+    state = np.zeros(3)
+    with pytest.raises(ValueError, match=r'more_obstacles\[1\]\.vx must be a finite number'):
+        controller.step(state, state, [], more_obstacles=[ObstacleState(1.0, 1.0),
+                                                          ObstacleState(2.0, 1.0, vx=math.nan)])

@@ -201,3 +201,21 @@ def test_shipped_mode_sample_through_the_node_graph(name, tmp_path, graph_ready)
     assert record['collisions'] == 0
     assert record['min_clearance_m'] >= 0.03 - MARGIN_M
     assert math.isfinite(record['time_to_goal_s']) and np.isfinite(record['min_clearance_m'])
+
+
+@pytest.mark.parametrize('name', GOAL_SCENARIOS)
+def test_with_an_acceleration_limit_the_base_never_changes_a_command(name):
+    """The shipped robot description has no acceleration limit (so base_changes above counts
+    only saturation there); a robot configured with one (60 rad/s^2, about 0.4 m/s^2 at the
+    rim) gets the MPC's wheel-speed rate rows, and base_node, fed every command of the
+    shipped-mode run (every goal scenario) tick by tick with the same limit, must never limit
+    or rescale one."""
+    scenario = load_scenario(name, mode=MODE_SHIPPED)
+    scenario = dataclasses.replace(scenario,
+                                   controller=scenario.controller.replace(max_wheel_accel=60.0))
+    assert scenario.controller.uses_wheel_rate_limit
+    simulator = ClosedLoopSimulator(scenario)
+    log = simulator.run()
+    metrics = compute_metrics(log, simulator.judged)
+    assert_safe(metrics, scenario.controller.d_safe, name)
+    assert base_changes(log, scenario.controller.Ts, max_wheel_accel=60.0) == (0, 0), name

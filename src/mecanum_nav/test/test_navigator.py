@@ -420,3 +420,27 @@ def test_a_configured_hedgehog_that_never_reported_holds_unless_opted_out(contro
         assert command.reason == expected
         if required:
             assert 'never reported: 12' in command.text and command.controller_ran
+
+
+def test_an_obstacle_the_slots_leave_out_still_binds_the_command(controller):
+    # Boxed in by four posts with three QP slots: the threat ranking leaves out the farthest,
+    # the one ahead on the way to the goal (2 mm farther than the others). The navigator hands it
+    # to the controller as a further known obstacle, so the command keeps its one-step D-CBF
+    # (h(x1) >= (1 - gamma) h(x0), by hand) instead of driving into it as the QP alone would.
+    nav, state = driving_to_goal(controller)
+    s = controller.settings
+    gap = s.robot_radius + s.d_safe + 0.1 + 0.01
+    posts = [post(-gap, 0.0, id=1001), post(0.0, gap, id=1002), post(0.0, -gap, id=1003),
+             post(gap + 0.002, 0.0, id=1004)]
+    slots = nav.controller_obstacles(state, posts)
+    assert [p.id for p in slots] == [1001, 1002, 1003]
+    command, _, _ = drive(nav, state, 0.1, 1, posts)
+    x1 = step_kinematics(state, command.twist, TS)
+    for p in posts:
+        radius = s.robot_radius + s.d_safe + p.radius
+        h0 = (state[0] - p.x) ** 2 + (state[1] - p.y) ** 2 - radius ** 2
+        h1 = (x1[0] - p.x) ** 2 + (x1[1] - p.y) ** 2 - radius ** 2
+        assert h1 >= (1.0 - s.gamma) * h0 - s.cbf_tolerance, p.id
+    blind = MpcController(s)
+    u = blind.step(state, np.tile([1.5, 0.0, 0.0], (s.N + 1, 1)), slots).u
+    assert u[0] > 0.05    # the QP alone would drive at the post it does not see

@@ -106,7 +106,11 @@ class StepResult:
     search_violation: Optional[float] = None
     """The least applied-step violation the least-violation search found [m^2], when it ran
     (the plan needed slack on the applied step, or the solver failed); None otherwise.
-    violation <= search_violation always: the applied input is whichever violates less."""
+    The applied input is whichever of the plan's and the search's pick ranks safer
+    (SearchOutcome.rank: first the violation against obstacles that stand still, then against
+    all, then the arena), so violation <= search_violation whenever the two tie on the still
+    obstacles (always when none is violated, e.g. every mover-only encounter); only the plan's
+    smaller violation against a still obstacle can keep a larger one in all."""
     topology: str = ''
     """With homotopy_candidates > 1 and an obstacle near: the applied plan's topology relative to
     the nearest one, e.g. 'left 11', 'right 11', 'wait 11', or 'escape' when the escape
@@ -244,29 +248,34 @@ class MpcController(object):
             raise ValueError('x_ref must have shape (N+1, 3) = (%d, 3), got %s' % (N + 1, x_ref.shape))
         if not np.isfinite(x_ref).all():
             raise ValueError('x_ref must be finite')
+        return state, x_ref, self._checked_rows(obstacles)
+
+    def _checked_rows(self, obstacles, name='obstacles'):
+        """The obstacle rows of ``obstacles`` (None: none); ValueError naming the first bad
+        field as ``name[i].field``."""
         if obstacles is None:
             obstacles = []
         rows = self._obstacle_rows(obstacles)
         if rows is not None:
-            return state, x_ref, rows
+            return rows
         # Something is wrong with an obstacle: find it and name it.
         rows = np.zeros((len(obstacles), OBSTACLE_FIELDS))
         for i, ob in enumerate(obstacles):
-            for name in ('x', 'y', 'vx', 'vy', 'radius', 'velocity_std'):
-                value = getattr(ob, name, 0.0 if name == 'velocity_std' else None)
+            for field_name in ('x', 'y', 'vx', 'vy', 'radius', 'velocity_std'):
+                value = getattr(ob, field_name, 0.0 if field_name == 'velocity_std' else None)
                 if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
                                                                       np.floating)) \
                         or not math.isfinite(value):
-                    raise ValueError('obstacles[%d].%s must be a finite number, got %r' % (
-                        i, name, value))
+                    raise ValueError('%s[%d].%s must be a finite number, got %r' % (
+                        name, i, field_name, value))
             if ob.radius < 0:
-                raise ValueError('obstacles[%d].radius must be >= 0, got %r' % (i, ob.radius))
+                raise ValueError('%s[%d].radius must be >= 0, got %r' % (name, i, ob.radius))
             velocity_std = getattr(ob, 'velocity_std', 0.0)
             if velocity_std < 0:
-                raise ValueError('obstacles[%d].velocity_std must be >= 0, got %r'
-                                 % (i, velocity_std))
+                raise ValueError('%s[%d].velocity_std must be >= 0, got %r'
+                                 % (name, i, velocity_std))
             rows[i] = (ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0, velocity_std)
-        return state, x_ref, rows
+        return rows
 
     @staticmethod
     def _obstacle_rows(obstacles):
@@ -318,8 +327,14 @@ class MpcController(object):
 
     # -- the step -------------------------------------------------------------------------------
 
-    def step(self, state, x_ref, obstacles=(), previous_input=None, arena_margin=0.0):
-        """One MPC step from state (3,) tracking x_ref (N+1, 3) among obstacles.
+    def step(self, state, x_ref, obstacles=(), previous_input=None, arena_margin=0.0,
+             more_obstacles=()):
+        """One MPC step from state (3,) tracking x_ref (N+1, 3) among obstacles (the QP's slots
+        take them, the nearest first when there are more than max_obstacles).
+        ``more_obstacles``: further known obstacles outside the QP (e.g. those the navigator's
+        threat ranking left out of the slots): the applied step is checked against them, and the
+        least-violation search, the fallback and the escape with foresight take them into account
+        as they do ``obstacles``; the StepResult's per-obstacle fields cover ``obstacles`` only.
         ``previous_input`` (3,): the command the base executes now, u_{-1} of the wheel-speed rate
         rows (None: the input this controller returned last, zero after reset()).
         ``arena_margin`` [m]: this step keeps the robot centre that far inside the arena (QP rows,
@@ -334,11 +349,11 @@ class MpcController(object):
             raise ValueError('arena_margin must be a finite number >= 0 m, got %r'
                              % (arena_margin,))
         if margin == 0.0:
-            return self._step(state, x_ref, obstacles, previous_input)
+            return self._step(state, x_ref, obstacles, previous_input, more_obstacles)
         configured = self._settings
         self._settings = self._margin_settings(margin)
         try:
-            return self._step(state, x_ref, obstacles, previous_input)
+            return self._step(state, x_ref, obstacles, previous_input, more_obstacles)
         finally:
             self._settings = configured
 
@@ -358,13 +373,21 @@ class MpcController(object):
             self._margin_cache[1][key] = shrunk
         return shrunk
 
-    def _step(self, state, x_ref, obstacles, previous_input):
+    def _step(self, state, x_ref, obstacles, previous_input, more_obstacles=()):
         """step() with the step's settings in place."""
         t_start = time.perf_counter()
         cpu_start = time.process_time()
         s = self._settings
         N, K, M = s.N, s.horizon_cbf, s.max_obstacles
         state, x_ref, rows = self._check_inputs(state, x_ref, obstacles)
+        # known: every obstacle the safety mechanisms see (the slots' candidates and the rest)
+        more_rows = self._checked_rows(more_obstacles, 'more_obstacles') if more_obstacles \
+            else None
+        if more_rows is not None and more_rows.shape[0]:
+            known = np.vstack([rows, more_rows])
+            known_obstacles = list(obstacles or ()) + list(more_obstacles)
+        else:
+            known, known_obstacles, more_rows = rows, obstacles, None
         x_ref = x_ref.copy()
         heading = x_ref[:, 2]
         if heading[0] == heading[-1] and (heading == heading[0]).all():
@@ -389,8 +412,9 @@ class MpcController(object):
         if self._side_rule_applies:
             U_guess = side_rule_guess(state, x_ref, slot_rows, U_guess, s)
         escape = None
-        if s.escape_lookahead_s > 0 and s.controller != 'mpc' and rows.shape[0]:
-            escape = self._escape.plan(state, U_guess, rows, s, mover_mask(rows, obstacles))
+        if s.escape_lookahead_s > 0 and s.controller != 'mpc' and known.shape[0]:
+            escape = self._escape.plan(state, U_guess, known, s,
+                                       mover_mask(known, known_obstacles))
             if escape.U is None:
                 escape = None
             elif s.homotopy_candidates == 1:
@@ -416,7 +440,7 @@ class MpcController(object):
         else:
             candidates_time = 0.0
         if escape is not None and self._escape_lane() is not None:
-            sol, escaped = self._escape_candidate(sol, escape, p, state, x_ref, rows, obstacles,
+            sol, escaped = self._escape_candidate(sol, escape, p, state, x_ref, known,
                                                   slot_rows, gamma_eff, candidates)
             topology = 'escape' if escaped else topology
         self.escapes += int(escaped)
@@ -442,10 +466,10 @@ class MpcController(object):
             status = sol.status
             self._prev_U, self._prev_decay = U.copy(), (None if decay is None else decay.copy())
             self._fallback_shifts = 0
-            if s.controller != 'mpc' and r_slots.size and \
-                    float(np.min(r_slots[0])) < -s.cbf_tolerance:
+            if s.controller != 'mpc' and self._applied_step_violates(X, r_slots, more_rows,
+                                                                     gamma_eff):
                 # The plan needs slack on the applied step: is there an input that needs less?
-                own, search = self._least_violation(state, U[0], rows, gamma_eff)
+                own, search = self._least_violation(state, U[0], known, gamma_eff)
                 violation, search_violation = own.violation, search.violation
                 if search.rank < own.rank:
                     U, X, r_slots = self._hold_input(state, search.u, slot_rows, gamma_eff)
@@ -456,7 +480,7 @@ class MpcController(object):
                         status, search.kind)
         else:
             U, X, r_slots, fallback, violation, search_violation = self._fallback(
-                state, slot_rows, rows, gamma_eff)
+                state, slot_rows, known, gamma_eff)
             decay, arena_slack = None, 0.0
             status = '%s; fallback %s' % (sol.status, fallback)
             LOG.warning('MPC-DCBF solver failed (%s): using fallback %s', sol.status, fallback)
@@ -527,8 +551,8 @@ class MpcController(object):
             candidates_time=candidates_time, violation=violation,
             search_violation=search_violation, overrun=overrun, escape=escaped)
 
-    def _escape_candidate(self, sol, escape, p, state, x_ref, rows, obstacles, slot_rows,
-                          gamma_eff, candidates):
+    def _escape_candidate(self, sol, escape, p, state, x_ref, rows, slot_rows, gamma_eff,
+                          candidates):
         """The escape as a candidate topology of its own (homotopy_candidates > 1): solved from
         its warm start on its own lane and applied instead of ``sol`` when its solved plan leaves
         more room over the lookahead (mecanum_nav.escape.better) and it is feasible (or ``sol``
@@ -770,7 +794,10 @@ class MpcController(object):
             X = rollout(state, U, s.Ts)
             r = slot_residuals(X, slot_rows, s.robot_radius + s.d_safe, gamma_eff, s.Ts, K,
                                max_inflation=s.max_velocity_inflation)
-            if np.all(r >= -tol) and arena_violation(X[1:], s.arena) == 0.0:
+            r_known = slot_residuals(X, rows, s.robot_radius + s.d_safe, gamma_eff, s.Ts, K,
+                                     max_inflation=s.max_velocity_inflation) if len(rows) else r
+            if np.all(r >= -tol) and np.all(r_known >= -tol) and \
+                    arena_violation(X[1:], s.arena) == 0.0:
                 self._prev_U = U
                 self._fallback_shifts += 1
                 return U, X, r, 'shifted-plan', 0.0, None
@@ -779,6 +806,19 @@ class MpcController(object):
         search = least_violation_search(state, rows, s, gamma_eff)
         U, X, r = self._hold_input(state, search.u, slot_rows, gamma_eff)
         return U, X, r, search.kind, search.violation, search.violation
+
+    def _applied_step_violates(self, X, r_slots, more_rows, gamma_eff):
+        """The plan X's applied step needs slack on a slot's D-CBF (``r_slots``) or violates the
+        one-step D-CBF of an obstacle outside the slots (``more_rows``, None: none)."""
+        s = self._settings
+        tol = s.cbf_tolerance
+        if r_slots.size and float(np.min(r_slots[0])) < -tol:
+            return True
+        if more_rows is None:
+            return False
+        r = slot_residuals(X[:2], more_rows, s.robot_radius + s.d_safe, gamma_eff, s.Ts, 1,
+                           max_inflation=s.max_velocity_inflation)
+        return bool(r.size) and float(np.min(r)) < -tol
 
     def _hold_input(self, state, u, slot_rows, gamma_eff):
         """The plan (U, X, slot residuals) of holding u for FALLBACK_HORIZON steps, then zero."""

@@ -412,6 +412,17 @@ class Navigator:
         return policy.controller_set(state[:2], obstacles, s.max_obstacles, s.robot_radius,
                                      s.d_safe, s.v_max, s.N * s.Ts)
 
+    def _controller_step(self, state, x_ref, obstacles):
+        """(slots, StepResult): the controller's step with the threat ranking's obstacles in its
+        QP slots (controller_obstacles) and every other known obstacle as ``more_obstacles``,
+        which its applied-step check, least-violation search, fallback and escape still see."""
+        slots = self.controller_obstacles(state, obstacles)
+        taken = {id(o) for o in slots}
+        rest = [o for o in obstacles if id(o) not in taken]
+        result = self.controller.step(state, x_ref, slots, previous_input=self.applied,
+                                      arena_margin=self.robot_inflation(), more_obstacles=rest)
+        return slots, result
+
     # -- the step -------------------------------------------------------------------------------
 
     def step(self, now, pose: Optional[PoseEstimate], report: Optional[ObstacleReport]):
@@ -615,9 +626,7 @@ class Navigator:
         obstacles = list(self.static_obstacles) if self.report is None \
             else self.known_obstacles(now)
         x_ref = np.tile(state, (self.settings.N + 1, 1))
-        slots = self.controller_obstacles(state, obstacles)
-        result = self.controller.step(state, x_ref, slots, previous_input=self.applied,
-                                      arena_margin=self.robot_inflation())
+        slots, result = self._controller_step(state, x_ref, obstacles)
         self.counts['holds'] += 1
         return self._command(state, obstacles, slots, result, x_ref, Mode.STOPPED, reason, text)
 
@@ -634,10 +643,10 @@ class Navigator:
             obstacles = self.known_obstacles(now) if self.report is not None \
                 else list(self.static_obstacles)
             s = self.settings
-            # fallback_search's slot rows: (x, y, vx, vy, radius, enabled, velocity_std)
+            # fallback_search's rows (x, y, vx, vy, radius, enabled, velocity_std): every known
+            # obstacle, not only the controller's slots
             rows = np.array([(b.x, b.y, b.vx, b.vy, b.radius, 1.0, b.velocity_std)
-                             for b in self.controller_obstacles(state, obstacles)],
-                            dtype=float).reshape(-1, 7)
+                             for b in obstacles], dtype=float).reshape(-1, 7)
             u, kind, _ = fallback_search(state, rows, s, 1.0 if s.controller == 'mpc-dc'
                                          else s.gamma)
             u = np.asarray(u, dtype=float)
@@ -706,9 +715,7 @@ class Navigator:
         setpoint = state.copy() if reason == Reason.HEADING_UNCERTAIN \
             else self._hold_setpoint(state)
         x_ref = np.tile(setpoint, (self.settings.N + 1, 1))
-        slots = self.controller_obstacles(state, obstacles)
-        result = self.controller.step(state, x_ref, slots, previous_input=self.applied,
-                                      arena_margin=self.robot_inflation())
+        slots, result = self._controller_step(state, x_ref, obstacles)
         self.counts['holds'] += 1
         mode = self.mode if self.reference is not None or self.rejection else Mode.IDLE
         return self._command(state, obstacles, slots, result, x_ref, mode, reason, text)
@@ -726,9 +733,7 @@ class Navigator:
             if not self._follow_path_layer(t, state, nominal):
                 return self._hold(now, state, obstacles, Reason.GOAL_REFUSED, self.rejection)
         x_ref = self._tracked(t, state, nominal).sample(t, s.Ts, s.N + 1)
-        slots = self.controller_obstacles(state, obstacles)
-        result = self.controller.step(state, x_ref, slots, previous_input=self.applied,
-                                      arena_margin=self.robot_inflation())
+        slots, result = self._controller_step(state, x_ref, obstacles)
         self.counts['steps'] += 1
         final = self.reference.final_pose()
         finished = math.isinf(self.reference.duration()) or self.reference.is_finished(t)
