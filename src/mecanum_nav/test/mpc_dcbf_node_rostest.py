@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """rostest: mpc_dcbf_node drives a kinematic plant (integrated here from /cmd_vel) to goals
 around a static obstacle, rejects goals outside the arena or inside an obstacle, stops on stale
-odometry, reports status / markers / diagnostics and takes live tuning."""
+odometry, reports status / markers / diagnostics, takes live tuning and labels an unavoidable hit
+'unsafe' (status, diagnostics ERROR, red footprint)."""
 import math
 import threading
 import unittest
@@ -59,6 +60,7 @@ class MpcDcbfNodeTest(unittest.TestCase):
         cls.marker_arrays = []
         cls.diagnostics = []
         cls.publish_odometry = True
+        cls.crosser = None
         cls.pub_odom = rospy.Publisher('/robot/odometry', Odometry, queue_size=5)
         cls.pub_obstacles = rospy.Publisher('/obstacles', ObstacleArray, queue_size=5)
         cls.pub_goal = rospy.Publisher('/move_base_simple/goal', PoseStamped, queue_size=5)
@@ -104,6 +106,14 @@ class MpcDcbfNodeTest(unittest.TestCase):
                 obstacle = Obstacle(id=1000, radius=r, effective_radius=r, is_static=True)
                 obstacle.position.x, obstacle.position.y = ox, oy
                 array.obstacles = [obstacle]
+                crosser = cls.crosser
+                if crosser is not None:   # (start time [s], x, y, vx, vy, radius)
+                    t0, cx, cy, vx, vy, cr = crosser
+                    dt = rospy.Time.now().to_sec() - t0
+                    moving = Obstacle(id=11, radius=cr, effective_radius=cr, is_static=False)
+                    moving.position.x, moving.position.y = cx + vx * dt, cy + vy * dt
+                    moving.velocity.x, moving.velocity.y = vx, vy
+                    array.obstacles.append(moving)
                 try:
                     cls.pub_obstacles.publish(array)
                 except rospy.ROSException:
@@ -242,6 +252,30 @@ class MpcDcbfNodeTest(unittest.TestCase):
         with self.plant.lock:
             x, y, _ = self.plant.state
         self.assertLess(math.hypot(x - 1.6, y - 1.6), 0.06)
+
+
+    def test_9_an_unavoidable_hit_is_unsafe_error_and_red(self):
+        # A 0.2 m obstacle arriving at 1.5 m/s at the robot (0.26 m/s): nothing satisfies the
+        # barrier. The steps before contact say so: ~status safety 'unsafe', diagnostics ERROR
+        # naming it, the footprint drawn in the violated colour (issue 18, part 2).
+        with self.plant.lock:
+            x, y, _ = self.plant.state
+        start = rospy.Time.now()
+        del self.marker_arrays[:]
+        type(self).crosser = (start.to_sec(), x + 1.0, y, -1.5, 0.0, 0.2)
+        try:
+            self.wait_for(lambda: any(st.safety == 'unsafe' and st.header.stamp > start
+                                      for st in self.statuses[-30:]), 5, "safety 'unsafe'")
+            self.wait_for(lambda: any(st.name == 'mpc_dcbf: controller' and st.level == 2 and
+                                      'unsafe' in st.message for d in self.diagnostics[-30:]
+                                      for st in d.status), 5, 'diagnostics ERROR')
+            red = markers.COLOURS[markers.safety_colours('unsafe')[0]]
+            self.wait_for(lambda: any(
+                m.ns == markers.NS_FOOTPRINT and m.header.stamp > start and
+                abs(m.color.r - red[0]) < 1e-6 and abs(m.color.g - red[1]) < 1e-6
+                for a in self.marker_arrays for m in a.markers), 5, 'a red footprint')
+        finally:
+            type(self).crosser = None
 
 
 if __name__ == '__main__':

@@ -94,6 +94,11 @@ def test_errors_are_failures_in_every_rate_never_left_out():
     assert group['arena_excursion_rate']['count'] == 1
     assert group['arena_excursion_max_m'] == pytest.approx(0.04)
     assert group['collision_rate']['value'] == 0.0
+    # unsafe steps and collisions nobody labelled: summed over the runs (errors have none)
+    labelled = summarise_group([record(unsafe_steps=3), record(unsafe_steps=2, collisions=1),
+                                record(collisions=1, unlabelled_collisions=1), error])
+    assert (labelled['unsafe_steps'], labelled['unlabelled_collisions']) == (5, 1)
+    assert labelled['collision_runs'] == 2 and labelled['runs'] == 4
 
 
 # ------------------------------------------------------------------------------------------ spec

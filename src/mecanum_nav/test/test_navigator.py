@@ -444,3 +444,13 @@ def test_an_obstacle_the_slots_leave_out_still_binds_the_command(controller):
     blind = MpcController(s)
     u = blind.step(state, np.tile([1.5, 0.0, 0.0], (s.N + 1, 1)), slots).u
     assert u[0] > 0.05    # the QP alone would drive at the post it does not see
+
+
+def test_qp_overruns_are_counted_and_reported():
+    # A time limit no solve can meet: after the first (cold, nothing to fall back to) step every
+    # step overruns, applies the shifted plan, and the navigator counts each one.
+    controller = MpcController(ControllerSettings(N=10, max_obstacles=3, qp_time_limit=1e-9))
+    nav, state = driving_to_goal(controller)
+    command, _, _ = drive(nav, state, 0.1, 4)
+    assert command.result.overrun and command.safety == 'fallback-plan'
+    assert nav.counts['overruns'] == 3   # the goal's first step is cold (reset), then 3
