@@ -22,6 +22,8 @@ moving_obstacles:
     velocity: [0.0, 0.2]        # [m/s] slower than the robot (v_max 0.26 m/s)
     t_stop: 6.5                 # [s] parks at (1.4, 1.0), on the robot's line
     silent: [[3.0, 12.0]]       # [s] its hedgehog does not report from 3 s (at y = 0.3) to 12 s
+plant:
+  localisation: marvelmind      # offline too: the silence is the simulated Marvelmind system's
 controller:
   v_max: 0.26
   omega_max: 1.8

@@ -181,3 +181,27 @@ def test_an_overrun_applies_the_shifted_plan_and_is_counted():
     relaxed = MpcController(settings(qp_time_limit=5.0))
     relaxed.step(np.zeros(3), goal(s, 1.0))
     assert not relaxed.step(np.zeros(3), goal(s, 1.0)).overrun
+
+
+def test_the_search_picks_what_the_base_executes_unchanged():
+    # A robot driving forward at 0.2 m/s with a fast obstacle head-on: the least-violation
+    # search's candidates (e.g. full speed backwards) are rate limited from the command the base
+    # executes, so its pick changes no rim speed by more than one tick's 0.048 m/s (less the
+    # margin) and the base passes it whole; the kind is the unlimited candidate's.
+    from mecanum_nav.controller.mpc import least_violation_search, rate_feasible
+    from mecanum_nav.obstacles import ObstacleState
+    s = settings()
+    state, previous = np.array([1.0, 1.0, 0.0]), np.array([0.2, 0.0, 0.0])
+    ob = ObstacleState(1.7, 1.0, vx=-1.0, radius=0.1, is_static=False)
+    rows = np.array([[ob.x, ob.y, ob.vx, ob.vy, ob.radius, 1.0, 0.0]])
+    free = least_violation_search(state, rows, s, s.gamma)
+    limited = least_violation_search(state, rows, s, s.gamma, previous=previous)
+    assert rim_changes(s, free.u, previous)[0] > RIM_STEP       # the unlimited pick jumps
+    assert rim_changes(s, limited.u, previous)[0] <= RIM_STEP * (1.0 - LIMIT_MARGIN) + 1e-12
+    assert limited.kind in ('escape', 'unsafe')
+    # rate_feasible by hand: from (0.2, 0, 0) toward (-0.26, 0, 0) every rim changes by 0.46;
+    # scaled to (0.048 (1 - margin)) / 0.46 of the way
+    u = rate_feasible(np.array([[-0.26, 0.0, 0.0]]), previous, s)[0]
+    step = RIM_STEP * (1.0 - LIMIT_MARGIN)
+    np.testing.assert_allclose(u, [0.2 - step, 0.0, 0.0], atol=1e-12)
+    assert rate_feasible(np.array([[0.21, 0.0, 0.0]]), previous, s)[0][0] == pytest.approx(0.21)

@@ -14,6 +14,7 @@ from mecanum_nav.scenario import PlantSettings, load_scenario, scenario_from_dic
 from mecanum_nav.offline.simulator import (ClosedLoopSimulator, MecanumPlant, goal_errors,
                                    integrate_body_twist)
 from mecanum_nav.runlog import compute_metrics
+from mecanum_nav.navigation.modes import Reason
 
 PAPER_SCENARIOS = ('setpoint_free', 'setpoint_static', 'setpoint_moving', 'square_free',
                    'square_static', 'square_static_moving')
@@ -268,3 +269,26 @@ def test_a_contact_between_control_instants_is_counted_from_the_plant_sub_steps(
     assert metrics['collisions'] == 1
     assert metrics['min_clearance_m'] == pytest.approx(-0.15, abs=1e-6)
     assert metrics['arena_excursions'] == 0 and metrics['arena_excursion_max_m'] == 0.0
+
+
+def test_a_silenced_obstacle_parked_on_the_line_is_held_for_and_never_hit_offline():
+    # silent_parked offline, through the simulated Marvelmind system (its plant.localisation):
+    # the hedgehog is silent from 3 s to 12 s while its obstacle parks on the robot's line; the
+    # navigator holds ("obstacle silent") and the robot keeps d_safe - 5 mm from the true obstacle
+    scenario = load_scenario('silent_parked')
+    assert scenario.plant.localisation == 'marvelmind'
+    simulator = ClosedLoopSimulator(scenario, commands=True)
+    log = simulator.run()
+    metrics = compute_metrics(log, simulator.judged)
+    assert simulator.outcome(metrics) == 'reached'
+    assert metrics['collisions'] == 0
+    assert metrics['min_clearance_m'] >= scenario.controller.d_safe - 0.005
+    held = [i for i, c in enumerate(simulator.commands) if c.reason == Reason.OBSTACLE_SILENT]
+    assert len(held) >= 10
+    t_held = np.array(held) * scenario.controller.Ts
+    assert 3.0 < t_held.min() and t_held.max() < 12.5   # within the silence (+ its last fix)
+
+
+def test_the_ideal_feed_refuses_a_silenced_hedgehog():
+    with pytest.raises(ValueError, match=r'moving_obstacles\[0\]\.silent: .*Marvelmind feed'):
+        ClosedLoopSimulator(load_scenario('silent_parked'), feed='ideal')

@@ -469,7 +469,8 @@ class MpcController(object):
             if s.controller != 'mpc' and self._applied_step_violates(X, r_slots, more_rows,
                                                                      gamma_eff):
                 # The plan needs slack on the applied step: is there an input that needs less?
-                own, search = self._least_violation(state, U[0], known, gamma_eff)
+                own, search = self._least_violation(state, U[0], known, gamma_eff,
+                                                    previous_input)
                 violation, search_violation = own.violation, search.violation
                 if search.rank < own.rank:
                     U, X, r_slots = self._hold_input(state, search.u, slot_rows, gamma_eff)
@@ -480,7 +481,7 @@ class MpcController(object):
                         status, search.kind)
         else:
             U, X, r_slots, fallback, violation, search_violation = self._fallback(
-                state, slot_rows, known, gamma_eff)
+                state, slot_rows, known, gamma_eff, previous_input)
             decay, arena_slack = None, 0.0
             status = '%s; fallback %s' % (sol.status, fallback)
             LOG.warning('MPC-DCBF solver failed (%s): using fallback %s', sol.status, fallback)
@@ -781,7 +782,7 @@ class MpcController(object):
                                      math.sin(phi)))
         return U
 
-    def _fallback(self, state, slot_rows, rows, gamma_eff):
+    def _fallback(self, state, slot_rows, rows, gamma_eff, previous_input=None):
         """Shifted previous plan while it satisfies the nonlinear D-CBF and the arena from the
         current state; else the input least_violation_search picks among every known obstacle
         (``rows``), held for its short horizon. Returns (U, X, slot residuals, kind, applied-step
@@ -803,7 +804,7 @@ class MpcController(object):
                 return U, X, r, 'shifted-plan', 0.0, None
         self._prev_U, self._prev_decay, self._fallback_shifts = None, None, 0
         self._backend.reset()
-        search = least_violation_search(state, rows, s, gamma_eff)
+        search = least_violation_search(state, rows, s, gamma_eff, previous=previous_input)
         U, X, r = self._hold_input(state, search.u, slot_rows, gamma_eff)
         return U, X, r, search.kind, search.violation, search.violation
 
@@ -830,12 +831,15 @@ class MpcController(object):
                            s.horizon_cbf, max_inflation=s.max_velocity_inflation)
         return U, X, r
 
-    def _least_violation(self, state, u, rows, gamma_eff):
+    def _least_violation(self, state, u, rows, gamma_eff, previous_input=None):
         """(the input u measured as the search measures, the search's pick) against every known
-        obstacle (``rows``) and the arena: least_violation_search outcomes."""
+        obstacle (``rows``) and the arena: least_violation_search outcomes (its candidates rate
+        limited from ``previous_input``, as the base would execute them)."""
         s = self._settings
-        own = least_violation_search(state, rows, s, gamma_eff, inputs=np.asarray(u)[None])
-        return own, least_violation_search(state, rows, s, gamma_eff, wanted=u)
+        own = least_violation_search(state, rows, s, gamma_eff, inputs=np.asarray(u)[None],
+                                     previous=previous_input)
+        return own, least_violation_search(state, rows, s, gamma_eff, wanted=u,
+                                           previous=previous_input)
 
 
 SIDE_RULE_OFFSET = 0.02
@@ -1053,7 +1057,8 @@ class SearchOutcome:
         return self.still_violation, self.violation, self.arena
 
 
-def least_violation_search(state, rows, settings, gamma_eff, inputs=None, wanted=None):
+def least_violation_search(state, rows, settings, gamma_eff, inputs=None, wanted=None,
+                           previous=None):
     """The best of fallback_candidates (or of ``inputs`` (C, 3)), each held for
     FALLBACK_HORIZON steps, against every enabled obstacle row (its prediction, grown radius)
     and the arena. Ranked, in this order: the applied step's D-CBF violation against the
@@ -1063,11 +1068,16 @@ def least_violation_search(state, rows, settings, gamma_eff, inputs=None, wanted
     gives way to an obstacle, never the other way round), the violation over the held steps
     (D-CBF [m^2] plus arena [m]), then the distance to ``wanted`` (the input the plan wanted: the
     search then changes it as little as safety needs), else the smallest speed (zero first
-    whenever it is safe)."""
+    whenever it is safe).
+    ``previous`` (3,): the command the base executes now; with a wheel acceleration limit
+    (``uses_wheel_rate_limit``) every candidate is first rate limited from it
+    (``rate_feasible``), so the pick is what the base executes unchanged, and it is judged as
+    such. The kind ('stop', 'escape') is the unlimited candidate's."""
     s = settings
     state = np.asarray(state, dtype=float)
-    U = fallback_candidates(state, rows, s) if inputs is None else \
+    wanted_inputs = fallback_candidates(state, rows, s) if inputs is None else \
         np.asarray(inputs, dtype=float).reshape(-1, 3)
+    U = wanted_inputs if previous is None else rate_feasible(wanted_inputs, previous, s)
     X = _held_rollouts(state, U, s.Ts, FALLBACK_HORIZON)
     applied, held, still = _held_violations(X, rows, s, gamma_eff)
     arena_now = _arena_excess(X[:, 1:2], s.arena)
@@ -1078,15 +1088,31 @@ def least_violation_search(state, rows, settings, gamma_eff, inputs=None, wanted
     if applied[best] > 0.0:
         kind = 'unsafe'
     else:
-        kind = 'escape' if np.any(u) else 'stop'
+        kind = 'escape' if np.any(wanted_inputs[best]) else 'stop'
     return SearchOutcome(u, kind, float(applied[best]), float(still[best]),
                          float(arena_now[best]), float(held[best]))
 
 
-def fallback_search(state, slot_rows, settings, gamma_eff):
+def fallback_search(state, slot_rows, settings, gamma_eff, previous=None):
     """least_violation_search as (u, kind, applied-step violation [m^2])."""
-    outcome = least_violation_search(state, slot_rows, settings, gamma_eff)
+    outcome = least_violation_search(state, slot_rows, settings, gamma_eff, previous=previous)
     return outcome.u, outcome.kind, outcome.violation
+
+
+def rate_feasible(U, previous, settings):
+    """Each row of U (C, 3) on its own: its change from ``previous`` (3,; first fitted into the
+    input set) scaled by one factor in (0, 1] so that no wheel's rim speed changes by more than
+    wheel_rate_limit (ControllerSettings.rate_limited for one step, per candidate): what
+    base_node passes unchanged. U itself without the limit."""
+    U = np.asarray(U, dtype=float).reshape(-1, 3)
+    s = settings
+    if not s.uses_wheel_rate_limit:
+        return U
+    last = s.fit_input(np.asarray(previous, dtype=float).reshape(3))
+    delta = U - last
+    largest = np.max(np.abs(delta @ s.wheel_rows().T), axis=1)
+    scale = np.minimum(1.0, s.wheel_rate_limit / np.maximum(largest, 1e-300))
+    return last + delta * scale[:, None]
 
 
 def _wrap_array(angles):

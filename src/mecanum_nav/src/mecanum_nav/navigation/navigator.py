@@ -648,7 +648,7 @@ class Navigator:
             rows = np.array([(b.x, b.y, b.vx, b.vy, b.radius, 1.0, b.velocity_std)
                              for b in obstacles], dtype=float).reshape(-1, 7)
             u, kind, _ = fallback_search(state, rows, s, 1.0 if s.controller == 'mpc-dc'
-                                         else s.gamma)
+                                         else s.gamma, previous=self.applied)
             u = np.asarray(u, dtype=float)
             if u.shape == (3,) and np.all(np.isfinite(u)) and np.all(np.isfinite(state)):
                 twist, _ = self.cone_limited(state, u, obstacles)

@@ -224,8 +224,21 @@ class MarvelmindFeed:
         return self.receiver.observe(t, plant)
 
 
+def refuse_silence_in_ideal_feed(scenario):
+    """ValueError when a moving obstacle of ``scenario`` has ``silent`` intervals: the ideal feed
+    reports ground truth, in which no hedgehog goes silent, so the silence would be ignored
+    without a word; it needs the Marvelmind feed (as sim.launch has it)."""
+    for i, mover in enumerate(scenario.moving_obstacles):
+        if mover.silent:
+            raise ValueError(
+                'moving_obstacles[%d].silent: a silenced hedgehog needs the Marvelmind feed '
+                '(plant.localisation: marvelmind, or --feed marvelmind); the ideal feed reports '
+                'ground truth, where nothing goes silent' % i)
+
+
 def make_feed(name, scenario, plant_settings, seed=0, noise=True):
     if name == 'ideal':
+        refuse_silence_in_ideal_feed(scenario)
         return IdealFeed(plant_settings)
     if name == 'marvelmind':
         return MarvelmindFeed(scenario, seed, noise)
@@ -233,4 +246,4 @@ def make_feed(name, scenario, plant_settings, seed=0, noise=True):
 
 
 __all__ = ['FEEDS', 'IdealFeed', 'MarvelmindFeed', 'MarvelmindReceiver', 'MarvelmindSystem',
-           'make_feed']
+           'make_feed', 'refuse_silence_in_ideal_feed']

@@ -48,7 +48,7 @@ from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
 from mecanum_nav.mission import fleet_metrics
 from mecanum_nav.obstacles import ObstacleState
-from mecanum_nav.offline.feed import FEEDS, MarvelmindSystem
+from mecanum_nav.offline.feed import FEEDS, MarvelmindSystem, refuse_silence_in_ideal_feed
 from mecanum_nav.offline.simulator import (MecanumPlant, goal_errors, judged_scenario,
                                            navigator_settings, sim_base_time_constant_s)
 from mecanum_nav.runlog import RunLogRecorder, compute_metrics
@@ -168,6 +168,7 @@ class FleetSimulator:
     def _feed(self):
         if self.feed == 'marvelmind':
             return _MarvelmindFleetFeed(self.scenario, self.robots, self.seed, self.noise)
+        refuse_silence_in_ideal_feed(self.scenario)
         return _IdealFleetFeed(self.robots, self.views)
 
     def run(self) -> Dict:
