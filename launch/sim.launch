@@ -54,6 +54,11 @@
     <node pkg="mecanum_nav" type="fleet_launcher" name="fleet_launcher" output="screen" required="true">
       <param name="scenario" value="$(arg scenario)"/>
       <param name="robot_launch" value="$(dirname)/fleet_robot.launch"/>
+      <!-- RViz of a fleet: every robot's displays on its namespaced topics (fleet.rviz, written by
+           fleet_launcher from rviz/mecanum_nav.rviz), started with the robots -->
+      <param name="rviz" value="$(arg rviz)"/>
+      <param name="monitor_launch" value="$(dirname)/monitor.launch"/>
+      <param name="rviz_template" value="$(dirname)/../rviz/mecanum_nav.rviz"/>
       <rosparam param="args" subst_value="true">{speed: '$(arg speed)', seed: '$(arg seed)', initial_yaw_std: '$(arg initial_yaw_std)', controller_overrides: "$(arg controller_overrides)", odometry_timeout_s: '$(arg odometry_timeout_s)', latency_s: '$(arg latency_s)', output: '$(arg output)'}</rosparam>
     </node>
   </group>
@@ -101,5 +106,5 @@
   <node pkg="rosbag" type="record" name="record" args="-a -o $(arg bag_prefix)"
         if="$(arg record)"/>
 
-  <include file="$(dirname)/monitor.launch" if="$(arg rviz)"/>
+  <include file="$(dirname)/monitor.launch" if="$(eval arg('rviz') and not arg('fleet'))"/>
 </launch>

@@ -8,6 +8,11 @@ single-robot view of the scenario written to ``~view_folder``) and ``~args`` (si
 arguments shared by every robot). The first robot's sim_base owns /clock. When a required node of
 a robot dies the robots' launch ends and so does this node (required in sim.launch); when this node
 ends it stops the robots.
+
+With ``~rviz`` (sim.launch's ``rviz``) it also writes the fleet's RViz configuration
+(``mecanum_nav.rviz_config``: every robot's displays on its namespaced topics, a goal tool per
+robot) to ``~view_folder``/fleet.rviz and starts ``~monitor_launch`` (launch/monitor.launch) with
+it, next to the robots.
 """
 import os
 import time
@@ -18,6 +23,7 @@ import rospy
 from mecanum_common.ros.node import exit_on_parameter_error
 from mecanum_common.settings import ParameterError
 from mecanum_nav.graph_wiring import robot_wiring, write_robot_view
+from mecanum_nav.rviz_config import fleet_rviz_config
 from mecanum_nav.scenario import scenario_parameter
 
 NODE = 'fleet_launcher'
@@ -56,21 +62,47 @@ def read_parameters():
                                  % ', '.join(SHARED_ARGS), namespace)
         view_folder = os.path.expanduser(rospy.get_param(
             '~view_folder', '~/.ros/mecanum_nav/fleet_views/%s' % scenario.name))
+        rviz = rospy.get_param('~rviz', False)
+        if not isinstance(rviz, bool):
+            raise ParameterError('rviz', rviz, 'true or false', namespace)
+        monitor = None
+        if rviz:
+            monitor = (rospy.get_param('~monitor_launch', ''),
+                       rospy.get_param('~rviz_template', ''))
+            for name, path in zip(('monitor_launch', 'rviz_template'), monitor):
+                if not os.path.isfile(path):
+                    raise ParameterError(name, path, 'a file (needed with rviz: true)', namespace)
     except ParameterError as error:
         exit_on_parameter_error(error)
-    return scenario, robot_launch, {k: str(v) for k, v in shared.items()}, view_folder
+    return scenario, robot_launch, {k: str(v) for k, v in shared.items()}, view_folder, monitor
+
+
+def rviz_launch(scenario, view_folder, monitor):
+    """(monitor launch file, ['config:=...']) with the fleet's RViz configuration written to
+    view_folder/fleet.rviz."""
+    monitor_launch, template = monitor
+    os.makedirs(view_folder, exist_ok=True)
+    path = os.path.join(view_folder, 'fleet.rviz')
+    with open(template) as f:
+        text = fleet_rviz_config(f.read(), [robot.name for robot in scenario.robots])
+    with open(path, 'w') as f:
+        f.write(text)
+    return monitor_launch, ['config:=%s' % path]
 
 
 def main():
     rospy.init_node(NODE)
-    scenario, robot_launch, shared, view_folder = read_parameters()
+    scenario, robot_launch, shared, view_folder, monitor = read_parameters()
     robots = launch_arguments(scenario, view_folder, shared)
     for name, args in robots:
         rospy.loginfo('%s: robot %s: %s %s', NODE, name, robot_launch, ' '.join(args))
+    launches = [(robot_launch, args) for _, args in robots]
+    if monitor is not None:
+        launches.append(rviz_launch(scenario, view_folder, monitor))
+        rospy.loginfo('%s: RViz with %s', NODE, launches[-1][1][0])
     run_id = rospy.get_param('/run_id')
     roslaunch.configure_logging(run_id)
-    parent = roslaunch.parent.ROSLaunchParent(run_id, [(robot_launch, args)
-                                                       for _, args in robots])
+    parent = roslaunch.parent.ROSLaunchParent(run_id, launches)
     parent.start()
     rospy.on_shutdown(parent.shutdown)
     while not rospy.is_shutdown() and not parent.pm.is_shutdown:

@@ -22,6 +22,7 @@ from std_msgs.msg import String, Time
 
 from mecanum_common.conversions import quaternion_to_yaw
 from mecanum_common.ros.node import guarded_timer, make_updater, or_exit, read_settings
+from mecanum_nav.graph_wiring import write_robot_view
 from mecanum_nav.mission import MissionJudge, RobotPairs, fleet_metrics
 from mecanum_nav.msg import ControllerStatus, ObstacleArray
 from mecanum_nav.node_settings import MissionMonitorSettings
@@ -45,11 +46,12 @@ def pose_of(msg):
     return np.array([p.x, p.y, quaternion_to_yaw(q.x, q.y, q.z, q.w)])
 
 
-def draw_figures(out, scenario):
+def draw_figures(out, scenario, source=None):
     """The PNG figures of the run log saved in out, drawn by the offline report tool in a process
-    of its own (this layer imports neither matplotlib nor the offline layer)."""
+    of its own (this layer imports neither matplotlib nor the offline layer); ``source``: the
+    scenario file (default: the scenario's own, or its shipped name)."""
     command = [sys.executable, '-m', 'mecanum_nav.offline.report', out,
-               '--scenario', scenario.source or scenario.name]
+               '--scenario', source or scenario.source or scenario.name]
     done = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                           universal_newlines=True, timeout=FIGURES_TIMEOUT_S)
     if done.returncode != 0:
@@ -62,10 +64,11 @@ class RobotMission:
     ground truth, estimate, command and controller status, its judge and run log against the
     scenario's obstacles, and its report."""
 
-    def __init__(self, monitor, robot, scenario, options):
+    def __init__(self, monitor, robot, scenario, options, fleet=None):
         self.monitor = monitor
         self.robot = robot
         self.scenario = scenario
+        self.fleet = fleet   # the fleet scenario a fleet robot's view (``scenario``) comes from
         self.options = options
         s = scenario.controller
         self.robot_radius = s.robot_radius
@@ -157,7 +160,10 @@ class RobotMission:
             # the raw series are kept either way (graph campaigns read inputs and solve times)
             metrics = save_run(self.recorder.to_log(), judged, out, run_log=True)
             if plots:
-                draw_figures(out, judged)
+                # a fleet robot's view has no file of its own: its single-robot view is written
+                # next to its report, for the report tool
+                source = write_robot_view(self.fleet, self.robot, out) if self.fleet else None
+                draw_figures(out, judged, source)
         except Exception as error:   # the verdict must still come out
             rospy.logerr('%s: writing the report failed: %r', NODE, error)
             summary['report_error'] = repr(error)
@@ -233,7 +239,8 @@ class MissionMonitorNode:
         # (Set before any subscriber: on_obstacle may run at once.)
         views = [(r.name, r.scenario) for r in scenario.robots] if scenario.is_fleet else \
             [('', scenario)]
-        self.missions = [RobotMission(self, name, view, options) for name, view in views]
+        fleet = scenario if scenario.is_fleet else None
+        self.missions = [RobotMission(self, name, view, options, fleet) for name, view in views]
         self.pairs = RobotPairs([view.controller.robot_radius for _, view in views])
         self.arrived = [None] * len(self.missions)   # mission time each robot arrived for good
         rospy.Subscriber('/sim/obstacle_odometry', Odometry, self.on_obstacle, queue_size=20)
