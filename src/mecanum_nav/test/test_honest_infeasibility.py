@@ -118,11 +118,22 @@ def test_the_search_counts_every_obstacle_row_it_is_given():
     assert least_violation_search(state, rows_of(*posts), s, s.gamma).violation == 0.0
 
 
+def contact_violation(state, u, post, gamma, Ts=0.1):
+    """(1 - gamma) h(x_0) - h(x_1), at least 0, of the post's physical circle (robot radius +
+    post radius, no d_safe), by hand."""
+    x1 = step_kinematics(state, u, Ts)
+    radius = 0.235 + post.radius
+    h0 = (state[0] - post.x) ** 2 + (state[1] - post.y) ** 2 - radius ** 2
+    h1 = (x1[0] - post.x) ** 2 + (x1[1] - post.y) ** 2 - radius ** 2
+    return max((1.0 - gamma) * h0 - h1, 0.0)
+
+
 def test_a_mover_never_pushes_the_robot_into_an_obstacle_that_stands_still():
     # A post 2 cm outside the safety circle at -x, a mover closing from +x at 0.5 m/s with an
     # uncertain velocity (a growing disc). Away from the mover is into the post. Standing still
-    # keeps the post's barrier (h(x_1) = h(x_0) >= 0.9 h(x_0)) and every input the search takes
-    # must too: the mover's violation is minimised among those only, and reported (unsafe).
+    # keeps the post's contact barrier (its physical circle: h(x_1) = h(x_0) >= 0.9 h(x_0)), and
+    # every input the search takes must too: the mover's violation is minimised among those only,
+    # and reported (unsafe). The post's d_safe margin may give way (the person may not).
     s = ControllerSettings().validate()
     state = np.array([1.0, 1.0, 0.0])
     post = ObstacleState(1.0 - (INFLATION + 0.1 + 0.02), 1.0, radius=0.1)
@@ -132,10 +143,9 @@ def test_a_mover_never_pushes_the_robot_into_an_obstacle_that_stands_still():
     assert list(still_rows(rows)) == [True, False]
     outcome = least_violation_search(state, rows, s, s.gamma)
     assert outcome.still_violation == 0.0
-    assert applied_violation(state, outcome.u, [post], s.gamma) <= s.cbf_tolerance
+    assert contact_violation(state, outcome.u, post, s.gamma) <= s.cbf_tolerance
     candidates = fallback_candidates(state, rows, s)
-    clear = [u for u in candidates
-             if applied_violation(state, u, [post], s.gamma) <= s.cbf_tolerance]
+    clear = [u for u in candidates if contact_violation(state, u, post, s.gamma) <= s.cbf_tolerance]
     assert len(clear) < len(candidates)          # some candidates do drive into the post
     # the mover's violation is recomputed without its growing radius here, so compare through
     # the search itself: the pick is the least violating of the candidates clear of the post
@@ -146,6 +156,12 @@ def test_a_mover_never_pushes_the_robot_into_an_obstacle_that_stands_still():
     free = least_violation_search(state, rows_of(mover), s, s.gamma)
     assert applied_violation(state, free.u, [post], s.gamma) > s.cbf_tolerance
     assert free.violation < outcome.violation
+    # ... and it does not stand still for the person either: it gives up part of the post's
+    # d_safe (the post's d_safe barrier is violated, its contact barrier is not) to violate the
+    # mover's less than standing still would
+    still = least_violation_search(state, rows, s, s.gamma, inputs=np.zeros((1, 3)))
+    assert outcome.violation < still.violation
+    assert applied_violation(state, outcome.u, [post], s.gamma) > s.cbf_tolerance
 
 
 def test_turning_candidates_are_in_the_search():

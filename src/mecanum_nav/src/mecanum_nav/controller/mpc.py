@@ -107,7 +107,8 @@ class StepResult:
     """The least applied-step violation the least-violation search found [m^2], when it ran
     (the plan needed slack on the applied step, or the solver failed); None otherwise.
     The applied input is whichever of the plan's and the search's pick ranks safer
-    (SearchOutcome.rank: first the violation against obstacles that stand still, then against
+    (SearchOutcome.rank: first the violation against the physical circles of obstacles that
+    stand still (contact), then against
     all, then the arena), so violation <= search_violation whenever the two tie on the still
     obstacles (always when none is violated, e.g. every mover-only encounter); only the plan's
     smaller violation against a still obstacle can keep a larger one in all."""
@@ -994,20 +995,23 @@ def _held_rollouts(state, inputs, Ts, steps):
 
 def still_rows(rows):
     """(M,) bool: the obstacle rows that stand still for certain (zero velocity, zero velocity
-    std: a static obstacle, or a parked one seen exactly). Standing still never violates their
-    D-CBF from outside the safety circle, so the least-violation search gives them way first: a
-    wall or a post cannot give way, while the prediction of a mover (worse: the growing disc of
-    a hedgehog that went silent) is a belief that may be wrong."""
+    std: a static obstacle, or a parked one seen exactly). The least-violation search never
+    brings the robot into contact with one of them first (``_held_violations``: the D-CBF of
+    their physical circle, robot radius + their radius, without d_safe): a wall or a post cannot
+    give way, while the prediction of a mover (worse: the growing disc of a hedgehog that went
+    silent) is a belief that may be wrong. Their d_safe margin, though, gives way to a person
+    walking at the robot, as the arena does."""
     rows = np.asarray(rows, dtype=float).reshape(-1, OBSTACLE_FIELDS)
     return (rows[:, COL.VX] == 0.0) & (rows[:, COL.VY] == 0.0) & (rows[:, COL.VELOCITY_STD] == 0.0)
 
 
 def _held_violations(X, rows, settings, gamma_eff):
     """Per candidate (C,) of held rollouts X (C, H + 1, 3): the D-CBF violation of its first step
-    (applied), of all H steps, and of its first step against the obstacles that stand still
-    (``still_rows``) [m^2], each 0 within cbf_tolerance, against every enabled obstacle row with
-    its constant-velocity prediction and grown radius. With the 'decay' relaxation w in [0, 1] is
-    free, so the row h(x+) >= w (1 - gamma) h(x) needs only h(x+) >= (1 - gamma) min(h(x), 0)."""
+    (applied), of all H steps, and of its first step against the physical circles (robot radius
+    + obstacle radius, no d_safe) of the obstacles that stand still (``still_rows``: contact) [m^2],
+    each 0 within cbf_tolerance, against every enabled obstacle row with its constant-velocity
+    prediction and grown radius. With the 'decay' relaxation w in [0, 1] is free, so the row
+    h(x+) >= w (1 - gamma) h(x) needs only h(x+) >= (1 - gamma) min(h(x), 0)."""
     s = settings
     C, H = X.shape[0], X.shape[1] - 1
     rows = np.asarray(rows, dtype=float).reshape(-1, OBSTACLE_FIELDS)
@@ -1026,7 +1030,15 @@ def _held_violations(X, rows, settings, gamma_eff):
     needed = np.maximum((1.0 - gamma_eff) * previous - h[:, 1:], 0.0)               # (C, H, M)
     applied = np.max(needed[:, 0], axis=1)
     held = np.max(needed, axis=(1, 2))
-    still = np.max(needed[:, 0, still_rows(rows)], axis=1, initial=0.0)
+    fixed = rows[still_rows(rows)]
+    if fixed.shape[0]:
+        contact = s.robot_radius + fixed[:, COL.RADIUS]
+        h_contact = barrier(X[:, :2, None, :2], fixed[None, None, :, COL.POSITION],
+                            contact[None, None])                                   # (C, 2, S)
+        before = np.minimum(h_contact[:, 0], 0.0) if s.relaxation == 'decay' else h_contact[:, 0]
+        still = np.max(np.maximum((1.0 - gamma_eff) * before - h_contact[:, 1], 0.0), axis=1)
+    else:
+        still = np.zeros(C)
     tol = s.cbf_tolerance
     return tuple(np.where(v > tol, v, 0.0) for v in (applied, held, still))
 
@@ -1044,7 +1056,8 @@ class SearchOutcome:
     violation: float
     """D-CBF violation of the applied step [m^2] (0: satisfied within cbf_tolerance)."""
     still_violation: float
-    """Its part against the obstacles that stand still (``still_rows``) [m^2]."""
+    """The applied step's D-CBF violation against the physical circles of the obstacles that
+    stand still (``still_rows``; robot radius + their radius, no d_safe: contact) [m^2]."""
     arena: float
     """How far the applied step ends outside the arena [m]."""
     held_violation: float
@@ -1053,7 +1066,8 @@ class SearchOutcome:
     @property
     def rank(self):
         """What decides between two inputs' outcomes (smaller is safer): the applied step's
-        violation against the obstacles that stand still, against all, its arena excursion."""
+        contact violation against the obstacles that stand still, its D-CBF violation against
+        all, its arena excursion."""
         return self.still_violation, self.violation, self.arena
 
 
@@ -1062,9 +1076,10 @@ def least_violation_search(state, rows, settings, gamma_eff, inputs=None, wanted
     """The best of fallback_candidates (or of ``inputs`` (C, 3)), each held for
     FALLBACK_HORIZON steps, against every enabled obstacle row (its prediction, grown radius)
     and the arena. Ranked, in this order: the applied step's D-CBF violation against the
-    obstacles that stand still (``still_rows``: standing still always satisfies it from outside
-    their safety circles, so the robot is never pushed into a wall or a post by a mover's
-    prediction), its D-CBF violation against all (an obstacle is a person), how far the applied step ends outside the arena (the arena is a marked area: it
+    physical circles of the obstacles that stand still (``still_rows``; robot radius + their
+    radius: standing still always satisfies it out of contact, so a mover's prediction never
+    pushes the robot into a wall or a post, but it may push it inside a post's d_safe rather than
+    let a person walk into it), its D-CBF violation against all (an obstacle is a person), how far the applied step ends outside the arena (the arena is a marked area: it
     gives way to an obstacle, never the other way round), the violation over the held steps
     (D-CBF [m^2] plus arena [m]), then the distance to ``wanted`` (the input the plan wanted: the
     search then changes it as little as safety needs), else the smallest speed (zero first
