@@ -38,3 +38,11 @@ publish_markers: true          # ~markers for RViz (only built while someone sub
 marker_rate_hz: 5.0            # ~markers at most this often [Hz] (0 = every control step)
 prediction_marker_every: 4     # draw every k-th predicted obstacle position [-]
 dynamic_reconfigure: true      # live tuning server on ~ (gamma, d_safe, weights, limits)
+robot_address: 0               # the robot's hedgehog address in a fleet: its plan on /fleet/plan_<address> (0 = no fleet: no plan)
+fleet_addresses: []            # the other fleet robots' addresses: their plans from /fleet/plan_<address> (README "Shared avoidance")
+shared_avoidance: true         # fleet robots with fresh plans: predicted by their plans, reciprocal share of the barrier; false = constant velocity, full responsibility (the ablation)
+plan_timeout_s: 0.3            # an other robot's plan older than this is stale: full responsibility [s] (3 control periods)
+robot_share: 0.5               # the robot's share of a robot-robot barrier [-] (at least (R_i + d_safe) / (R_i + R_j + d_safe))
+plan_age_growth_m_s: 0.2       # a robot may depart from its last plan this fast: shared row radius += share x this x age [m/s]
+tie_break_offset_m: 0.05       # head-on: the other robot's row moves this far to the left, so all pass right [m] (0 = none)
+tie_break_angle_rad: 0.35      # ... for encounters closer to head-on than this [rad] (20 deg)

@@ -55,7 +55,7 @@ def test_a_fleet_spec_runs_end_to_end_with_one_worker_and_reports_the_fleet(tmp_
     assert set(records) == set(FLEET_FAMILIES)
     for family, record in records.items():
         assert record['error'] is None, record['error']
-        assert record['feed'] == 'marvelmind' and record['shared_avoidance'] == 'off'
+        assert record['feed'] == 'marvelmind' and record['shared_avoidance'] == 'shared'
         assert record['fleet_robots'] == 2 and set(record['per_robot']) == {'robot0', 'robot1'}
         assert record['robot_robot_collisions'] == 0, family
         assert record['min_robot_robot_clearance_m'] > 0.0
@@ -66,23 +66,64 @@ def test_a_fleet_spec_runs_end_to_end_with_one_worker_and_reports_the_fleet(tmp_
         assert len(record['robot_starts']) == 2 and record['solve_times_ms']
     summary = json.load(open(os.path.join(out, 'summary.json')))
     fleet = summary['fleet']['variants']['mpc-dcbf']
-    assert list(fleet) == ['off']   # one shared-avoidance mode so far
-    overall = fleet['off']['overall']
+    assert list(fleet) == ['shared']   # the spec's default mode only
+    overall = fleet['shared']['overall']
     assert overall['cases'] == 3 and overall['robots'] == 6
-    assert set(fleet['off']['families']) == set(FLEET_FAMILIES)
+    assert set(fleet['shared']['families']) == set(FLEET_FAMILIES)
     assert overall['robots_arrived_rate']['count'] == sum(r['robots_arrived']
                                                           for r in records.values())
     report = open(os.path.join(out, 'report.md')).read()
     assert '## Fleets: robots among robots' in report
     for column in FLEET_COLUMNS:
         assert column in report, column
-    assert '| fleet_swap | off (constant-velocity prediction) | 1 | 2 |' in report
+    assert '| fleet_swap | shared (plans, reciprocal share) | 1 | 2 |' in report
     assert 'Deadlock: a case in which at least one robot deadlocked' in report
     # the replay command of a fleet case runs it again with simulate
     worst = summary['worst_cases']['mpc-dcbf'][0]['replay']
     assert worst.startswith('rosrun mecanum_nav simulate ') and '--controller mpc-dcbf' in worst
     scenario = yaml.safe_load(open(os.path.join(out, 'scenarios', 'fleet_swap_0000.yaml')))
     assert [r['address'] for r in scenario['robots']] == [1, 2]
+
+
+def test_both_shared_avoidance_modes_make_a_twin_per_fleet_case():
+    spec = check_spec(dict(FLEET_SPEC, shared_avoidance='both',
+                           families=dict(FLEET_SPEC['families'], head_on={'count': 1})))
+    cases = build_cases(spec)
+    fleet = [c for c in cases if c.is_fleet]
+    assert len(fleet) == 6 and len(cases) == 7   # the single-robot case once
+    ids = sorted(c.case_id for c in fleet if c.family == 'fleet_swap')
+    assert ids == ['fleet_swap_0000', 'fleet_swap_0000__sa_off']
+    shared, off = sorted((c for c in fleet if c.family == 'fleet_swap'), key=lambda c: c.case_id)
+    assert shared.scenario_yaml == off.scenario_yaml and shared.sha != off.sha
+    assert (shared.task()['shared_avoidance'], off.task()['shared_avoidance']) == ('shared', 'off')
+    single = [c for c in cases if not c.is_fleet][0]
+    assert single.shared_avoidance is None and 'shared_avoidance' not in single.task()
+    with pytest.raises(ValueError, match="shared_avoidance: expected one of shared, off, both"):
+        check_spec(dict(FLEET_SPEC, shared_avoidance='plans'))
+
+
+def test_the_report_puts_both_modes_of_a_family_side_by_side(tmp_path):
+    from mecanum_nav.offline.campaign_report import (fleet_markdown, fleet_section,
+                                                     replay_command, variant)
+    records = [_fleet_record(shared_avoidance='shared', scenario_name='fleet_swap_x'),
+               _fleet_record(case_id='fleet_swap_x__sa_off', scenario_name='fleet_swap_x',
+                             robot_robot_collisions=1),
+               _fleet_record(family='fleet_random', shared_avoidance='shared')]
+    section = fleet_section(records)
+    modes = section['variants']['mpc-dcbf']
+    assert list(modes) == ['shared', 'off']
+    assert modes['off']['overall']['robot_robot_collision_rate']['count'] == 1
+    assert modes['shared']['overall']['cases'] == 2
+    rows = [line for line in fleet_markdown(section) if line.startswith('| fleet_')]
+    assert [row.split(' | ')[:2] for row in rows] == [
+        ['| fleet_random', 'shared (plans, reciprocal share)'],
+        ['| fleet_swap', 'shared (plans, reciprocal share)'],
+        ['| fleet_swap', 'off (constant-velocity prediction)']]
+    # the common tables keep the ablation apart; its replay runs it without shared avoidance
+    assert variant(records[1]) == 'mpc-dcbf (shared avoidance off)'
+    assert variant(records[0]) == 'mpc-dcbf'
+    assert ' --shared-avoidance off ' in replay_command(str(tmp_path), records[1])
+    assert '--shared-avoidance' not in replay_command(str(tmp_path), records[0])
 
 
 def _fleet_record(family='fleet_swap', **fields):

@@ -121,7 +121,7 @@ def test_two_robots_head_on_through_marvelmind_reach_their_goals_without_contact
              'goal': [0.0, 1.0, math.pi]}]})
     simulator = FleetSimulator(scenario, feed='marvelmind', seed=3)
     metrics = simulator.run()
-    assert metrics['feed'] == 'marvelmind' and metrics['shared_avoidance'] == 'off'
+    assert metrics['feed'] == 'marvelmind' and metrics['shared_avoidance'] == 'shared'
     assert metrics['all_reached'] and metrics['robots_arrived'] == 2
     assert metrics['robot_robot_collisions'] == 0 and metrics['min_robot_robot_clearance_m'] > 0.0
     assert metrics['deadlocked_robots'] == []

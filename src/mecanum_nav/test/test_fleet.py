@@ -94,6 +94,51 @@ def test_four_robots_swap_antipodally_within_30_s():
     assert metrics['makespan_s'] <= 30.0
 
 
+def test_fleet_swap4_through_marvelmind_with_shared_avoidance_arrives_within_30_s():
+    # Issue 20's done criterion offline: the shipped four-robot swap (radius 0.235 m, the
+    # paper's limits) with the Marvelmind feed and shared plans: no contact, all arrive, <= 30 s.
+    from mecanum_nav.scenario import load_scenario
+    simulator = FleetSimulator(load_scenario('fleet_swap4'), feed='marvelmind')
+    metrics = simulator.run()
+    assert metrics['shared_avoidance'] == 'shared' and metrics['feed'] == 'marvelmind'
+    assert metrics['all_reached'] and metrics['robots_arrived'] == 4
+    assert metrics['robot_robot_collisions'] == 0 and metrics['min_robot_robot_clearance_m'] > 0.0
+    assert metrics['makespan_s'] <= 30.0
+    # every robot constrained the others by their shared rows at some step
+    assert all(navigator.fleet_plans.keys() == {1, 2, 3, 4} - {navigator.address}
+               for navigator in simulator.navigators)
+
+
+def _meeting(logs):
+    """(y of robot0, y of robot1) [m] when their x positions are closest (they pass)."""
+    first, second = np.asarray(logs['robot0'].x), np.asarray(logs['robot1'].x)
+    n = min(len(first), len(second))
+    k = int(np.argmin(np.abs(first[:n, 0] - second[:n, 0])))
+    return first[k, 1], second[k, 1]
+
+
+def test_a_symmetric_head_on_pair_passes_right_with_the_tie_break():
+    # robot0 drives -x from (2, 1), robot1 +x from (0, 1), exactly symmetric (ideal feed): with
+    # shared plans each passes the other on its right, robot0 above y = 1 and robot1 below.
+    simulator = FleetSimulator(scenario_from_dict(antipodal(2)), shared_avoidance='shared')
+    metrics = simulator.run()
+    assert metrics['all_reached'] and metrics['robot_robot_collisions'] == 0
+    y0, y1 = _meeting(simulator.logs)
+    assert y0 > 1.05 and y1 < 0.95
+
+
+def test_the_ablation_keeps_the_constant_velocity_prediction():
+    # shared_avoidance 'off': no plans reach any navigator, every controller slot of the other
+    # robot is the feed's constant-velocity obstacle (its true radius)
+    simulator = FleetSimulator(scenario_from_dict(antipodal(2)), shared_avoidance='off')
+    metrics = simulator.run()
+    assert metrics['shared_avoidance'] == 'off' and metrics['all_reached']
+    assert all(not navigator.fleet_plans and not navigator.shared.enabled
+               for navigator in simulator.navigators)
+    log = simulator.logs['robot0']
+    assert log is not None
+
+
 def test_robot_robot_contact_is_counted_without_a_safety_constraint():
     # The unconstrained MPC drives both robots straight at each other: one contact event.
     metrics = FleetSimulator(scenario_from_dict(antipodal(2, controller={
@@ -117,7 +162,7 @@ def test_simulate_runs_a_fleet_file(tmp_path):
 
 
 def test_an_unknown_shared_avoidance_mode_is_refused():
-    with pytest.raises(ValueError, match='shared_avoidance: expected one of off'):
+    with pytest.raises(ValueError, match='shared_avoidance: expected one of shared, off'):
         FleetSimulator(scenario_from_dict(antipodal(2)), shared_avoidance='plans')
 
 

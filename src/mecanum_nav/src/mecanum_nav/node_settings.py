@@ -8,6 +8,7 @@ nodes read them once with ``mecanum_common.ros.node.read_settings``. The control
 """
 import math
 from dataclasses import dataclass
+from typing import List
 
 from mecanum_common.settings import NodeSettings, setting
 from mecanum_nav.planning.settings import PathLayerSettings
@@ -112,6 +113,28 @@ class MpcDcbfSettings(NodeSettings):
     prediction_marker_every: int = setting('-', 'draw every k-th predicted obstacle position',
                                            low=1, high=1000)
     dynamic_reconfigure: bool = setting('', 'live tuning server on ~')
+    robot_address: int = setting('-', "the robot's hedgehog address in a fleet: its plan goes to "
+                                 "/fleet/plan_<address> (0 = not a fleet member: no plan)",
+                                 low=0, high=254)
+    fleet_addresses: List[int] = setting('-', "the other fleet robots' hedgehog addresses: their "
+                                         "plans are read from /fleet/plan_<address>",
+                                         low=1, high=254)
+    shared_avoidance: bool = setting('', 'fleet robots with fresh plans are predicted by their '
+                                     'plans and each takes its share of the barrier; false: '
+                                     'the ablation, constant velocity, full responsibility')
+    plan_timeout_s: float = setting('s', 'an other robot\'s plan older than this is stale (full '
+                                    'responsibility)', low=0.0, high=10.0, low_open=True)
+    robot_share: float = setting('-', "the robot's share of a robot-robot barrier (raised to "
+                                 "(R_i + d_safe) / (R_i + R_j + d_safe) at least)", low=0.0,
+                                 high=1.0, low_open=True)
+    plan_age_growth_m_s: float = setting('m/s', 'how fast a robot may depart from its last plan: '
+                                         'the shared row\'s radius grows by share x this x the '
+                                         'plan\'s age', low=0.0, high=5.0)
+    tie_break_offset_m: float = setting('m', 'head-on encounter: the other robot\'s row moves '
+                                        'this far to the left (all pass right; 0 = none)',
+                                        low=0.0, high=1.0)
+    tie_break_angle_rad: float = setting('rad', 'encounters closer to head-on than this get the '
+                                         'tie-break', low=0.0, high=math.pi / 2, low_open=True)
 
     def check(self, namespace=''):
         """The path layer's own settings (PathLayerSettings over config/path_layer.yaml), read

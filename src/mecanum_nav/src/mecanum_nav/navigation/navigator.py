@@ -50,6 +50,8 @@ from mecanum_nav.heading_acquisition import AcquisitionSettings, HeadingAcquisit
 from mecanum_nav.navigation import policy
 from mecanum_nav.controller.mpc import fallback_search
 from mecanum_nav.navigation.modes import SAFETY_LEVELS, Action, Level, Mode, Reason
+from mecanum_nav.navigation.shared_avoidance import (RobotPlan, SharedAvoidanceSettings, is_fresh,
+                                                     shared_rows)
 from mecanum_nav.obstacle_tracker import inflation
 from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.planning.layer import STATE_STALLED, PathLayer
@@ -152,11 +154,32 @@ class Navigator:
     """The supervisor (module docstring). ``controller``: an ``MpcController`` built once;
     ``settings``: ``node_settings.MpcDcbfSettings`` (the node's parameters; offline from the same
     config/mpc_dcbf.yaml); ``goal_tolerance_m`` [m], ``goal_tolerance_rad`` [rad]: override
-    settings.goal_tolerance_m / goal_tolerance_rad (a scenario's own)."""
+    settings.goal_tolerance_m / goal_tolerance_rad (a scenario's own). ``address``: the robot's
+    hedgehog address in a fleet (default settings.robot_address; 0: not a fleet member, no
+    plan); ``shared_avoidance``: a ``SharedAvoidanceSettings`` (default: from the settings'
+    shared_avoidance, plan_timeout_s, robot_share, plan_age_growth_m_s, tie_break_offset_m,
+    tie_break_angle_rad).
 
-    def __init__(self, controller, settings, goal_tolerance_m=None, goal_tolerance_rad=None):
+    Fleets (``shared_avoidance``'s module docstring): ``receive_plan`` takes another robot's
+    published plan; after each step ``plan`` is this robot's (None when the controller did not
+    run or it has no address); the controller's slots of fleet robots with fresh plans become
+    their shared rows."""
+
+    def __init__(self, controller, settings, goal_tolerance_m=None, goal_tolerance_rad=None,
+                 address=None, shared_avoidance=None):
         self.controller = controller
         self.options = settings
+        self.address = int(settings.robot_address if address is None else address)
+        self.shared = shared_avoidance if shared_avoidance is not None else \
+            SharedAvoidanceSettings(
+                enabled=settings.shared_avoidance, plan_timeout_s=settings.plan_timeout_s,
+                share=settings.robot_share, plan_age_growth_m_s=settings.plan_age_growth_m_s,
+                tie_break_offset_m=settings.tie_break_offset_m,
+                tie_break_angle_rad=settings.tie_break_angle_rad)
+        self.fleet_plans = {}           # address -> the newest RobotPlan received of that robot
+        self.plan = None                # this robot's plan of the last step (RobotPlan or None)
+        self._own_plan = None           # the plan of the step before the current one
+        self.shared_slots = 0           # controller slots taken by shared rows, last step
         self.frame_id = settings.frame_id
         self.goal_tolerance_m = goal_tolerance_m or settings.goal_tolerance_m
         self.goal_tolerance_rad = goal_tolerance_rad or settings.goal_tolerance_rad
@@ -408,9 +431,28 @@ class Navigator:
                          o.max_robot_inflation_m)
 
     def controller_obstacles(self, state, obstacles):
+        """The controller's slots (``policy.controller_set``), fleet robots with fresh plans as
+        their shared rows (``shared_avoidance.shared_rows``)."""
         s = self.settings
-        return policy.controller_set(state[:2], obstacles, s.max_obstacles, s.robot_radius,
-                                     s.d_safe, s.v_max, s.N * s.Ts)
+        slots = policy.controller_set(state[:2], obstacles, s.max_obstacles, s.robot_radius,
+                                      s.d_safe, s.v_max, s.N * s.Ts)
+        now = self._last_now
+        own = self._own_plan if is_fresh(self._own_plan, now, self.shared) else None
+        shared = shared_rows(slots, self.fleet_plans, own, state[:2], now, s.N, s.Ts,
+                             s.robot_radius, s.d_safe, self.robot_inflation(), self.shared)
+        self.shared_slots = sum(1 for a, b in zip(slots, shared) if a is not b)
+        return shared
+
+    def receive_plan(self, plan: RobotPlan):
+        """Another fleet robot's published plan (its own address and plans older than the
+        one held are ignored). False when ignored."""
+        if plan.address == self.address:
+            return False
+        held = self.fleet_plans.get(plan.address)
+        if held is not None and held.stamp > plan.stamp:
+            return False
+        self.fleet_plans[plan.address] = plan
+        return True
 
     # -- the step -------------------------------------------------------------------------------
 
@@ -424,6 +466,8 @@ class Navigator:
         if report is not None:
             self.report = self._left_the_room(report)
         self._last_now = now
+        self._own_plan, self.plan = self.plan, None
+        self.shared_slots = 0
         try:
             command = self._step(now)
         except Exception as error:   # never die with the wheels turning: hold and report
@@ -438,6 +482,11 @@ class Navigator:
                                               self.settings.Ts)
         if changed:
             self.counts['base_limited'] += 1
+        X = getattr(command.result, 'X', None)
+        if self.address > 0 and X is not None and np.all(np.isfinite(X[:, :2])):
+            s = self.settings
+            self.plan = RobotPlan(address=self.address, stamp=now, period_s=s.Ts,
+                                  radius=s.robot_radius, positions=np.array(X[:, :2]))
         return command
 
     def _stop_needed(self, now):

@@ -4,7 +4,7 @@ Dask.
     rosrun mecanum_nav campaign SPEC.yaml [--count N] [--workers W] [--scheduler ADDRESS]
                                 [--out DIR] [--seed S] [--compare] [--bench-scaling]
                                 [--graph [--graph-sample N] [--graph-speed X]
-                                 [--graph-timeout S]]
+                                 [--graph-timeout S]] [--shared-avoidance shared|off|both]
 
 A campaign spec (YAML, README section "Campaigns") names scenario families
 (``mecanum_nav.offline.families``), their counts and parameter ranges, controller settings and plant
@@ -14,7 +14,9 @@ scenario of the ``fleet_*`` families, by ``offline.fleet.FleetSimulator`` with t
 feed), and its result written to ``<out>/results/<case>.json`` as soon as it arrives, so an
 interrupted campaign keeps what finished and a re-run with the same ``--out`` skips those cases (a
 result counts only if its scenario file and controller are byte-identical: its ``case_sha``
-matches). At the end (also after Ctrl-C) ``campaign_report`` writes ``summary.json``,
+matches). A fleet case runs with the spec's ``shared_avoidance`` ('shared', the default, 'off'
+or 'both': every fleet case twice, the 'off' twin's case id ending in '__sa_off';
+``offline.fleet.SHARED_AVOIDANCE_MODES``). At the end (also after Ctrl-C) ``campaign_report`` writes ``summary.json``,
 ``report.md`` and the figures.
 
 Execution: a local pool of W processes (``ProcessPoolExecutor``, spawn context: CasADi is never
@@ -51,8 +53,9 @@ from mecanum_nav.offline.campaign_records import (fleet_record_from_metrics, rec
 
 CONTROLLERS = ('mpc-dcbf', 'mpc-dc', 'mpc')
 SPEC_KEYS = ('name', 'description', 'seed', 'arena', 'controller', 'plant', 'defaults',
-             'families', 'mode')
+             'families', 'mode', 'shared_avoidance')
 SPEC_MODES = ('shipped', 'paper', 'both')   # families.MODES, or both side by side
+SPEC_SHARED_AVOIDANCE = ('shared', 'off', 'both')  # fleet.SHARED_AVOIDANCE_MODES, or both
 CASE_FIELDS = ('case_id', 'scenario_name', 'family', 'index', 'controller', 'mode', 'case_sha')
 MAX_CACHED_CONTROLLERS = 8  # per worker thread; a campaign uses one per --compare controller
 INTERRUPTED_EXIT_CODE = 130
@@ -78,6 +81,9 @@ class Case:
     fleet_robots: Optional[int] = None
     """The number of robots of a fleet case (a ``robots:`` scenario, run by
     ``offline.fleet``); None for a single robot."""
+    shared_avoidance: Optional[str] = None
+    """A fleet case's ``offline.fleet.SHARED_AVOIDANCE_MODES`` entry; None for a single
+    robot."""
 
     @property
     def is_fleet(self) -> bool:
@@ -86,6 +92,8 @@ class Case:
     @property
     def sha(self) -> str:
         text = '%s\n%s\n%s' % (self.case_id, self.controller, self.scenario_yaml)
+        if self.shared_avoidance not in (None, 'shared'):
+            text += '\nshared_avoidance %s' % self.shared_avoidance
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def task(self) -> dict:
@@ -95,6 +103,7 @@ class Case:
                 'mode': self.mode, 'scenario_yaml': self.scenario_yaml, 'case_sha': self.sha}
         if self.is_fleet:
             task['fleet_robots'] = self.fleet_robots
+            task['shared_avoidance'] = self.shared_avoidance
         return task
 
 
@@ -145,6 +154,10 @@ def check_spec(spec, default_name='campaign') -> dict:
     spec.setdefault('mode', 'shipped')
     if spec['mode'] not in SPEC_MODES:
         raise SpecError('mode: expected one of %s, got %r' % (', '.join(SPEC_MODES), spec['mode']))
+    spec.setdefault('shared_avoidance', 'shared')
+    if spec['shared_avoidance'] not in SPEC_SHARED_AVOIDANCE:
+        raise SpecError('shared_avoidance: expected one of %s, got %r'
+                        % (', '.join(SPEC_SHARED_AVOIDANCE), spec['shared_avoidance']))
     if not isinstance(spec['seed'], int) or isinstance(spec['seed'], bool) or spec['seed'] < 0:
         raise SpecError('seed: expected an integer >= 0, got %r' % (spec['seed'],))
     spec['arena'] = list(spec.get('arena') or DEFAULT_ARENA)
@@ -180,6 +193,8 @@ def build_cases(spec: dict, count: Optional[int] = None, compare: bool = False) 
     controllers = CONTROLLERS if compare else (None,)
     modes = ('shipped', 'paper') if spec.get('mode', 'shipped') == 'both' else \
         (spec.get('mode', 'shipped'),)
+    shared = spec.get('shared_avoidance', 'shared')
+    shared_modes = ('shared', 'off') if shared == 'both' else (shared,)
     cases = []
     for family, p in params.items():
         for index in range(counts[family]):
@@ -190,13 +205,17 @@ def build_cases(spec: dict, count: Optional[int] = None, compare: bool = False) 
                 text = scenario_yaml(data)
                 # a paper-mode scenario is another file (no path layer, one candidate)
                 name = case_name(family, index) + ('' if mode == 'shipped' else '__paper')
+                fleet = bool(data.get('robots'))
                 for controller in controllers:
                     chosen = controller or data['controller']['controller']
                     case_id = name if controller is None else '%s__%s' % (name, controller)
-                    cases.append(Case(case_id=case_id, scenario_name=name, family=family,
-                                      index=index, controller=chosen, scenario_yaml=text,
-                                      mode=mode, fleet_robots=len(data['robots'])
-                                      if data.get('robots') else None))
+                    for shared in (shared_modes if fleet else (None,)):
+                        cases.append(Case(
+                            case_id=case_id + ('__sa_off' if shared == 'off' else ''),
+                            scenario_name=name, family=family, index=index,
+                            controller=chosen, scenario_yaml=text, mode=mode,
+                            fleet_robots=len(data['robots']) if fleet else None,
+                            shared_avoidance=shared))
     return cases
 
 
@@ -236,6 +255,7 @@ def run_case(task: dict) -> dict:
     record = {key: task[key] for key in CASE_FIELDS}
     if task.get('fleet_robots') is not None:
         record['fleet_robots'] = task['fleet_robots']   # also in an error record
+        record['shared_avoidance'] = task.get('shared_avoidance') or 'shared'
     record.update(host=socket.gethostname(), pid=os.getpid(), error=None)
     try:
         record.update(_simulate_case(task))
@@ -275,7 +295,8 @@ def _simulate_fleet_case(task, scenario):
     with reused controllers, not with fresh ones); fresh, a case is what its replay
     (``simulate``) gives. After the first build in a process, a build takes about 25 ms."""
     from mecanum_nav.offline.fleet import FleetSimulator
-    simulator = FleetSimulator(scenario, controller=task['controller'])
+    simulator = FleetSimulator(scenario, controller=task['controller'],
+                               shared_avoidance=task.get('shared_avoidance') or 'shared')
     metrics = simulator.run()
     return fleet_record_from_metrics(metrics, scenario, simulator.logs)
 
@@ -706,6 +727,12 @@ def _parse_args(argv):
     parser.add_argument('--feed', choices=('ideal', 'marvelmind'), default=None,
                         help="what the navigator sees in every case (default: the spec's "
                         "plant.localisation; the shipped spec: marvelmind, as in sim.launch)")
+    parser.add_argument('--shared-avoidance', choices=SPEC_SHARED_AVOIDANCE, default=None,
+                        dest='shared_avoidance',
+                        help="fleet cases (default: the spec's shared_avoidance, 'shared'): "
+                        "'shared' = plans shared, reciprocal share (mpc_dcbf's default), 'off' "
+                        "= constant-velocity prediction (the ablation), 'both' = each fleet "
+                        "case in both modes side by side")
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     args = parser.parse_args(argv)
     if args.paper:
@@ -742,6 +769,8 @@ def run(argv) -> int:
             spec['seed'] = args.seed
         if args.mode is not None:
             spec['mode'] = args.mode
+        if args.shared_avoidance is not None:
+            spec['shared_avoidance'] = args.shared_avoidance
         if args.feed is not None:
             spec['plant'] = dict(spec['plant'], localisation=args.feed)
         build_cases(spec, count=args.count, compare=args.compare)  # fail here, not in a worker

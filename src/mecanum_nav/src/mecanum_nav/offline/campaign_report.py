@@ -36,12 +36,22 @@ def wilson_interval(successes: int, trials: int, z: float = WILSON_Z_95) -> Tupl
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def variant(record) -> str:
+def variant(record, shared=True) -> str:
     """The group a record is summarised in: its controller, with ' (paper mode)' for the
-    paper-mode twin of a case (``campaign --mode both``): the mode is a column of the report."""
+    paper-mode twin of a case (``campaign --mode both``): the mode is a column of the report.
+    With ``shared`` a fleet case without shared avoidance (the ablation) is a group of its own,
+    ' (shared avoidance off)' (the fleet section has a row per shared-avoidance mode instead)."""
     mode = record.get('mode', 'shipped')
-    return record['controller'] if mode == 'shipped' else '%s (%s mode)' % (
+    name = record['controller'] if mode == 'shipped' else '%s (%s mode)' % (
         record['controller'], mode)
+    if shared and is_fleet_record(record) and _shared_mode(record) == 'off':
+        name += ' (shared avoidance off)'
+    return name
+
+
+def _shared_mode(record):
+    """A fleet record's shared-avoidance mode (records from before it existed: 'off')."""
+    return record.get('shared_avoidance') or 'off'
 
 
 def _rate(count, runs):
@@ -147,8 +157,10 @@ def replay_command(out_dir, record) -> str:
     """The command that re-runs one case with its figures."""
     out_dir = os.path.abspath(out_dir)  # the command works from any directory
     scenario = os.path.join(out_dir, 'scenarios', record['scenario_name'] + '.yaml')
-    return 'rosrun mecanum_nav simulate %s --controller %s --out %s' % (
-        scenario, record['controller'], os.path.join(out_dir, 'replay', record['case_id']))
+    shared = ' --shared-avoidance off' if is_fleet_record(record) and \
+        _shared_mode(record) == 'off' else ''
+    return 'rosrun mecanum_nav simulate %s --controller %s%s --out %s' % (
+        scenario, record['controller'], shared, os.path.join(out_dir, 'replay', record['case_id']))
 
 
 def summarise(records: Sequence[dict], out_dir: str, spec: Optional[dict] = None,
@@ -208,13 +220,17 @@ FLEET_DEFINITIONS = {
                 'every robot arrived',
     'min_robot_robot_clearance': 'the smallest robot-robot clearance (centre distance minus '
                                  'both radii) of a case at any plant sub-step',
-    'shared_avoidance': 'how a robot knows the others: off = each predicts every other robot at '
-                        'constant velocity from what it sees (no shared plans); a row per mode',
+    'shared_avoidance': 'how a robot knows the others: shared = each predicts every other robot '
+                        'by its published plan and takes its share of the barrier (reciprocal, '
+                        'head-on pairs pass right), full responsibility when the plan is stale; '
+                        'off = each predicts every other robot at constant velocity from what '
+                        'it sees and avoids it alone (the ablation); a row per mode',
     'reached_tolerance': "with the marvelmind feed a robot's arrival is judged on its true pose "
                          "with the mission monitor's ground-truth tolerances (max of the "
                          "scenario's and 0.10 m / 0.25 rad), as simulate judges a single robot",
 }
-SHARED_AVOIDANCE_LABELS = {'off': 'off (constant-velocity prediction)'}
+SHARED_AVOIDANCE_LABELS = {'off': 'off (constant-velocity prediction)',
+                           'shared': 'shared (plans, reciprocal share)'}
 
 
 def is_fleet_record(record) -> bool:
@@ -261,17 +277,17 @@ def fleet_section(records: Sequence[dict]) -> dict:
     definitions['deadlock'] = definitions['deadlock'] % (DEADLOCK_PROGRESS_M, DEADLOCK_WINDOW_S)
     section = {'definitions': definitions, 'deadlock_window_s': DEADLOCK_WINDOW_S,
                'deadlock_progress_m': DEADLOCK_PROGRESS_M, 'variants': {}}
-    for name in sorted({variant(r) for r in records}):
-        mine = [r for r in records if variant(r) == name]
-        # error records carry no mode: they belong to the case's only one ('off' so far)
-        modes = sorted({r.get('shared_avoidance') or 'off' for r in mine})
+    for name in sorted({variant(r, shared=False) for r in records}):
+        mine = [r for r in records if variant(r, shared=False) == name]
+        # shared first, then the ablation, side by side
+        modes = sorted({_shared_mode(r) for r in mine}, key=lambda m: (m != 'shared', m))
         section['variants'][name] = {
             mode: {'overall': summarise_fleet_group(
-                [r for r in mine if (r.get('shared_avoidance') or 'off') == mode]),
+                [r for r in mine if _shared_mode(r) == mode]),
                    'families': {family: summarise_fleet_group(
-                       [r for r in mine if r['family'] == family
-                        and (r.get('shared_avoidance') or 'off') == mode])
-                       for family in sorted({r['family'] for r in mine})}}
+                       [r for r in mine if r['family'] == family and _shared_mode(r) == mode])
+                       for family in sorted({r['family'] for r in mine
+                                             if _shared_mode(r) == mode})}}
             for mode in modes}
     return section
 
@@ -310,9 +326,10 @@ def fleet_markdown(section: dict) -> List[str]:
         lines += ['### %s' % name, '', FLEET_HEADER]
         for mode, groups in modes.items():
             lines.append(_fleet_row('**all fleets**', mode, groups['overall']))
-        for mode, groups in modes.items():
-            lines += [_fleet_row(family, mode, group)
-                      for family, group in groups['families'].items()]
+        families = sorted({family for groups in modes.values() for family in groups['families']})
+        for family in families:   # the modes of a family side by side
+            lines += [_fleet_row(family, mode, groups['families'][family])
+                      for mode, groups in modes.items() if family in groups['families']]
         lines.append('')
     return lines
 

@@ -22,9 +22,16 @@ What a robot sees (``feed``, default: the scenario's ``plant.localisation``):
   lag their commands as sim_base's do, and a robot's goal is judged with the mission monitor's
   ground-truth tolerances (``simulator.judged_scenario``).
 
-Either way each robot predicts the others at constant velocity and avoids them alone
-(``shared_avoidance`` 'off', the only mode so far: no robot knows another's plan; the place of
-the ablation once shared avoidance exists, ``SHARED_AVOIDANCE_MODES``).
+How a robot knows the others (``shared_avoidance``, ``SHARED_AVOIDANCE_MODES``):
+
+* ``shared`` (what mpc_dcbf ships, ``shared_avoidance: true``): after every control period each
+  robot's navigator publishes its plan (``Navigator.plan``: the applied MPC prediction, its
+  stamp, radius and address) and every other navigator receives it before the next period, as
+  the /fleet/plan_<address> topics carry them in the graph (one period old, the plan timeout
+  three). A robot predicts another by its plan and takes its share of the barrier
+  (``navigation.shared_avoidance``), the tie-break making head-on pairs pass right;
+* ``off`` (the ablation): no plans; each robot predicts the others at constant velocity from
+  what it sees and avoids them alone.
 
 Metrics (``fleet_metrics``): per robot the single-robot metrics against the scenario's
 obstacles (``runlog.compute_metrics``) plus its deadlock check, the smallest robot-robot
@@ -46,6 +53,7 @@ import numpy as np
 
 from mecanum_nav.controller.mpc import MpcController
 from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
+from mecanum_nav.navigation.shared_avoidance import SharedAvoidanceSettings
 from mecanum_nav.mission import fleet_metrics
 from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.offline.feed import FEEDS, MarvelmindSystem
@@ -54,11 +62,12 @@ from mecanum_nav.offline.simulator import (MecanumPlant, goal_errors, judged_sce
 from mecanum_nav.runlog import RunLogRecorder, compute_metrics
 from mecanum_nav.scenario import Scenario
 
+SHARED_AVOIDANCE_ON = 'shared'
 SHARED_AVOIDANCE_OFF = 'off'
-SHARED_AVOIDANCE_MODES = (SHARED_AVOIDANCE_OFF,)
-"""How a robot knows the others: 'off' = each predicts the others at constant velocity from what
-it sees (no shared plans). A shared-avoidance mode is added here when it exists; the campaign
-report already has a row per mode."""
+SHARED_AVOIDANCE_MODES = (SHARED_AVOIDANCE_ON, SHARED_AVOIDANCE_OFF)
+"""How a robot knows the others (module docstring): 'shared' = plans published and predicted by,
+reciprocal share, tie-break (the shipped default); 'off' = each predicts the others at constant
+velocity from what it sees (the ablation). The campaign report has a row per mode."""
 DEADLOCK_WINDOW_S = 5.0     # [s] the window at the end of a run in which a deadlock shows
 DEADLOCK_PROGRESS_M = 0.05  # [m] less progress toward the goal than this over the window
 
@@ -116,19 +125,19 @@ class FleetSimulator:
     ``settings_overrides`` (e.g. ``controller='mpc'``) apply to every robot's controller.
     ``prebuilt_controllers``: one ``MpcController`` per robot built with exactly its settings,
     to reuse (a campaign); ``run()`` resets them. ``shared_avoidance``: one of
-    ``SHARED_AVOIDANCE_MODES``."""
+    ``SHARED_AVOIDANCE_MODES`` (the shared mode's settings: the navigator settings'
+    plan_timeout_s, robot_share, plan_age_growth_m_s, tie_break_*)."""
 
     def __init__(self, scenario: Scenario, feed: Optional[str] = None, seed: Optional[int] = None,
                  noise: bool = True, navigator=None, plant_settings=None,
                  prebuilt_controllers: Optional[List[MpcController]] = None,
-                 shared_avoidance: str = SHARED_AVOIDANCE_OFF, **settings_overrides):
+                 shared_avoidance: str = SHARED_AVOIDANCE_ON, **settings_overrides):
         if not scenario.is_fleet:
             raise ValueError('scenario %r has no robots: list (a single robot: run it with '
                              'offline.simulator.ClosedLoopSimulator)' % scenario.name)
         if shared_avoidance not in SHARED_AVOIDANCE_MODES:
-            raise ValueError('shared_avoidance: expected one of %s, got %r (shared avoidance '
-                             'does not exist yet)' % (', '.join(SHARED_AVOIDANCE_MODES),
-                                                     shared_avoidance))
+            raise ValueError('shared_avoidance: expected one of %s, got %r'
+                             % (', '.join(SHARED_AVOIDANCE_MODES), shared_avoidance))
         plant = plant_settings or scenario.plant
         self.feed = feed or plant.localisation
         if self.feed not in FEEDS:
@@ -162,6 +171,11 @@ class FleetSimulator:
                     raise ValueError('prebuilt_controllers: %s\'s was built with other settings '
                                      '(%s differ)' % (robot.name, ', '.join(differing)))
             self.controllers = list(prebuilt_controllers)
+        o = self.navigator_settings
+        self.shared_settings = SharedAvoidanceSettings(
+            enabled=shared_avoidance == SHARED_AVOIDANCE_ON, plan_timeout_s=o.plan_timeout_s,
+            share=o.robot_share, plan_age_growth_m_s=o.plan_age_growth_m_s,
+            tie_break_offset_m=o.tie_break_offset_m, tie_break_angle_rad=o.tie_break_angle_rad)
         self.navigators: List[Navigator] = []
         self.logs = {}
 
@@ -188,13 +202,14 @@ class FleetSimulator:
                                     robot_radius=view.controller.robot_radius,
                                     d_safe=view.controller.d_safe) for view in views]
         self.navigators = []
-        for controller, view in zip(self.controllers, views):
+        for robot, controller, view in zip(self.robots, self.controllers, views):
             controller.reset()
             if controller.settings.to_dict() != view.controller.to_dict():
                 controller.update_settings(
                     homotopy_candidates=view.controller.homotopy_candidates)
             navigator = Navigator(controller, self.navigator_settings, view.goal_tolerance_m,
-                                  view.goal_tolerance_rad)
+                                  view.goal_tolerance_rad, address=robot.address,
+                                  shared_avoidance=self.shared_settings)
             navigator.load_scenario(view)
             navigator.start_mission(0.0)
             self.navigators.append(navigator)
@@ -224,6 +239,13 @@ class FleetSimulator:
                                     constrained=command.controller_obstacles,
                                     safety=command.safety)
                 commands.append(command.twist)
+            if self.shared_settings.enabled:
+                # every plan of this period reaches every other robot before the next one
+                plans = [navigator.plan for navigator in self.navigators]
+                for navigator in self.navigators:
+                    for plan in plans:
+                        if plan is not None:
+                            navigator.receive_plan(plan)
             # Every plant over the same sub-steps; clearances to obstacles and between robots.
             h = Ts / substeps
             worst = [dict() for _ in views]
@@ -307,4 +329,5 @@ def is_deadlocked(reached, progress_m) -> bool:
 
 
 __all__ = ['DEADLOCK_PROGRESS_M', 'DEADLOCK_WINDOW_S', 'FleetSimulator', 'SHARED_AVOIDANCE_MODES',
+           'SHARED_AVOIDANCE_OFF', 'SHARED_AVOIDANCE_ON',
            'fleet_metrics', 'goal_progress', 'is_deadlocked']

@@ -2,13 +2,14 @@
 
     rosrun mecanum_nav simulate SCENARIO [--controller mpc-dcbf|mpc-dc|mpc] [--solver NAME]
                                 [--out DIR] [--seed S] [--noise-m STD] [--lag-s TAU] [--compare]
-                                [--feed ideal|marvelmind]
+                                [--feed ideal|marvelmind] [--shared-avoidance shared|off]
 
 SCENARIO is a shipped name (``rosrun mecanum_nav simulate --list``) or a YAML path. With
 ``--compare`` the scenario runs once per controller (MPC-DCBF, MPC-DC, unconstrained MPC) and a
 Markdown table like the paper's Table III is written next to the three reports. A fleet scenario
 (``robots:``) runs through ``offline.fleet`` with the same options but ``--compare`` (each applies
-to every robot) and writes the fleet's ``metrics.json`` and ``fleet_paths.png``.
+to every robot), ``--shared-avoidance`` choosing the fleet's mode (``offline.fleet``), and writes
+the fleet's ``metrics.json`` and ``fleet_paths.png``.
 """
 import argparse
 import dataclasses
@@ -47,6 +48,11 @@ def _parse_args(argv):
                         help="how a goal is run (default: as the scenario file says): 'shipped' "
                         "= what mpc_dcbf gives any goal (path layer, three homotopy "
                         "candidates), 'paper' = the paper's controller (bare goal, one candidate)")
+    parser.add_argument('--shared-avoidance', choices=('shared', 'off'), default=None,
+                        dest='shared_avoidance',
+                        help="a fleet scenario (default: shared): 'shared' = the robots share "
+                        "their plans (reciprocal share, mpc_dcbf's default), 'off' = constant-"
+                        "velocity prediction of the others (the ablation)")
     parser.add_argument('--compare', action='store_true',
                         help='run mpc-dcbf, mpc-dc and mpc and write comparison.md')
     parser.add_argument('--list', action='store_true', help='list the shipped scenarios and exit')
@@ -192,7 +198,8 @@ def run_fleet(scenario, out_dir, args, plant):
     """A fleet scenario (``robots:``): offline.fleet with the chosen feed (``--feed``, default
     the scenario's plant.localisation; ``--seed`` seeds the marvelmind feed), ``--controller``
     and ``--solver`` for every robot, ``plant`` (with --noise-m / --lag-s) for every robot's
-    plant; writes metrics.json (the fleet's metrics) and fleet_paths.png."""
+    plant, ``--shared-avoidance`` for the fleet; writes metrics.json (the fleet's metrics) and
+    fleet_paths.png."""
     if args.compare:
         sys.stderr.write('simulate: %s is a fleet scenario: --compare runs single robots '
                          '(run it once per --controller instead)\n' % scenario.name)
@@ -205,7 +212,7 @@ def run_fleet(scenario, out_dir, args, plant):
     if args.solver:
         overrides['solver'] = args.solver
     simulator = FleetSimulator(scenario, feed=args.feed, seed=plant.seed, plant_settings=plant,
-                               **overrides)
+                               shared_avoidance=args.shared_avoidance or 'shared', **overrides)
     if not args.quiet:
         sys.stderr.write('[%s] %d robots (%s), feed %s ...\n' % (
             scenario.name, len(scenario.robots), ', '.join(r.name for r in scenario.robots),
@@ -218,7 +225,8 @@ def run_fleet(scenario, out_dir, args, plant):
     plot_fleet_paths(simulator.logs, scenario, os.path.join(out_dir, 'fleet_paths.png'))
     print(json.dumps({key: metrics[key] for key in (
         'all_reached', 'robots_arrived', 'deadlocked_robots', 'makespan_s',
-        'min_robot_robot_clearance_m', 'robot_robot_collisions', 'feed')}))
+        'min_robot_robot_clearance_m', 'robot_robot_collisions', 'feed',
+        'shared_avoidance')}))
     print('wrote metrics.json and fleet_paths.png to %s' % out_dir)
     return 0
 
