@@ -20,6 +20,7 @@
   <arg name="odometry_timeout_s" default="0.15"/>
   <arg name="latency_s" default="0.05"/>
   <arg name="output" default="log"/>
+  <arg name="shared_avoidance" default="true" doc="true: the robots share their plans on /fleet/plan_ADDRESS; false: the ablation"/>
   <group ns="$(arg robot)">
     <include file="$(find mecanum_base)/launch/sim_base.launch">
       <arg name="speed" value="$(arg speed)"/>
@@ -43,6 +44,9 @@
       <arg name="robot_address" value="$(arg address)"/>
       <arg name="obstacle_addresses" value="$(arg obstacle_addresses)"/>
       <arg name="obstacle_radii" value="$(arg obstacle_radii)"/>
+      <!-- the obstacles of a fleet robot are exactly the other robots: their plans -->
+      <arg name="fleet_addresses" value="$(arg obstacle_addresses)"/>
+      <arg name="shared_avoidance" value="$(arg shared_avoidance)"/>
     </include>
     <param name="hedge_bridge/initial_yaw_std_rad" type="double" value="$(arg initial_yaw_std)"/>
   </group>

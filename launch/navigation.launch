@@ -24,6 +24,8 @@
   <arg name="robot_address" default="" doc="the robot's hedgehog address ('' = bridge_config's and tracker_config's); mounting offset 0 unless robot.launch sets it"/>
   <arg name="obstacle_addresses" default="" doc="YAML list of hedgehog addresses tracked as moving obstacles, e.g. the other fleet robots' ('' = tracker_config's)"/>
   <arg name="obstacle_radii" default="" doc="YAML list of their radii [m], same order"/>
+  <arg name="fleet_addresses" default="" doc="YAML list of the other fleet robots' hedgehog addresses: mpc_dcbf publishes its plan on /fleet/plan_ROBOT_ADDRESS and reads theirs (shared avoidance; '' = not a fleet robot)"/>
+  <arg name="shared_avoidance" default="" doc="true: fleet robots share their plans (reciprocal share of the barrier); false: constant-velocity prediction, the ablation ('' = mpc_config's)"/>
 
   <include file="$(find marvelmind_bridge)/launch/hedge_bridge.launch">
     <arg name="config" value="$(arg bridge_config)"/>
@@ -61,6 +63,12 @@
     <param name="hedge_bridge/hedge_pos_address" value="$(arg robot_address)" type="int"/>
     <param name="obstacle_tracker/robot_address" value="$(arg robot_address)" type="int"/>
   </group>
+  <group if="$(eval fleet_addresses not in ('', '[]') and robot_address != '')">
+    <param name="mpc_dcbf/robot_address" value="$(arg robot_address)" type="int"/>
+    <rosparam param="mpc_dcbf/fleet_addresses" subst_value="true">$(arg fleet_addresses)</rosparam>
+  </group>
+  <param name="mpc_dcbf/shared_avoidance" value="$(arg shared_avoidance)" type="bool"
+         if="$(eval shared_avoidance != '')"/>
   <group if="$(eval obstacle_addresses != '')">
     <rosparam param="obstacle_tracker/obstacle_addresses" subst_value="true">$(arg obstacle_addresses)</rosparam>
     <rosparam param="obstacle_tracker/obstacle_radii_m" subst_value="true">$(arg obstacle_radii)</rosparam>

@@ -36,6 +36,7 @@
   <arg name="robot" default="" doc="the robot's name in a fleet, also its namespace ('' = the single robot, global names)"/>
   <arg name="other_robot_addresses" default="[]" doc="hedgehog addresses of the other fleet robots (YAML list), tracked as moving obstacles"/>
   <arg name="other_robot_radii" default="[]" doc="their robot radii in m (YAML list, same order)"/>
+  <arg name="shared_avoidance" default="true" doc="with other_robot_addresses: true = share plans with them on /fleet/plan_ADDRESS (reciprocal share of the barrier); false = constant-velocity prediction (the ablation)"/>
 
   <param name="/use_sim_time" value="false"/>
 
@@ -74,6 +75,8 @@
     <!-- the moving obstacles' hedgehogs, then the other robots' -->
     <arg name="obstacle_addresses" value="$(eval str(eval(obstacle_addresses) + eval(other_robot_addresses)))"/>
     <arg name="obstacle_radii" value="$(eval str(eval(obstacle_radii) + eval(other_robot_radii)))"/>
+    <arg name="fleet_addresses" value="$(arg other_robot_addresses)"/>
+    <arg name="shared_avoidance" value="$(arg shared_avoidance)"/>
   </include>
   <!-- The hedgehog's mounting offset (overrides navigation.launch's zero offset). -->
   <rosparam param="hedge_bridge/robot_hedgehogs" subst_value="true">[{address: $(arg robot_address), offset_x_m: $(arg hedge_offset_x), offset_y_m: $(arg hedge_offset_y)}]</rosparam>

@@ -29,6 +29,7 @@
   <arg name="localisation_timeout_s" default="" doc="s, hedge_bridge stale timeout override ('' = its config)"/>
   <arg name="odometry_timeout_s" default="0.15" doc="s, mpc_dcbf stops when /robot/odometry is older"/>
   <arg name="latency_s" default="0.05" doc="s, simulated Marvelmind latency (also compensated by hedge_bridge)"/>
+  <arg name="shared_avoidance" default="true" doc="fleet:=true: true = the robots share their plans (reciprocal share of the barrier, mpc_dcbf ~shared_avoidance); false = constant-velocity prediction of the others (the ablation)"/>
   <arg name="fleet" default="false" doc="true: the scenario lists robots: (a fleet), each robot in its namespace (README &quot;Fleet in the graph&quot;); a fleet scenario without it, or a single robot with it, stops with an error naming this argument"/>
 
   <param name="/use_sim_time" value="true"/>
@@ -54,7 +55,7 @@
     <node pkg="mecanum_nav" type="fleet_launcher" name="fleet_launcher" output="screen" required="true">
       <param name="scenario" value="$(arg scenario)"/>
       <param name="robot_launch" value="$(dirname)/fleet_robot.launch"/>
-      <rosparam param="args" subst_value="true">{speed: '$(arg speed)', seed: '$(arg seed)', initial_yaw_std: '$(arg initial_yaw_std)', controller_overrides: "$(arg controller_overrides)", odometry_timeout_s: '$(arg odometry_timeout_s)', latency_s: '$(arg latency_s)', output: '$(arg output)'}</rosparam>
+      <rosparam param="args" subst_value="true">{speed: '$(arg speed)', seed: '$(arg seed)', initial_yaw_std: '$(arg initial_yaw_std)', controller_overrides: "$(arg controller_overrides)", odometry_timeout_s: '$(arg odometry_timeout_s)', latency_s: '$(arg latency_s)', output: '$(arg output)', shared_avoidance: '$(arg shared_avoidance)'}</rosparam>
     </node>
   </group>
 

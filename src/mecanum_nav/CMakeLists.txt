@@ -11,6 +11,7 @@ add_message_files(
   Obstacle.msg
   ObstacleArray.msg
   ControllerStatus.msg
+  FleetPlan.msg
 )
 
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)

@@ -55,6 +55,12 @@ TIE_BREAK_MIN_SPEED_M_S = 0.05
 """[m/s] below this relative speed of the plans there is no encounter to break a tie of."""
 
 
+def plan_topic(address) -> str:
+    """The global topic of the plan of the fleet robot with hedgehog ``address``
+    (mecanum_nav/FleetPlan)."""
+    return '/fleet/plan_%d' % int(address)
+
+
 @dataclass(frozen=True)
 class RobotPlan:
     """One robot's published plan: ``positions`` (n, 2) [m] of its centre in the map frame at
@@ -225,4 +231,4 @@ def shared_rows(obstacles: Sequence[ObstacleState], plans: Dict[int, RobotPlan],
 
 
 __all__ = ['RobotPlan', 'SharedAvoidanceSettings', 'TIE_BREAK_MIN_SPEED_M_S', 'effective_share',
-           'fit_constant_velocity', 'is_fresh', 'shared_row', 'shared_rows', 'tie_break_offset']
+           'fit_constant_velocity', 'is_fresh', 'plan_topic', 'shared_row', 'shared_rows', 'tie_break_offset']

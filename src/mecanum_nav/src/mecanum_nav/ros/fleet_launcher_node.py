@@ -22,7 +22,7 @@ from mecanum_nav.scenario import scenario_parameter
 
 NODE = 'fleet_launcher'
 SHARED_ARGS = ('speed', 'seed', 'initial_yaw_std', 'controller_overrides', 'odometry_timeout_s',
-               'latency_s', 'output')
+               'latency_s', 'output', 'shared_avoidance')
 
 
 def launch_arguments(scenario, view_folder, shared):

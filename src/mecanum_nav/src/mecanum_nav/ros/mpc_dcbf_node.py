@@ -3,7 +3,10 @@
 Inputs /robot/odometry, /obstacles, a goal (/move_base_simple/goal) or a reference (the
 scenario's, or a nav_msgs/Path on ~path), the operator stop ~stop and /mission/start; outputs
 /cmd_vel, ~predicted_path, ~reference_path, ~status, ~markers and /diagnostics (diagnostic_updater);
-live tuning through dynamic_reconfigure (validated by the core's settings).
+live tuning through dynamic_reconfigure (validated by the core's settings). A fleet robot
+(~robot_address > 0) publishes its plan on /fleet/plan_<address> (mecanum_nav/FleetPlan) after
+every step that ran the controller, and hands the plans of the robots in ~fleet_addresses to the
+navigator (``navigation.shared_avoidance``).
 
 Every decision (modes, refusals, holds and stops, the path layer, homotopy candidates, heading
 acquisition, the stall watch, which obstacles count, staleness) is the navigator's: the node
@@ -17,7 +20,7 @@ import numpy as np
 import rospy
 from diagnostic_msgs.msg import DiagnosticStatus
 from diagnostic_updater import FrequencyStatusParam, HeaderlessTopicDiagnostic
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import Point, PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Bool, Time
 from visualization_msgs.msg import MarkerArray
@@ -25,10 +28,11 @@ from visualization_msgs.msg import MarkerArray
 from mecanum_common.conversions import quaternion_to_yaw, yaw_to_quaternion
 from mecanum_common.ros.node import make_updater, or_exit, private_parameters, read_settings
 from mecanum_nav.controller.mpc import MpcController
-from mecanum_nav.msg import ControllerStatus, ObstacleArray
+from mecanum_nav.msg import ControllerStatus, FleetPlan, ObstacleArray
 from mecanum_nav.navigation.configuration import controller_settings, goal_tolerance_m
 from mecanum_nav.navigation.modes import Action
 from mecanum_nav.navigation.navigator import Navigator, ObstacleReport, PoseEstimate
+from mecanum_nav.navigation.shared_avoidance import RobotPlan, plan_topic
 from mecanum_nav.node_settings import MpcDcbfSettings
 from mecanum_nav.obstacles import reported_obstacle
 from mecanum_nav.ros import marker_msgs
@@ -60,6 +64,23 @@ def path_msg(frame_id, stamp, poses):
     return msg
 
 
+def plan_msg(frame_id, plan):
+    """A FleetPlan message of a RobotPlan."""
+    msg = FleetPlan()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = rospy.Time.from_sec(plan.stamp)
+    msg.address, msg.radius, msg.period = int(plan.address), plan.radius, plan.period_s
+    msg.positions = [Point(x=float(x), y=float(y)) for x, y in plan.positions]
+    return msg
+
+
+def robot_plan(msg):
+    """The RobotPlan of a FleetPlan message (ValueError: malformed)."""
+    return RobotPlan(address=int(msg.address), stamp=msg.header.stamp.to_sec(),
+                     period_s=float(msg.period), radius=float(msg.radius),
+                     positions=[(p.x, p.y) for p in msg.positions])
+
+
 def yaw_of(orientation):
     q = orientation
     return quaternion_to_yaw(q.x, q.y, q.z, q.w)
@@ -84,6 +105,14 @@ class MpcDcbfNode:
         self.pub_reference = rospy.Publisher('~reference_path', Path, queue_size=1, latch=True)
         self.pub_status = rospy.Publisher('~status', ControllerStatus, queue_size=5)
         self.pub_markers = rospy.Publisher('~markers', MarkerArray, queue_size=2)
+        self.plans = []                   # RobotPlans received since the last step
+        self.pub_plan = None
+        if options.robot_address > 0:
+            self.pub_plan = rospy.Publisher(plan_topic(options.robot_address), FleetPlan,
+                                            queue_size=2)
+        for address in options.fleet_addresses:
+            rospy.Subscriber(plan_topic(address), FleetPlan, self.on_plan, callback_args=address,
+                             queue_size=4)
         rate_hz = options.control_rate_hz or 1.0 / self.settings.Ts
         self.updater = make_updater('mecanum_robot')
         self.updater.add('controller', self.diagnose)
@@ -160,6 +189,19 @@ class MpcDcbfNode:
             self.report = ObstacleReport(msg.header.stamp.to_sec(), rospy.Time.now().to_sec(),
                                          obstacles, [int(a) for a in msg.never_reported])
 
+    def on_plan(self, msg, address):
+        if msg.address != address:
+            return self.ignore('a plan of robot %d on %s' % (msg.address, plan_topic(address)))
+        if msg.header.frame_id and msg.header.frame_id.lstrip('/') != self.frame_id:
+            return self.ignore('the plan of robot %d in frame %r (expected %r)'
+                               % (address, msg.header.frame_id, self.frame_id))
+        try:
+            plan = robot_plan(msg)
+        except ValueError as error:
+            return self.ignore('the plan of robot %d: %s' % (address, error))
+        with self.lock:
+            self.plans.append(plan)
+
     def on_mission_start(self, msg):
         with self.lock:
             self.navigator.start_mission(msg.data.to_sec())
@@ -198,7 +240,12 @@ class MpcDcbfNode:
         now = rospy.Time.now()
         with self.lock:
             pose, report = self.pose, self.report
+            for plan in self.plans:
+                self.navigator.receive_plan(plan)
+            self.plans = []
             command = self.navigator.step(now.to_sec(), pose, report)
+            if self.pub_plan is not None and self.navigator.plan is not None:
+                self.pub_plan.publish(plan_msg(self.frame_id, self.navigator.plan))
             if command.replanned is not None:
                 self.publish_reference_path(*command.replanned)
             self.publish_step(now, command)
