@@ -147,17 +147,24 @@ def test_the_residual_growth_covers_every_planned_point():
 
 def test_the_tie_break_ramps_from_head_on_to_its_angle():
     settings = SharedAvoidanceSettings(tie_break_offset_m=0.05, tie_break_angle_rad=0.35)
-    d = (1.0, 0.0)   # the other robot 1 m ahead along x
+    d = (1.0, 0.0)   # the other robot 1 m ahead along x, both at 0.2 m/s
 
-    def at(angle, speed=0.4):   # relative velocity at ``angle`` from straight back at the robot
-        return tie_break_offset(d, (-speed * math.cos(angle), speed * math.sin(angle)), settings)
+    def at(own_angle, other_angle=0.0, speed=0.2):   # each velocity's angle off head-on
+        own = (speed * math.cos(own_angle), speed * math.sin(own_angle))
+        other = (-speed * math.cos(other_angle), speed * math.sin(other_angle))
+        return tie_break_offset(d, own, other, settings)
 
     assert at(0.0) == pytest.approx(0.05)
-    # halfway in cos: cos a = (1 + cos 0.35) / 2 -> half the offset
-    assert at(math.acos((1.0 + math.cos(0.35)) / 2.0)) == pytest.approx(0.025)
+    # halfway in cos: cos a = (1 + cos 0.35) / 2 -> half the offset; the larger angle counts
+    half = math.acos((1.0 + math.cos(0.35)) / 2.0)
+    assert at(half) == pytest.approx(0.025) and at(0.1, half) == pytest.approx(0.025)
     assert at(0.35) == pytest.approx(0.0, abs=1e-12) and at(0.5) == 0.0
-    assert at(0.0, speed=0.04) == 0.0           # below TIE_BREAK_MIN_SPEED_M_S: no encounter
-    assert tie_break_offset(d, (0.4, 0.0), settings) == 0.0   # moving away
+    # a right-angle crossing on a collision course is not symmetric: the other robot comes in
+    # from 45 deg off the robot's heading; no tie-break
+    assert tie_break_offset((1.0, -1.0), (0.2, 0.0), (0.0, 0.2), settings) == 0.0
+    assert at(0.0, speed=0.04) == 0.0           # below TIE_BREAK_MIN_SPEED_M_S: not moving
+    assert tie_break_offset(d, (0.2, 0.0), (0.0, 0.0), settings) == 0.0   # the other stands
+    assert tie_break_offset(d, (-0.2, 0.0), (0.2, 0.0), settings) == 0.0  # moving apart
 
 
 def test_stale_plans_non_members_statics_and_the_ablation_keep_full_responsibility():

@@ -31,12 +31,13 @@ The row's constant velocity is the least-squares fit of q(k) over the horizon wi
 its radius also grows by s ``plan_age_growth_m_s`` x the plan's age (how far the other robot may
 have departed from a plan that old).
 
-**Tie-break** (symmetric encounters, all pass right): when the other robot closes in nearly
-head-on in the plans' relative motion (angle between its relative velocity and the line of sight
-below ``tie_break_angle_rad``, relative speed above ``TIE_BREAK_MIN_SPEED_M_S``), the row's centre
-moves ``tie_break_offset_m`` (ramped to 0 at the angle) to the robot's left, perpendicular to the
-line of sight: each robot then passes the other on its right. Both compute it from the same
-relative geometry, so the choice is the same for both and needs no communication.
+**Tie-break** (symmetric encounters, all pass right): when two robots drive at each other
+head-on by their plans (each robot's planned velocity within ``tie_break_angle_rad`` of the line
+of sight to the other, both faster than ``TIE_BREAK_MIN_SPEED_M_S``: neither side is better for
+either), the row's centre moves ``tie_break_offset_m`` (ramped to 0 at the angle) to the robot's
+left, perpendicular to the line of sight: each robot then passes the other on its right. Both
+compute it from the same pair of plans, so the choice agrees without communication. A crossing
+at an angle is not symmetric (one robot's natural side is behind the other): no tie-break.
 
 **Full responsibility** (the tracker's obstacle unchanged, today's constant-velocity prediction):
 no fresh plan of that robot (stale: older than ``plan_timeout_s``, or none), not a fleet member
@@ -52,7 +53,7 @@ import numpy as np
 from mecanum_nav.obstacles import ObstacleState
 
 TIE_BREAK_MIN_SPEED_M_S = 0.05
-"""[m/s] below this relative speed of the plans there is no encounter to break a tie of."""
+"""[m/s] a robot planning slower than this is not in an encounter to break a tie of."""
 
 
 def plan_topic(address) -> str:
@@ -161,17 +162,22 @@ def effective_share(share, own_radius, other_radius, d_safe):
     return max(float(share), (own_radius + d_safe) / reach)
 
 
-def tie_break_offset(relative_position, relative_velocity, settings):
-    """[m] the tie-break's lateral shift (module docstring) of an obstacle at
-    ``relative_position`` (obstacle - robot) moving at ``relative_velocity`` (obstacle -
-    robot): tie_break_offset_m x (cos a - cos a_max) / (1 - cos a_max) for an angle a between
-    the relative velocity and the line of sight back to the robot below a_max, else 0."""
+def tie_break_offset(relative_position, own_velocity, other_velocity, settings):
+    """[m] the tie-break's lateral shift (module docstring) of another robot at
+    ``relative_position`` (other - robot) [m] for the planned velocities ``own_velocity`` and
+    ``other_velocity`` [m/s]: tie_break_offset_m x (cos a - cos a_max) / (1 - cos a_max), a the
+    larger of the angles between the robot's velocity and the line of sight to the other and
+    between the other's velocity and the line of sight back, when a < a_max and both move;
+    else 0."""
     d = np.asarray(relative_position, dtype=float)
-    w = np.asarray(relative_velocity, dtype=float)
-    distance, speed = math.hypot(*d), math.hypot(*w)
-    if settings.tie_break_offset_m == 0.0 or distance < 1e-9 or speed < TIE_BREAK_MIN_SPEED_M_S:
+    own = np.asarray(own_velocity, dtype=float)
+    other = np.asarray(other_velocity, dtype=float)
+    distance, own_speed, other_speed = math.hypot(*d), math.hypot(*own), math.hypot(*other)
+    if settings.tie_break_offset_m == 0.0 or distance < 1e-9 or \
+            min(own_speed, other_speed) < TIE_BREAK_MIN_SPEED_M_S:
         return 0.0
-    closing = -float(np.dot(d, w)) / (distance * speed)   # cos of the angle, 1 = head-on
+    closing = min(float(np.dot(d, own)) / (distance * own_speed),       # cos, 1 = head-on
+                  -float(np.dot(d, other)) / (distance * other_speed))
     limit = math.cos(settings.tie_break_angle_rad)
     if closing <= limit:
         return 0.0
@@ -196,7 +202,7 @@ def shared_row(obstacle, own_plan, other_plan, state_xy, now, N, Ts, own_radius,
     v_own, _ = fit_constant_velocity(lead, own[1:], own[0])
     v_other, _ = fit_constant_velocity(lead, other[1:], other[0])
     relative = other[0] - own[0]
-    offset = tie_break_offset(relative, v_other - v_own, settings)
+    offset = tie_break_offset(relative, v_own, v_other, settings)
     if offset > 0.0:
         centre += offset * np.array([-relative[1], relative[0]]) / math.hypot(*relative)
     age = max(other_plan.age(now), 0.0)
