@@ -11,6 +11,9 @@ controller:                      # ControllerSettings overrides for every robot 
   gamma: 0.1                     # [-]
   solver: qpoases
 mode: shipped                    # every robot's goal gets what mpc_dcbf gives a clicked goal
+shared_avoidance: shared         # robots share their plans (mpc_dcbf's default); off = the
+                                 # constant-velocity ablation; both = every case in both modes
+                                 # side by side (campaign --shared-avoidance)
 plant:                           # plant imperfections of every family
   integration: exact             # closed-form arcs: model error as on a robot
   localisation: marvelmind       # one simulated Marvelmind system for every robot and mover,
