@@ -46,3 +46,4 @@ robot_share: 0.5               # the robot's share of a robot-robot barrier [-] 
 plan_age_growth_m_s: 0.2       # a robot may depart from its last plan this fast: shared row radius += share x this x age [m/s]
 tie_break_offset_m: 0.05       # head-on: the other robot's row moves this far to the left, so all pass right [m] (0 = none)
 tie_break_angle_rad: 0.35      # ... for encounters closer to head-on than this [rad] (20 deg)
+reciprocal_min_speed_m_s: 0.05  # the share only with a robot whose plan moves at least this fast; one planning to stand: full responsibility [m/s] (0 = always)

@@ -64,7 +64,8 @@ def test_a_malformed_plan_is_refused_with_the_field(fields, message):
 @pytest.mark.parametrize('name,value', [('share', 0.0), ('share', 1.5), ('plan_timeout_s', 0.0),
                                         ('plan_age_growth_m_s', -0.1),
                                         ('tie_break_angle_rad', 2.0),
-                                        ('tie_break_offset_m', math.nan), ('share', True)])
+                                        ('tie_break_offset_m', math.nan), ('share', True),
+                                        ('reciprocal_min_speed_m_s', -0.01)])
 def test_bad_shared_avoidance_settings_are_refused(name, value):
     with pytest.raises(ValueError, match='shared avoidance %s: expected a number in' % name):
         SharedAvoidanceSettings(**{name: value})
@@ -126,6 +127,26 @@ def test_full_responsibility_against_the_plan_at_share_one():
     row = shared_row(robot(2, 0.9, 1.1), plan_a, plan_b, (0.0, 0.0), 1.0, 3, TS, R, D_SAFE, 0.0,
                      settings)
     assert (row.x, row.y, row.vx, row.vy, row.radius) == pytest.approx((1.0, 1.0, 0.0, -0.1, R))
+
+
+def test_a_robot_planning_to_stand_is_avoided_with_full_responsibility():
+    """reciprocal_min_speed_m_s 0.05: the other robot's plan stands still (holding at its goal),
+    so no share: the row is its plan at (1, 0), still, with radius 0.5 - 0.265 = R_j plus the
+    age growth 1 x 0.2 m/s x 0.1 s = 0.02 m. Planning 0.1 m/s it gets the share 0.53 again."""
+    settings = SharedAvoidanceSettings(reciprocal_min_speed_m_s=0.05, tie_break_offset_m=0.0)
+    now = 2.0
+    own = straight_plan(1, (-0.01, 0.0), (0.1, 0.0), now - TS)
+    standing = straight_plan(2, (1.0, 0.0), (0.0, 0.0), now - TS)
+    row = shared_row(robot(2, 1.0, 0.0), own, standing, (0.0, 0.0), now, 2, TS, R, D_SAFE, 0.0,
+                     settings)
+    assert (row.x, row.y, row.vx, row.vy) == pytest.approx((1.0, 0.0, 0.0, 0.0))
+    assert row.radius == pytest.approx(R + 0.02)
+    moving = straight_plan(2, (1.0, 0.0), (0.0, 0.1), now - TS)   # at (1, 0.01) now
+    row = shared_row(robot(2, 1.0, 0.0), own, moving, (0.0, 0.0), now, 2, TS, R, D_SAFE, 0.0,
+                     settings)
+    # q(0) = 0.47 (0, 0) + 0.53 (1, 0.01); radius 0 + 0.53 x 0.2 x 0.1
+    assert (row.x, row.y) == pytest.approx((0.53, 0.0053))
+    assert row.radius == pytest.approx(0.0106)
 
 
 def test_the_residual_growth_covers_every_planned_point():

@@ -135,6 +135,10 @@ class MpcDcbfSettings(NodeSettings):
                                         low=0.0, high=1.0)
     tie_break_angle_rad: float = setting('rad', 'encounters closer to head-on than this get the '
                                          'tie-break', low=0.0, high=math.pi / 2, low_open=True)
+    reciprocal_min_speed_m_s: float = setting(
+        'm/s', 'the share applies only to a robot whose plan moves at least this fast; one '
+        'planning to stand is avoided against its plan with full responsibility (0 = always)',
+        low=0.0, high=5.0)
 
     def check(self, namespace=''):
         """The path layer's own settings (PathLayerSettings over config/path_layer.yaml), read

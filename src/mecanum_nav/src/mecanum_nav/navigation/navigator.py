@@ -175,7 +175,8 @@ class Navigator:
                 enabled=settings.shared_avoidance, plan_timeout_s=settings.plan_timeout_s,
                 share=settings.robot_share, plan_age_growth_m_s=settings.plan_age_growth_m_s,
                 tie_break_offset_m=settings.tie_break_offset_m,
-                tie_break_angle_rad=settings.tie_break_angle_rad)
+                tie_break_angle_rad=settings.tie_break_angle_rad,
+                reciprocal_min_speed_m_s=settings.reciprocal_min_speed_m_s)
         self.fleet_plans = {}           # address -> the newest RobotPlan received of that robot
         self.plan = None                # this robot's plan of the last step (RobotPlan or None)
         self._own_plan = None           # the plan of the step before the current one

@@ -39,6 +39,11 @@ left, perpendicular to the line of sight: each robot then passes the other on it
 compute it from the same pair of plans, so the choice agrees without communication. A crossing
 at an angle is not symmetric (one robot's natural side is behind the other): no tie-break.
 
+A robot whose plan stands (fitted speed below ``reciprocal_min_speed_m_s``: holding at its goal,
+waiting, stuck) cannot be counted on to do its part: its row is its plan with s = 1 (full
+responsibility against its committed position; measured, the share with standing robots left
+four-robot crossings deadlocked at the arena's edge).
+
 **Full responsibility** (the tracker's obstacle unchanged, today's constant-velocity prediction):
 no fresh plan of that robot (stale: older than ``plan_timeout_s``, or none), not a fleet member
 (any other obstacle), no plan of the robot's own yet, or shared avoidance switched off
@@ -124,12 +129,17 @@ class SharedAvoidanceSettings:
     tie_break_angle_rad: float = 0.35
     """[rad] encounters closer to head-on than this get the tie-break (ramped from 0 here to
     the full offset head-on)."""
+    reciprocal_min_speed_m_s: float = 0.0
+    """[m/s] the share applies only to a robot whose plan moves at least this fast (its fitted
+    speed); a robot planning to stand (holding, waiting, stuck) is avoided against its plan with
+    full responsibility (0: always the share)."""
 
     def __post_init__(self):
         checks = (('plan_timeout_s', 0.0, 10.0, True), ('share', 0.0, 1.0, True),
                   ('plan_age_growth_m_s', 0.0, 5.0, False),
                   ('tie_break_offset_m', 0.0, 1.0, False),
-                  ('tie_break_angle_rad', 0.0, math.pi / 2, True))
+                  ('tie_break_angle_rad', 0.0, math.pi / 2, True),
+                  ('reciprocal_min_speed_m_s', 0.0, 5.0, False))
         for name, low, high, low_open in checks:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
@@ -194,13 +204,15 @@ def shared_row(obstacle, own_plan, other_plan, state_xy, now, N, Ts, own_radius,
     own = own_plan.positions_at(times)
     own += np.asarray(state_xy, dtype=float)[:2] - own[0]
     other = other_plan.positions_at(times)
-    s = effective_share(settings.share, own_radius, other_plan.radius, d_safe)
-    q = (1.0 - s) * own + s * other
     lead = Ts * np.arange(1, N + 1)
-    v, residual = fit_constant_velocity(lead, q[1:], q[0])
-    centre = q[0].copy()
     v_own, _ = fit_constant_velocity(lead, own[1:], own[0])
     v_other, _ = fit_constant_velocity(lead, other[1:], other[0])
+    s = effective_share(settings.share, own_radius, other_plan.radius, d_safe)
+    if math.hypot(*v_other) < settings.reciprocal_min_speed_m_s:
+        s = 1.0
+    q = (1.0 - s) * own + s * other
+    v, residual = fit_constant_velocity(lead, q[1:], q[0])
+    centre = q[0].copy()
     relative = other[0] - own[0]
     offset = tie_break_offset(relative, v_own, v_other, settings)
     if offset > 0.0:

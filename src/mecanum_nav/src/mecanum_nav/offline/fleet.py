@@ -175,7 +175,8 @@ class FleetSimulator:
         self.shared_settings = SharedAvoidanceSettings(
             enabled=shared_avoidance == SHARED_AVOIDANCE_ON, plan_timeout_s=o.plan_timeout_s,
             share=o.robot_share, plan_age_growth_m_s=o.plan_age_growth_m_s,
-            tie_break_offset_m=o.tie_break_offset_m, tie_break_angle_rad=o.tie_break_angle_rad)
+            tie_break_offset_m=o.tie_break_offset_m, tie_break_angle_rad=o.tie_break_angle_rad,
+            reciprocal_min_speed_m_s=o.reciprocal_min_speed_m_s)
         self.navigators: List[Navigator] = []
         self.logs = {}
 
