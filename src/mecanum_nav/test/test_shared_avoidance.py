@@ -236,7 +236,7 @@ def test_the_navigator_publishes_its_plan_and_takes_the_others(controller):
     assert not navigator.receive_plan(straight_plan(2, (0, 0), (0, 0), -1.0))  # older
     command = navigator.step(s.Ts, PoseEstimate(s.Ts, np.array([0.5, 1.0, 0.0])),
                              ObstacleReport(s.Ts, s.Ts, [other]))
-    assert navigator.shared_slots == 1
+    assert navigator.shared_slots == 1 and navigator.counts['shared_rows'] == 1
     slot = command.controller_obstacles[0]
     assert slot.id == 2 and slot.x < other.x and slot.radius < other.radius
     # 0.4 s later the plan is stale (> 0.3 s): the tracker's obstacle again

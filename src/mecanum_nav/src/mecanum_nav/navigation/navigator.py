@@ -158,12 +158,12 @@ class Navigator:
     hedgehog address in a fleet (default settings.robot_address; 0: not a fleet member, no
     plan); ``shared_avoidance``: a ``SharedAvoidanceSettings`` (default: from the settings'
     shared_avoidance, plan_timeout_s, robot_share, plan_age_growth_m_s, tie_break_offset_m,
-    tie_break_angle_rad).
+    tie_break_angle_rad, reciprocal_min_speed_m_s).
 
     Fleets (``shared_avoidance``'s module docstring): ``receive_plan`` takes another robot's
     published plan; after each step ``plan`` is this robot's (None when the controller did not
     run or it has no address); the controller's slots of fleet robots with fresh plans become
-    their shared rows."""
+    their shared rows (``shared_slots`` of the last step, ``counts['shared_rows']`` in all)."""
 
     def __init__(self, controller, settings, goal_tolerance_m=None, goal_tolerance_rad=None,
                  address=None, shared_avoidance=None):
@@ -191,7 +191,8 @@ class Navigator:
         self.progress = ProgressWatch(settings.progress_min_m, settings.stall_timeout_s)
         self.counts = dict(steps=0, holds=0, fallbacks=0, failures=0, stale_stops=0,
                            rejected_goals=0, errors=0, acquisition_steps=0, replans=0,
-                           pushed_off=0, cone_limited=0, overruns=0, base_limited=0)
+                           pushed_off=0, cone_limited=0, overruns=0, base_limited=0,
+                           shared_rows=0)
         self.applied = np.zeros(3)      # twist the base executes at the end of the last period
         self.goal_path_layer = None     # the path layer of clicked goals (None: bare goals)
         if settings.path_layer_settings.enabled:
@@ -442,6 +443,7 @@ class Navigator:
         shared = shared_rows(slots, self.fleet_plans, own, state[:2], now, s.N, s.Ts,
                              s.robot_radius, s.d_safe, self.robot_inflation(), self.shared)
         self.shared_slots = sum(1 for a, b in zip(slots, shared) if a is not b)
+        self.counts['shared_rows'] += self.shared_slots
         return shared
 
     def receive_plan(self, plan: RobotPlan):

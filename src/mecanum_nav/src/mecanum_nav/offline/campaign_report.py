@@ -222,7 +222,8 @@ FLEET_DEFINITIONS = {
                                  'both radii) of a case at any plant sub-step',
     'shared_avoidance': 'how a robot knows the others: shared = each predicts every other robot '
                         'by its published plan and takes its share of the barrier (reciprocal, '
-                        'head-on pairs pass right), full responsibility when the plan is stale; '
+                        'head-on pairs pass right), full responsibility when the plan is stale or '
+                        'stands; '
                         'off = each predicts every other robot at constant velocity from what '
                         'it sees and avoids it alone (the ablation); a row per mode',
     'reached_tolerance': "with the marvelmind feed a robot's arrival is judged on its true pose "
