@@ -50,6 +50,8 @@ from mecanum_nav.heading_acquisition import AcquisitionSettings, HeadingAcquisit
 from mecanum_nav.navigation import policy
 from mecanum_nav.controller.mpc import fallback_search
 from mecanum_nav.navigation.modes import SAFETY_LEVELS, Action, Level, Mode, Reason
+from mecanum_nav.navigation.shared_avoidance import (RobotPlan, SharedAvoidanceSettings, is_fresh,
+                                                     shared_rows)
 from mecanum_nav.obstacle_tracker import inflation
 from mecanum_nav.obstacles import ObstacleState
 from mecanum_nav.planning.layer import STATE_STALLED, PathLayer
@@ -152,11 +154,34 @@ class Navigator:
     """The supervisor (module docstring). ``controller``: an ``MpcController`` built once;
     ``settings``: ``node_settings.MpcDcbfSettings`` (the node's parameters; offline from the same
     config/mpc_dcbf.yaml); ``goal_tolerance_m`` [m], ``goal_tolerance_rad`` [rad]: override
-    settings.goal_tolerance_m / goal_tolerance_rad (a scenario's own)."""
+    settings.goal_tolerance_m / goal_tolerance_rad (a scenario's own). ``address``: the robot's
+    hedgehog address in a fleet (default settings.robot_address; 0: not a fleet member, no
+    plan); ``shared_avoidance``: a ``SharedAvoidanceSettings`` (default: from the settings'
+    shared_avoidance, plan_timeout_s, robot_share, plan_age_growth_m_s, tie_break_offset_m,
+    tie_break_angle_rad, reciprocal_min_speed_m_s).
 
-    def __init__(self, controller, settings, goal_tolerance_m=None, goal_tolerance_rad=None):
+    Fleets (``shared_avoidance``'s module docstring): ``receive_plan`` takes another robot's
+    published plan; after each step ``plan`` is this robot's (None when the controller did not
+    run or it has no address); the controller's slots of fleet robots with fresh plans become
+    their shared rows (``shared_slots`` of the last step, ``counts['shared_rows']`` in all)."""
+
+    def __init__(self, controller, settings, goal_tolerance_m=None, goal_tolerance_rad=None,
+                 address=None, shared_avoidance=None):
         self.controller = controller
         self.options = settings
+        self.address = int(settings.robot_address if address is None else address)
+        self.shared = shared_avoidance if shared_avoidance is not None else \
+            SharedAvoidanceSettings(
+                enabled=settings.shared_avoidance, plan_timeout_s=settings.plan_timeout_s,
+                share=settings.robot_share, plan_age_growth_m_s=settings.plan_age_growth_m_s,
+                tie_break_offset_m=settings.tie_break_offset_m,
+                tie_break_angle_rad=settings.tie_break_angle_rad,
+                reciprocal_min_speed_m_s=settings.reciprocal_min_speed_m_s)
+        self.fleet_plans = {}           # address -> the newest RobotPlan received of that robot
+        self.plan = None                # this robot's plan of the last step (RobotPlan or None)
+        self._own_plan = None           # the plan of the step before the current one
+        self.shared_slots = 0           # controller slots taken by shared rows, last step
+        self._shared_replaced = set()   # ids of the obstacles those rows replaced, last step
         self.frame_id = settings.frame_id
         self.goal_tolerance_m = goal_tolerance_m or settings.goal_tolerance_m
         self.goal_tolerance_rad = goal_tolerance_rad or settings.goal_tolerance_rad
@@ -167,7 +192,8 @@ class Navigator:
         self.progress = ProgressWatch(settings.progress_min_m, settings.stall_timeout_s)
         self.counts = dict(steps=0, holds=0, fallbacks=0, failures=0, stale_stops=0,
                            rejected_goals=0, errors=0, acquisition_steps=0, replans=0,
-                           pushed_off=0, cone_limited=0, overruns=0, base_limited=0)
+                           pushed_off=0, cone_limited=0, overruns=0, base_limited=0,
+                           shared_rows=0)
         self.applied = np.zeros(3)      # twist the base executes at the end of the last period
         self.goal_path_layer = None     # the path layer of clicked goals (None: bare goals)
         if settings.path_layer_settings.enabled:
@@ -408,16 +434,39 @@ class Navigator:
                          o.max_robot_inflation_m)
 
     def controller_obstacles(self, state, obstacles):
+        """The controller's slots (``policy.controller_set``), fleet robots with fresh plans as
+        their shared rows (``shared_avoidance.shared_rows``)."""
         s = self.settings
-        return policy.controller_set(state[:2], obstacles, s.max_obstacles, s.robot_radius,
-                                     s.d_safe, s.v_max, s.N * s.Ts)
+        slots = policy.controller_set(state[:2], obstacles, s.max_obstacles, s.robot_radius,
+                                      s.d_safe, s.v_max, s.N * s.Ts)
+        now = self._last_now
+        own = self._own_plan if is_fresh(self._own_plan, now, self.shared) else None
+        shared = shared_rows(slots, self.fleet_plans, own, state[:2], now, s.N, s.Ts,
+                             s.robot_radius, s.d_safe, self.robot_inflation(), self.shared)
+        replaced = {id(a) for a, b in zip(slots, shared) if a is not b}
+        self._shared_replaced = replaced   # the tracker's rows of robots now in shared rows
+        self.shared_slots = len(replaced)
+        self.counts['shared_rows'] += self.shared_slots
+        return shared
+
+    def receive_plan(self, plan: RobotPlan):
+        """Another fleet robot's published plan (its own address and plans older than the
+        one held are ignored). False when ignored."""
+        if plan.address == self.address:
+            return False
+        held = self.fleet_plans.get(plan.address)
+        if held is not None and held.stamp > plan.stamp:
+            return False
+        self.fleet_plans[plan.address] = plan
+        return True
 
     def _controller_step(self, state, x_ref, obstacles):
         """(slots, StepResult): the controller's step with the threat ranking's obstacles in its
         QP slots (controller_obstacles) and every other known obstacle as ``more_obstacles``,
         which its applied-step check, least-violation search, fallback and escape still see."""
         slots = self.controller_obstacles(state, obstacles)
-        taken = {id(o) for o in slots}
+        # a fleet robot in a shared row is not also a further obstacle at full responsibility
+        taken = {id(o) for o in slots} | self._shared_replaced
         rest = [o for o in obstacles if id(o) not in taken]
         result = self.controller.step(state, x_ref, slots, previous_input=self.applied,
                                       arena_margin=self.robot_inflation(), more_obstacles=rest)
@@ -435,6 +484,8 @@ class Navigator:
         if report is not None:
             self.report = self._left_the_room(report)
         self._last_now = now
+        self._own_plan, self.plan = self.plan, None
+        self.shared_slots = 0
         try:
             command = self._step(now)
         except Exception as error:   # never die with the wheels turning: hold and report
@@ -449,6 +500,11 @@ class Navigator:
                                               self.settings.Ts)
         if changed:
             self.counts['base_limited'] += 1
+        X = getattr(command.result, 'X', None)
+        if self.address > 0 and X is not None and np.all(np.isfinite(X[:, :2])):
+            s = self.settings
+            self.plan = RobotPlan(address=self.address, stamp=now, period_s=s.Ts,
+                                  radius=s.robot_radius, positions=np.array(X[:, :2]))
         return command
 
     def _stop_needed(self, now):
