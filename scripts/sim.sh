@@ -84,16 +84,26 @@ import json, sys
 m = json.load(open(sys.argv[1]))
 def f(v, fmt):
     return '-' if v is None else fmt % v
+def robot(r, prefix):
+    print('[sim] %soutcome           %s' % (prefix, r['outcome']))
+    print('[sim] %stime to goal      %s' % (prefix, f(r.get('time_to_goal_s'), '%.1f s')))
+    print('[sim] %smin clearance     %s (limit %.3f m, ground truth)' % (
+        prefix, f(r.get('min_clearance_m'), '%.3f m'), r['clearance_limit_m']))
+    print('[sim] %scollision         %s' % (prefix, 'yes' if r['collision'] else 'no'))
+    print('[sim] %srms tracking err  %s' % (prefix, f(r.get('rms_tracking_error_m'), '%.3f m')))
+    print('[sim] %smean solve time   %s' % (prefix, f(r.get('solve_time_mean_ms'), '%.1f ms')))
 print('[sim] ================= summary =================')
 print('[sim] scenario          %s' % m['scenario'])
 print('[sim] result            %s' % ('SUCCESS' if m['success'] else 'FAILED'))
-print('[sim] outcome           %s' % m['outcome'])
-print('[sim] time to goal      %s' % f(m.get('time_to_goal_s'), '%.1f s'))
-print('[sim] min clearance     %s (limit %.3f m, ground truth)' % (
-    f(m.get('min_clearance_m'), '%.3f m'), m['clearance_limit_m']))
-print('[sim] collision         %s' % ('yes' if m['collision'] else 'no'))
-print('[sim] rms tracking err  %s' % f(m.get('rms_tracking_error_m'), '%.3f m'))
-print('[sim] mean solve time   %s' % f(m.get('solve_time_mean_ms'), '%.1f ms'))
+if 'robots' in m:   # a fleet: each robot, then the pairs
+    for name, r in m['robots'].items():
+        robot(r, '%s: ' % name)
+    print('[sim] all arrived       %s' % ('yes' if m['all_reached'] else 'no'))
+    print('[sim] makespan          %s' % f(m.get('makespan_s'), '%.1f s'))
+    print('[sim] robot-robot       %s contacts, closest %s' % (
+        m['robot_robot_collisions'], f(m.get('min_robot_robot_clearance_m'), '%.3f m')))
+else:
+    robot(m, '')
 for reason in m['reasons']:
     print('[sim] problem           %s' % reason)
 print('[sim] report            %s' % m['out'])
