@@ -796,10 +796,10 @@ class MpcController(object):
             X = rollout(state, U, s.Ts)
             r = slot_residuals(X, slot_rows, s.robot_radius + s.d_safe, gamma_eff, s.Ts, K,
                                max_inflation=s.max_velocity_inflation)
+            # every known obstacle (the slots' rows are among them)
             r_known = slot_residuals(X, rows, s.robot_radius + s.d_safe, gamma_eff, s.Ts, K,
                                      max_inflation=s.max_velocity_inflation) if len(rows) else r
-            if np.all(r >= -tol) and np.all(r_known >= -tol) and \
-                    arena_violation(X[1:], s.arena) == 0.0:
+            if np.all(r_known >= -tol) and arena_violation(X[1:], s.arena) == 0.0:
                 self._prev_U = U
                 self._fallback_shifts += 1
                 return U, X, r, 'shifted-plan', 0.0, None

@@ -181,7 +181,6 @@ class Navigator:
         self.plan = None                # this robot's plan of the last step (RobotPlan or None)
         self._own_plan = None           # the plan of the step before the current one
         self.shared_slots = 0           # controller slots taken by shared rows, last step
-        self._shared_replaced = set()   # ids of the obstacles those rows replaced, last step
         self.frame_id = settings.frame_id
         self.goal_tolerance_m = goal_tolerance_m or settings.goal_tolerance_m
         self.goal_tolerance_rad = goal_tolerance_rad or settings.goal_tolerance_rad
@@ -436,16 +435,23 @@ class Navigator:
     def controller_obstacles(self, state, obstacles):
         """The controller's slots (``policy.controller_set``), fleet robots with fresh plans as
         their shared rows (``shared_avoidance.shared_rows``)."""
+        return self._shared_slots(state, self._ranked_slots(state, obstacles))
+
+    def _ranked_slots(self, state, obstacles):
+        """The obstacles the threat ranking gives the controller's slots (policy.controller_set)."""
         s = self.settings
-        slots = policy.controller_set(state[:2], obstacles, s.max_obstacles, s.robot_radius,
-                                      s.d_safe, s.v_max, s.N * s.Ts)
+        return policy.controller_set(state[:2], obstacles, s.max_obstacles, s.robot_radius,
+                                     s.d_safe, s.v_max, s.N * s.Ts)
+
+    def _shared_slots(self, state, slots):
+        """``slots`` with every fleet robot that has a fresh plan in its shared row (counted in
+        shared_slots and counts['shared_rows'])."""
+        s = self.settings
         now = self._last_now
         own = self._own_plan if is_fresh(self._own_plan, now, self.shared) else None
         shared = shared_rows(slots, self.fleet_plans, own, state[:2], now, s.N, s.Ts,
                              s.robot_radius, s.d_safe, self.robot_inflation(), self.shared)
-        replaced = {id(a) for a, b in zip(slots, shared) if a is not b}
-        self._shared_replaced = replaced   # the tracker's rows of robots now in shared rows
-        self.shared_slots = len(replaced)
+        self.shared_slots = sum(1 for a, b in zip(slots, shared) if a is not b)
         self.counts['shared_rows'] += self.shared_slots
         return shared
 
@@ -464,9 +470,11 @@ class Navigator:
         """(slots, StepResult): the controller's step with the threat ranking's obstacles in its
         QP slots (controller_obstacles) and every other known obstacle as ``more_obstacles``,
         which its applied-step check, least-violation search, fallback and escape still see."""
-        slots = self.controller_obstacles(state, obstacles)
-        # a fleet robot in a shared row is not also a further obstacle at full responsibility
-        taken = {id(o) for o in slots} | self._shared_replaced
+        ranked = self._ranked_slots(state, obstacles)
+        slots = self._shared_slots(state, ranked)
+        # the rest: what the ranking left out (a fleet robot in a shared row is not also a
+        # further obstacle at full responsibility)
+        taken = {id(o) for o in ranked}
         rest = [o for o in obstacles if id(o) not in taken]
         result = self.controller.step(state, x_ref, slots, previous_input=self.applied,
                                       arena_margin=self.robot_inflation(), more_obstacles=rest)
