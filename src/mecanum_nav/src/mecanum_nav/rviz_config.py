@@ -13,6 +13,7 @@ in RViz). The toolbar gets a "2D Nav Goal" per robot, publishing on ``/NAME/move
 Plain data (YAML in, YAML out): fleet_launcher writes the result next to the robots' scenario views
 and starts RViz with it (sim.launch ``fleet:=true rviz:=true``)."""
 import copy
+import os
 
 import yaml
 
@@ -78,29 +79,35 @@ def fleet_rviz_config(template_text, robots):
 
 
 
+def write_fleet_rviz_config(template_path, out_path, robots):
+    """Write the fleet configuration of ``robots`` built from the file ``template_path`` to
+    ``out_path`` (its folder created if missing); returns out_path."""
+    with open(template_path) as f:
+        text = fleet_rviz_config(f.read(), robots)
+    folder = os.path.dirname(os.path.abspath(out_path))
+    os.makedirs(folder, exist_ok=True)
+    with open(out_path, 'w') as f:
+        f.write(text)
+    return out_path
+
+
 def main(argv=None):
     """``python3 -m mecanum_nav.rviz_config TEMPLATE OUT NAME [NAME ...]``: write the fleet
     configuration of the robots NAME... to OUT and print OUT (a launch file's
     ``<param command=...>`` takes the path from it)."""
     import argparse
     import sys
-    import os
     parser = argparse.ArgumentParser(prog='python3 -m mecanum_nav.rviz_config',
                                      description=main.__doc__.split('\n')[0])
     parser.add_argument('template', help='the single-robot RViz configuration')
     parser.add_argument('out', help='where to write the fleet configuration')
     parser.add_argument('robots', nargs='+', help='robot names (namespaces)')
     args = parser.parse_args(argv)
-    with open(args.template) as f:
-        text = fleet_rviz_config(f.read(), args.robots)
-    folder = os.path.dirname(os.path.abspath(args.out))
-    os.makedirs(folder, exist_ok=True)
-    with open(args.out, 'w') as f:
-        f.write(text)
-    sys.stdout.write(args.out)   # no newline: a launch file's <param command=...> takes it whole
+    sys.stdout.write(write_fleet_rviz_config(args.template, args.out, args.robots))   # no newline: a launch file's <param command=...> takes it whole
 
 
-__all__ = ['FIRST_ROBOT_ONLY', 'PER_ROBOT_TOPICS', 'ROBOT_COLOURS', 'fleet_rviz_config', 'main']
+__all__ = ['FIRST_ROBOT_ONLY', 'PER_ROBOT_TOPICS', 'ROBOT_COLOURS', 'fleet_rviz_config', 'main',
+           'write_fleet_rviz_config']
 
 
 if __name__ == '__main__':

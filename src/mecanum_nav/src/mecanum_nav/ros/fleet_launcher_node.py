@@ -23,7 +23,7 @@ import rospy
 from mecanum_common.ros.node import exit_on_parameter_error
 from mecanum_common.settings import ParameterError
 from mecanum_nav.graph_wiring import robot_wiring, write_robot_view
-from mecanum_nav.rviz_config import fleet_rviz_config
+from mecanum_nav.rviz_config import write_fleet_rviz_config
 from mecanum_nav.scenario import scenario_parameter
 
 NODE = 'fleet_launcher'
@@ -81,12 +81,8 @@ def rviz_launch(scenario, view_folder, monitor):
     """(monitor launch file, ['config:=...']) with the fleet's RViz configuration written to
     view_folder/fleet.rviz."""
     monitor_launch, template = monitor
-    os.makedirs(view_folder, exist_ok=True)
-    path = os.path.join(view_folder, 'fleet.rviz')
-    with open(template) as f:
-        text = fleet_rviz_config(f.read(), [robot.name for robot in scenario.robots])
-    with open(path, 'w') as f:
-        f.write(text)
+    path = write_fleet_rviz_config(template, os.path.join(view_folder, 'fleet.rviz'),
+                                   [robot.name for robot in scenario.robots])
     return monitor_launch, ['config:=%s' % path]
 
 
